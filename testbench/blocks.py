@@ -1,0 +1,162 @@
+"""The block protocol: estimators, controllers and reference sources, their registry and a checker.
+
+Every block has the same shape (do-mpc's `make_step`, Gymnasium's `reset(seed)`):
+
+- `reset(seed, x0, u0)` before a run: seed for the block's own random draws, initial state and input;
+- `make_step(...)` once per communication step (see each protocol for its arguments);
+- `info`: a dict of floats about the last step (diagnostics such as `mpc_failed`); each key becomes a trace column.
+
+Timing contract (the master, `testbench.simulator`): at t_k the plant outputs are read, noise is added, the
+estimator gets y_k = [vx_meas, omega_meas] and u_{k-1} (the input applied over [t_{k-1}, t_k)) and returns
+x_hat_k; the reference source gives `preview` reference rows for t_k, t_k + h, ...; the controller returns u_k,
+which is held over [t_k, t_k + h).
+
+Blocks are found by name: built-ins register with `@register("controller", "name")`; third-party packages
+declare entry points in the groups `testbench.estimators`, `testbench.controllers`, `testbench.references`
+(each pointing to a factory); a scenario may also name an explicit dotted path `package.module:factory`.
+A factory is called as `factory(settings: dict, context: BlockContext)` and returns the block.
+"""
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+
+import numpy as np
+
+from testbench.envelope import STEP
+from testbench.errors import InputError
+
+KINDS = ("estimator", "controller", "reference")
+_GROUPS = {"estimator": "testbench.estimators", "controller": "testbench.controllers", "reference": "testbench.references"}
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    info: dict[str, float]
+
+    def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None: ...
+
+    def make_step(self, y: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+        """y = [vx_meas, omega_meas] at t_k, u_prev = u_{k-1} -> x_hat_k = [vx, vy, omega] (NaN if unknown)."""
+
+
+@runtime_checkable
+class Controller(Protocol):
+    info: dict[str, float]
+    preview: int
+    """How many reference rows (t_k, t_k + h, ...) the controller wants at each step (>= 1)."""
+
+    def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None: ...
+
+    def make_step(self, x_hat: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """x_hat (3,), ref (preview, 2) -> u_k = [delta, a]. Open-loop controllers read ref as inputs."""
+
+
+@runtime_checkable
+class ReferenceSource(Protocol):
+    info: dict[str, float]
+
+    def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None: ...
+
+    def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
+        """Reference rows for t, t + h, ..., (n, 2): [vx_ref, omega_ref], or [delta, a] for open-loop runs.
+
+        `plant` holds the measured plant signals at t (vx, omega and the pose X, Y, psi where available)."""
+
+
+@dataclass
+class BlockContext:
+    """What a factory may use to build a block: the loop step, the scenario's folder and the model loader."""
+
+    step: float = STEP
+    base_dir: Path = field(default_factory=Path.cwd)
+    model_path: Path | None = None
+    _model: Any = field(default=None, repr=False)
+
+    def model(self) -> Any:
+        """The scenario's learned TS model (loaded once, shared by the blocks of a run)."""
+        if self._model is None:
+            from testbench.model.tsmodel import TSModel, default_model_path
+
+            self._model = TSModel.load(self.model_path or default_model_path())
+        return self._model
+
+
+Factory = Callable[[Mapping[str, Any], BlockContext], Any]
+_REGISTRY: dict[str, dict[str, Factory]] = {kind: {} for kind in KINDS}
+
+
+def register(kind: str, name: str) -> Callable[[Factory], Factory]:
+    """Decorator registering a built-in factory under `name`."""
+
+    def deco(factory: Factory) -> Factory:
+        _REGISTRY[kind][name] = factory
+        return factory
+
+    return deco
+
+
+def _load_builtins() -> None:
+    # importing the modules runs their @register decorators
+    import testbench.controller  # noqa: F401
+    import testbench.estimator  # noqa: F401
+    import testbench.reference  # noqa: F401
+
+
+def available(kind: str) -> list[str]:
+    """Names a scenario may use for `kind`: built-ins and installed entry points."""
+    _load_builtins()
+    return sorted(set(_REGISTRY[kind]) | {ep.name for ep in entry_points(group=_GROUPS[kind])})
+
+
+def resolve(kind: str, name: str, where: str = "") -> Factory:
+    """Find the factory for `name`: a built-in, an entry point, or an explicit `module:attr` path."""
+    _load_builtins()
+    if name in _REGISTRY[kind]:
+        return _REGISTRY[kind][name]
+    for ep in entry_points(group=_GROUPS[kind]):
+        if ep.name == name:
+            return ep.load()
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        try:
+            return getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as exc:
+            raise InputError(f"cannot load {kind} {name!r}: {exc}", key=where) from None
+    raise InputError(f"unknown {kind} {name!r}; known: {', '.join(available(kind))}", key=where)
+
+
+def settings_from(cls: type, values: Mapping[str, Any], where: str = "") -> Any:
+    """Build a settings dataclass from a scenario mapping; unknown keys and bad types are input errors."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(values) - names
+    if unknown:
+        raise InputError(f"unknown setting(s) {sorted(unknown)}; allowed: {sorted(names)}", key=where)
+    try:
+        return cls(**values)
+    except (TypeError, ValueError) as exc:
+        raise InputError(str(exc), key=where) from None
+
+
+def check_block(block: Any, kind: str, step: float = STEP) -> None:
+    """Checker for third-party blocks (like Gymnasium's env checker): raises AssertionError on a violation."""
+    protocol = {"estimator": Estimator, "controller": Controller, "reference": ReferenceSource}[kind]
+    assert isinstance(block, protocol), f"{type(block).__name__} does not implement the {kind} protocol"
+    x0, u0 = np.array([1.0, 0.0, 0.0]), np.zeros(2)
+    block.reset(0, x0, u0)
+    if kind == "estimator":
+        out = np.asarray(block.make_step(np.array([1.0, 0.0]), u0))
+        assert out.shape == (3,), f"estimator returned shape {out.shape}, expected (3,)"
+    elif kind == "controller":
+        assert int(block.preview) >= 1, "controller.preview must be >= 1"
+        out = np.asarray(block.make_step(x0, np.tile([1.0, 0.0], (block.preview, 1))))
+        assert out.shape == (2,) and np.all(np.isfinite(out)), f"controller returned {out!r}, expected 2 finite values"
+    else:
+        out = np.asarray(block.make_step(0.0, {"vx": 1.0, "omega": 0.0, "X": 0.0, "Y": 0.0, "psi": 0.0}, 3))
+        assert out.shape == (3, 2), f"reference returned shape {out.shape}, expected (3, 2)"
+    assert isinstance(block.info, dict) and all(isinstance(v, (int, float)) for v in block.info.values()), \
+        "block.info must be a dict of numbers"

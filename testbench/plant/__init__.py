@@ -1,0 +1,1 @@
+"""Plants: the BARC equations in Python (`barc`, the independent reference) and FMU plants through fmpy (`fmu`)."""

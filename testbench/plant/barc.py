@@ -1,0 +1,120 @@
+"""Pure-Python (numpy) reference of the BARC plant, the same equations and integrator as `fmus/barc`.
+
+Used by the tests as an independent check of the FMU, by the LTV-MPC as its physics model, and for
+physics baselines. State s = [vx, vy, omega, X, Y, psi], input u = [delta, a] (SPEC.md section 1).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from typing import Mapping
+
+import numpy as np
+
+STATE = ("vx", "vy", "omega", "X", "Y", "psi")
+
+
+@dataclass(frozen=True)
+class BarcParameters:
+    """Physical parameters of the BARC car (SPEC.md Table 1) and the integrator settings of the plant."""
+
+    m: float = 1.98
+    I: float = 0.03
+    lf: float = 0.125
+    lr: float = 0.125
+    b: float = 6.0
+    c: float = 1.6
+    d: float = 7.76
+    mu: float = 0.1
+    g: float = 9.81
+    max_internal_step: float = 1e-3
+    """Largest RK4 sub-step inside one communication step [s]."""
+    vx_min: float = 0.05
+    """Below this speed the tyre model is singular: the plant stops with an error."""
+
+    def with_values(self, values: Mapping[str, float]) -> "BarcParameters":
+        unknown = set(values) - set(asdict(self))
+        if unknown:
+            raise KeyError(f"unknown BARC parameter(s): {', '.join(sorted(unknown))}")
+        return replace(self, **{k: float(v) for k, v in values.items()})
+
+
+class PlantError(RuntimeError):
+    """The plant left its safe region or received a non-finite value."""
+
+
+def derivatives(s: np.ndarray, u: np.ndarray, p: BarcParameters) -> np.ndarray:
+    """Time derivative of the state under input (..., 2); broadcasts over leading axes.
+
+    s has 6 entries [vx, vy, omega, X, Y, psi], or 3 [vx, vy, omega] when the pose is not needed.
+    """
+    vx, vy, om = s[..., 0], s[..., 1], s[..., 2]
+    delta, a = u[..., 0], u[..., 1]
+    alpha_f = delta - np.arctan((vy + p.lf * om) / vx)
+    alpha_r = -np.arctan((vy - p.lr * om) / vx)
+    fyf = p.d * np.sin(p.c * np.arctan(p.b * alpha_f))
+    fyr = p.d * np.sin(p.c * np.arctan(p.b * alpha_r))
+    cd, sd = np.cos(delta), np.sin(delta)
+    rates = [
+        a - fyf * sd / p.m - p.mu * p.g + om * vy,
+        (fyf * cd + fyr) / p.m - om * vx,
+        (fyf * p.lf * cd - fyr * p.lr) / p.I,
+    ]
+    if s.shape[-1] == 6:
+        cp, sp = np.cos(s[..., 5]), np.sin(s[..., 5])
+        rates += [vx * cp - vy * sp, vx * sp + vy * cp, om]
+    return np.stack(np.broadcast_arrays(*rates), axis=-1)
+
+
+def substeps(h: float, max_internal_step: float) -> int:
+    """Number of equal RK4 sub-steps the plant takes for a communication step h (same rule as the FMU)."""
+    return max(1, math.ceil(h / max_internal_step - 1e-9))
+
+
+def rk4_step(s: np.ndarray, u: np.ndarray, h: float, p: BarcParameters) -> np.ndarray:
+    """Advance the state over one communication step h with the input held, by fixed-step RK4."""
+    n = substeps(h, p.max_internal_step)
+    dt = h / n
+    u = np.asarray(u, dtype=float)
+    for _ in range(n):
+        k1 = derivatives(s, u, p)
+        k2 = derivatives(s + 0.5 * dt * k1, u, p)
+        k3 = derivatives(s + 0.5 * dt * k2, u, p)
+        k4 = derivatives(s + dt * k3, u, p)
+        s = s + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return s
+
+
+@dataclass
+class BarcPlant:
+    """The BARC plant in Python with the same interface as an FMU plant (`reset`, `do_step`, `outputs`)."""
+
+    params: BarcParameters = field(default_factory=BarcParameters)
+    initial: Mapping[str, float] = field(default_factory=lambda: {"vx": 1.0})
+    state: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self, initial: Mapping[str, float] | None = None) -> None:
+        if initial is not None:
+            self.initial = dict(initial)
+        self.state = np.array([float(self.initial.get(k, 0.0)) for k in STATE])
+        self._check(self.state, 0.0)
+
+    def outputs(self) -> dict[str, float]:
+        return dict(zip(STATE, self.state.tolist()))
+
+    def do_step(self, t: float, h: float, u: np.ndarray) -> None:
+        u = np.asarray(u, dtype=float)
+        if not np.all(np.isfinite(u)):
+            raise PlantError(f"non-finite input {u.tolist()} at t={t:.4f}")
+        s = rk4_step(self.state, u, h, self.params)
+        self._check(s, t + h)
+        self.state = s
+
+    def _check(self, s: np.ndarray, t: float) -> None:
+        if not np.all(np.isfinite(s)):
+            raise PlantError(f"non-finite state at t={t:.4f}")
+        if s[0] < self.params.vx_min:
+            raise PlantError(f"vx={s[0]:.4g} m/s below vx_min={self.params.vx_min} m/s at t={t:.4f}")
