@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import zlib
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -75,7 +76,13 @@ class BlockContext:
     step: float = STEP
     base_dir: Path = field(default_factory=Path.cwd)
     model_path: Path | None = None
+    seed: int = 0
+    duration: float = 0.0
     _model: Any = field(default=None, repr=False)
+
+    def rng(self, purpose: str) -> np.random.Generator:
+        """A generator for one purpose ('noise', 'reference', ...), derived reproducibly from the run's seed."""
+        return np.random.default_rng([self.seed, zlib.crc32(purpose.encode())])
 
     def model(self) -> Any:
         """The scenario's learned TS model (loaded once, shared by the blocks of a run)."""
@@ -133,9 +140,11 @@ def resolve(kind: str, name: str, where: str = "") -> Factory:
 def settings_from(cls: type, values: Mapping[str, Any], where: str = "") -> Any:
     """Build a settings dataclass from a scenario mapping; unknown keys and bad types are input errors."""
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = set(values) - names
+    unknown = sorted(set(values) - names - {"type"})
     if unknown:
-        raise InputError(f"unknown setting(s) {sorted(unknown)}; allowed: {sorted(names)}", key=where)
+        raise InputError(f"unknown setting {unknown[0]!r}; allowed: {', '.join(sorted(names))}",
+                         key=f"{where}.{unknown[0]}" if where else unknown[0])
+    values = {k: v for k, v in values.items() if k != "type"}
     try:
         return cls(**values)
     except (TypeError, ValueError) as exc:

@@ -1,1 +1,2 @@
-"""controller blocks."""
+"""Controller blocks: `open-loop`, `pi`, `ts-mpc` and `ltv-mpc` (registered by importing their modules)."""
+from testbench.controller import openloop, pi  # noqa: F401

@@ -1,1 +1,2 @@
-"""reference blocks."""
+"""Reference sources: manoeuvres built from time signals (`signals`) and planners."""
+from testbench.reference import signals  # noqa: F401

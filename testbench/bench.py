@@ -1,0 +1,101 @@
+"""`testbench bench`: the performance figures of CONTRACTS.md, measured on this machine.
+
+A benchmark, not a test: machines are shared and noisy, so every figure is a median (and p99) over many samples.
+A figure that cannot be measured (e.g. its scenario does not exist yet) is reported as null with the reason.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+PAPER_RACING = Path("scenarios/paper_racing.yaml")
+
+
+def _closed_loop() -> Any:
+    from testbench.runner import run_scenario
+
+    if not PAPER_RACING.exists():
+        raise FileNotFoundError(f"{PAPER_RACING} does not exist")
+    return run_scenario(PAPER_RACING)
+
+
+def _stats(values_s: np.ndarray, scale: float) -> dict[str, float]:
+    values = values_s[np.isfinite(values_s)] * scale
+    return {"median": float(np.median(values)), "p99": float(np.percentile(values, 99)), "samples": int(values.size)}
+
+
+def fmu_step_us(steps: int = 20000) -> dict[str, float]:
+    """Median round trip of set inputs + doStep + get outputs on the BARC FMU, in microseconds."""
+    from testbench.plant.fmu import FMUPlant, default_fmu_path
+
+    with FMUPlant(default_fmu_path()) as plant:
+        u = np.array([0.05, 1.0])
+        samples = np.empty(steps)
+        perf = time.perf_counter
+        for k in range(steps):
+            if k % 600 == 0:
+                plant.reset()
+            t0 = perf()
+            plant.do_step(k * 1 / 30, 1 / 30, u)
+            plant.outputs()
+            samples[k] = perf() - t0
+    return _stats(samples, 1e6)
+
+
+def _timed_command(args: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "testbench", *args], check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def identify_s() -> float:
+    """Wall time of `testbench identify` (into a temporary file, the shipped model is left alone)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        return _timed_command(["identify", "--out", str(Path(tmp) / "model.json")])
+
+
+def suite_s() -> float:
+    """Wall time of `testbench run scenarios/` (into a temporary folder)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "testbench", "run", "scenarios", "--out", tmp, "--overwrite"],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return time.perf_counter() - start
+
+
+def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:
+    """Measure the named figures (all by default); returns {figure: value or {"error": reason}}."""
+    cache: dict[str, Any] = {}
+
+    def loop() -> Any:
+        if "result" not in cache:
+            cache["result"] = _closed_loop()
+        return cache["result"]
+
+    figures: dict[str, Callable[[], Any]] = {
+        "mpc_step_ms": lambda: _stats(loop().trace["ctrl_time_s"], 1e3),
+        "mhe_step_ms": lambda: _stats(loop().trace["est_time_s"], 1e3),
+        "fmu_step_us": fmu_step_us,
+        "closed_loop_realtime_factor": lambda: loop().metrics["realtime_factor"],
+        "identify_s": identify_s,
+        "suite_s": suite_s,
+    }
+    wanted = list(names) if names else list(figures)
+    unknown = [n for n in wanted if n not in figures]
+    if unknown:
+        from testbench.errors import InputError
+
+        raise InputError(f"unknown figure(s) {', '.join(unknown)}; known: {', '.join(figures)}")
+    out: dict[str, Any] = {}
+    for name in wanted:
+        try:
+            out[name] = figures[name]()
+        except Exception as exc:  # a figure that cannot be measured is reported, the others still are
+            out[name] = {"error": f"{type(exc).__name__}: {exc}"}
+    return out

@@ -1,0 +1,124 @@
+"""The `testbench` command line (CONTRACTS.md): run, validate, fmu build|check, identify, bench."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from testbench.errors import InputError
+
+DEFAULT_SCENARIOS = Path("scenarios")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from testbench.runner import load_suite, prepare_out_dir, run_suite
+
+    scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS])
+    out = prepare_out_dir(args.out, args.overwrite)
+    results = run_suite(scenarios, out)
+    counts = {s: sum(r.status == s for r in results) for s in ("passed", "failed", "error")}
+    print(f"{counts['passed']} passed, {counts['failed']} failed, {counts['error']} error; report: {out / 'index.html'}")
+    return 0 if counts["passed"] == len(results) else 1
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from testbench.runner import collect, validate
+    from testbench.scenario import schema
+
+    if args.schema:
+        print(json.dumps(schema(), indent=2))
+        return 0
+    if not args.paths:
+        raise InputError("give scenario files or folders to validate (or --schema)")
+    errors = 0
+    for file in collect(args.paths):
+        try:
+            validate(file)
+            print(f"{file}: ok")
+        except InputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            errors += 1
+    return 2 if errors else 0
+
+
+def _fmu_build(args: argparse.Namespace) -> int:
+    from testbench.plant.fmu import build_fmu
+
+    print(build_fmu(out=Path(args.out) if args.out else None))
+    return 0
+
+
+def _fmu_check(args: argparse.Namespace) -> int:
+    from testbench.plant.fmu import check_fmu
+
+    problems = check_fmu(Path(args.file))
+    for p in problems:
+        print(f"{args.file}: {p}")
+    if not problems:
+        print(f"{args.file}: ok")
+    return 1 if problems else 0
+
+
+def _identify(args: argparse.Namespace) -> int:
+    from testbench.model.identify import main_identify
+
+    return main_identify(Path(args.out) if args.out else None, Path(args.settings) if args.settings else None)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from testbench.bench import run_bench
+
+    figures = run_bench(args.figures or None)
+    text = json.dumps(figures, indent=2)
+    print(text)
+    if args.out:
+        from testbench.atomic import write_text
+
+        write_text(Path(args.out), text + "\n")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="testbench", description="Co-simulation test bench for vehicle controllers "
+                                "and estimators.")
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run scenario files or folders and write results and the HTML report")
+    run.add_argument("paths", nargs="*", help="scenario files or folders (default: scenarios/)")
+    run.add_argument("--out", help="output folder (default: a new reports/<timestamp>/, reports/latest links it)")
+    run.add_argument("--overwrite", action="store_true", help="replace results already in --out")
+    run.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    run.set_defaults(func=_run)
+    val = sub.add_parser("validate", help="check scenario files without running them")
+    val.add_argument("paths", nargs="*")
+    val.add_argument("--schema", action="store_true", help="print the scenario JSON Schema (for editors)")
+    val.set_defaults(func=_validate)
+    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
+    build = fmu.add_parser("build", help="build the BARC plant FMU from fmus/barc (default fmus/BARC.fmu)")
+    build.add_argument("--out")
+    build.set_defaults(func=_fmu_build)
+    check = fmu.add_parser("check", help="validate an FMU for use as a plant")
+    check.add_argument("file")
+    check.set_defaults(func=_fmu_check)
+    ident = sub.add_parser("identify", help="generate identification data on the plant FMU and learn the TS model")
+    ident.add_argument("--out", help="model file (default models/barc_ts.json)")
+    ident.add_argument("--settings", help="identification settings YAML (default models/identify.yaml)")
+    ident.set_defaults(func=_identify)
+    bench = sub.add_parser("bench", help="measure the performance figures and print them as JSON")
+    bench.add_argument("figures", nargs="*", help="only these figures (default all)")
+    bench.add_argument("--out", help="also write the JSON to this file")
+    bench.set_defaults(func=_bench)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

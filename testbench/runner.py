@@ -1,0 +1,243 @@
+"""Running scenarios: build the loop, simulate, compute metrics, check criteria, write the result files."""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import shutil
+import sys
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from testbench.atomic import write_json, write_text
+from testbench.blocks import BlockContext, resolve
+from testbench.errors import InputError
+from testbench.metrics import check_criteria, compute_metrics
+from testbench.reference.signals import SignalReference
+from testbench.scenario import Scenario, load_scenario
+from testbench.simulator import Loop, RunAborted, simulate
+from testbench.trace import Trace
+
+RESULT_FILES = ("summary.json", "junit.xml", "index.html")
+
+
+@dataclass
+class RunResult:
+    """The outcome of one scenario: status, metrics, criteria checks and the trace (CONTRACTS.md)."""
+
+    scenario: str
+    status: str
+    error: str | None = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    checks: list[dict[str, Any]] = field(default_factory=list)
+    trace: Trace | None = field(default=None, repr=False)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "passed"
+
+    def to_json(self) -> dict[str, Any]:
+        """The content of metrics.json."""
+        return {"scenario": self.scenario, "status": self.status, "error": self.error, "metrics": self.metrics,
+                "checks": self.checks, **self.meta}
+
+
+def _block(sc: Scenario, kind: str, spec: Mapping[str, Any], context: BlockContext) -> Any:
+    try:
+        return resolve(kind, str(spec["type"]), where=f"{kind}.type")(spec, context)
+    except InputError as exc:
+        raise sc.error(exc.message, exc.key or kind) from None
+
+
+def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
+    """The plant and blocks of a scenario; input errors name the scenario file, key and line."""
+    from testbench.plant.fmu import FMUPlant, default_fmu_path
+
+    context = BlockContext(step=sc.step, base_dir=Path(sc.source).parent if sc.source != "<mapping>" else Path.cwd(),
+                           model_path=sc.model, seed=sc.seed, duration=sc.duration)
+    reference = _block(sc, "reference", sc.reference, context)
+    estimator = _block(sc, "estimator", sc.estimator, context)
+    controller = _block(sc, "controller", sc.controller, context)
+    open_loop = sc.controller["type"] == "open-loop"
+    if isinstance(reference, SignalReference) and (reference.names == ("delta", "a")) != open_loop:
+        want = "delta and a (the plant inputs)" if open_loop else "vx and omega (references)"
+        raise sc.error(f"with controller {sc.controller['type']!r} the reference channels must be {want}",
+                       "reference")
+    fmu = sc.fmu or default_fmu_path()
+    try:
+        plant = FMUPlant(fmu, mapping=sc.mapping, parameters=sc.parameters, initial=sc.initial)
+    except InputError as exc:
+        key = "plant.fmu" if sc.fmu else "plant"
+        raise sc.error(str(exc), key) from None
+    return Loop(plant=plant, reference=reference, estimator=estimator, controller=controller,
+                noise_std=sc.noise_std), context
+
+
+def validate(source: str | Path | Mapping[str, Any]) -> Scenario:
+    """Load a scenario and build its blocks and plant without running it (raises InputError)."""
+    sc = load_scenario(source)
+    loop, _ = build_loop(sc)
+    _close(loop)
+    return sc
+
+
+def _close(loop: Loop) -> None:
+    close = getattr(loop.plant, "close", None)
+    if close is not None:
+        close()
+
+
+def _meta(sc: Scenario) -> dict[str, Any]:
+    return {"description": sc.description, "tags": list(sc.tags),
+            "plant": (sc.fmu.name if sc.fmu else "BARC.fmu"), "reference": str(sc.reference.get("type")),
+            "estimator": str(sc.estimator.get("type")), "controller": str(sc.controller.get("type")),
+            "duration": sc.duration, "step": sc.step, "seed": sc.seed, "criteria": sc.criteria}
+
+
+def execute(sc: Scenario, progress: Callable[[int], None] | None = None) -> RunResult:
+    """Run a loaded scenario. Never raises for a failure during the run: the result says `error`."""
+    loop, _ = build_loop(sc)
+    start = time.perf_counter()
+    error = None
+    try:
+        trace = simulate(loop, sc.steps, sc.step, np.random.default_rng([sc.seed, 0]), seed=sc.seed,
+                         time_limit=sc.time_limit, progress=progress)
+    except RunAborted as exc:
+        trace, error = exc.trace, str(exc)
+    finally:
+        _close(loop)
+    wall = time.perf_counter() - start
+    metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, wall_time_s=wall, step=sc.step)
+    checks = check_criteria(metrics, sc.criteria)
+    status = "error" if error else ("passed" if all(c["passed"] for c in checks) else "failed")
+    return RunResult(sc.name, status, error, metrics, checks, trace, _meta(sc))
+
+
+def write_result(result: RunResult, out_dir: Path) -> None:
+    """Write `<out>/<scenario>/trace.csv` and `metrics.json`, each atomically."""
+    folder = out_dir / result.scenario
+    folder.mkdir(parents=True, exist_ok=True)
+    if result.trace is not None:
+        result.trace.to_csv(folder / "trace.csv")
+    write_json(folder / "metrics.json", result.to_json())
+
+
+def run_scenario(source: str | Path | Mapping[str, Any], out_dir: str | Path | None = None) -> RunResult:
+    """Python API: run one scenario (file or mapping); with `out_dir`, write its result files there."""
+    result = execute(load_scenario(source))
+    if out_dir is not None:
+        write_result(result, Path(out_dir))
+    return result
+
+
+def collect(paths: Sequence[str | Path]) -> list[Path]:
+    """Scenario files from files and folders (every *.yaml below a folder, sorted; `abstract: true` skipped later)."""
+    files: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files.extend(sorted(p.rglob("*.yaml")))
+        elif p.is_file():
+            files.append(p)
+        else:
+            raise InputError("no such file or folder", file=str(p))
+    return files
+
+
+def load_suite(paths: Sequence[str | Path]) -> list[Scenario]:
+    """Load and validate every scenario before running any (bad input stops the suite with exit 2)."""
+    scenarios = []
+    explicit = {Path(p).resolve() for p in paths if Path(p).is_file()}
+    for file in collect(paths):
+        sc = validate(file)
+        if sc.abstract and file.resolve() not in explicit:
+            continue
+        scenarios.append(sc)
+    seen: dict[str, str] = {}
+    for sc in scenarios:
+        if sc.name in seen:
+            raise sc.error(f"scenario name {sc.name!r} is also used by {seen[sc.name]}", "name")
+        seen[sc.name] = sc.source
+    if not scenarios:
+        raise InputError(f"no scenarios found in {', '.join(map(str, paths))}")
+    return scenarios
+
+
+def prepare_out_dir(out: str | Path | None, overwrite: bool, reports: Path = Path("reports")) -> Path:
+    """The output folder: a new `reports/<timestamp>/` (and `reports/latest`), or `out` if it holds no results."""
+    if out is None:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        folder = reports / stamp
+        n = 1
+        while folder.exists():
+            n += 1
+            folder = reports / f"{stamp}-{n}"
+        folder.mkdir(parents=True)
+        link = reports / "latest"
+        tmp = reports / f".latest.{os.getpid()}"
+        if tmp.is_symlink() or tmp.exists():
+            tmp.unlink()
+        tmp.symlink_to(folder.name)
+        os.replace(tmp, link)
+        return folder
+    folder = Path(out)
+    old = [folder / f for f in RESULT_FILES if (folder / f).exists()]
+    old += [p.parent for p in folder.glob("*/metrics.json")]
+    if old and not overwrite:
+        raise InputError("already holds results (use --overwrite to replace them, or choose another --out)",
+                         file=str(folder))
+    for p in old:
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def write_junit(results: Iterable[RunResult], path: Path) -> None:
+    """JUnit XML: one testcase per scenario; failed checks are failures, run errors are errors."""
+    results = list(results)
+    suite = ET.Element("testsuite", name="testbench", tests=str(len(results)),
+                       failures=str(sum(r.status == "failed" for r in results)),
+                       errors=str(sum(r.status == "error" for r in results)),
+                       time=f"{sum(r.metrics.get('wall_time_s', 0.0) or 0.0 for r in results):.3f}")
+    for r in results:
+        case = ET.SubElement(suite, "testcase", classname="testbench.scenario", name=r.scenario,
+                             time=f"{r.metrics.get('wall_time_s', 0.0) or 0.0:.3f}")
+        failed = [c for c in r.checks if not c["passed"]]
+        if r.status == "error":
+            ET.SubElement(case, "error", message=r.error or "error").text = r.error
+        elif failed:
+            text = "; ".join(f"{c['metric']} = {c['value']} (limit {c['op']} {c['limit']})" for c in failed)
+            ET.SubElement(case, "failure", message=text).text = text
+    write_text(path, ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n")
+
+
+def write_suite_files(results: Sequence[RunResult], out_dir: Path) -> None:
+    write_json(out_dir / "summary.json", [r.to_json() for r in results])
+    write_junit(results, out_dir / "junit.xml")
+
+
+def run_suite(scenarios: Sequence[Scenario], out_dir: Path, log=sys.stderr) -> list[RunResult]:
+    """Run scenarios one after the other, writing each result as it finishes; then the report."""
+    from testbench.report.suite import write_report
+
+    results: list[RunResult] = []
+    total = len(scenarios)
+    for i, sc in enumerate(scenarios, 1):
+        print(f"[{i}/{total}] {sc.name} ...", end="", file=log, flush=True)
+        try:
+            result = execute(sc)
+        except InputError:
+            raise
+        except Exception as exc:  # a block that crashed while being built: this scenario only
+            result = RunResult(sc.name, "error", f"{type(exc).__name__}: {exc}", meta=_meta(sc))
+        write_result(result, out_dir)
+        results.append(result)
+        write_suite_files(results, out_dir)
+        wall = result.metrics.get("wall_time_s", float("nan"))
+        print(f" {result.status} ({wall:.2f} s)" + (f": {result.error}" if result.error else ""), file=log, flush=True)
+    write_report(out_dir)
+    return results

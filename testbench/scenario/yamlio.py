@@ -1,0 +1,70 @@
+"""Safe YAML loading that remembers where every key came from (file and line), for error messages."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from testbench.errors import InputError
+
+KeyPath = tuple[Any, ...]
+Origins = dict[KeyPath, tuple[str, int]]
+"""For each key path in the loaded data, the (file, 1-based line) it was written at."""
+
+
+def format_path(path: KeyPath) -> str:
+    """('plant', 'parameters', 'm') -> 'plant.parameters.m'; list indices as [i]."""
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def load_yaml(path: Path) -> tuple[Any, Origins]:
+    """Load one YAML document with the safe loader; returns the data and the origin of every key path."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("file not found", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read file: {exc}", file=str(path)) from None
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        if node is None:
+            return {}, {}
+        data = yaml.SafeLoader(text).construct_document(node)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark else None
+        raise InputError(f"YAML syntax error: {exc.problem or exc.context}", file=str(path), line=line) from None
+    except yaml.YAMLError as exc:
+        raise InputError(f"YAML error: {exc}", file=str(path)) from None
+    origins: Origins = {(): (str(path), node.start_mark.line + 1)}
+    _walk(node, (), str(path), origins)
+    return data, origins
+
+
+def _walk(node: yaml.Node, path: KeyPath, file: str, origins: Origins) -> None:
+    if isinstance(node, yaml.MappingNode):
+        seen: set[Any] = set()
+        for key_node, value_node in node.value:
+            key = key_node.value
+            if key in seen:
+                raise InputError("duplicate key", file=file, key=format_path(path + (key,)),
+                                 line=key_node.start_mark.line + 1)
+            seen.add(key)
+            origins[path + (key,)] = (file, key_node.start_mark.line + 1)
+            _walk(value_node, path + (key,), file, origins)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            origins[path + (i,)] = (file, item.start_mark.line + 1)
+            _walk(item, path + (i,), file, origins)
+
+
+def locate(origins: Origins, path: KeyPath) -> tuple[str | None, int | None]:
+    """File and line of the deepest known prefix of `path` (a missing key points at its parent)."""
+    for n in range(len(path), -1, -1):
+        if path[:n] in origins:
+            return origins[path[:n]]
+    return None, None

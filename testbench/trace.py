@@ -1,0 +1,69 @@
+"""The trace of a run: labelled columns, one row per communication step (CONTRACTS.md `trace.csv`)."""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+
+from testbench.atomic import write_text
+
+COLUMNS = (
+    "time", "vx", "vy", "omega", "X", "Y", "psi",
+    "vx_meas", "omega_meas", "vx_hat", "vy_hat", "omega_hat",
+    "vx_ref", "omega_ref", "delta", "a", "ctrl_time_s", "est_time_s",
+)
+"""The columns every trace has (NaN where a quantity does not apply); blocks' `info` keys follow them."""
+
+
+class Trace:
+    """Columns of equal length by name; `trace["vx"]` is a numpy array, `trace.time` the step times."""
+
+    def __init__(self, columns: Mapping[str, np.ndarray]):
+        self._cols = {k: np.asarray(v, dtype=float) for k, v in columns.items()}
+        lengths = {len(v) for v in self._cols.values()}
+        if len(lengths) > 1:
+            raise ValueError(f"trace columns differ in length: {sorted(lengths)}")
+
+    @classmethod
+    def empty(cls, names: Iterable[str], rows: int) -> "Trace":
+        return cls({k: np.full(rows, np.nan) for k in names})
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._cols[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._cols
+
+    def __len__(self) -> int:
+        return len(next(iter(self._cols.values()))) if self._cols else 0
+
+    @property
+    def columns(self) -> list[str]:
+        return list(self._cols)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self._cols["time"]
+
+    def head(self, rows: int) -> "Trace":
+        """The first `rows` rows (a run that stopped early keeps what it computed)."""
+        return Trace({k: v[:rows] for k, v in self._cols.items()})
+
+    def to_csv(self, path: Path) -> None:
+        """Write atomically: header row, then one row per step (repr-exact floats, 'nan' where not applicable)."""
+        buf = io.StringIO()
+        buf.write(",".join(self._cols) + "\n")
+        if len(self):
+            np.savetxt(buf, np.column_stack(list(self._cols.values())), delimiter=",", fmt="%.17g")
+        write_text(path, buf.getvalue())
+
+    @classmethod
+    def from_csv(cls, path: Path) -> "Trace":
+        with open(path) as fh:
+            names = fh.readline().strip().split(",")
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        if data.size == 0:
+            data = np.empty((0, len(names)))
+        return cls({name: data[:, i] for i, name in enumerate(names)})

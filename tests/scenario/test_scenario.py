@@ -1,0 +1,122 @@
+"""Scenario loading: schema, defaults, extends, noise, and errors that name file, key and line."""
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
+from testbench.errors import InputError
+from testbench.scenario import load_scenario
+
+
+def write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def test_defaults_and_values(tmp_path):
+    sc = load_scenario(write(tmp_path, "s.yaml", """\
+        duration: 2.0
+        plant:
+          initial: {vx: 1.5}
+          parameters: {mu: 0.12}
+        """))
+    assert sc.name == "s" and sc.step == STEP and sc.seed == 0 and sc.steps == 60
+    assert sc.initial == {"vx": 1.5} and sc.parameters == {"mu": 0.12}
+    assert sc.noise_std == pytest.approx({k: v**0.5 for k, v in PAPER_NOISE_VARIANCE.items()})
+    assert sc.controller["type"] == "open-loop" and sc.estimator["type"] == "measured"
+
+
+@pytest.mark.parametrize("noise, expected", [
+    ("none", {"vx": 0.0, "omega": 0.0}),
+    ({"preset": "paper", "scale": 100}, {"vx": 1e-2, "omega": 2e-3}),
+    ({"vx": {"std": 0.01}}, {"vx": 0.01, "omega": 2e-4}),
+    ({"preset": "none", "omega": {"variance": 1e-4}}, {"vx": 0.0, "omega": 1e-2}),
+])
+def test_noise_forms(noise, expected):
+    sc = load_scenario({"duration": 1.0, "noise": noise})
+    assert sc.noise_std == pytest.approx(expected)
+
+
+def test_extends_merges_and_keeps_lines(tmp_path):
+    write(tmp_path, "base.yaml", """\
+        abstract: true
+        duration: 4.0
+        plant:
+          initial: {vx: 1.0}
+          parameters: {mu: 0.1, m: 2.0}
+        controller: {type: pi, kp_speed: 3.0}
+        """)
+    child = write(tmp_path, "child.yaml", """\
+        extends: base.yaml
+        plant:
+          parameters: {m: 2.5}
+        controller: {kp_yaw: 0.1}
+        criteria:
+          bogus_metric: {max: 1}
+        """)
+    with pytest.raises(InputError) as err:
+        load_scenario(child)
+    assert err.value.file == str(child) and err.value.line == 6 and err.value.key == "criteria.bogus_metric"
+    child.write_text(child.read_text().replace("bogus_metric", "rmse_vx"))
+    sc = load_scenario(child)
+    assert sc.parameters == {"mu": 0.1, "m": 2.5} and sc.initial == {"vx": 1.0}
+    assert sc.controller == {"type": "pi", "kp_speed": 3.0, "kp_yaw": 0.1}
+    assert not sc.abstract  # abstract is not inherited
+    # an error in a key inherited from the base file points into the base file
+    assert sc.error("x", "plant.parameters.mu").file.endswith("base.yaml")
+    assert sc.error("x", "plant.parameters.mu").line == 5
+
+
+def test_extends_cycle_and_missing(tmp_path):
+    write(tmp_path, "a.yaml", "extends: b.yaml\nduration: 1\n")
+    write(tmp_path, "b.yaml", "extends: a.yaml\nduration: 1\n")
+    with pytest.raises(InputError, match="cycle"):
+        load_scenario(tmp_path / "a.yaml")
+    with pytest.raises(InputError, match="not found") as err:
+        load_scenario(write(tmp_path, "c.yaml", "duration: 1\nextends: nope.yaml\n"))
+    assert err.value.line == 2
+
+
+@pytest.mark.parametrize("text, key, line, message", [
+    ("duration: 1\nstep: 0.03\n", "duration", 1, "whole number of steps"),
+    ("duration: -1\n", "duration", 1, "greater than 0"),
+    ("duration: 1\nplant:\n  fmu: x.fmu\n  paramters: {m: 1}\n", "plant", 2, "unknown key(s) 'paramters'"),
+    ("duration: 1\nseed: one\n", "seed", 2, "not of type 'integer'"),
+    ("duration: 1\nnoise: loud\n", "noise", 2, "not one of the allowed"),
+    ("duration: 1\nduration: 2\n", "duration", 2, "duplicate key"),
+    ("duration: [1\n", None, 2, "YAML syntax error"),
+    ("- 1\n- 2\n", None, 1, "must be a mapping"),
+    ("duration: 1\ncriteria:\n  rmse_vx: {below: 1}\n", "criteria.rmse_vx", 3, "unknown key(s) 'below'"),
+    ("duration: 1\nname: 'bad name/../x'\n", "name", 2, "does not match"),
+])
+def test_errors_name_key_and_line(tmp_path, text, key, line, message):
+    path = write(tmp_path, "bad.yaml", text)
+    with pytest.raises(InputError) as err:
+        load_scenario(path)
+    assert err.value.file == str(path)
+    assert err.value.key == key and err.value.line == line
+    assert message in err.value.message
+    assert str(path) in str(err.value) and (f":{line}" in str(err.value))
+
+
+def test_missing_file():
+    with pytest.raises(InputError, match="file not found"):
+        load_scenario("does/not/exist.yaml")
+
+
+def test_yaml_is_loaded_safely(tmp_path):
+    path = write(tmp_path, "evil.yaml", "duration: !!python/object/apply:os.system ['echo hacked']\n")
+    with pytest.raises(InputError, match="YAML"):
+        load_scenario(path)
+
+
+def test_shipped_schema_is_valid_json_schema():
+    import jsonschema
+
+    from testbench.scenario import schema
+
+    jsonschema.Draft202012Validator.check_schema(schema())
