@@ -10,11 +10,11 @@ plant:
 reference:
   type: signals
   delta: {type: step, initial: 0.0, final: 0.1, time: 1.0, rise_time: 0.1}
-  a: 1.1
+  a: 0.981   # balances the rolling resistance mu*g
 controller: {type: open-loop}
 criteria:
   input_violations: {max: 0}
   rate_violations: {max: 0}
-  max_abs_omega: {min: 0.3, max: 0.5}
+  max_abs_omega: {min: 0.36, max: 0.44}   # neutral steer: v * delta / (lf + lr) = 0.4 rad/s
   max_abs_vy: {max: 0.12}
   min_vx: {min: 0.5}

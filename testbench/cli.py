@@ -44,9 +44,13 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _fmu_build(args: argparse.Namespace) -> int:
-    from testbench.plant.fmu import build_fmu
+    from testbench.plant.fmu import FMUBuildError, build_fmu
 
-    print(build_fmu(out=Path(args.out) if args.out else None))
+    try:
+        print(build_fmu(out=Path(args.out) if args.out else None))
+    except FMUBuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 

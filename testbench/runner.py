@@ -75,7 +75,7 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
         key = "plant.fmu" if sc.fmu else "plant"
         raise sc.error(str(exc), key) from None
     return Loop(plant=plant, reference=reference, estimator=estimator, controller=controller,
-                noise_std=sc.noise_std), context
+                noise_std=sc.noise_std, open_loop=open_loop), context
 
 
 def validate(source: str | Path | Mapping[str, Any]) -> Scenario:

@@ -42,6 +42,8 @@ class Loop:
     estimator: Any
     controller: Any
     noise_std: Mapping[str, float]
+    open_loop: bool = False
+    """The reference rows are the plant inputs (delta, a): vx_ref and omega_ref are then NaN in the trace."""
 
 
 class RunAborted(SimulationError):
@@ -84,8 +86,8 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             t2 = perf()
             u = np.asarray(ctrl.make_step(x_hat, ref), dtype=float)
             t3 = perf()
-            cols[k] = (t, *truth, y[0], y[1], x_hat[0], x_hat[1], x_hat[2], ref[0, 0], ref[0, 1], u[0], u[1],
-                       t3 - t2, t1 - t0)
+            r0 = (np.nan, np.nan) if loop.open_loop else (ref[0, 0], ref[0, 1])
+            cols[k] = (t, *truth, y[0], y[1], x_hat[0], x_hat[1], x_hat[2], *r0, u[0], u[1], t3 - t2, t1 - t0)
             for block in (est, ctrl, ref_src):
                 for key, value in block.info.items():
                     if key not in info_cols:

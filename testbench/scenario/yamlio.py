@@ -1,12 +1,23 @@
 """Safe YAML loading that remembers where every key came from (file and line), for error messages."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from testbench.errors import InputError
+
+class Loader(yaml.SafeLoader):
+    """The safe loader, reading `1e-6` as a number as YAML 1.2 does (PyYAML's YAML 1.1 reads it as a string)."""
+
+
+Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 KeyPath = tuple[Any, ...]
 Origins = dict[KeyPath, tuple[str, int]]
@@ -30,10 +41,10 @@ def load_yaml(path: Path) -> tuple[Any, Origins]:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read file: {exc}", file=str(path)) from None
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=Loader)
         if node is None:
             return {}, {}
-        data = yaml.SafeLoader(text).construct_document(node)
+        data = Loader(text).construct_document(node)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark else None

@@ -120,3 +120,8 @@ def test_shipped_schema_is_valid_json_schema():
     from testbench.scenario import schema
 
     jsonschema.Draft202012Validator.check_schema(schema())
+
+
+def test_exponent_numbers_without_a_dot_are_numbers(tmp_path):
+    sc = load_scenario(write(tmp_path, "e.yaml", "duration: 1\ncriteria:\n  rmse_vx: {max: 1e-3}\n"))
+    assert sc.criteria["rmse_vx"]["max"] == 1e-3

@@ -1,0 +1,191 @@
+"""The BARC FMU through `FMUPlant` against the Python reference, an adaptive ODE solver and the equations."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from testbench.envelope import STEP, U_MAX, U_MIN
+from testbench.errors import InputError, SimulationError
+from testbench.plant.barc import STATE, BarcParameters, BarcPlant, derivatives
+from testbench.plant.fmu import FMUPlant
+
+P = BarcParameters()
+
+
+def _inputs(fmu: Path, seed: int, seconds: float, h: float = STEP) -> list[np.ndarray]:
+    """Random piecewise-constant inputs inside U_MIN/U_MAX (held 3..30 steps); a steers vx into [0.6, 2.4]
+    (fed back from a plant run alongside: the inputs are only a stimulus, the tests compare other runs)."""
+    rng, out = np.random.default_rng(seed), []
+    with FMUPlant(fmu) as plant:
+        while len(out) * h < seconds:
+            vx = plant.outputs()["vx"]
+            lo, hi = (1.5, U_MAX[1]) if vx < 0.6 else (U_MIN[1], 0.5) if vx > 2.4 else (0.0, 2.0)
+            u = np.array([rng.uniform(U_MIN[0], U_MAX[0]), rng.uniform(lo, hi)])
+            for _ in range(int(rng.integers(3, 31))):
+                plant.do_step(len(out) * h, h, u)
+                out.append(u)
+    return out
+
+
+def _run(plant, inputs: list[np.ndarray], h: float = STEP) -> np.ndarray:
+    """Outputs after each step, (len(inputs), 6) in the order of STATE."""
+    rows = []
+    for k, u in enumerate(inputs):
+        plant.do_step(k * h, h, u)
+        out = plant.outputs()
+        rows.append([out[s] for s in STATE])
+    return np.array(rows)
+
+
+@pytest.fixture
+def plant(barc_fmu):
+    with FMUPlant(barc_fmu) as p:
+        yield p
+
+
+def test_matches_python_reference_under_random_inputs(barc_fmu, plant) -> None:
+    inputs = _inputs(barc_fmu, seed=7, seconds=12.0)
+    fmu, ref = _run(plant, inputs), _run(BarcPlant(), inputs)
+    assert np.ptp(fmu[:, 0]) > 1.0 and np.max(np.abs(fmu[:, 2])) > 0.5  # it accelerated, braked and turned
+    np.testing.assert_allclose(fmu, ref, rtol=0, atol=1e-8)
+
+
+def test_matches_solve_ivp(barc_fmu, plant) -> None:
+    inputs = _inputs(barc_fmu, seed=3, seconds=10.0)
+    fmu = _run(plant, inputs)
+    ends = [k for k in range(len(inputs)) if k + 1 == len(inputs) or inputs[k + 1] is not inputs[k]]
+    x, start, worst = np.array([1.0, 0, 0, 0, 0, 0]), 0, 0.0
+    for end in ends:  # one solve per constant-input segment
+        u = inputs[end]
+        x = solve_ivp(lambda _t, s, u=u: derivatives(s, u, P), (start * STEP, (end + 1) * STEP), x, method="DOP853",
+                      rtol=1e-10, atol=1e-12).y[:, -1]
+        worst, start = max(worst, np.max(np.abs(fmu[end] - x))), end + 1
+    assert len(ends) > 10 and worst < 1e-6
+
+
+def test_friction_changes_vx_by_minus_dmu_g_t(barc_fmu) -> None:
+    """Straight line (delta = 0, vy0 = omega0 = 0): vx(t) = vx0 + (a - mu g) t, so dvx = -dmu g t."""
+    t = 60 * STEP
+    inputs = [np.array([0.0, 1.5])] * 60
+    with FMUPlant(barc_fmu, parameters={"mu": 0.2}, initial={"vx": 2.0}) as p:
+        vx = _run(p, inputs)[-1, 0]
+    assert vx == pytest.approx(2.0 + (1.5 - 0.2 * P.g) * t, abs=1e-12)
+    assert vx - (2.0 + (1.5 - P.mu * P.g) * t) == pytest.approx(-(0.2 - P.mu) * P.g * t, abs=1e-12)
+
+
+def test_initial_pose_shifts_and_rotates_the_path(barc_fmu) -> None:
+    inputs = _inputs(barc_fmu, seed=5, seconds=3.0)
+    with FMUPlant(barc_fmu) as p:
+        base = _run(p, inputs)
+    with FMUPlant(barc_fmu, initial={"vx": 1.0, "X": 1.0, "Y": -2.0, "psi": math.pi / 2}) as p:
+        moved = _run(p, inputs)
+    np.testing.assert_allclose(moved[:, :3], base[:, :3], atol=1e-12)  # the body-frame motion is the same
+    np.testing.assert_allclose(moved[:, 3], 1.0 - base[:, 4], atol=1e-9)  # X' = X0 - Y (rotated by 90 deg)
+    np.testing.assert_allclose(moved[:, 4], -2.0 + base[:, 3], atol=1e-9)  # Y' = Y0 + X
+    np.testing.assert_allclose(moved[:, 5], base[:, 5] + math.pi / 2, atol=1e-12)
+
+
+def test_mass_parameter_matches_python_reference(barc_fmu) -> None:
+    inputs = _inputs(barc_fmu, seed=11, seconds=4.0)
+    with FMUPlant(barc_fmu, parameters={"m": 3.0, "d": 11.76}) as p:
+        heavy = _run(p, inputs)
+    ref = _run(BarcPlant(params=P.with_values({"m": 3.0, "d": 11.76})), inputs)
+    np.testing.assert_allclose(heavy, ref, atol=1e-10)
+    assert np.max(np.abs(heavy - _run(BarcPlant(), inputs))) > 1e-3  # the parameters were applied
+
+
+def test_two_instances_do_not_interfere(barc_fmu) -> None:
+    a_in, b_in = _inputs(barc_fmu, seed=1, seconds=2.0), _inputs(barc_fmu, seed=2, seconds=2.0)
+    n = min(len(a_in), len(b_in))
+    with FMUPlant(barc_fmu) as a, FMUPlant(barc_fmu, initial={"vx": 2.0}) as b:
+        rows_a, rows_b = [], []
+        for k in range(n):  # interleaved
+            a.do_step(k * STEP, STEP, a_in[k])
+            b.do_step(k * STEP, STEP, b_in[k])
+            rows_a.append([a.outputs()[s] for s in STATE])
+            rows_b.append([b.outputs()[s] for s in STATE])
+    np.testing.assert_allclose(rows_a, _run(BarcPlant(), a_in[:n]), atol=1e-12)
+    np.testing.assert_allclose(rows_b, _run(BarcPlant(initial={"vx": 2.0}), b_in[:n]), atol=1e-12)
+
+
+def test_reset_returns_to_the_initial_state(barc_fmu) -> None:
+    inputs = _inputs(barc_fmu, seed=4, seconds=2.0)
+    with FMUPlant(barc_fmu, initial={"vx": 1.5, "Y": 0.5}) as p:
+        first = _run(p, inputs)
+        p.reset()
+        assert p.outputs() == {"vx": 1.5, "vy": 0.0, "omega": 0.0, "X": 0.0, "Y": 0.5, "psi": 0.0}
+        np.testing.assert_array_equal(_run(p, inputs), first)
+        p.reset({"vx": 2.0})
+        assert p.outputs()["vx"] == 2.0 and p.outputs()["Y"] == 0.0  # a new initial replaces the old one
+
+
+def test_state_round_trip_reproduces_the_trajectory(barc_fmu, plant) -> None:
+    inputs = _inputs(barc_fmu, seed=9, seconds=3.0)
+    _run(plant, inputs[:30])
+    saved, at_save = plant.get_state(), plant.outputs()
+    later = _run(plant, inputs[30:])
+    plant.set_state(saved)
+    assert plant.outputs() == at_save
+    np.testing.assert_array_equal(_run(plant, inputs[30:]), later)
+
+
+@pytest.mark.parametrize("h", [STEP, 0.01, 0.1])
+def test_communication_steps(barc_fmu, h: float) -> None:
+    """Any step size: the FMU equals the reference at that step, and all step sizes reach the same state."""
+    n = round(3.0 / h)
+    inputs = [np.array([0.15, 1.2])] * n
+    with FMUPlant(barc_fmu) as p:
+        fmu = _run(p, inputs, h)
+    np.testing.assert_allclose(fmu, _run(BarcPlant(), inputs, h), atol=1e-10)
+    x = solve_ivp(lambda _t, s: derivatives(s, inputs[0], P), (0.0, 3.0), [1.0, 0, 0, 0, 0, 0], method="DOP853",
+                  rtol=1e-10, atol=1e-12).y[:, -1]
+    np.testing.assert_allclose(fmu[-1], x, atol=1e-6)
+
+
+def test_braking_below_vx_min_is_a_simulation_error(barc_fmu) -> None:
+    with FMUPlant(barc_fmu, initial={"vx": 0.3}) as p:
+        p.do_step(0.0, STEP, np.array([0.0, -1.0]))
+        before, saved = p.outputs(), p.get_state()
+        with pytest.raises(SimulationError, match=r"vx=.* below vx_min=0.05") as err:
+            for k in range(1, 30):
+                before = p.outputs()
+                p.do_step(k * STEP, STEP, np.array([0.0, -1.0]))
+        assert "BARC.fmu" in str(err.value) and "fmi2DoStep" in str(err.value)
+        assert p.outputs() == before  # the failing step did not advance the state
+        p.set_state(saved)  # roll back out of the error state ...
+        p.do_step(STEP, STEP, np.array([0.0, 1.0]))  # ... and go on
+        p.reset()
+        assert p.outputs()["vx"] == 0.3
+
+
+def test_non_finite_input_is_a_simulation_error(barc_fmu, plant) -> None:
+    with FMUPlant(barc_fmu, initial={"vx": 0.06}) as other, pytest.raises(SimulationError, match="vx_min"):
+        other.do_step(0.0, STEP, np.array([0.0, -1.0]))  # another instance's failure ...
+    with pytest.raises(SimulationError, match="non-finite input delta=nan") as err:
+        plant.do_step(0.0, STEP, np.array([np.nan, 0.0]))
+    assert "vx_min" not in str(err.value)  # ... is not reported here
+    plant.do_step(0.0, STEP, np.array([0.0, 1.0]))  # the instance and the process are fine
+    assert plant.outputs()["vx"] == pytest.approx(1.0 + (1.0 - P.mu * P.g) * STEP, abs=1e-12)
+    plant.close()
+    with pytest.raises(SimulationError, match="closed"):
+        plant.do_step(STEP, STEP, np.array([0.0, 1.0]))
+
+
+def test_bad_initial_state_and_names_are_input_errors(barc_fmu) -> None:
+    with pytest.raises(InputError, match="vx=0.01 m/s below vx_min") as err:
+        FMUPlant(barc_fmu, initial={"vx": 0.01})
+    assert err.value.file == str(barc_fmu)
+    with pytest.raises(InputError, match="no variable 'nope'"):
+        FMUPlant(barc_fmu, parameters={"nope": 1.0})
+    with pytest.raises(InputError, match="is a Real output, expected a Real parameter or input"):
+        FMUPlant(barc_fmu, parameters={"vx": 1.0})
+    with pytest.raises(InputError, match="unknown initial state"):
+        FMUPlant(barc_fmu, initial={"speed": 1.0})
+    with pytest.raises(InputError, match="no variable 'Xpos'"):
+        FMUPlant(barc_fmu, mapping={"X": "Xpos"})  # a mapped pose must exist
+    with pytest.raises(InputError, match="not a number"):
+        FMUPlant(barc_fmu, parameters={"mu": "wet"})

@@ -1,0 +1,88 @@
+"""The command line as users and CI call it: exit status 0 / 1 / 2, one-line errors, no tracebacks."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def cli(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "testbench", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=600)
+
+
+GOOD = """\
+duration: 1.0
+plant:
+  initial: {vx: 1.0}
+reference:
+  type: signals
+  vx: 1.0
+  omega: 0.2
+controller: {type: pi}
+criteria:
+  rate_violations: {max: 0}
+"""
+
+
+def test_validate_ok_and_schema(tmp_path, barc_fmu):
+    (tmp_path / "good.yaml").write_text(GOOD)
+    done = cli("validate", str(tmp_path / "good.yaml"))
+    assert done.returncode == 0 and "ok" in done.stdout
+    schema = json.loads(cli("validate", "--schema").stdout)
+    assert schema["title"] == "testbench scenario"
+
+
+@pytest.mark.parametrize("edit, where, message", [
+    (lambda t: t.replace("duration: 1.0", "duration: 1.0\nspeed: 3"), ":1", "unknown key(s) 'speed'"),
+    (lambda t: t.replace("{type: pi}", "{type: pid}"), ":8 [controller.type]", "unknown controller 'pid'"),
+    (lambda t: t.replace("{type: pi}", "{type: pi, kp_sped: 1}"), ":8 [controller.kp_sped]", "unknown setting"),
+    (lambda t: t.replace("duration: 1.0", "duration: '1.0'"), ":1 [duration]", "is not of type 'number'"),
+    (lambda t: t.replace("  omega: 0.2", "  omega: 0.2\n  a: 1"), ":4 [reference]", "channels"),
+    (lambda t: t + "plant:\n  fmu: missing.fmu\n", ":11 [plant]", ""),
+    (lambda t: t.replace("plant:\n", "plant:\n  mapping: {vx: speed}\n"), ":2 [plant]", "speed"),
+    (lambda t: t.replace("reference:", "reference: [\n"), ":", "YAML syntax error"),
+])
+def test_bad_input_exits_2_with_one_line(tmp_path, barc_fmu, edit, where, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(edit(GOOD))
+    for command in (("validate", str(path)), ("run", str(path), "--out", str(tmp_path / "out"))):
+        done = cli(*command)
+        assert done.returncode == 2, done.stderr
+        assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+        assert f"{path}{where}" in done.stderr and message in done.stderr
+
+
+def test_run_exit_status_and_out_refusal(tmp_path, barc_fmu):
+    (tmp_path / "good.yaml").write_text(GOOD)
+    out = tmp_path / "out"
+    done = cli("run", str(tmp_path / "good.yaml"), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "1 passed, 0 failed, 0 error" in done.stdout
+    assert {p.name for p in out.iterdir()} >= {"summary.json", "junit.xml", "index.html", "good"}
+    again = cli("run", str(tmp_path / "good.yaml"), "--out", str(out))
+    assert again.returncode == 2 and "already holds results" in again.stderr
+    (tmp_path / "good.yaml").write_text(GOOD.replace("max: 0", "max: -1"))
+    failed = cli("run", str(tmp_path / "good.yaml"), "--out", str(out), "--overwrite")
+    assert failed.returncode == 1 and "0 passed, 1 failed" in failed.stdout
+
+
+def test_default_out_is_a_new_timestamped_folder(tmp_path, barc_fmu):
+    (tmp_path / "scenarios").mkdir()
+    (tmp_path / "scenarios" / "good.yaml").write_text(GOOD)
+    assert cli("run", cwd=tmp_path).returncode == 0
+    assert cli("run", cwd=tmp_path).returncode == 0
+    runs = [p for p in (tmp_path / "reports").iterdir() if p.name != "latest"]
+    assert len(runs) == 2 and (tmp_path / "reports" / "latest" / "summary.json").exists()
+
+
+def test_usage_errors_exit_2():
+    assert cli("run", "--jobs").returncode == 2
+    assert cli("frobnicate").returncode == 2
+    missing = cli("run", "no/such/dir")
+    assert missing.returncode == 2 and "no such file or folder" in missing.stderr
