@@ -23,6 +23,7 @@ KNOWN_METRICS = {
     "est_time_ms_p99": "99th percentile of the estimator wall time per step [ms]",
     "mpc_failures": "steps on which the MPC fell back (solver failure)",
     "mhe_failures": "steps on which the MHE fell back (solver failure)",
+    "kf_failures": "steps on which the EKF/UKF fell back (rejected measurement or numerical failure)",
     "lap_times_s": "times of the completed laps [s] (list)",
     "best_lap_s": "shortest completed lap [s]",
     "max_abs_ey": "largest |lateral error| to the track centre line [m]",
@@ -77,7 +78,7 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
         "max_abs_omega": _extreme(np.abs(trace["omega"]), np.max),
     }
     m["max_abs_vy_hat_error"] = _extreme(np.abs(trace["vy_hat"] - trace["vy"])[win], np.max)
-    for column, name in (("mpc_failed", "mpc_failures"), ("mhe_failed", "mhe_failures")):
+    for column, name in (("mpc_failed", "mpc_failures"), ("mhe_failed", "mhe_failures"), ("kf_failed", "kf_failures")):
         if column in trace:
             m[name] = int(np.nansum(trace[column]))
     if wall_time_s is not None:
