@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Sequence
 
 from testbench.errors import InputError
+from testbench.executor import EXECUTORS
 
 DEFAULT_SCENARIOS = Path("scenarios")
 
@@ -15,9 +16,18 @@ DEFAULT_SCENARIOS = Path("scenarios")
 def _run(args: argparse.Namespace) -> int:
     from testbench.runner import load_suite, prepare_out_dir, run_suite
 
+    if args.jobs < 1:
+        raise InputError("--jobs must be at least 1")
+    if args.update_baseline and not args.baseline:
+        raise InputError("--update-baseline needs --baseline DIR (where the accepted results are kept)")
+    if args.resume and not args.out:
+        raise InputError("--resume needs --out DIR (the folder of the run to resume)")
     scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS])
-    out = prepare_out_dir(args.out, args.overwrite)
-    results = run_suite(scenarios, out)
+    out = Path(args.out) if args.resume else prepare_out_dir(args.out, args.overwrite)
+    out.mkdir(parents=True, exist_ok=True)
+    results = run_suite(scenarios, out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
+                        timeout=args.timeout, resume=args.resume,
+                        baseline=Path(args.baseline) if args.baseline else None, update_baseline=args.update_baseline)
     counts = {s: sum(r.status == s for r in results) for s in ("passed", "failed", "error")}
     print(f"{counts['passed']} passed, {counts['failed']} failed, {counts['error']} error; report: {out / 'index.html'}")
     return 0 if counts["passed"] == len(results) else 1
@@ -92,7 +102,18 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("paths", nargs="*", help="scenario files or folders (default: scenarios/)")
     run.add_argument("--out", help="output folder (default: a new reports/<timestamp>/, reports/latest links it)")
     run.add_argument("--overwrite", action="store_true", help="replace results already in --out")
-    run.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    run.add_argument("--jobs", type=int, default=1, help="runs at once: worker processes or Dask workers (default 1)")
+    run.add_argument("--executor", choices=EXECUTORS, default="process",
+                     help="process: isolated local worker processes (default); inline: this process (debugging); "
+                          "dask: a Dask cluster (--scheduler ADDRESS, or a local one)")
+    run.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786 (with --executor dask)")
+    run.add_argument("--timeout", type=float, help="hard wall-time limit per run in seconds (default 900); a "
+                     "run that exceeds it is stopped and reported as error")
+    run.add_argument("--resume", action="store_true",
+                     help="continue the run in --out DIR: keep the results made from the same inputs")
+    run.add_argument("--baseline", help="folder of accepted results: compare each trace with its baseline")
+    run.add_argument("--update-baseline", action="store_true",
+                     help="accept this run's results as the new baselines in --baseline DIR")
     run.set_defaults(func=_run)
     val = sub.add_parser("validate", help="check scenario files without running them")
     val.add_argument("paths", nargs="*")

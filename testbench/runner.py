@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
+import json
 import os
 import shutil
 import sys
@@ -18,7 +20,7 @@ from testbench.blocks import BlockContext, resolve
 from testbench.errors import InputError
 from testbench.metrics import check_criteria, compute_metrics
 from testbench.reference.signals import SignalReference
-from testbench.scenario import Scenario, load_scenario
+from testbench.scenario import Scenario, expand, load_scenario
 from testbench.simulator import Loop, RunAborted, simulate
 from testbench.trace import Trace
 
@@ -92,11 +94,27 @@ def _close(loop: Loop) -> None:
         close()
 
 
-def _meta(sc: Scenario) -> dict[str, Any]:
+def meta(sc: Scenario) -> dict[str, Any]:
     return {"description": sc.description, "tags": list(sc.tags),
             "plant": (sc.fmu.name if sc.fmu else "BARC.fmu"), "reference": str(sc.reference.get("type")),
             "estimator": str(sc.estimator.get("type")), "controller": str(sc.controller.get("type")),
-            "duration": sc.duration, "step": sc.step, "seed": sc.seed, "criteria": sc.criteria}
+            "duration": sc.duration, "step": sc.step, "seed": sc.seed, "criteria": sc.criteria,
+            "sweep": sc.sweep_point, "input_hash": input_hash(sc)}
+
+
+def _file_digest(path: Path | None) -> str | None:
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path is not None and path.is_file() else None
+
+
+def input_hash(sc: Scenario) -> str:
+    """What a run's result depends on: the merged scenario data, the plant FMU and the model file."""
+    from testbench import __version__
+    from testbench.plant.fmu import default_fmu_path
+    from testbench.model.tsmodel import default_model_path
+
+    parts = {"scenario": sc.data, "name": sc.name, "version": __version__,
+             "fmu": _file_digest(sc.fmu or default_fmu_path()), "model": _file_digest(sc.model or default_model_path())}
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def execute(sc: Scenario, progress: Callable[[int], None] | None = None) -> RunResult:
@@ -115,7 +133,7 @@ def execute(sc: Scenario, progress: Callable[[int], None] | None = None) -> RunR
     metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, wall_time_s=wall, step=sc.step)
     checks = check_criteria(metrics, sc.criteria)
     status = "error" if error else ("passed" if all(c["passed"] for c in checks) else "failed")
-    return RunResult(sc.name, status, error, metrics, checks, trace, _meta(sc))
+    return RunResult(sc.name, status, error, metrics, checks, trace, meta(sc))
 
 
 def write_result(result: RunResult, out_dir: Path) -> None:
@@ -149,14 +167,14 @@ def collect(paths: Sequence[str | Path]) -> list[Path]:
 
 
 def load_suite(paths: Sequence[str | Path]) -> list[Scenario]:
-    """Load and validate every scenario before running any (bad input stops the suite with exit 2)."""
+    """Load and validate every scenario (sweeps expanded) before running any: bad input stops with exit 2."""
     scenarios = []
     explicit = {Path(p).resolve() for p in paths if Path(p).is_file()}
     for file in collect(paths):
         sc = validate(file)
         if sc.abstract and file.resolve() not in explicit:
             continue
-        scenarios.append(sc)
+        scenarios.extend(expand(sc))
     seen: dict[str, str] = {}
     for sc in scenarios:
         if sc.name in seen:
@@ -220,24 +238,56 @@ def write_suite_files(results: Sequence[RunResult], out_dir: Path) -> None:
     write_junit(results, out_dir / "junit.xml")
 
 
-def run_suite(scenarios: Sequence[Scenario], out_dir: Path, log=sys.stderr) -> list[RunResult]:
-    """Run scenarios one after the other, writing each result as it finishes; then the report."""
+def load_result(folder: Path) -> RunResult | None:
+    """A result written earlier (for --resume), or None if there is none or it is unreadable."""
+    try:
+        data = json.loads((folder / "metrics.json").read_text())
+        extra = {k: v for k, v in data.items() if k not in ("scenario", "status", "error", "metrics", "checks")}
+        return RunResult(data["scenario"], data["status"], data["error"], data["metrics"], data["checks"], meta=extra)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, executor: str = "process",
+              scheduler: str | None = None, timeout: float | None = None, resume: bool = False,
+              baseline: Path | None = None, update_baseline: bool = False, log=sys.stderr) -> list[RunResult]:
+    """Run scenarios, writing each result as it finishes, then the suite files and the report.
+
+    With `resume`, a scenario whose result in `out_dir` was made from the same inputs (`input_hash`) is kept.
+    With `baseline`, each trace is compared with the accepted one there (regressions fail the scenario);
+    `update_baseline` then makes the new results (except errors) the accepted ones.
+    """
+    from testbench.baseline import BaselineSettings, accept, check_against
+    from testbench.executor import DEFAULT_TIMEOUT_S, iter_results
     from testbench.report.suite import write_report
 
-    results: list[RunResult] = []
-    total = len(scenarios)
-    for i, sc in enumerate(scenarios, 1):
-        print(f"[{i}/{total}] {sc.name} ...", end="", file=log, flush=True)
-        try:
-            result = execute(sc)
-        except InputError:
-            raise
-        except Exception as exc:  # a block that crashed while being built: this scenario only
-            result = RunResult(sc.name, "error", f"{type(exc).__name__}: {exc}", meta=_meta(sc))
+    results: dict[int, RunResult] = {}
+    todo = []
+    for i, sc in enumerate(scenarios):
+        old = load_result(out_dir / sc.name) if resume else None
+        if old is not None and old.meta.get("input_hash") == input_hash(sc):
+            results[i] = old
+            print(f"[{sc.name}] kept ({old.status}, same inputs)", file=log)
+        else:
+            todo.append(i)
+    done = len(results)
+    runs = iter_results([scenarios[i] for i in todo], jobs=jobs, executor=executor, scheduler=scheduler,
+                        timeout=timeout or DEFAULT_TIMEOUT_S)
+    for j, result in runs:
+        i = todo[j]
+        if baseline is not None and not update_baseline and result.status != "error":
+            sc = scenarios[i]
+            check_against(result, baseline, BaselineSettings.from_scenario(sc.data.get("baseline")), sc.step, out_dir)
         write_result(result, out_dir)
-        results.append(result)
-        write_suite_files(results, out_dir)
+        results[i] = result
+        done += 1
+        write_suite_files([results[k] for k in sorted(results)], out_dir)
         wall = result.metrics.get("wall_time_s", float("nan"))
-        print(f" {result.status} ({wall:.2f} s)" + (f": {result.error}" if result.error else ""), file=log, flush=True)
+        print(f"[{done}/{len(scenarios)}] {result.scenario}: {result.status} ({wall:.2f} s)"
+              + (f": {result.error}" if result.error else ""), file=log, flush=True)
+    ordered = [results[k] for k in sorted(results)]
+    if baseline is not None and update_baseline:
+        accept(out_dir, [r.scenario for r in ordered if r.status != "error"], baseline)
+    write_suite_files(ordered, out_dir)
     write_report(out_dir)
-    return results
+    return ordered

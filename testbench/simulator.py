@@ -11,6 +11,7 @@ ctrl_time_s and est_time_s are the wall times of steps 5 and 3. Blocks' `info` k
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Protocol
@@ -77,6 +78,9 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             t = k * step
             out = plant.outputs()
             truth = [out[s] for s in SIGNALS]
+            if not (math.isfinite(truth[0]) and math.isfinite(truth[1]) and math.isfinite(truth[2])):
+                raise SimulationError(f"plant returned non-finite outputs vx={truth[0]}, vy={truth[1]}, "
+                                      f"omega={truth[2]} at t={t:.3f} s")
             y = np.array([truth[0], truth[2]]) + draws[k]
             t0 = perf()
             x_hat = np.asarray(est.make_step(y, u_prev), dtype=float)

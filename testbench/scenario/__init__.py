@@ -1,13 +1,17 @@
 """Scenario files: YAML -> a validated `Scenario` (schema, `extends:`, errors with file, key path and line)."""
 from __future__ import annotations
 
+import copy
+import itertools
 import json
+import zlib
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
 import jsonschema
+import numpy as np
 
 from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
 from testbench.errors import InputError
@@ -50,6 +54,8 @@ class Scenario:
     data: Mapping[str, Any] = field(default_factory=dict, repr=False)
     """The merged scenario as plain data (after `extends:`), e.g. for hashing a run's inputs."""
     origins: Origins = field(default_factory=dict, repr=False, compare=False)
+    sweep_point: Mapping[str, Any] | None = None
+    """For a run expanded from a sweep: the base scenario's name, the run index and the values it set."""
 
     @property
     def steps(self) -> int:
@@ -186,3 +192,50 @@ def _noise(spec: str | Mapping[str, Any]) -> dict[str, float]:
             variance[k] = level["variance"] if "variance" in level else level["std"] ** 2
     scale = float(spec.get("scale", 1.0))
     return {k: (v * scale) ** 0.5 for k, v in variance.items()}
+
+
+def expand(sc: Scenario) -> list[Scenario]:
+    """The runs of a scenario: itself, or one per sweep point (grid x points x seeds), each with its own seed.
+
+    Run i of a sweep is named `<name>--<i:03d>`; its seed is derived from the scenario seed, the values the point
+    sets and the repetition number (so adding seeds or points never changes the draws of an existing point), and
+    `sweep_point` records what it set.
+    """
+    sweep = sc.data.get("sweep")
+    if not sweep:
+        return [sc]
+    grid = sweep.get("grid", {})
+    combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())] if grid else [{}]
+    points = [{**c, **p} for c in combos for p in sweep.get("points", [{}])]
+    reps = int(sweep.get("seeds", 1))
+    base = {k: v for k, v in sc.data.items() if k != "sweep"}
+    runs = []
+    for i, (point, rep) in enumerate(itertools.product(points, range(reps))):
+        data = copy.deepcopy(base)
+        origins = dict(sc.origins)
+        for key, value in point.items():
+            path = tuple(key.split("."))
+            _set(data, path, value)
+            where = ("sweep", "grid", key) if key in grid else ("sweep", "points")
+            origins[path] = locate(sc.origins, where)  # type: ignore[assignment]
+        key_of_point = zlib.crc32(json.dumps(point, sort_keys=True).encode())
+        data["seed"] = int(np.random.SeedSequence([sc.seed, key_of_point, rep]).generate_state(1)[0])
+        run = _build({**data, "name": f"{sc.name}--{i:03d}"}, origins, sc.source, sc.name)
+        object.__setattr__(run, "sweep_point", {"base": sc.name, "index": i, "point": point, "repetition": rep})
+        runs.append(run)
+    return runs
+
+
+def _set(data: dict[str, Any], path: tuple[str, ...], value: Any) -> None:
+    node = data
+    for part in path[:-1]:
+        child = node.get(part)
+        if isinstance(child, str) and part == "noise":
+            child = {"preset": child}  # `noise: paper` with a swept `noise.scale`
+        if child is None:
+            child = {}
+        if not isinstance(child, dict):
+            raise InputError(f"sweep key {'.'.join(path)!r}: {part!r} is not a mapping", key="sweep")
+        node[part] = child
+        node = child
+    node[path[-1]] = value
