@@ -1,0 +1,350 @@
+"""Generic building blocks of the self-contained HTML reports: plots, tables, badges and the page.
+
+Every function returns an HTML fragment as an `Html` string. Plots are `<figure class="tb-plot">` placeholders
+that carry their (downsampled) data as JSON; the page's bundled runtime (`static/report.js`, on top of uPlot)
+draws them lazily in the browser. Text from outside (scenario names, descriptions, error messages) is always
+escaped; only `Html` values are inserted as they are. The page works offline: CSS and JS are inlined.
+"""
+from __future__ import annotations
+
+import html
+import json
+import math
+from dataclasses import dataclass
+from importlib.resources import files
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+MAX_POINTS = 1000
+"""Default plotting budget per line plot: at most this many x positions (two per min/max bucket)."""
+
+MAX_XY_POINTS = 1500
+"""Default plotting budget per XY path (uniform decimation keeps the path shape)."""
+
+
+class Html(str):
+    """A trusted HTML fragment: `escape` and the builders insert it unchanged (like markupsafe.Markup)."""
+
+    __slots__ = ()
+
+
+def escape(value: Any) -> Html:
+    """HTML-escape any value for text and attribute positions; `Html` passes through as is."""
+    if isinstance(value, Html):
+        return value
+    return Html(html.escape(value if isinstance(value, str) else format_number(value), quote=True))
+
+
+def format_number(value: Any) -> str:
+    """A compact human-readable form of a metric: 4 significant digits, '—' for missing/NaN, lists joined."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if math.isnan(v):
+            return "—"
+        if math.isinf(v):
+            return "∞" if v > 0 else "−∞"
+        if v == 0.0:
+            return "0"
+        a = abs(v)
+        if a < 1e-3 or a >= 1e6:
+            return f"{v:.3g}"
+        if a >= 1e4:
+            return f"{v:.0f}"
+        return f"{v:.4g}"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return ", ".join(format_number(v) for v in value) if len(value) else "—"
+    return str(value)
+
+
+# ---------------------------------------------------------------- JSON inside <script>
+
+class _RawJSON(str):
+    """Already-encoded JSON (a number array) that `script_json` inserts verbatim."""
+
+
+def encode_array(values: Any, rel_resolution: float = 1e-4) -> _RawJSON:
+    """A numeric array as a compact JSON list: NaN/inf become null (gaps), decimals fit the data's span.
+
+    Values are rounded to `rel_resolution` times the span of the finite data (well below one pixel), which
+    keeps the page several times smaller than full float precision.
+    """
+    a = np.asarray(values, dtype=float).ravel()
+    ok = np.isfinite(a)
+    if not ok.any():
+        return _RawJSON("[" + ",".join(["null"] * a.size) + "]")
+    fin = a[ok]
+    span = float(fin.max() - fin.min()) or float(np.abs(fin).max()) or 1.0
+    decimals = int(min(12, max(0, math.ceil(-math.log10(span * rel_resolution)))))
+    out = []
+    for v, good in zip(np.round(a, decimals).tolist(), ok.tolist()):
+        if not good:
+            out.append("null")
+        elif decimals == 0:
+            out.append(str(int(v)))
+        else:
+            s = f"{v:.{decimals}f}".rstrip("0").rstrip(".")
+            out.append("0" if s == "-0" else s)
+    return _RawJSON("[" + ",".join(out) + "]")
+
+
+def script_json(obj: Any) -> str:
+    """JSON text that is safe inside `<script type="application/json">`: `<`, `>`, `&` become \\u escapes.
+
+    Floats that are NaN or infinite become null; numpy arrays go through `encode_array`.
+    """
+    return _json(obj).replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _json(obj: Any) -> str:
+    if isinstance(obj, _RawJSON):
+        return str(obj)
+    if isinstance(obj, np.ndarray):
+        return encode_array(obj)
+    if isinstance(obj, Mapping):
+        return "{" + ",".join(json.dumps(str(k)) + ":" + _json(v) for k, v in obj.items()) + "}"
+    if isinstance(obj, (list, tuple)):
+        return "[" + ",".join(_json(v) for v in obj) + "]"
+    if isinstance(obj, (float, np.floating)):
+        return json.dumps(float(obj)) if math.isfinite(obj) else "null"
+    if isinstance(obj, np.integer):
+        return str(int(obj))
+    return json.dumps(obj)
+
+
+# ---------------------------------------------------------------- downsampling
+
+def downsample_minmax(
+    x: Sequence[float], ys: np.ndarray, max_points: int = MAX_POINTS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Reduce (x, ys) with ys of shape (n, S) to at most `max_points` rows keeping each bucket's min and max.
+
+    The rows are cut into equal buckets; every bucket gives two rows at its first and last x, holding for each
+    series its min and max in the order they occur. Spikes and extremes survive (unlike decimation); a bucket
+    where a series is all NaN stays NaN (a gap), a shorter gap inside a bucket (below one pixel) closes.
+    """
+    x = np.asarray(x, dtype=float)
+    ys = np.asarray(ys, dtype=float).reshape(len(x), -1)
+    n, width = ys.shape
+    k = _bucket(n, max_points)
+    if k == 1:
+        return x, ys
+    buckets = -(-n // k)
+    padded = np.concatenate([ys, np.full((buckets * k - n, width), np.nan)]).reshape(buckets, k, width)
+    nan = np.isnan(padded)
+    i_min = np.where(nan, np.inf, padded).argmin(axis=1)
+    i_max = np.where(nan, -np.inf, padded).argmax(axis=1)
+    b, s = np.arange(buckets)[:, None], np.arange(width)[None, :]
+    first = padded[b, np.minimum(i_min, i_max), s]
+    second = padded[b, np.maximum(i_min, i_max), s]
+    starts = np.arange(buckets) * k
+    ends = np.minimum(starts + k, n) - 1
+    x_out = np.column_stack([x[starts], x[ends]]).ravel()
+    y_out = np.stack([first, second], axis=1).reshape(2 * buckets, width)
+    return x_out, y_out
+
+
+def _bucket(n: int, max_points: int) -> int:
+    """Rows per bucket of `downsample_minmax` (1: no downsampling)."""
+    return 1 if n <= max_points else -(-n // max(1, max_points // 2))
+
+
+def _axis(x: np.ndarray, max_points: int) -> Any:
+    """The x positions `downsample_minmax` keeps, as a grid {start, step, n, bucket} when x is uniform.
+
+    A uniform time axis (every trace) is then a few numbers instead of a long array, the same in every plot;
+    the page's runtime rebuilds the positions. Otherwise the encoded array.
+    """
+    n = len(x)
+    if n >= 3 and np.isfinite(x).all():
+        step = (x[-1] - x[0]) / (n - 1)
+        if step > 0 and np.abs(x - (x[0] + step * np.arange(n))).max() <= 1e-3 * step:  # CSV rounding passes
+            return {"start": float(x[0]), "step": float(step), "n": n, "bucket": _bucket(n, max_points)}
+    return encode_array(downsample_minmax(x, np.empty((n, 0)), max_points)[0], 1e-5)
+
+
+def _decimate(n: int, max_points: int) -> np.ndarray:
+    """Indices of a uniform decimation of n points to at most max_points, keeping the last point."""
+    if n <= max_points:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
+
+
+# ---------------------------------------------------------------- plots
+
+@dataclass(frozen=True)
+class Line:
+    """One series of a `line_plot` with its style; a plain sequence gets the default style."""
+
+    values: Sequence[float]
+    color: str | None = None
+    """CSS colour; default: the next colour of the palette."""
+    dash: bool = False
+    """Dashed (references)."""
+    stepped: bool = False
+    """Drawn as a staircase held from each x to the next (sampled inputs)."""
+
+
+def _figure(title: str, spec: Mapping[str, Any], min_height: int) -> Html:
+    return Html(
+        f'<figure class="tb-plot" data-title="{escape(title)}"><figcaption>{escape(title)}</figcaption>'
+        f'<div class="tb-chart" style="min-height:{int(min_height)}px"></div>'
+        f'<script type="application/json">{script_json(spec)}</script></figure>'
+    )
+
+
+def line_plot(
+    title: str,
+    x: Sequence[float],
+    series: Mapping[str, Sequence[float] | Line],
+    *,
+    xlabel: str = "",
+    ylabel: str = "",
+    bounds: Mapping[str, float] | None = None,
+    height: int = 220,
+    bands: Sequence[tuple[str, str]] = (),
+    group: str | None = None,
+    max_points: int = MAX_POINTS,
+) -> Html:
+    """An interactive plot of named series over x: drag to zoom, double click to reset, click legend to toggle.
+
+    bounds: horizontal dashed limit lines by label, e.g. {"max": 0.249, "min": -0.249}; the y range includes them.
+    bands: pairs of series names whose gap is shaded (e.g. an estimate and the true value).
+    group: plots with the same group share the cursor and the x zoom (one scenario's time plots).
+    NaN values make gaps; more than `max_points` rows are reduced by `downsample_minmax`; a uniform x (a time
+    axis) is sent as a grid of four numbers.
+    """
+    lines = {name: s if isinstance(s, Line) else Line(s) for name, s in series.items()}
+    names = list(lines)
+    ys = np.column_stack([np.asarray(lines[n].values, dtype=float) for n in names]) if names else np.empty((len(x), 0))
+    _, ys = downsample_minmax(x, ys, max_points)
+    spec = {
+        "kind": "line",
+        "height": int(height),
+        "xlabel": xlabel,
+        "ylabel": ylabel,
+        "group": group,
+        "x": _axis(np.asarray(x, dtype=float), max_points),
+        "series": [
+            {"name": n, "values": encode_array(ys[:, i]), "color": lines[n].color, "dash": lines[n].dash,
+             "stepped": lines[n].stepped}
+            for i, n in enumerate(names)
+        ],
+        "bounds": {k: float(v) for k, v in (bounds or {}).items()},
+        "bands": [[names.index(a), names.index(b)] for a, b in bands],
+    }
+    return _figure(title, spec, height + 40)
+
+
+def xy_plot(
+    title: str,
+    x: Sequence[float],
+    y: Sequence[float],
+    color: Sequence[float] | None = None,
+    *,
+    color_label: str = "",
+    extra_paths: Mapping[str, tuple[Sequence[float], Sequence[float]]] | None = None,
+    name: str = "path",
+    xlabel: str = "X [m]",
+    ylabel: str = "Y [m]",
+    height: int = 360,
+    max_points: int = MAX_XY_POINTS,
+) -> Html:
+    """An equal-aspect XY path, optionally coloured by a per-point value (colour bar), over extra grey paths.
+
+    extra_paths (e.g. a track's centre line and borders) are drawn first, dashed when their name contains
+    "centre" or "center". Drag a box to zoom, double click to reset, click the legend to toggle a path.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    idx = _decimate(len(x), max_points)
+    main: dict[str, Any] = {"name": name, "x": encode_array(x[idx]), "y": encode_array(y[idx])}
+    spec: dict[str, Any] = {"kind": "xy", "height": int(height), "xlabel": xlabel, "ylabel": ylabel, "color_label": ""}
+    if color is not None:
+        c = np.asarray(color, dtype=float)
+        fin = c[np.isfinite(c)]
+        main["c"] = encode_array(c[idx])
+        spec.update(color_label=color_label, cmin=float(fin.min()) if fin.size else 0.0,
+                    cmax=float(fin.max()) if fin.size else 1.0)
+    paths = []
+    for label, (px, py) in (extra_paths or {}).items():
+        px, py = np.asarray(px, dtype=float), np.asarray(py, dtype=float)
+        j = _decimate(len(px), max_points)
+        dashed = "centre" in label.lower() or "center" in label.lower()
+        paths.append({"name": label, "x": encode_array(px[j]), "y": encode_array(py[j]), "color": "#8c959f",
+                      "dash": dashed})
+    spec["paths"] = paths + [main]
+    return _figure(title, spec, height + 24)
+
+
+# ---------------------------------------------------------------- tables, badges, page
+
+def table(
+    headers: Sequence[Any],
+    rows: Iterable[Sequence[Any]],
+    *,
+    classes: Sequence[str | None] | None = None,
+    table_class: str = "",
+) -> Html:
+    """An HTML table; every cell is escaped unless it is `Html`; numbers are formatted and right-aligned.
+
+    classes: optional CSS class per column (applied to its header and cells).
+    """
+    def cls(i: int, value: Any = None) -> str:
+        names = [classes[i]] if classes and i < len(classes) and classes[i] else []
+        if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+            names.append("num")
+        return f' class="{" ".join(names)}"' if names else ""
+
+    head = "".join(f"<th{cls(i)}>{escape(h)}</th>" for i, h in enumerate(headers))
+    body = "".join(
+        "<tr>" + "".join(f"<td{cls(i, v)}>{escape(v)}</td>" for i, v in enumerate(row)) + "</tr>" for row in rows
+    )
+    return Html(f'<table class="tb {escape(table_class)}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
+
+
+def badge(status: str, text: str | None = None) -> Html:
+    """A coloured status pill: passed (green), failed (red), error (amber), anything else grey."""
+    kind = status if status in ("passed", "failed", "error") else "unknown"
+    return Html(f'<span class="badge {kind}">{escape(status if text is None else text)}</span>')
+
+
+_ERROR_CAPTURE = (
+    "window.__tbErrors=[];"
+    "window.addEventListener('error',function(e){window.__tbErrors.push(String(e.message||e));});"
+    "window.addEventListener('unhandledrejection',function(e){window.__tbErrors.push('unhandled: '+e.reason);});"
+    "(function(c){console.error=function(){window.__tbErrors.push(Array.prototype.join.call(arguments,' '));"
+    "c.apply(console,arguments);};})(console.error);"
+)
+
+
+def _static(name: str) -> str:
+    return (files("testbench.report") / "static" / name).read_text(encoding="utf-8")
+
+
+def render_page(title: str, body_html: str, *, subtitle: str = "") -> str:
+    """A complete offline HTML document: sticky header (title, subtitle), body, inlined CSS and JS.
+
+    body_html is inserted as is (build it from these helpers); title and subtitle are escaped unless `Html`.
+    The uPlot licence text is kept in a comment next to the bundled library.
+    """
+    licence = _static("LICENSE").replace("--", "- -")
+    return (
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+        f"<title>{escape(title)}</title>"
+        f"<script>{_ERROR_CAPTURE}</script>"
+        f"<style>{_static('uPlot.min.css')}\n{_static('report.css')}</style></head>\n<body>"
+        f'<header class="tb-header"><div class="inner"><h1>{escape(title)}</h1>'
+        f'<div class="subtitle">{escape(subtitle)}</div></div></header>\n'
+        f"<main>\n{body_html}\n</main>\n"
+        '<div id="selfcheck"></div>\n'
+        f"<!-- uPlot (bundled) licence:\n{licence}\n-->\n"
+        f"<script>{_static('uPlot.iife.min.js')}</script>\n<script>{_static('report.js')}</script>\n"
+        "</body></html>\n"
+    )

@@ -1,0 +1,323 @@
+/* testbench report runtime: renders the <figure class="tb-plot"> fragments written by testbench/report/html.py.
+ *
+ * Each figure holds its data in a <script type="application/json"> child. Plots are drawn lazily when they come
+ * near the viewport (a 30-scenario report opens fast); with the URL hash #selfcheck every plot is drawn at once.
+ * After each render the hidden div#selfcheck gets a JSON summary (scenarios, plots, rendered, errors) that
+ * the browser test reads from the dumped DOM.
+ */
+(function () {
+  "use strict";
+  var PALETTE = ["#0969da", "#cf222e", "#1a7f37", "#8250df", "#bc4c00", "#1b7c83", "#6e7781", "#bf3989"];
+  var BOUND_COLOR = "rgba(154, 103, 0, 0.9)";
+  var VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
+  var figures = [];
+  var groups = {};
+
+  function spec(fig) {
+    return JSON.parse(fig.querySelector("script[type='application/json']").textContent);
+  }
+
+  function finite(v) { return v !== null && isFinite(v); }
+
+  /* ---------- line plots (uPlot) ---------- */
+
+  function boundsPlugin(bounds) {
+    var names = Object.keys(bounds || {});
+    return {
+      hooks: {
+        draw: function (u) {
+          if (!names.length) return;
+          var ctx = u.ctx, l = u.bbox.left, w = u.bbox.width, dpr = uPlot.pxRatio;
+          ctx.save();
+          ctx.strokeStyle = BOUND_COLOR; ctx.fillStyle = BOUND_COLOR;
+          ctx.lineWidth = dpr; ctx.setLineDash([6 * dpr, 4 * dpr]);
+          ctx.font = (10 * dpr) + "px system-ui, sans-serif"; ctx.textAlign = "right";
+          names.forEach(function (name) {
+            var y = Math.round(u.valToPos(bounds[name], "y", true));
+            if (y < u.bbox.top || y > u.bbox.top + u.bbox.height) return;
+            ctx.beginPath(); ctx.moveTo(l, y); ctx.lineTo(l + w, y); ctx.stroke();
+            ctx.fillText(name, l + w - 4 * dpr, y - 3 * dpr);
+          });
+          ctx.restore();
+        }
+      }
+    };
+  }
+
+  function yRange(bounds) {
+    var vals = Object.keys(bounds || {}).map(function (k) { return bounds[k]; }).filter(finite);
+    return function (u, lo, hi) {
+      var all = vals.slice();
+      if (finite(lo)) all.push(lo);
+      if (finite(hi)) all.push(hi);
+      if (!all.length) return [0, 1];
+      lo = Math.min.apply(null, all); hi = Math.max.apply(null, all);
+      var pad = hi > lo ? 0.06 * (hi - lo) : Math.max(Math.abs(hi) * 0.1, 1e-3);
+      return [lo - pad, hi + pad];
+    };
+  }
+
+  function syncZoom(group) {
+    return function (u, key) {
+      if (key !== "x" || !group || u._tbSyncing) return;
+      var min = u.scales.x.min, max = u.scales.x.max;
+      (groups[group] || []).forEach(function (o) {
+        if (o === u || (o.scales.x.min === min && o.scales.x.max === max)) return;
+        o._tbSyncing = true;
+        o.setScale("x", { min: min, max: max });
+        o._tbSyncing = false;
+      });
+    };
+  }
+
+  /* x positions: an array, or a uniform grid downsampled in buckets (two positions each: first and last row) */
+  function axis(x) {
+    if (Array.isArray(x)) return x;
+    var out = [], i;
+    if (x.bucket <= 1) for (i = 0; i < x.n; i++) out.push(x.start + i * x.step);
+    else for (i = 0; i < x.n; i += x.bucket) out.push(x.start + i * x.step, x.start + (Math.min(i + x.bucket, x.n) - 1) * x.step);
+    return out;
+  }
+
+  function renderLine(fig, s, box) {
+    var series = [{ label: s.xlabel || "x" }];
+    s.series.forEach(function (line, i) {
+      var color = line.color || PALETTE[i % PALETTE.length];
+      var opts = { label: line.name, stroke: color, width: 1.25, spanGaps: false, points: { show: false } };
+      if (line.dash) opts.dash = [5, 3];
+      if (line.stepped) opts.paths = uPlot.paths.stepped({ align: 1 });
+      series.push(opts);
+    });
+    var bands = [];  /* uPlot fills a band only where its first series is above: add both orders */
+    (s.bands || []).forEach(function (b) {
+      bands.push({ series: [b[0] + 1, b[1] + 1], fill: "rgba(207, 34, 46, 0.18)" });
+      bands.push({ series: [b[1] + 1, b[0] + 1], fill: "rgba(207, 34, 46, 0.18)" });
+    });
+    var opts = {
+      width: box.clientWidth || 400,
+      height: s.height,
+      series: series,
+      bands: bands,
+      scales: { x: { time: false }, y: { range: yRange(s.bounds) } },
+      axes: [
+        { label: s.xlabel, size: 34, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" } },
+        { label: s.ylabel, size: 52, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" } }
+      ],
+      legend: { live: true },
+      cursor: { sync: s.group ? { key: s.group } : undefined, drag: { x: true, y: false } },
+      hooks: { setScale: [syncZoom(s.group)] },
+      plugins: [boundsPlugin(s.bounds)]
+    };
+    var u = new uPlot(opts, [axis(s.x)].concat(s.series.map(function (l) { return l.values; })), box);
+    if (s.group) {
+      var peers = groups[s.group] = groups[s.group] || [];
+      var zoomed = peers.find(function (o) { return o.scales.x.min > o.data[0][0] || o.scales.x.max < o.data[0][o.data[0].length - 1]; });
+      peers.push(u);
+      if (zoomed) u.setScale("x", { min: zoomed.scales.x.min, max: zoomed.scales.x.max });
+    }
+    return {
+      uplot: u,
+      resize: function () { u.setSize({ width: box.clientWidth, height: s.height }); }
+    };
+  }
+
+  /* ---------- XY paths (own canvas: equal aspect, coloured segments) ---------- */
+
+  function colormap(t) {
+    t = Math.min(1, Math.max(0, t)) * (VIRIDIS.length - 1);
+    var i = Math.min(VIRIDIS.length - 2, Math.floor(t)), f = t - i, a = VIRIDIS[i], b = VIRIDIS[i + 1];
+    return "rgb(" + [0, 1, 2].map(function (k) { return Math.round(a[k] + f * (b[k] - a[k])); }).join(",") + ")";
+  }
+
+  function niceTicks(lo, hi, n) {
+    var raw = (hi - lo) / n, mag = Math.pow(10, Math.floor(Math.log10(raw))), r = raw / mag;
+    var step = (r < 1.5 ? 1 : r < 3.5 ? 2 : r < 7.5 ? 5 : 10) * mag, out = [];
+    for (var v = Math.ceil(lo / step) * step; v <= hi + step * 1e-9; v += step) out.push(+v.toFixed(10));
+    return out;
+  }
+
+  function extent(paths) {
+    var e = [Infinity, -Infinity, Infinity, -Infinity];
+    paths.forEach(function (p) {
+      for (var i = 0; i < p.x.length; i++) {
+        if (!finite(p.x[i]) || !finite(p.y[i])) continue;
+        e[0] = Math.min(e[0], p.x[i]); e[1] = Math.max(e[1], p.x[i]);
+        e[2] = Math.min(e[2], p.y[i]); e[3] = Math.max(e[3], p.y[i]);
+      }
+    });
+    if (!isFinite(e[0])) return [-1, 1, -1, 1];
+    var pad = 0.04 * Math.max(e[1] - e[0], e[3] - e[2], 1e-3);
+    return [e[0] - pad, e[1] + pad, e[2] - pad, e[3] + pad];
+  }
+
+  function renderXY(fig, s, box) {
+    box.classList.add("tb-xy");
+    var canvas = document.createElement("canvas"), legend = document.createElement("div");
+    legend.className = "legend";
+    box.appendChild(canvas); box.appendChild(legend);
+    var paths = s.paths.map(function (p, i) {
+      return { name: p.name, x: p.x, y: p.y, c: p.c || null, color: p.color || PALETTE[(i + 6) % PALETTE.length], dash: !!p.dash, on: true };
+    });
+    var M = { l: 46, r: s.color_label ? 64 : 12, t: 8, b: 30 };
+    var full = extent(paths), view = full.slice(), drag = null, W = 0, H = s.height, scale = 1, ox = 0, oy = 0;
+
+    paths.forEach(function (p) {
+      var item = document.createElement("span");
+      item.innerHTML = "<i></i>";
+      item.firstChild.style.background = p.c ? colormap(0.6) : p.color;
+      item.appendChild(document.createTextNode(p.name));
+      item.addEventListener("click", function () { p.on = !p.on; item.classList.toggle("off", !p.on); draw(); });
+      legend.appendChild(item);
+    });
+
+    function layout() {
+      W = box.clientWidth || 400;
+      var dpr = window.devicePixelRatio || 1;
+      canvas.width = W * dpr; canvas.height = H * dpr;
+      canvas.style.width = W + "px"; canvas.style.height = H + "px";
+      canvas.getContext("2d").setTransform(dpr, 0, 0, dpr, 0, 0);
+      var pw = W - M.l - M.r, ph = H - M.t - M.b;
+      scale = Math.min(pw / (view[1] - view[0]), ph / (view[3] - view[2]));
+      ox = M.l + (pw - scale * (view[1] - view[0])) / 2 - scale * view[0];
+      oy = M.t + (ph + scale * (view[3] - view[2])) / 2 + scale * view[2];
+    }
+    function px(x) { return ox + scale * x; }
+    function py(y) { return oy - scale * y; }
+
+    function draw() {
+      layout();
+      var ctx = canvas.getContext("2d"), pw = W - M.l - M.r, ph = H - M.t - M.b;
+      ctx.clearRect(0, 0, W, H);
+      ctx.font = "11px system-ui, sans-serif"; ctx.fillStyle = "#59636e"; ctx.strokeStyle = "#eaeef2"; ctx.lineWidth = 1;
+      var x0 = (M.l - ox) / scale, x1 = (M.l + pw - ox) / scale, y0 = (oy - M.t - ph) / scale, y1 = (oy - M.t) / scale;
+      ctx.textAlign = "center";
+      niceTicks(x0, x1, Math.max(2, pw / 90)).forEach(function (v) {
+        var X = Math.round(px(v)) + 0.5;
+        ctx.beginPath(); ctx.moveTo(X, M.t); ctx.lineTo(X, M.t + ph); ctx.stroke();
+        ctx.fillText(String(v), X, H - M.b + 13);
+      });
+      ctx.textAlign = "right";
+      niceTicks(y0, y1, Math.max(2, ph / 60)).forEach(function (v) {
+        var Y = Math.round(py(v)) + 0.5;
+        ctx.beginPath(); ctx.moveTo(M.l, Y); ctx.lineTo(M.l + pw, Y); ctx.stroke();
+        ctx.fillText(String(v), M.l - 4, Y + 4);
+      });
+      ctx.textAlign = "center";
+      ctx.fillText(s.xlabel || "", M.l + pw / 2, H - 3);
+      ctx.save(); ctx.translate(11, M.t + ph / 2); ctx.rotate(-Math.PI / 2); ctx.fillText(s.ylabel || "", 0, 0); ctx.restore();
+      ctx.strokeStyle = "#d1d9e0"; ctx.strokeRect(M.l + 0.5, M.t + 0.5, pw, ph);
+
+      ctx.save();
+      ctx.beginPath(); ctx.rect(M.l, M.t, pw, ph); ctx.clip();
+      paths.forEach(function (p) {
+        if (!p.on) return;
+        ctx.setLineDash(p.dash ? [5, 4] : []);
+        ctx.lineWidth = p.c ? 2 : 1.2;
+        var prev = false;
+        if (!p.c) { ctx.strokeStyle = p.color; ctx.beginPath(); }
+        for (var i = 0; i < p.x.length; i++) {
+          var ok = finite(p.x[i]) && finite(p.y[i]);
+          if (p.c) {
+            if (ok && prev && finite(p.c[i])) {
+              ctx.strokeStyle = colormap((p.c[i] - s.cmin) / ((s.cmax - s.cmin) || 1));
+              ctx.beginPath(); ctx.moveTo(px(p.x[i - 1]), py(p.y[i - 1])); ctx.lineTo(px(p.x[i]), py(p.y[i])); ctx.stroke();
+            }
+          } else if (ok) {
+            if (prev) ctx.lineTo(px(p.x[i]), py(p.y[i])); else ctx.moveTo(px(p.x[i]), py(p.y[i]));
+          }
+          prev = ok;
+        }
+        if (!p.c) ctx.stroke();
+      });
+      ctx.restore();
+
+      if (s.color_label) {
+        var bx = W - M.r + 14, bh = ph - 24;
+        for (var k = 0; k < bh; k++) { ctx.fillStyle = colormap(1 - k / bh); ctx.fillRect(bx, M.t + 12 + k, 10, 1); }
+        ctx.fillStyle = "#59636e"; ctx.textAlign = "left";
+        ctx.fillText(fmt(s.cmax), bx + 13, M.t + 20);
+        ctx.fillText(fmt(s.cmin), bx + 13, M.t + 12 + bh);
+        ctx.fillText(s.color_label, W - M.r + 4, M.t + 6);
+      }
+      if (drag && drag.x1 !== undefined) {
+        ctx.fillStyle = "rgba(0,0,0,0.07)";
+        ctx.fillRect(Math.min(drag.x0, drag.x1), Math.min(drag.y0, drag.y1), Math.abs(drag.x1 - drag.x0), Math.abs(drag.y1 - drag.y0));
+      }
+    }
+    function fmt(v) { return finite(v) ? (+v.toPrecision(3)).toString() : ""; }
+
+    function pos(e) { var r = canvas.getBoundingClientRect(); return [e.clientX - r.left, e.clientY - r.top]; }
+    canvas.addEventListener("mousedown", function (e) { var p = pos(e); drag = { x0: p[0], y0: p[1] }; });
+    canvas.addEventListener("mousemove", function (e) { if (!drag) return; var p = pos(e); drag.x1 = p[0]; drag.y1 = p[1]; draw(); });
+    window.addEventListener("mouseup", function () {
+      if (!drag) return;
+      var d = drag; drag = null;
+      if (d.x1 !== undefined && Math.abs(d.x1 - d.x0) > 5 && Math.abs(d.y1 - d.y0) > 5) {
+        var xa = (Math.min(d.x0, d.x1) - ox) / scale, xb = (Math.max(d.x0, d.x1) - ox) / scale;
+        var ya = (oy - Math.max(d.y0, d.y1)) / scale, yb = (oy - Math.min(d.y0, d.y1)) / scale;
+        view = [xa, xb, ya, yb];
+      }
+      draw();
+    });
+    canvas.addEventListener("dblclick", function () { view = full.slice(); draw(); });
+    draw();
+    return { resize: draw, view: function () { return view.slice(); } };
+  }
+
+  /* ---------- lazy rendering and self-check ---------- */
+
+  function render(entry) {
+    if (entry.done) return;
+    entry.done = true;
+    try {
+      var s = spec(entry.fig), box = entry.fig.querySelector(".tb-chart");
+      entry.chart = s.kind === "xy" ? renderXY(entry.fig, s, box) : renderLine(entry.fig, s, box);
+      entry.fig.setAttribute("data-rendered", "1");
+    } catch (err) {
+      window.__tbErrors.push("plot '" + entry.fig.getAttribute("data-title") + "': " + (err && err.stack || err));
+    }
+    selfcheck();
+  }
+
+  function selfcheck() {
+    var out = document.getElementById("selfcheck");
+    if (!out) return;
+    out.textContent = JSON.stringify({
+      scenarios: Array.prototype.map.call(document.querySelectorAll("[data-scenario]"), function (e) { return e.getAttribute("data-scenario"); }),
+      plots: figures.length,
+      rendered: figures.filter(function (f) { return f.fig.querySelector("canvas"); }).length,
+      errors: window.__tbErrors
+    });
+  }
+
+  function start() {
+    figures = Array.prototype.map.call(document.querySelectorAll("figure.tb-plot"), function (fig) { return { fig: fig, done: false }; });
+    var eager = location.hash === "#selfcheck" || !("IntersectionObserver" in window);
+    if (eager) {
+      figures.forEach(render);
+    } else {
+      var io = new IntersectionObserver(function (items) {
+        items.forEach(function (it) {
+          if (!it.isIntersecting) return;
+          io.unobserve(it.target);
+          render(figures.find(function (f) { return f.fig === it.target; }));
+        });
+      }, { rootMargin: "400px 0px" });
+      figures.forEach(function (f) {
+        var r = f.fig.getBoundingClientRect();  /* the first screen draws at once, the rest when scrolled to */
+        if (r.top < window.innerHeight + 400 && r.bottom > -400) render(f); else io.observe(f.fig);
+      });
+    }
+    var timer = null;
+    window.addEventListener("resize", function () {
+      clearTimeout(timer);
+      timer = setTimeout(function () { figures.forEach(function (f) { if (f.chart) f.chart.resize(); }); }, 150);
+    });
+    selfcheck();
+  }
+
+  /* for debugging and the browser test: the figures with their charts ({uplot} or {view()} once drawn) */
+  window.tbReport = { figures: function () { return figures; } };
+
+  if (document.readyState === "loading") document.addEventListener("DOMContentLoaded", start); else start();
+})();

@@ -1,0 +1,245 @@
+"""FIXTURE DATA for the report tests: a results folder built from real BARC simulations, not by the runner.
+
+Each scenario drives `testbench.plant.barc.BarcPlant` at the 1/30 s step with a simple input law (open-loop
+manoeuvre, PI speed/yaw tracking with a model-based vy observer, path following on a circle that ends in a
+plant error), records the trace columns of CONTRACTS.md and writes metrics.json / summary.json in the runner's
+format. The plant uses 4 RK4 sub-steps per step (instead of 34) to keep the fixture fast.
+
+Run as a script to build a folder by hand: `python tests/report/report_fixtures.py OUT [--duration 120]`.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from testbench.envelope import BOUND_TOL, DU_MAX, PAPER_NOISE_VARIANCE, STEP, U_MAX, U_MIN
+from testbench.plant.barc import BarcParameters, BarcPlant, PlantError, rk4_step
+
+COLUMNS = ("time", "vx", "vy", "omega", "X", "Y", "psi", "vx_meas", "omega_meas", "vx_hat", "vy_hat", "omega_hat",
+           "vx_ref", "omega_ref", "delta", "a", "ctrl_time_s", "est_time_s", "ey")
+PARAMS = BarcParameters().with_values({"max_internal_step": STEP / 4})
+RADIUS, HALF_WIDTH = 1.5, 0.4
+ESCAPE_NAME = "<script>alert(1)</script>"
+"""A scenario name that must come out escaped (it has no folder: '/' cannot be in a directory name)."""
+
+Law = Callable[[float, dict[str, float], np.ndarray, np.ndarray], tuple[np.ndarray, dict[str, float]]]
+
+
+def _limit(u: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+    """Clip an input to the rate bounds around u_prev and to the input bounds."""
+    return np.clip(np.clip(u, u_prev - DU_MAX, u_prev + DU_MAX), U_MIN, U_MAX)
+
+
+def _open_loop(t: float, s: dict, x_hat: np.ndarray, u_prev: np.ndarray):
+    """Steering steps of +-0.06 rad every 5 s (deliberately faster than the rate bound), slow throttle wave."""
+    delta = 0.06 * (1 if int(t // 5) % 2 else -1) * (t >= 5)
+    a = PARAMS.mu * PARAMS.g + 0.06 + 0.2 * np.sin(2 * np.pi * t / 30)
+    return np.array([delta, a]), {"vx_ref": np.nan, "omega_ref": np.nan}
+
+
+class _Pi:
+    """PI speed control with friction feed-forward and kinematic yaw-rate steering plus P feedback."""
+
+    def __init__(self) -> None:
+        self.integral = 0.0
+
+    def __call__(self, t: float, s: dict, x_hat: np.ndarray, u_prev: np.ndarray):
+        vx_ref = 1.0 + 0.5 * min(int(t // 20), 2) + (0.4 if t >= 85 else 0.0)
+        omega_ref = (0.8 if t < 85 else 1.4) * np.sin(2 * np.pi * t / 12)
+        err = vx_ref - x_hat[0]
+        self.integral += err * STEP
+        a = PARAMS.mu * PARAMS.g + 2.0 * err + 0.5 * self.integral
+        delta = omega_ref * (PARAMS.lf + PARAMS.lr) / max(x_hat[0], 0.3) + 0.1 * (omega_ref - x_hat[2])
+        return _limit(np.array([delta, a]), u_prev), {"vx_ref": vx_ref, "omega_ref": omega_ref}
+
+
+class _Circle:
+    """Path following on a circle of radius RADIUS (centre (0, RADIUS)) at 1.2 m/s, then full braking."""
+
+    def __init__(self, brake_at: float) -> None:
+        self.brake_at, self.integral = brake_at, 0.0
+
+    def __call__(self, t: float, s: dict, x_hat: np.ndarray, u_prev: np.ndarray):
+        dx, dy = s["X"], s["Y"] - RADIUS
+        theta = np.arctan2(dy, dx)
+        ey = np.hypot(dx, dy) - RADIUS
+        epsi = (s["psi"] - theta - np.pi / 2 + np.pi) % (2 * np.pi) - np.pi
+        vx_ref = 1.2 if t < self.brake_at else 0.0
+        err = vx_ref - s["vx"]
+        self.integral += err * STEP
+        a = PARAMS.mu * PARAMS.g + 2.0 * err + 0.5 * self.integral if t < self.brake_at else U_MIN[1]
+        delta = np.arctan((PARAMS.lf + PARAMS.lr) / RADIUS) + 0.8 * ey - 1.0 * epsi
+        return _limit(np.array([delta, a]), u_prev), {"vx_ref": vx_ref, "omega_ref": vx_ref / RADIUS, "ey": ey}
+
+
+def _simulate(law: Law, duration: float, observer: BarcParameters | None,
+              seed: int) -> tuple[dict[str, np.ndarray], str | None]:
+    """Run the closed (or open) loop; returns the trace columns and the plant error message, if any.
+
+    observer: the model parameters of the vy observer (None: the law sees the true state, no estimator).
+    """
+    rng = np.random.default_rng(seed)
+    std = np.sqrt([PAPER_NOISE_VARIANCE["vx"], PAPER_NOISE_VARIANCE["omega"]])
+    plant = BarcPlant(PARAMS, {"vx": 1.0})
+    n = round(duration / STEP)
+    rows = np.full((n, len(COLUMNS)), np.nan)
+    col = {c: i for i, c in enumerate(COLUMNS)}
+    u_prev, y_prev, vy_hat, error = np.array([0.0, 0.0]), None, 0.0, None
+    for k in range(n):
+        t = k * STEP
+        s = plant.outputs()
+        y = np.array([s["vx"], s["omega"]]) + std * rng.standard_normal(2)
+        t0 = time.perf_counter()
+        if observer is not None:
+            # reduced-order observer: vy predicted by the model from the last measured vx, omega and input
+            if y_prev is not None:
+                vy_hat = rk4_step(np.array([y_prev[0], vy_hat, y_prev[1]]), u_prev, STEP, observer)[1]
+            x_hat, y_prev = np.array([y[0], vy_hat, y[1]]), y
+        else:
+            x_hat = np.array([s["vx"], s["vy"], s["omega"]])
+        t1 = time.perf_counter()
+        u, extra = law(t, s, x_hat, u_prev)
+        t2 = time.perf_counter()
+        row = rows[k]
+        row[[col[c] for c in ("time", "vx", "vy", "omega", "X", "Y", "psi")]] = [t, *s.values()]
+        row[[col["vx_meas"], col["omega_meas"]]] = y
+        if observer is not None:
+            row[[col["vx_hat"], col["vy_hat"], col["omega_hat"]]] = x_hat
+            row[col["est_time_s"]] = t1 - t0
+        row[[col["delta"], col["a"]]] = u
+        row[col["ctrl_time_s"]] = t2 - t1
+        for name, value in extra.items():
+            row[col[name]] = value
+        try:
+            plant.do_step(t, STEP, u)
+        except PlantError as exc:
+            rows, error = rows[: k + 1], f"PlantError: {exc}"
+            break
+        u_prev = u
+    return {c: rows[:, i] for c, i in col.items()}, error
+
+
+def _rmse(a: np.ndarray, b: np.ndarray) -> float:
+    d = a - b
+    d = d[np.isfinite(d)]
+    return float(np.sqrt(np.mean(d**2))) if d.size else float("nan")
+
+
+def _metrics(tr: dict[str, np.ndarray], wall: float) -> dict:
+    u = np.column_stack([tr["delta"], tr["a"]])
+    du = np.diff(u, axis=0)
+    ms = {k: tr[f"{k}_time_s"][np.isfinite(tr[f"{k}_time_s"])] * 1e3 for k in ("ctrl", "est")}
+    m = {
+        "rmse_vx": _rmse(tr["vx"], tr["vx_ref"]),
+        "rmse_omega": _rmse(tr["omega"], tr["omega_ref"]),
+        "rmse_vy_hat": _rmse(tr["vy_hat"], tr["vy"]),
+        "input_violations": int(np.any((u < U_MIN - BOUND_TOL) | (u > U_MAX + BOUND_TOL), axis=1).sum()),
+        "rate_violations": int(np.any(np.abs(du) > DU_MAX + BOUND_TOL, axis=1).sum()),
+        "wall_time_s": wall,
+        "realtime_factor": len(tr["time"]) * STEP / wall,
+    }
+    for k, v in ms.items():
+        m[f"{k}_time_ms_median"] = float(np.median(v)) if v.size else None
+        m[f"{k}_time_ms_p99"] = float(np.percentile(v, 99)) if v.size else None
+    if np.isfinite(tr["ey"]).any():
+        theta = np.unwrap(np.arctan2(tr["Y"] - RADIUS, tr["X"]))
+        turns = np.arange(1, int((theta[-1] - theta[0]) // (2 * np.pi)) + 1)
+        laps = np.searchsorted(theta - theta[0], 2 * np.pi * turns)
+        m["lap_times_s"] = np.diff(np.concatenate([[0.0], tr["time"][laps]])).round(4).tolist()
+        m["max_abs_ey"] = float(np.nanmax(np.abs(tr["ey"])))
+        m["track_violations"] = int((np.abs(tr["ey"]) > HALF_WIDTH).sum())
+    return m
+
+
+def _checks(metrics: dict, limits: list[tuple[str, str, float]]) -> list[dict]:
+    ops = {"<=": np.less_equal, ">=": np.greater_equal}
+    return [{"metric": k, "op": op, "limit": lim, "value": metrics[k], "passed": bool(ops[op](metrics[k], lim))}
+            for k, op, lim in limits]
+
+
+def _write_track(folder: Path) -> None:
+    phi = np.linspace(-np.pi / 2, 1.5 * np.pi, 241)
+    cols = {}
+    for suffix, r in (("", RADIUS), ("_left", RADIUS - HALF_WIDTH), ("_right", RADIUS + HALF_WIDTH)):
+        cols[f"X{suffix}"], cols[f"Y{suffix}"] = r * np.cos(phi), RADIUS + r * np.sin(phi)
+    np.savetxt(folder / "track.csv", np.column_stack(list(cols.values())), delimiter=",", header=",".join(cols),
+               comments="", fmt="%.6g")
+
+
+@dataclass
+class _Spec:
+    """One fixture scenario: its input law, observer model, checks and the metadata a runner would record."""
+
+    name: str
+    law: Law
+    observer: BarcParameters | None
+    checks: list[tuple[str, str, float]]
+    description: str
+    tags: list[str]
+    controller: str
+    reference: str
+    track: bool = False
+
+
+def _specs(duration: float) -> list[_Spec]:
+    return [
+        _Spec("open_loop_steering_steps", _open_loop, None, [("input_violations", "<=", 0)],
+              "Open-loop steering steps and a throttle wave.", ["open-loop", "manoeuvre"], "open-loop", "steps"),
+        _Spec("pi_tracking_observer", _Pi(), PARAMS.with_values({"d": 7.0}),
+              [("rmse_vx", "<=", 0.2), ("rmse_omega", "<=", 1e-3), ("rate_violations", "<=", 0)],
+              "PI speed/yaw tracking, racing mode after 85 s, vy observer with a 10 % tyre-force error.",
+              ["closed-loop", "estimator"], "pi", "profile"),
+        _Spec('circle <b>laps & "quotes"', _Circle(brake_at=0.8 * duration), None, [("track_violations", "<=", 0)],
+              "Path following on a circle, then full braking until the plant stops <i>with an error</i>.",
+              ["track", "<tag>"], "circle-follow", "circle", track=True),
+        _Spec("pi_tracking_exact_observer", _Pi(), PARAMS, [("rmse_vx", "<=", 0.5)],
+              "Same as pi_tracking_observer with the exact model in the observer.", ["closed-loop"], "pi", "profile"),
+    ]
+
+
+def build_results(out: Path, duration: float = 120.0) -> list[dict]:
+    """Write a results folder (4 simulated scenarios + 1 that errors before running) and return summary.json."""
+    out.mkdir(parents=True, exist_ok=True)
+    summary = []
+    for seed, spec in enumerate(_specs(duration)):
+        folder = out / spec.name
+        folder.mkdir(exist_ok=True)
+        t0 = time.perf_counter()
+        trace, error = _simulate(spec.law, duration, spec.observer, seed)
+        wall = time.perf_counter() - t0
+        np.savetxt(folder / "trace.csv", np.column_stack([trace[c] for c in COLUMNS]), delimiter=",",
+                   header=",".join(COLUMNS), comments="", fmt="%.9g")
+        if spec.track:
+            _write_track(folder)
+        metrics = _metrics(trace, wall)
+        checks = _checks(metrics, spec.checks)
+        status = "error" if error else ("passed" if all(c["passed"] for c in checks) else "failed")
+        if error:  # an absolute path, as a runner's message may hold: the report must not show it
+            error += f"\n  while stepping {folder.resolve() / 'trace.csv'}"
+        rec = {"scenario": spec.name, "status": status, "error": error, "metrics": metrics, "checks": checks,
+               "description": spec.description, "tags": spec.tags, "plant": "BARC.fmu",
+               "estimator": "vy-observer" if spec.observer else "none", "controller": spec.controller,
+               "reference": spec.reference, "duration": duration, "step": STEP}
+        (folder / "metrics.json").write_text(json.dumps(rec, indent=1))
+        summary.append(rec)
+    summary.append({"scenario": ESCAPE_NAME, "status": "error", "error": "scenario failed to load: <img src=x>",
+                    "metrics": {}, "checks": [], "description": "</script><script>alert(2)</script>",
+                    "tags": ["<script>"], "plant": "BARC.fmu", "estimator": "", "controller": "", "reference": "",
+                    "duration": None, "step": STEP})
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--duration", type=float, default=120.0)
+    args = parser.parse_args()
+    build_results(args.out, args.duration)
+    print(args.out)

@@ -1,0 +1,158 @@
+"""The report in a real browser: headless Chromium loads index.html and the page checks itself.
+
+The page's runtime writes {scenarios, plots, rendered, errors} into div#selfcheck (window.onerror,
+unhandled rejections and console.error are captured); with the hash #selfcheck it draws every plot at once.
+Chromium's --dump-dom gives the resulting DOM, --enable-logging=stderr shows any console output.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from testbench.report.suite import read_trace
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+
+
+def _chromium(url: str, profile: Path, *extra: str, size: str = "1400,2000") -> subprocess.CompletedProcess:
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run", "--hide-scrollbars",
+           f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0", "--virtual-time-budget=5000",
+           f"--window-size={size}", *extra, url]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=True)
+
+
+class _Dom(HTMLParser):
+    """From a dumped DOM: the self-check JSON and, per figure.tb-plot, whether it holds a canvas."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.selfcheck = ""
+        self.figures: list[dict] = []
+        self._in_check = False
+        self._depth = 0
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "div" and a.get("id") == "selfcheck":
+            self._in_check = True
+        if tag == "figure" and "tb-plot" in a.get("class", ""):
+            self.figures.append({"title": a.get("data-title"), "canvas": False})
+            self._depth = 1
+        elif self._depth and tag == "figure":
+            self._depth += 1
+        if self._depth and tag == "canvas":
+            self.figures[-1]["canvas"] = True
+
+    def handle_endtag(self, tag):
+        if tag == "div":
+            self._in_check = False
+        if self._depth and tag == "figure":
+            self._depth -= 1
+
+    def handle_data(self, data):
+        if self._in_check:
+            self.selfcheck += data
+
+
+def _load(results_dir: Path, profile: Path, hash_: str, size: str = "1400,2000") -> tuple[dict, _Dom, str]:
+    run = _chromium((results_dir / "index.html").as_uri() + hash_, profile, "--dump-dom", size=size)
+    dom = _Dom()
+    dom.feed(run.stdout)
+    assert dom.selfcheck, "the page wrote no self-check (did its script run?)"
+    return json.loads(dom.selfcheck), dom, run.stderr
+
+
+def test_every_scenario_listed_and_every_plot_rendered(results, tmp_path):
+    out, summary = results
+    check, dom, log = _load(out, tmp_path / "profile", "#selfcheck")
+    assert check["errors"] == []
+    assert [line for line in log.splitlines() if ":CONSOLE" in line] == []  # the page logs nothing
+    assert check["scenarios"] == [r["scenario"] for r in summary]
+    n_source = (out / "index.html").read_text().count('<figure class="tb-plot" data-title=')
+    assert check["plots"] == check["rendered"] == len(dom.figures) == n_source == 4 * 9
+    assert all(f["canvas"] for f in dom.figures), [f["title"] for f in dom.figures if not f["canvas"]]
+
+
+def test_plots_render_lazily(results, tmp_path):
+    check, _, log = _load(results[0], tmp_path / "profile", "", size="1400,1000")
+    assert check["errors"] == [] and ":CONSOLE" not in log
+    assert 0 < check["rendered"] < check["plots"]  # the first scenario's plots near the top only
+
+
+INTERACT = """<script>
+document.addEventListener("DOMContentLoaded", function () {  // runs after the report's own start()
+  var out = {}, steps = [], a, b, xy, c;
+  function fire(type, el, fx, fy) {
+    var r = el.getBoundingClientRect();
+    el.dispatchEvent(new MouseEvent(type, {bubbles: true, cancelable: true, view: window, button: 0, buttons: 1,
+                                           movementX: 1, movementY: 1,  // uPlot ignores 0-distance moves
+                                           clientX: r.left + fx * r.width, clientY: r.top + fy * r.height}));
+  }
+  steps.push(function () {
+    var figs = window.tbReport.figures();
+    var lines = figs.filter(function (f) { return f.chart && f.chart.uplot; });
+    a = lines[0].chart.uplot; b = lines[1].chart.uplot;
+    xy = figs.filter(function (f) { return f.chart && f.chart.view; })[0]; c = xy.fig.querySelector("canvas");
+    out.full = [a.scales.x.min, a.scales.x.max];
+    fire("mousedown", a.over, 0.2, 0.5); fire("mousemove", a.over, 0.5, 0.5);
+  });
+  steps.push(function () { fire("mouseup", a.over, 0.5, 0.5); });  // uPlot applies scales after a microtask
+  steps.push(function () {
+    out.zoomed = [a.scales.x.min, a.scales.x.max];
+    out.peer = [b.scales.x.min, b.scales.x.max];
+    fire("dblclick", a.over, 0.5, 0.5);
+  });
+  steps.push(function () {
+    out.reset = [a.scales.x.min, a.scales.x.max];
+    out.peer_reset = [b.scales.x.min, b.scales.x.max];
+    a.root.querySelectorAll(".u-legend .u-series")[1].querySelector("th").click();
+    out.shown = a.series[1].show;
+    out.xy_full = xy.chart.view();
+    fire("mousedown", c, 0.3, 0.3); fire("mousemove", c, 0.6, 0.6); fire("mouseup", c, 0.6, 0.6);
+    out.xy_zoomed = xy.chart.view();
+    fire("dblclick", c, 0.5, 0.5);
+    out.xy_reset = xy.chart.view();
+  });
+  function run(i) {
+    try {
+      if (i < steps.length) { steps[i](); return setTimeout(function () { run(i + 1); }, 100); }
+    } catch (e) { out.error = String(e && e.stack || e); }
+    var d = document.createElement("pre"); d.id = "interaction"; d.textContent = JSON.stringify(out);
+    document.body.appendChild(d);
+  }
+  run(0);
+});
+</script>"""
+
+
+def test_zoom_reset_and_legend_toggle(results, tmp_path):
+    """Synthetic mouse events: drag zooms (and the scenario's other plots follow), double click resets."""
+    page = tmp_path / "interact.html"
+    source = (results[0] / "index.html").read_text(encoding="utf-8")
+    page.write_text(source.replace("</body>", INTERACT + "</body>"), encoding="utf-8")
+    run = _chromium(page.as_uri() + "#selfcheck", tmp_path / "profile", "--dump-dom")
+    got = json.loads(run.stdout.split('<pre id="interaction">', 1)[1].split("</pre>", 1)[0])
+    assert "error" not in got, got.get("error")
+    t_end = read_trace(results[0] / "open_loop_steering_steps" / "trace.csv")["time"][-1]
+    assert got["full"] == pytest.approx([0.0, t_end], abs=1e-6)  # the runtime rebuilt the time grid
+    (lo, hi), (zlo, zhi) = got["full"], got["zoomed"]
+    assert lo < zlo < zhi < hi and zhi - zlo < 0.5 * (hi - lo)
+    assert got["peer"] == got["zoomed"] and got["reset"] == got["peer_reset"] == got["full"]
+    assert got["shown"] is False
+    full, zoomed = got["xy_full"], got["xy_zoomed"]
+    assert full[0] < zoomed[0] < zoomed[1] < full[1] and full[2] < zoomed[2] < zoomed[3] < full[3]
+    assert got["xy_reset"] == full
+
+
+def test_screenshot(results, tmp_path):
+    """A PNG for a human look at the layout (not asserted on pixels)."""
+    png = tmp_path / "report.png"
+    _chromium((results[0] / "index.html").as_uri(), tmp_path / "profile", f"--screenshot={png}")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
