@@ -1,5 +1,5 @@
 name: open_loop_speed_ramp
-description: Straight-line speed ramp from 0.5 m/s with a = 1.45 m/s^2 for 3 s, then coasting; no lateral motion.
+description: Straight-line speed ramp from 0.5 m/s with a = 1.45 m/s^2 for 3 s, then a = mu*g holds the speed; no lateral motion.
 tags: [open-loop, plant]
 duration: 8.0
 seed: 3

@@ -19,7 +19,9 @@ A factory is called as `factory(settings: dict, context: BlockContext)` and retu
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
+import json
 import zlib
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -27,6 +29,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
+from pydantic import TypeAdapter, ValidationError
 
 from testbench.envelope import STEP
 from testbench.errors import InputError
@@ -137,8 +140,17 @@ def resolve(kind: str, name: str, where: str = "") -> Factory:
     raise InputError(f"unknown {kind} {name!r}; known: {', '.join(available(kind))}", key=where)
 
 
+@functools.lru_cache(maxsize=None)
+def _adapter(cls: type) -> TypeAdapter:
+    return TypeAdapter(cls)
+
+
 def settings_from(cls: type, values: Mapping[str, Any], where: str = "") -> Any:
-    """Build a settings dataclass from a scenario mapping; unknown keys and bad types are input errors."""
+    """Build a settings dataclass from a scenario mapping, type-checked against its annotations (pydantic, in
+    JSON-strict mode: a list may fill a tuple and an integer a float, but '2' is not a number).
+
+    Unknown keys and values of the wrong type or shape are input errors naming the key path.
+    """
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - names - {"type"})
     if unknown:
@@ -146,8 +158,14 @@ def settings_from(cls: type, values: Mapping[str, Any], where: str = "") -> Any:
                          key=f"{where}.{unknown[0]}" if where else unknown[0])
     values = {k: v for k, v in values.items() if k != "type"}
     try:
-        return cls(**values)
-    except (TypeError, ValueError) as exc:
+        return _adapter(cls).validate_json(json.dumps(values), strict=True)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        loc = ".".join(str(p) for p in first["loc"][:1])
+        key = f"{where}.{loc}" if where and loc else (where or loc)
+        got = values.get(first["loc"][0]) if first["loc"] else None
+        raise InputError(f"{first['msg'].lower()}, got {got!r}", key=key) from None
+    except (TypeError, ValueError) as exc:  # a settings __post_init__ that rejects a value
         raise InputError(str(exc), key=where) from None
 
 
