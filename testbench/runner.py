@@ -95,7 +95,7 @@ def _close(loop: Loop) -> None:
 
 
 def meta(sc: Scenario) -> dict[str, Any]:
-    return {"description": sc.description, "tags": list(sc.tags),
+    return {"description": sc.description, "tags": list(sc.tags), "group": sc.group,
             "plant": (sc.fmu.name if sc.fmu else "BARC.fmu"), "reference": str(sc.reference.get("type")),
             "estimator": str(sc.estimator.get("type")), "controller": str(sc.controller.get("type")),
             "duration": sc.duration, "step": sc.step, "seed": sc.seed, "criteria": sc.criteria,

@@ -37,6 +37,7 @@ class Scenario:
     seed: int
     description: str = ""
     tags: tuple[str, ...] = ()
+    group: str | None = None
     time_limit: float | None = None
     evaluate_from: float = 0.0
     fmu: Path | None = None
@@ -135,6 +136,7 @@ def _build(data: dict[str, Any], origins: Origins, source: str, default_name: st
         name=str(data.get("name", default_name)),
         description=str(data.get("description", "")),
         tags=tuple(data.get("tags", ())),
+        group=data.get("group"),
         duration=duration,
         step=step,
         seed=int(data.get("seed", 0)),
