@@ -65,9 +65,20 @@ def _fmu_build(args: argparse.Namespace) -> int:
 
 
 def _fmu_check(args: argparse.Namespace) -> int:
-    from testbench.plant.fmu import check_fmu
+    from testbench.plant.fmu import FMUPlant, check_fmu
 
-    problems = check_fmu(Path(args.file))
+    if not args.scenario:
+        problems = check_fmu(Path(args.file))
+    else:  # what this scenario needs of the FMU: its mapping, parameters and initial state
+        from testbench.scenario import load_scenario
+
+        sc = load_scenario(args.scenario)
+        problems = check_fmu(Path(args.file), mapping=sc.mapping)
+        if not problems:
+            try:
+                FMUPlant(args.file, mapping=sc.mapping, parameters=sc.parameters, initial=sc.initial).close()
+            except InputError as exc:
+                problems.append(f"for {args.scenario}: {exc.message}")
     for p in problems:
         print(f"{args.file}: {p}")
     if not problems:
@@ -125,6 +136,7 @@ def parser() -> argparse.ArgumentParser:
     build.set_defaults(func=_fmu_build)
     check = fmu.add_parser("check", help="validate an FMU for use as a plant")
     check.add_argument("file")
+    check.add_argument("--scenario", help="also check what this scenario needs (mapping, parameters, initial state)")
     check.set_defaults(func=_fmu_check)
     ident = sub.add_parser("identify", help="generate identification data on the plant FMU and learn the TS model")
     ident.add_argument("--out", help="model file (default models/barc_ts.json)")

@@ -86,3 +86,15 @@ def test_usage_errors_exit_2():
     assert cli("frobnicate").returncode == 2
     missing = cli("run", "no/such/dir")
     assert missing.returncode == 2 and "no such file or folder" in missing.stderr
+
+
+def test_fmu_build_and_check(tmp_path, barc_fmu):
+    built = cli("fmu", "build", "--out", str(tmp_path / "B.fmu"))
+    assert built.returncode == 0 and (tmp_path / "B.fmu").is_file()
+    assert cli("fmu", "check", str(tmp_path / "B.fmu")).returncode == 0
+    (tmp_path / "s.yaml").write_text(GOOD.replace("plant:\n", "plant:\n  parameters: {grip: 1.0}\n"))
+    needs = cli("fmu", "check", str(tmp_path / "B.fmu"), "--scenario", str(tmp_path / "s.yaml"))
+    assert needs.returncode == 1 and "grip" in needs.stdout
+    (tmp_path / "junk.fmu").write_text("not a zip")
+    junk = cli("fmu", "check", str(tmp_path / "junk.fmu"))
+    assert junk.returncode == 1 and "zip" in junk.stdout
