@@ -3,6 +3,7 @@ description: >
   PI speed and yaw-rate control on measured vx and omega (paper noise): speed changes 1.0 -> 1.8 -> 1.2 m/s and a
   yaw-rate sine of 0.8 rad/s. A closed-loop baseline that needs no learned model.
 tags: [closed-loop, pi]
+group: pi_plant_swap
 duration: 20.0
 seed: 4
 evaluate_from: 1.0

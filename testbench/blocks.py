@@ -6,6 +6,9 @@ Every block has the same shape (do-mpc's `make_step`, Gymnasium's `reset(seed)`)
 - `make_step(...)` once per communication step (see each protocol for its arguments);
 - `info`: a dict of floats about the last step (diagnostics such as `mpc_failed`); each key becomes a trace column.
 
+A reference source may also offer `metrics(trace, evaluate_from) -> dict` (e.g. the racing planner's lap times),
+merged into the run's metrics, and a `track` (drawn in the report).
+
 Timing contract (the master, `testbench.simulator`): at t_k the plant outputs are read, noise is added, the
 estimator gets y_k = [vx_meas, omega_meas] and u_{k-1} (the input applied over [t_{k-1}, t_k)) and returns
 x_hat_k; the reference source gives `preview` reference rows for t_k, t_k + h, ...; the controller returns u_k,

@@ -54,10 +54,10 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _fmu_build(args: argparse.Namespace) -> int:
-    from testbench.plant.fmu import FMUBuildError, build_fmu
+    from testbench.plant.fmu import BARC_SOURCES, FMUBuildError, build_fmu
 
     try:
-        print(build_fmu(out=Path(args.out) if args.out else None))
+        print(build_fmu(Path(args.source) if args.source else BARC_SOURCES, out=Path(args.out) if args.out else None))
     except FMUBuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -131,8 +131,9 @@ def parser() -> argparse.ArgumentParser:
     val.add_argument("--schema", action="store_true", help="print the scenario JSON Schema (for editors)")
     val.set_defaults(func=_validate)
     fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
-    build = fmu.add_parser("build", help="build the BARC plant FMU from fmus/barc (default fmus/BARC.fmu)")
-    build.add_argument("--out")
+    build = fmu.add_parser("build", help="build a plant FMU from its source folder (default fmus/barc -> fmus/BARC.fmu)")
+    build.add_argument("source", nargs="?", help="FMU source folder (default fmus/barc)")
+    build.add_argument("--out", help="FMU file (default <source>/../<modelIdentifier>.fmu)")
     build.set_defaults(func=_fmu_build)
     check = fmu.add_parser("check", help="validate an FMU for use as a plant")
     check.add_argument("file")

@@ -27,6 +27,11 @@ KNOWN_METRICS = {
     "lap_times_s": "times of the completed laps [s] (list)",
     "best_lap_s": "shortest completed lap [s]",
     "max_abs_ey": "largest |lateral error| to the track centre line [m]",
+    "track_half_width": "half width of the track [m]",
+    "rmse_vx_racing": "RMS of vx - vx_ref in racing mode [m/s]",
+    "rmse_omega_racing": "RMS of omega - omega_ref in racing mode [rad/s]",
+    "rmse_vx_cruise": "RMS of vx - vx_ref in cruise mode [m/s]",
+    "rmse_omega_cruise": "RMS of omega - omega_ref in cruise mode [rad/s]",
     "track_violations": "steps with |lateral error| beyond the track half width",
     "min_vx": "smallest true vx [m/s]",
     "max_vx": "largest true vx [m/s]",
@@ -38,7 +43,7 @@ KNOWN_METRICS = {
 }
 
 
-def _rms(err: np.ndarray) -> float:
+def rms(err: np.ndarray) -> float:
     err = err[np.isfinite(err)]
     return float(np.sqrt(np.mean(err**2))) if err.size else float("nan")
 
@@ -60,11 +65,11 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
     win = t >= evaluate_from - 1e-9
     u = np.column_stack([trace["delta"], trace["a"]])
     m: dict[str, Any] = {
-        "rmse_vx": _rms((trace["vx"] - trace["vx_ref"])[win]),
-        "rmse_omega": _rms((trace["omega"] - trace["omega_ref"])[win]),
-        "rmse_vx_hat": _rms((trace["vx_hat"] - trace["vx"])[win]),
-        "rmse_vy_hat": _rms((trace["vy_hat"] - trace["vy"])[win]),
-        "rmse_omega_hat": _rms((trace["omega_hat"] - trace["omega"])[win]),
+        "rmse_vx": rms((trace["vx"] - trace["vx_ref"])[win]),
+        "rmse_omega": rms((trace["omega"] - trace["omega_ref"])[win]),
+        "rmse_vx_hat": rms((trace["vx_hat"] - trace["vx"])[win]),
+        "rmse_vy_hat": rms((trace["vy_hat"] - trace["vy"])[win]),
+        "rmse_omega_hat": rms((trace["omega_hat"] - trace["omega"])[win]),
         "input_violations": int(np.sum(np.any((u < U_MIN - BOUND_TOL) | (u > U_MAX + BOUND_TOL), axis=1))),
         "rate_violations": int(np.sum(np.any(np.abs(np.diff(u, axis=0)) > DU_MAX + BOUND_TOL, axis=1))),
         "ctrl_time_ms_median": _ms(trace["ctrl_time_s"], 50),

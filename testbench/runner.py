@@ -38,6 +38,8 @@ class RunResult:
     checks: list[dict[str, Any]] = field(default_factory=list)
     trace: Trace | None = field(default=None, repr=False)
     meta: dict[str, Any] = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict, repr=False)
+    """Extra result files by name (e.g. `track.csv`, the track geometry for the report)."""
 
     @property
     def passed(self) -> bool:
@@ -58,7 +60,7 @@ def _block(sc: Scenario, kind: str, spec: Mapping[str, Any], context: BlockConte
 
 def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
     """The plant and blocks of a scenario; input errors name the scenario file, key and line."""
-    from testbench.plant.fmu import FMUPlant, default_fmu_path
+    from testbench.plant.fmu import FMUPlant, default_fmu_path, plant_fmu
 
     context = BlockContext(step=sc.step, base_dir=Path(sc.source).parent if sc.source != "<mapping>" else Path.cwd(),
                            model_path=sc.model, seed=sc.seed, duration=sc.duration)
@@ -70,7 +72,7 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
         want = "delta and a (the plant inputs)" if open_loop else "vx and omega (references)"
         raise sc.error(f"with controller {sc.controller['type']!r} the reference channels must be {want}",
                        "reference")
-    fmu = sc.fmu or default_fmu_path()
+    fmu = plant_fmu(sc.fmu) if sc.fmu else default_fmu_path()
     try:
         plant = FMUPlant(fmu, mapping=sc.mapping, parameters=sc.parameters, initial=sc.initial)
     except InputError as exc:
@@ -131,9 +133,25 @@ def execute(sc: Scenario, progress: Callable[[int], None] | None = None) -> RunR
         _close(loop)
     wall = time.perf_counter() - start
     metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, wall_time_s=wall, step=sc.step)
+    files = {}
+    block_metrics = getattr(loop.reference, "metrics", None)
+    if callable(block_metrics):
+        metrics.update(block_metrics(trace, sc.evaluate_from))
+    track = getattr(loop.reference, "track", None)
+    if track is not None:
+        metrics["track_half_width"] = track.half_width
+        files["track.csv"] = _track_csv(track)
     checks = check_criteria(metrics, sc.criteria)
     status = "error" if error else ("passed" if all(c["passed"] for c in checks) else "failed")
-    return RunResult(sc.name, status, error, metrics, checks, trace, meta(sc))
+    return RunResult(sc.name, status, error, metrics, checks, trace, meta(sc), files)
+
+
+def _track_csv(track: Any) -> str:
+    """Centre line and borders of a track, for the report's XY plot."""
+    left, right = track.borders()
+    x, y, _ = track.centerline(np.linspace(0.0, track.length, len(left)))
+    rows = np.column_stack([x, y, left, right])
+    return "X,Y,X_left,Y_left,X_right,Y_right\n" + "\n".join(",".join(f"{v:.5f}" for v in r) for r in rows) + "\n"
 
 
 def write_result(result: RunResult, out_dir: Path) -> None:
@@ -142,6 +160,8 @@ def write_result(result: RunResult, out_dir: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     if result.trace is not None:
         result.trace.to_csv(folder / "trace.csv")
+    for name, text in result.files.items():
+        write_text(folder / name, text)
     write_json(folder / "metrics.json", result.to_json())
 
 

@@ -62,6 +62,8 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
     plant, est, ctrl, ref_src = loop.plant, loop.estimator, loop.controller, loop.reference
     out = plant.outputs()
     x0 = np.array([out["vx"], out["vy"], out["omega"]])
+    # every output must stay finite; only a pose the plant does not have (NaN from the start) is exempt
+    checked = [i for i, s in enumerate(SIGNALS) if i < 3 or math.isfinite(out[s])]
     u_prev = np.zeros(2) if u0 is None else np.asarray(u0, dtype=float)
     for i, block in enumerate((ref_src, est, ctrl)):
         block.reset(seed + i, x0.copy(), u_prev.copy())
@@ -78,9 +80,9 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             t = k * step
             out = plant.outputs()
             truth = [out[s] for s in SIGNALS]
-            if not (math.isfinite(truth[0]) and math.isfinite(truth[1]) and math.isfinite(truth[2])):
-                raise SimulationError(f"plant returned non-finite outputs vx={truth[0]}, vy={truth[1]}, "
-                                      f"omega={truth[2]} at t={t:.3f} s")
+            if not all(math.isfinite(truth[i]) for i in checked):
+                bad = ", ".join(f"{SIGNALS[i]}={truth[i]}" for i in checked if not math.isfinite(truth[i]))
+                raise SimulationError(f"plant returned non-finite outputs ({bad}) at t={t:.3f} s")
             y = np.array([truth[0], truth[2]]) + draws[k]
             t0 = perf()
             x_hat = np.asarray(est.make_step(y, u_prev), dtype=float)

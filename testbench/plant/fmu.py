@@ -111,6 +111,22 @@ def default_fmu_path() -> Path:
     return ensure_built(BARC_SOURCES)
 
 
+def plant_fmu(path: Path) -> Path:
+    """`path`, rebuilt first if it is the build output of an FMU source folder beside it (e.g. the
+    `fmus/BARC_HiFi.fmu` of `fmus/barc_hifi/`), so scenarios can name our FMUs before they are built."""
+    path = Path(path)
+    if path.parent.is_dir():
+        for folder in sorted(path.parent.iterdir()):
+            if (folder / "modelDescription.xml").is_file():
+                try:
+                    identifier, _ = _build_inputs(folder)
+                except FMUBuildError:
+                    continue
+                if f"{identifier}.fmu" == path.name:
+                    return ensure_built(folder, path)
+    return path
+
+
 def _build_inputs(source_dir: Path) -> tuple[str, list[Path]]:
     """Model identifier and C files of an FMU source folder."""
     xml = source_dir / "modelDescription.xml"

@@ -1,0 +1,123 @@
+"""The racing velocity profile: the fastest speed along a track within the car's limits (forward-backward pass).
+
+Limits at every grid point: cornering v <= sqrt(a_lat_max / |kappa|), yaw rate v <= omega_max / |kappa|,
+v <= v_max; between points the speed may rise at most at the drive limit (v_{i+1}^2 - v_i^2 <= 2 a_drive ds)
+and fall at most at the braking limit (v_i^2 - v_{i+1}^2 <= 2 a_brake ds). The passes are the closed form of
+the recursions on w = v^2, w_i = min_j (w_lim_j + 2 a |s_i - s_j|): a running minimum (np.minimum.accumulate).
+On a closed track the grid is rotated to start where the limit is lowest: there the periodic profile equals the
+limit, so one forward and one backward pass over one lap give the exact periodic profile.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from testbench.envelope import U_MAX, U_MIN, X_MAX
+from testbench.planner.track import Track
+from testbench.plant.barc import BarcParameters
+
+_CAR = BarcParameters()
+PEAK_LATERAL_ACCEL = 2.0 * _CAR.d / _CAR.m
+"""Both axles at their peak tyre force 2*d over the mass m: 7.84 m/s^2 (what the tyres can support at all)."""
+DRIVE_LIMIT = float(U_MAX[1]) - _CAR.mu * _CAR.g
+"""Largest net acceleration of the car [m/s^2]: the input bound a <= 4 minus the rolling resistance mu*g."""
+BRAKE_LIMIT = -float(U_MIN[1]) + _CAR.mu * _CAR.g
+"""Largest net deceleration of the car [m/s^2]: the input bound a >= -1 plus the rolling resistance mu*g."""
+
+
+@dataclass
+class VelocityProfile:
+    """Settings of the racing velocity profile; `build(track)` computes it.
+
+    Defaults: on the shipped tracks (radius 1.43 m) the cornering limit (3.0 m/s) does not bind; the yaw-rate
+    margin does (corners at 0.85 * 1.96 / 0.698 = 2.39 m/s), keeping 0.3 rad/s of the |omega| <= 1.96 envelope
+    free for the path-following correction; straights at 0.95 * 2.7 = 2.57 m/s. Checked on the reference plant:
+    steady cornering at 2.7 m/s on that radius needs delta = 0.176 rad with |vy| = 0.02 m/s, inside the envelope.
+    """
+
+    a_lat_max: float = 0.8 * PEAK_LATERAL_ACCEL
+    """Lateral acceleration limit [m/s^2]: 0.8 of the tyres' peak (6.27 m/s^2)."""
+    v_max: float = float(X_MAX[0])
+    """Speed limit [m/s]: the top of the TS model's envelope."""
+    speed_margin: float = 0.95
+    """Fraction of v_max the profile may use."""
+    omega_max: float = float(X_MAX[2])
+    """Yaw-rate limit [rad/s]: the envelope bound."""
+    yaw_margin: float = 0.85
+    """Fraction of omega_max the profile's kappa*v may use (the rest is headroom for path following)."""
+    accel_factor: float = 0.5
+    """Fraction of the drive (a_max - mu*g = 3.02 m/s^2) and braking (1 + mu*g = 1.98 m/s^2) limits used."""
+    ds: float = 0.01
+    """Grid spacing [m] (segment ends are grid points too)."""
+
+    def __post_init__(self) -> None:
+        for name in ("a_lat_max", "v_max", "omega_max", "ds"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"profile {name} must be positive, got {getattr(self, name)!r}")
+        for name in ("speed_margin", "yaw_margin", "accel_factor"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ValueError(f"profile {name} must be in (0, 1], got {getattr(self, name)!r}")
+
+    @property
+    def a_drive(self) -> float:
+        """Largest acceleration along the profile [m/s^2]: accel_factor * DRIVE_LIMIT."""
+        return self.accel_factor * DRIVE_LIMIT
+
+    @property
+    def a_brake(self) -> float:
+        """Largest deceleration along the profile [m/s^2]: accel_factor * BRAKE_LIMIT."""
+        return self.accel_factor * BRAKE_LIMIT
+
+    def limit(self, kappa: np.ndarray) -> np.ndarray:
+        """The pointwise speed limit [m/s] at curvature(s) kappa."""
+        k = np.maximum(np.abs(kappa), 1e-12)
+        return np.minimum.reduce([np.sqrt(self.a_lat_max / k), self.yaw_margin * self.omega_max / k,
+                                  np.full_like(k, self.speed_margin * self.v_max)])
+
+    def build(self, track: Track) -> Profile:
+        """The profile on `track`: periodic on a closed track; on an open one from and to the pointwise limit."""
+        n = max(2, int(np.ceil(track.length / self.ds)))
+        s = np.union1d(np.linspace(0.0, track.length, n + 1), np.append(track.starts, track.length))
+        # at a segment end the tighter of the two segments' limits applies
+        kappa = np.maximum(np.abs(track.curvature(s)), np.abs(track.curvature(s - 1e-9)))
+        w_lim = self.limit(kappa) ** 2
+        if track.closed:  # s[-1] is s[0] one lap later; start both passes at the lowest limit
+            first = int(np.argmin(w_lim[:-1]))
+            order = np.r_[first:len(s) - 1, 0:first + 1]
+            dist = np.concatenate([[0.0], np.cumsum(np.diff(s)[np.r_[first:len(s) - 1, 0:first]])])
+            w = _passes(dist, w_lim[order], self.a_drive, self.a_brake)
+            v = np.empty(len(s))
+            v[order] = np.sqrt(w)
+            v[-1] = v[0]
+        else:
+            v = np.sqrt(_passes(s, w_lim, self.a_drive, self.a_brake))
+        return Profile(s=s, v=v, length=track.length, closed=track.closed)
+
+
+def _passes(dist: np.ndarray, w_lim: np.ndarray, a_drive: float, a_brake: float) -> np.ndarray:
+    """Squared speeds of the forward (drive) and backward (brake) passes over progress `dist`, combined."""
+    forward = 2 * a_drive * dist + np.minimum.accumulate(w_lim - 2 * a_drive * dist)
+    backward = (np.minimum.accumulate((w_lim + 2 * a_brake * dist)[::-1]) - 2 * a_brake * dist[::-1])[::-1]
+    return np.minimum(forward, backward)  # both include the pointwise limit (the j = i term)
+
+
+@dataclass(frozen=True, eq=False)
+class Profile:
+    """A computed velocity profile: speeds v [m/s] at grid progress s [m]; `profile(s)` interpolates."""
+
+    s: np.ndarray
+    v: np.ndarray
+    length: float
+    closed: bool
+
+    def __call__(self, s: np.ndarray | float) -> np.ndarray | float:
+        """Speed at progress s (periodic on a closed track)."""
+        s = np.mod(s, self.length) if self.closed else np.clip(s, 0.0, self.length)
+        out = np.interp(s, self.s, self.v)
+        return float(out) if np.ndim(out) == 0 else out
+
+    @property
+    def lap_time(self) -> float:
+        """Time to drive the whole track at the profile speed [s]: the integral of ds / v (trapezoidal rule)."""
+        return float(np.trapezoid(1.0 / self.v, self.s))

@@ -1,0 +1,181 @@
+"""The racing planner: the reference source `racing` that drives the car around a track (SPEC.md section 6).
+
+At every step it projects the pose it sees (the true pose plus optional noise) onto the track, with the previous
+progress as the guess, and returns the preview rows [vx_ref, omega_ref] for t_k, t_k + h, ...:
+
+- speed: the cruise speed (limited by the racing profile) before `switch_time`, then a blend over `switch_ramp`
+  seconds into the racing velocity profile; the rows are rate limited in time by what the car can do (the
+  acceleration bounds [-1, 4] m/s^2 minus mu*g), starting from the previous step's reference (the first from
+  the car's speed at t = 0). The profile itself uses a fraction of these limits, so along it the rate limit
+  never binds: it shapes only the start, the switch and changes of the cruise speed;
+- progress along the preview: s_i = s + h * sum of the reference speeds (those of the previous step's plan);
+- yaw rate: omega_ref_i = kappa(s_i) * v_i + omega_corr_i, kappa averaged over the distance driven in
+  `smoothing_time` (a curvature step becomes a ramp the steering can follow), with the path-following law
+  omega_corr = -v * (k_ey * e_y + k_epsi * sin(e_psi + beta)), clipped to the envelope |omega| <= 1.96 rad/s.
+  The car moves along its course psi + beta, not its heading psi: e_y' = v sin(e_psi + beta) (vy = v tan beta),
+  e_psi' = omega - kappa v. beta is not measured; the law uses the steady-state sideslip of the car on the
+  current curvature (`steady_sideslip`, up to 0.08 rad at 1 m/s in the 1.43 m corners: without it the car
+  settles k_epsi / k_ey * beta = 0.16 m inside every corner). Linearized and per metre driven the errors obey
+  e_y'' + k_epsi e_y' + k_ey e_y = 0: a speed-independent spatial response (natural wavenumber sqrt(k_ey) 1/m,
+  damping k_epsi / (2 sqrt(k_ey))). Along the preview the errors are predicted with these kinematics, so the
+  correction decays the way the closed loop would make it decay.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from testbench.blocks import BlockContext, register, settings_from
+from testbench.envelope import X_MAX, X_MIN
+from testbench.errors import InputError, SimulationError
+from testbench.planner.laps import track_metrics
+from testbench.planner.profile import BRAKE_LIMIT, DRIVE_LIMIT, Profile, VelocityProfile
+from testbench.planner.track import PROJECT_WINDOW, Track
+from testbench.plant.barc import BarcParameters
+
+_CAR = BarcParameters()
+
+
+def steady_sideslip(v: float, kappa: float, p: BarcParameters = _CAR) -> float:
+    """Steady-state sideslip angle (vy / vx) of the car driving a circle of curvature kappa at speed v.
+
+    Linear single-track model with the tyres' cornering stiffness b*c*d: beta = kappa*(lr - m*lf*v^2/(C*(lf+lr))).
+    On the shipped tracks' 1.43 m radius it is within 0.002 rad of the reference plant's nonlinear steady state
+    up to 2 m/s and 0.011 rad above it at 2.7 m/s (where the sideslip itself is small)."""
+    return kappa * (p.lr - p.m * p.lf * v * v / (p.b * p.c * p.d * (p.lf + p.lr)))
+
+
+@dataclass
+class RacingSettings:
+    """Settings of the `racing` reference source (`reference: {type: racing, ...}` in a scenario)."""
+
+    track: str | Mapping[str, Any] = "l_shape"
+    """A shipped track name (`l_shape`, `oval`), a YAML track file (relative to the scenario), or inline
+    `{segments: [[length, curvature], ...], half_width: m}`."""
+    cruise_speed: float = 1.0
+    """Speed of the moderate driving before `switch_time` [m/s] (never above the racing profile)."""
+    switch_time: float = 85.0
+    """Time at which racing mode starts [s] (the paper switches after about 85 s)."""
+    switch_ramp: float = 2.0
+    """Duration of the blend from cruising into the racing profile [s]."""
+    profile: VelocityProfile | Mapping[str, Any] = field(default_factory=VelocityProfile)
+    """Racing velocity profile settings (see `VelocityProfile`)."""
+    k_ey: float = 1.0
+    """Path-following gain on the lateral error [1/m^2]."""
+    k_epsi: float = 2.0
+    """Path-following gain on the heading error [1/m] (2 * sqrt(k_ey): critically damped)."""
+    smoothing_time: float = 0.3
+    """The yaw-rate feed-forward uses the curvature averaged over the distance driven in this time [s], centred:
+    a step in curvature becomes a ramp, as the steering needs time (|delta| 0.17 -> -0.17 rad at 0.05 rad per
+    step takes 0.23 s). 0 uses the exact piecewise constant curvature."""
+    sideslip: bool = True
+    """Path following on the course angle psi + beta with the model's steady-state sideslip beta (see above);
+    false: on the heading alone (the car then drives k_epsi / k_ey * beta inside the corners)."""
+    pose_noise: tuple[float, float] = (0.0, 0.0)
+    """Std of the noise on the pose the planner sees: [X and Y in m, psi in rad] (paper: none)."""
+    start_s: float = 0.0
+    """Progress of the car at t = 0 [m]: the first projection's guess and where lap counting starts. The plant's
+    initial pose must be there (`Track.centerline(start_s)`; the default 0 is the plant's default pose)."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.profile, Mapping):
+            self.profile = settings_from(VelocityProfile, self.profile, "reference.profile")
+        noise = tuple(float(v) for v in self.pose_noise)
+        if len(noise) != 2 or min(noise) < 0:
+            raise ValueError(f"pose_noise must be [std of X and Y, std of psi] >= 0, got {self.pose_noise!r}")
+        self.pose_noise = noise  # type: ignore[assignment]
+        if not self.cruise_speed >= float(X_MIN[0]):
+            raise ValueError(f"cruise_speed must be at least {X_MIN[0]} m/s, got {self.cruise_speed!r}")
+        for name in ("switch_ramp", "smoothing_time", "k_ey", "k_epsi"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+class RacingPlanner:
+    """The `racing` reference source; `track` and `profile` are public for metrics and plots."""
+
+    def __init__(self, settings: RacingSettings, track: Track, step: float,
+                 rng: Callable[[], np.random.Generator]):
+        self.settings = settings
+        self.track = track
+        self.profile: Profile = settings.profile.build(track)  # type: ignore[union-attr]
+        self.step = step
+        self._new_rng = rng
+        self.info: dict[str, float] = {}
+
+    def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
+        self._rng = self._new_rng()
+        self._s = self.settings.start_s
+        self._progress = self.settings.start_s
+        self._v = float(x0[0])
+        self._plan = np.array([self._v])
+        self.info = {"s": math.nan, "ey": math.nan, "epsi": math.nan, "lap": 0.0, "mode": 0.0}
+
+    def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
+        cfg, h, track = self.settings, self.step, self.track
+        if not all(math.isfinite(plant[k]) for k in ("X", "Y", "psi")):
+            raise SimulationError("the racing planner needs the plant's pose X, Y, psi (this plant gives "
+                                  f"X={plant['X']}, Y={plant['Y']}, psi={plant['psi']})")
+        sd_xy, sd_psi = cfg.pose_noise
+        noise = self._rng.standard_normal(3)  # drawn every step: the draws never depend on the settings
+        seen = (plant["X"] + sd_xy * noise[0], plant["Y"] + sd_xy * noise[1], plant["psi"] + sd_psi * noise[2])
+        s, ey, epsi = track.project(*seen, s_guess=self._s)
+        if abs(ey) > PROJECT_WINDOW:  # not near the guess (e.g. a start away from start_s): search everywhere
+            s, ey, epsi = track.project(*seen)
+        if track.closed:
+            half = 0.5 * track.length
+            self._progress += (s - self._s + half) % track.length - half
+        else:
+            self._progress = s
+        self._s = s
+        # progress along the preview at the previous plan's speeds (shifted by one step, last one held)
+        speed = self._plan[np.minimum(np.arange(1, n + 1), len(self._plan) - 1)]
+        s_i = s + h * np.concatenate([[0.0], np.cumsum(speed[:-1])])
+        racing = np.clip((t + h * np.arange(n) - cfg.switch_time) / max(cfg.switch_ramp, 1e-12), 0.0, 1.0)
+        fastest = self.profile(s_i)
+        target = np.minimum(cfg.cruise_speed, fastest) + racing * np.maximum(fastest - cfg.cruise_speed, 0.0)
+        kappa = track.mean_curvature(s_i, cfg.smoothing_time * speed)
+        up, down = DRIVE_LIMIT, BRAKE_LIMIT
+        v, omega = np.empty(n), np.empty(n)
+        prev, e_y, e_psi = self._v, ey, epsi
+        omega_max = float(X_MAX[2])
+        for i in range(n):  # rate limit in time, and the predicted path-following errors
+            prev = min(max(float(target[i]), prev - down * h), prev + up * h)
+            k = float(kappa[i])
+            feed, course = k * prev, e_psi + (steady_sideslip(prev, k) if cfg.sideslip else 0.0)
+            om = min(max(feed - prev * (cfg.k_ey * e_y + cfg.k_epsi * math.sin(course)), -omega_max), omega_max)
+            v[i], omega[i] = prev, om
+            e_y, e_psi = e_y + h * prev * math.sin(course), e_psi + h * (om - feed)
+        self._v, self._plan = float(v[0]), v
+        lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0
+        self.info = {"s": s, "ey": ey, "epsi": epsi, "lap": lap, "mode": float(t >= cfg.switch_time)}
+        return np.column_stack([v, omega])
+
+    def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
+        """`track_metrics` of a run of this planner (true pose, its track and start)."""
+        return track_metrics(trace, self.track, start_s=self.settings.start_s, evaluate_from=evaluate_from)
+
+
+def load_track(spec: Any, context: BlockContext, where: str = "reference.track") -> Track:
+    """The track of a scenario: a shipped name, a YAML file (relative to the scenario) or an inline mapping."""
+    try:
+        if isinstance(spec, Mapping):
+            return Track.from_mapping(spec, where=where)
+        if isinstance(spec, str):
+            return Track.load(spec, base_dir=context.base_dir)
+    except InputError as exc:
+        # the runner reports errors at a key of the scenario: keep the track file's location in the message
+        in_file = exc.file and exc.file != "<mapping>"
+        raise InputError(str(exc) if in_file else exc.message, key=where if in_file else exc.key or where) from None
+    raise InputError(f"track must be a name, a file or a mapping of segments, got {spec!r}", key=where)
+
+
+@register("reference", "racing")
+def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> RacingPlanner:
+    """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
+    cfg = settings_from(RacingSettings, settings, "reference")
+    return RacingPlanner(cfg, load_track(cfg.track, context), context.step, lambda: context.rng("planner"))

@@ -1,0 +1,307 @@
+"""Race tracks: a centre line of straights and circular arcs, exact geometry, projection of poses, lap counting.
+
+A track is a list of (length, curvature) segments from the start line (curvature 0 = straight, > 0 = left turn)
+and a half width. The start line is at the origin with heading +X (the plant's default initial pose). The centre
+line is integrated in closed form (arcs are exact circles), so the shipped tracks close to round-off.
+
+Frenet coordinates of a pose: progress s along the centre line (in [0, length) on a closed track), lateral error
+e_y (positive to the LEFT of the centre line) and heading error e_psi = psi - psi_track(s), wrapped to [-pi, pi).
+The projection is the exact nearest point per segment (closed form for lines and arcs). With a guess of s (the
+previous step's s) only the part of the track within `window` of the guess is searched: cheap, and unambiguous
+where the track comes close to itself.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from testbench.errors import InputError
+
+TRACKS = Path(__file__).with_name("tracks")
+"""The shipped tracks: `<name>.yaml` (`l_shape`, `oval`)."""
+CLOSE_TOL = 1e-3
+"""A track is closed when its end meets its start within this distance [m] and heading [rad]."""
+PROJECT_WINDOW = 1.0
+"""Half length [m] of the stretch of track searched around a guess of s by `Track.project`."""
+
+_TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % _TWO_PI - np.pi
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """A track of straights and arcs; build it with `Track.from_segments` or `Track.load`."""
+
+    lengths: np.ndarray
+    """Segment lengths [m], (M,)."""
+    curvatures: np.ndarray
+    """Segment curvatures [1/m], (M,); > 0 turns left."""
+    half_width: float
+    """Half the track width [m]: |e_y| >= half_width is off the track."""
+    name: str = "track"
+    starts: np.ndarray = field(init=False, repr=False)
+    """Progress at the start of each segment [m], (M,)."""
+    poses: np.ndarray = field(init=False, repr=False)
+    """Centre-line pose [X, Y, psi] at the start of each segment and at the end of the track, (M + 1, 3)."""
+    length: float = field(init=False)
+    """Total centre-line length [m]."""
+    closed: bool = field(init=False)
+    """The centre line ends where it starts, with the same heading (within CLOSE_TOL): a loop with laps."""
+    _geometry: _Geometry = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        starts = np.concatenate([[0.0], np.cumsum(self.lengths)])
+        poses = np.zeros((len(self.lengths) + 1, 3))
+        for i, (length, kappa) in enumerate(zip(self.lengths, self.curvatures)):
+            poses[i + 1] = _advance(poses[i], length, kappa)
+        object.__setattr__(self, "starts", starts[:-1])
+        object.__setattr__(self, "length", float(starts[-1]))
+        object.__setattr__(self, "poses", poses)
+        object.__setattr__(self, "_geometry", _Geometry.of(poses[:-1], self.curvatures))
+        gap, heading = self.closure_error()
+        object.__setattr__(self, "closed", bool(gap <= CLOSE_TOL and heading <= CLOSE_TOL))
+
+    @classmethod
+    def from_segments(cls, segments: Sequence[Sequence[float]], half_width: float, name: str = "track") -> Track:
+        """A track from [(length, curvature), ...] (lengths > 0, arcs of at most one full turn)."""
+        seg = np.asarray(segments, dtype=float)
+        if seg.ndim != 2 or seg.shape[1] != 2 or len(seg) == 0:
+            raise ValueError("segments must be a non-empty list of [length, curvature] pairs")
+        if not np.all(np.isfinite(seg)) or np.any(seg[:, 0] <= 0):
+            raise ValueError("segment lengths must be positive and curvatures finite")
+        if np.any(np.abs(seg[:, 0] * seg[:, 1]) > _TWO_PI + 1e-9):
+            raise ValueError("an arc segment may turn at most one full circle")
+        if not (np.isfinite(half_width) and half_width > 0):
+            raise ValueError("half_width must be positive")
+        return cls(seg[:, 0].copy(), seg[:, 1].copy(), float(half_width), name)
+
+    @classmethod
+    def from_mapping(cls, data: Any, source: str = "<mapping>", where: str = "track") -> Track:
+        """A track from `{segments: [[length, curvature], ...], half_width: m, name: str}` (YAML data)."""
+        if not isinstance(data, Mapping) or "segments" not in data or "half_width" not in data:
+            raise InputError("a track needs 'segments' ([[length, curvature], ...]) and 'half_width'",
+                             file=source, key=where)
+        unknown = sorted(set(data) - {"segments", "half_width", "name"})
+        if unknown:
+            raise InputError(f"unknown track key {unknown[0]!r}; allowed: half_width, name, segments",
+                             file=source, key=".".join(filter(None, (where, unknown[0]))))
+        try:
+            return cls.from_segments(data["segments"], data["half_width"], str(data.get("name", "track")))
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"bad track: {exc}", file=source, key=where) from None
+
+    @classmethod
+    def load(cls, name_or_path: str | Path, base_dir: Path | None = None) -> Track:
+        """A shipped track by name (`l_shape`, `oval`) or a YAML track file (relative to `base_dir`)."""
+        from testbench.scenario.yamlio import load_yaml
+
+        shipped = TRACKS / f"{name_or_path}.yaml"
+        if isinstance(name_or_path, str) and "/" not in name_or_path and shipped.is_file():
+            path = shipped
+        else:
+            path = Path(name_or_path)
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            if not path.is_file():
+                known = ", ".join(sorted(p.stem for p in TRACKS.glob("*.yaml")))
+                raise InputError(f"track not found: {name_or_path!s} (shipped tracks: {known})", file=str(path))
+        data, _ = load_yaml(path)
+        if isinstance(data, Mapping) and "name" not in data:
+            data = {**data, "name": path.stem}
+        return cls.from_mapping(data, source=str(path), where="")
+
+    # ------------------------------------------------------------------------------------------- geometry
+
+    def closure_error(self) -> tuple[float, float]:
+        """Distance [m] and wrapped heading difference [rad] between the end and the start of the centre line."""
+        end = self.poses[-1]
+        return float(np.hypot(end[0], end[1])), float(abs(wrap_angle(end[2])))
+
+    def wrap(self, s: np.ndarray | float) -> np.ndarray | float:
+        """Progress mapped into [0, length) on a closed track, clipped to [0, length] on an open one."""
+        return np.mod(s, self.length) if self.closed else np.clip(s, 0.0, self.length)
+
+    def _segment(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self.starts, s, side="right") - 1, 0, len(self.lengths) - 1)
+
+    def curvature(self, s: np.ndarray | float) -> np.ndarray | float:
+        """Curvature at progress s [1/m] (piecewise constant; a segment's own value from its start on)."""
+        s = np.asarray(self.wrap(s), dtype=float)
+        out = self.curvatures[self._segment(s)]
+        return float(out) if out.ndim == 0 else out
+
+    def heading(self, s: np.ndarray | float) -> np.ndarray | float:
+        """Centre-line heading at progress s, continuous over laps on a closed track (+ the lap's turn per lap)."""
+        s = np.asarray(s, dtype=float)
+        wrapped = self.wrap(s)
+        i = self._segment(wrapped)
+        psi = self.poses[i, 2] + self.curvatures[i] * (wrapped - self.starts[i])
+        if self.closed:
+            psi = psi + np.floor(s / self.length) * self.poses[-1, 2]
+        return float(psi) if psi.ndim == 0 else psi
+
+    def mean_curvature(self, s: np.ndarray | float, width: np.ndarray | float) -> np.ndarray | float:
+        """Curvature averaged over [s - width/2, s + width/2] (exact: the heading change over the width).
+
+        A moving average of the piecewise constant curvature: where it steps it ramps over `width` instead,
+        centred on the step, as a car that needs time to steer drives it. width 0 gives `curvature(s)`."""
+        s, width = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(width, dtype=float))
+        wide = width > 1e-9
+        w = np.where(wide, width, 1.0)
+        mean = (np.asarray(self.heading(s + 0.5 * w)) - self.heading(s - 0.5 * w)) / w
+        out = np.where(wide, mean, self.curvature(s))
+        return float(out) if out.ndim == 0 else out
+
+    def centerline(self, s: np.ndarray | float) -> tuple[Any, Any, Any]:
+        """Centre-line pose (X, Y, psi) at progress s (psi continuous along the track, not wrapped)."""
+        s = np.asarray(self.wrap(s), dtype=float)
+        i = self._segment(s)
+        pose = _advance(self.poses[i], s - self.starts[i], self.curvatures[i])
+        if pose.ndim == 1:
+            return float(pose[0]), float(pose[1]), float(pose[2])
+        return pose[..., 0], pose[..., 1], pose[..., 2]
+
+    def borders(self, ds: float = 0.05, half_width: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Left and right borders as (n, 2) arrays of points, every ds metres, for plotting."""
+        hw = self.half_width if half_width is None else half_width
+        s = np.linspace(0.0, self.length, max(2, int(np.ceil(self.length / ds)) + 1))
+        x, y, psi = self.centerline(s)
+        normal = np.column_stack([-np.sin(psi), np.cos(psi)])
+        centre = np.column_stack([x, y])
+        return centre + hw * normal, centre - hw * normal
+
+    # ----------------------------------------------------------------------------------------- projection
+
+    def project(self, X: Any, Y: Any, psi: Any, s_guess: Any = None,
+                window: float = PROJECT_WINDOW) -> tuple[Any, Any, Any]:
+        """Frenet coordinates (s, e_y, e_psi) of pose(s): the nearest centre-line point.
+
+        Scalars give floats; arrays (broadcast together, also with an array `s_guess`) give arrays. Without a
+        guess the whole track is searched; with one, only progress within `window` of it.
+        """
+        X, Y, psi = np.broadcast_arrays(np.asarray(X, float), np.asarray(Y, float), np.asarray(psi, float))
+        shape = X.shape
+        x, y = X.reshape(-1), Y.reshape(-1)
+        if s_guess is None or 2 * window >= self.length:
+            s, ey, track_psi = self._nearest(x, y, None)
+        else:
+            guess = np.broadcast_to(np.asarray(s_guess, float), shape).reshape(-1)
+            s, ey, track_psi = self._nearest(x, y, self.wrap(guess) + np.array([[-window], [window]]))
+        epsi = wrap_angle(psi.reshape(-1) - track_psi)
+        if not shape:
+            return float(s[0]), float(ey[0]), float(epsi[0])
+        return s.reshape(shape), ey.reshape(shape), epsi.reshape(shape)
+
+    def _nearest(self, x: np.ndarray, y: np.ndarray, bounds: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """Nearest point per (point, lap shift, segment) in closed form, then the best one per point.
+
+        bounds (2, N): the searched progress interval per point (unwrapped; None = the whole track).
+        """
+        g = self._geometry
+        n_pts = len(x)
+        shifts = np.array([-1.0, 0.0, 1.0]) if (bounds is not None and self.closed) else np.array([0.0])
+        start = self.starts + self.length * shifts[:, None]  # (S, M)
+        if bounds is None:
+            lo, hi = np.zeros((1, 1, 1)), self.lengths[None, None, :]
+        else:
+            lo = np.maximum(bounds[0][:, None, None] - start, 0.0)
+            hi = np.minimum(bounds[1][:, None, None] - start, self.lengths)
+        dx, dy = x[:, None, None] - g.x0, y[:, None, None] - g.y0
+        # straight: foot point along the tangent; arc: angle of the point seen from the circle's centre
+        theta = np.mod(g.sigma * (np.arctan2(dy - g.cy, dx - g.cx) - g.psi0) + np.pi / 2, _TWO_PI)
+        free = np.where(g.arc, theta * g.radius, dx * g.c0 + dy * g.s0)
+        inside = (free >= lo) & (free <= hi)
+        # outside the searched interval: the end that is nearer (circularly, on an arc)
+        gap_lo, gap_hi = free - lo, free - hi
+        gap_lo = np.where(g.arc, wrap_angle(gap_lo / g.radius), gap_lo)
+        gap_hi = np.where(g.arc, wrap_angle(gap_hi / g.radius), gap_hi)
+        t = np.where(inside, free, np.where(np.abs(gap_lo) <= np.abs(gap_hi), lo, hi))
+        pose = _advance(self.poses[:-1], t, self.curvatures)
+        ex, ey = x[:, None, None] - pose[..., 0], y[:, None, None] - pose[..., 1]
+        dist2 = np.where(lo <= hi, ex**2 + ey**2, np.inf).reshape(n_pts, -1)
+        best = np.argmin(dist2, axis=1)
+        rows = np.arange(n_pts)
+
+        def pick(a: np.ndarray) -> np.ndarray:  # every array here has the full (N, S, M) shape of t
+            return a.reshape(n_pts, -1)[rows, best]
+
+        s, psi, ex, ey = pick(start + t), pick(pose[..., 2]), pick(ex), pick(ey)
+        return self.wrap(s), -ex * np.sin(psi) + ey * np.cos(psi), psi
+
+    # --------------------------------------------------------------------------------------- progress, laps
+
+    def project_trace(self, X: np.ndarray, Y: np.ndarray, psi: np.ndarray,
+                      start_s: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Frenet coordinates along a trace of poses: (unwrapped progress, e_y, e_psi), each step projected near
+        the progress before it. On a closed track the progress starts near `start_s` (within half a lap) and
+        grows by `length` per lap.
+
+        The trace is cut into blocks of at most window/2 of driven distance; each block is projected at once
+        with the progress just before it as the guess (what the planner does step by step, but vectorized)."""
+        X, Y, psi = (np.asarray(a, float) for a in (X, Y, psi))
+        driven = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(X), np.diff(Y)))])
+        cuts = np.flatnonzero(np.diff(np.floor(driven / (0.5 * PROJECT_WINDOW)))) + 1
+        out = np.empty((3, len(X)))
+        prev, half = float(start_s), 0.5 * self.length
+        for rows in np.split(np.arange(len(X)), cuts) if len(X) else ():
+            s, out[1, rows], out[2, rows] = self.project(X[rows], Y[rows], psi[rows], s_guess=prev)
+            out[0, rows] = prev + (s - prev + half) % self.length - half if self.closed else s
+            prev = float(out[0, rows[-1]])
+        return out[0], out[1], out[2]
+
+    def laps(self, time: np.ndarray, progress: np.ndarray) -> list[float]:
+        """Lap times [s]: lap k completes when the unwrapped progress first passes k * length (k = 1, 2, ...),
+        the crossing time interpolated between steps; the first lap is counted from time[0]."""
+        time, progress = np.asarray(time, float), np.asarray(progress, float)
+        if not self.closed or len(time) < 2:
+            return []
+        reached = np.maximum.accumulate(progress)
+        first, last = np.floor(reached[[0, -1]] / self.length).astype(int)
+        lines = self.length * np.arange(max(first, 0) + 1, last + 1)
+        idx = np.searchsorted(reached, lines, side="left")  # >= 1: reached[0] < every line
+        p0, p1 = reached[idx - 1], reached[idx]
+        t_cross = time[idx - 1] + (lines - p0) / (p1 - p0) * (time[idx] - time[idx - 1])
+        return np.diff(np.concatenate([[time[0]], t_cross])).tolist()
+
+
+class _Geometry(NamedTuple):
+    """Per-segment constants of the projection, (M,) each: start pose, tangent, arc centre (relative), radius."""
+
+    x0: np.ndarray
+    y0: np.ndarray
+    psi0: np.ndarray
+    c0: np.ndarray
+    s0: np.ndarray
+    arc: np.ndarray
+    sigma: np.ndarray
+    radius: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+
+    @classmethod
+    def of(cls, starts: np.ndarray, kappa: np.ndarray) -> _Geometry:
+        arc = kappa != 0.0
+        k = np.where(arc, kappa, 1.0)
+        c0, s0 = np.cos(starts[:, 2]), np.sin(starts[:, 2])
+        return cls(starts[:, 0], starts[:, 1], starts[:, 2], c0, s0, arc, np.sign(kappa), np.abs(1.0 / k),
+                   -s0 / k, c0 / k)
+
+
+def _advance(pose: np.ndarray, t: np.ndarray | float, kappa: np.ndarray | float) -> np.ndarray:
+    """The pose after driving t metres at curvature kappa from `pose` (..., 3): exact chord formula.
+
+    The chord of an arc is t*sinc(kappa*t/2) long at the mean heading, which also holds for kappa = 0."""
+    pose = np.asarray(pose, dtype=float)
+    half = 0.5 * np.asarray(kappa) * np.asarray(t)
+    chord = np.asarray(t) * np.sinc(half / np.pi)
+    mid = pose[..., 2] + half
+    return np.stack([pose[..., 0] + chord * np.cos(mid), pose[..., 1] + chord * np.sin(mid),
+                     pose[..., 2] + 2 * half], axis=-1)

@@ -1,0 +1,65 @@
+"""Fault-injection FMUs for the tests only (never shipped): `build_faulty_fmu(tmp_dir) -> Path`.
+
+BARC_faulty is the BARC plant (same variables, so it drops into any scenario as `plant: {fmu: ...}`) plus the
+parameters `fault_time` [s] and `fault_mode` (`FAULT_MODES`); see `faulty/sources/barc_faulty.c`. Nothing of
+BARC is copied into the repository: the builder assembles the source folder from `fmus/barc` at build time.
+Import it as `from fmus import build_faulty_fmu` (pytest puts `tests/` on sys.path for `tests/conftest.py`).
+"""
+from __future__ import annotations
+
+import re
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from testbench.plant.fmu import BARC_SOURCES, build_fmu
+
+FAULTY = Path(__file__).parent / "faulty"
+IDENTIFIER = "BARC_faulty"
+FAULT_MODES = {"none": 0, "error": 1, "nan": 2, "hang": 3, "segfault": 4, "fatal": 5}
+"""fault_mode codes: 1 fmi2DoStep returns fmi2Error (logged), 2 outputs read NaN (silently), 3 fmi2DoStep
+hangs for an hour, 4 segmentation fault, 5 fmi2DoStep returns fmi2Fatal; from the step at fault_time on."""
+
+
+def build_faulty_fmu(tmp_dir: str | Path) -> Path:
+    """Build `<tmp_dir>/BARC_faulty.fmu` (its source folder goes to `<tmp_dir>/barc_faulty/`) and return its path."""
+    tmp_dir = Path(tmp_dir)
+    folder = tmp_dir / "barc_faulty"
+    (folder / "sources").mkdir(parents=True, exist_ok=True)
+    wrapper = FAULTY / "sources" / "barc_faulty.c"
+    shutil.copy(BARC_SOURCES / "sources" / "barc.c", folder / "sources")  # compiled in by the wrapper's #include
+    shutil.copy(wrapper, folder / "sources")
+    (folder / "modelDescription.xml").write_text(_model_description(_guid(wrapper.read_text())), encoding="utf-8")
+    return build_fmu(folder, out=tmp_dir / f"{IDENTIFIER}.fmu")
+
+
+def _guid(source: str) -> str:
+    match = re.search(r'#define FAULTY_GUID "(\{[0-9a-f-]+\})"', source)
+    if match is None:
+        raise ValueError("barc_faulty.c defines no FAULTY_GUID")
+    return match.group(1)
+
+
+def _model_description(guid: str) -> str:
+    """BARC's modelDescription.xml with the faulty FMU's name, GUID, source file and the two fault parameters
+    (value references after BARC's last, as the wrapper expects)."""
+    root = ET.parse(BARC_SOURCES / "modelDescription.xml").getroot()
+    root.set("modelName", IDENTIFIER)
+    root.set("guid", guid)
+    root.set("description", "BARC with injectable faults (tests only): " + root.get("description", ""))
+    cs = root.find("CoSimulation")
+    cs.set("modelIdentifier", IDENTIFIER)
+    files = cs.find("SourceFiles")
+    for f in list(files):
+        files.remove(f)
+    ET.SubElement(files, "File", name="barc_faulty.c")
+    variables = root.find("ModelVariables")
+    vr = max(int(v.get("valueReference")) for v in variables) + 1
+    for offset, (name, unit, text) in enumerate((
+            ("fault_time", "s", "The first fmi2DoStep at a communication point >= fault_time is faulty"),
+            ("fault_mode", None, "0 none, 1 error, 2 NaN outputs, 3 hang, 4 segfault, 5 fatal"))):
+        var = ET.SubElement(variables, "ScalarVariable", name=name, valueReference=str(vr + offset),
+                            causality="parameter", variability="tunable", initial="exact", description=text)
+        ET.SubElement(var, "Real", {"start": "0", **({"unit": unit} if unit else {})})
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

@@ -1,0 +1,229 @@
+"""The `racing` reference source on its own: references on and off the centre line, rate limits, the mode
+switch, lap counting with an ideal follower, pose noise, settings; and `track_metrics` on synthetic traces."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import testbench.planner  # noqa: F401  (registers `racing`)
+from testbench.blocks import BlockContext, check_block, resolve
+from testbench.envelope import STEP, X_MAX
+from testbench.errors import InputError, SimulationError
+from testbench.planner import RacingPlanner, Track, track_metrics
+from testbench.planner.profile import BRAKE_LIMIT, DRIVE_LIMIT
+from testbench.planner.racing import steady_sideslip
+
+KAPPA = math.pi / 4.5
+
+
+def planner(seed: int = 0, vx0: float = 1.0, **settings) -> RacingPlanner:
+    p = resolve("reference", "racing")({"type": "racing", **settings}, BlockContext(seed=seed))
+    p.reset(0, np.array([vx0, 0.0, 0.0]), np.zeros(2))
+    return p
+
+
+def pose(track: Track, s: float, ey: float = 0.0, epsi: float = 0.0) -> dict[str, float]:
+    x, y, psi = track.centerline(s)
+    return {"vx": 1.0, "omega": 0.0, "X": x - ey * math.sin(psi), "Y": y + ey * math.cos(psi), "psi": psi + epsi}
+
+
+def test_block_protocol_and_info():
+    p = planner()
+    check_block(p, "reference")
+    rows = p.make_step(0.0, pose(p.track, 0.3), 7)
+    assert rows.shape == (7, 2)
+    assert p.info == pytest.approx({"s": 0.3, "ey": 0.0, "epsi": 0.0, "lap": 0.0, "mode": 0.0}, abs=1e-12)
+    assert p.track.name == "l_shape" and p.profile.lap_time == pytest.approx(7.912, abs=1e-3)
+
+
+def test_on_the_centre_line_the_yaw_rate_is_curvature_times_speed():
+    p = planner(start_s=3.0, sideslip=False)
+    rows = p.make_step(0.0, pose(p.track, 3.0), 7)  # inside the first left arc, at the cruise speed
+    assert rows[:, 0] == pytest.approx(np.ones(7))
+    assert rows[:, 1] == pytest.approx(np.full(7, KAPPA), abs=1e-12)
+    # with the sideslip the car is on its course when its heading is beta to the outside of the tangent
+    beta = steady_sideslip(1.0, KAPPA)
+    assert 0.07 < beta < 0.09
+    p = planner(start_s=3.0)
+    assert p.make_step(0.0, pose(p.track, 3.0, epsi=-beta), 7)[:, 1] == pytest.approx(np.full(7, KAPPA), abs=1e-12)
+    p = planner(start_s=3.0)
+    assert np.all(p.make_step(0.0, pose(p.track, 3.0), 7)[:, 1] < KAPPA)  # heading on the tangent: steer out
+    # approaching the left -> right flip at s = 5.5: the feed-forward ramps through zero, centred on the flip
+    s0 = 5.5 - 3 * STEP  # row 3 is at the flip
+    p = planner(start_s=s0, sideslip=False)
+    rows = p.make_step(0.0, pose(p.track, s0), 7)
+    width = 0.3 * 1.0
+    expected = [KAPPA * (min(1, max(-1, (5.5 - (s0 + i * STEP)) / (width / 2)))) for i in range(7)]
+    assert rows[:, 1] == pytest.approx(expected, abs=1e-12)
+    assert rows[3, 1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_path_following_correction_sign_size_and_decay():
+    p = planner(k_ey=1.0, k_epsi=2.0)
+    rows = p.make_step(0.0, pose(p.track, 0.4, ey=0.1), 7)  # 0.1 m left of the start straight, v = 1
+    assert rows[0, 1] == pytest.approx(-1.0 * 1.0 * 0.1)  # steer right, back to the line
+    assert np.all(np.diff(np.abs(rows[:3, 1])) < 0)  # the predicted error shrinks: the correction decays
+    p = planner(k_ey=1.0, k_epsi=2.0)
+    rows = p.make_step(0.0, pose(p.track, 0.4, epsi=-0.2), 7)  # heading 0.2 rad to the right of the track
+    assert rows[0, 1] == pytest.approx(2.0 * math.sin(0.2))
+    p = planner()
+    rows = p.make_step(0.0, pose(p.track, 0.4, ey=-0.35, epsi=-1.0), 7)
+    assert np.max(np.abs(rows[:, 1])) == pytest.approx(float(X_MAX[2]))  # clipped to the envelope
+
+
+def ideal_run(p: RacingPlanner, steps: int, n: int = 7, s0: float = 0.0):
+    """The car follows the reference perfectly: on the centre line, advancing by v_ref * h per step."""
+    s, rows, infos = s0, [], []
+    for k in range(steps):
+        r = p.make_step(k * STEP, pose(p.track, s), n)
+        rows.append(r)
+        infos.append(dict(p.info))
+        s += r[0, 0] * STEP
+    return np.array(rows), infos
+
+
+def test_speed_is_rate_limited_switches_mode_and_reaches_the_profile():
+    p = planner(vx0=0.5, switch_time=10.0, switch_ramp=2.0)
+    up, down = DRIVE_LIMIT, BRAKE_LIMIT
+    rows, infos = ideal_run(p, steps=round(30 / STEP))
+    v = rows[:, 0, 0]
+    assert v[0] == pytest.approx(0.5 + up * STEP)  # from the car's speed at t = 0
+    dv = np.diff(v)
+    assert np.all(dv <= up * STEP + 1e-12) and np.all(dv >= -down * STEP - 1e-12)
+    preview = np.diff(rows[:, :, 0], axis=1)
+    assert np.all(preview <= up * STEP + 1e-12) and np.all(preview >= -down * STEP - 1e-12)
+    t = np.arange(len(v)) * STEP
+    mode = np.array([i["mode"] for i in infos])
+    assert np.all(mode == (t >= 10.0))
+    assert v[(t > 2) & (t < 10)] == pytest.approx(np.ones(np.sum((t > 2) & (t < 10))))
+    # racing: once the ramp is over the reference is the profile (the ideal car stays on it)
+    late = t > 13
+    s = np.array([i["s"] for i in infos])
+    assert v[late] == pytest.approx(p.profile(s[late]), abs=1e-9)
+    assert np.min(v[late]) == pytest.approx(np.min(p.profile.v), abs=1e-3)
+    assert np.max(np.abs(rows[:, :, 1])) <= X_MAX[2]
+
+
+def test_laps_are_counted_from_progress():
+    p = planner(switch_time=0.0, switch_ramp=0.0, vx0=2.0)
+    rows, infos = ideal_run(p, steps=round(25 / STEP))
+    s_total = np.concatenate([[0.0], np.cumsum(rows[:-1, 0, 0] * STEP)])
+    laps = np.array([i["lap"] for i in infos])
+    assert laps == pytest.approx(np.floor(s_total / p.track.length + 1e-9))
+    assert laps[-1] == 3  # 25 s at ~2.5 m/s on a 19.23 m lap
+
+
+def test_start_s_and_the_start_line_seen_with_noise():
+    p = planner(start_s=10.0)
+    p.make_step(0.0, pose(p.track, 10.0), 1)
+    assert p.info["s"] == pytest.approx(10.0) and p.info["lap"] == 0
+    p = planner()  # start_s = 0, but the car is at s = 10: found by a search of the whole track
+    p.make_step(0.0, pose(p.track, 10.0, ey=0.1), 1)
+    assert p.info["s"] == pytest.approx(10.0) and p.info["ey"] == pytest.approx(0.1) and p.info["lap"] == 0
+    p = planner()
+    p.make_step(0.0, pose(p.track, p.track.length - 0.01), 1)  # just behind the line: not a lap
+    assert p.info["lap"] == 0 and p.info["s"] == pytest.approx(p.track.length - 0.01)
+
+
+def test_a_plant_without_pose_is_a_clear_error():
+    p = planner()
+    with pytest.raises(SimulationError, match="needs the plant's pose"):
+        p.make_step(0.0, {"vx": 1.0, "omega": 0.0, "X": math.nan, "Y": math.nan, "psi": math.nan}, 1)
+
+
+def test_pose_noise_is_seeded_and_has_the_set_size():
+    on_line = pose(Track.load("l_shape"), 0.5)
+
+    def lateral(seed: int) -> np.ndarray:
+        p = planner(seed=seed, pose_noise=[0.02, 0.01])
+        out = []
+        for k in range(600):
+            p.make_step(k * STEP, on_line, 1)
+            out.append((p.info["ey"], p.info["epsi"]))
+        return np.array(out)
+
+    a, b, c = lateral(1), lateral(1), lateral(2)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.std(a[:, 0]) == pytest.approx(0.02, rel=0.1) and np.std(a[:, 1]) == pytest.approx(0.01, rel=0.1)
+    quiet = planner(seed=1)
+    quiet.make_step(0.0, on_line, 1)
+    assert quiet.info["ey"] == 0.0
+
+
+def test_settings_and_tracks_from_the_scenario(tmp_path):
+    p = planner(track="oval", profile={"accel_factor": 0.25}, cruise_speed=1.5)
+    assert p.track.name == "oval" and p.settings.profile.accel_factor == 0.25
+    inline = planner(track={"segments": [[2.0, 0.0], [math.pi, 1.0], [2.0, 0.0], [math.pi, 1.0]], "half_width": 0.3})
+    assert inline.track.closed and inline.track.length == pytest.approx(4 + 2 * math.pi)
+    (tmp_path / "t.yaml").write_text("half_width: 0.3\nsegments: [[2.0, 0.0], [3.14159, 1.0]]\n")
+    ctx = BlockContext(base_dir=tmp_path)
+    assert resolve("reference", "racing")({"track": "t.yaml"}, ctx).track.name == "t"
+    factory = resolve("reference", "racing")
+    for bad, key, match in (({"speed": 1}, "reference.speed", "unknown setting"),
+                            ({"pose_noise": [0.1]}, "reference.pose_noise", "pose_noise"),
+                            ({"pose_noise": [0.1, -1]}, "reference", "pose_noise"),
+                            ({"cruise_speed": 0.0}, "reference", "cruise_speed"),
+                            ({"profile": {"v_max": -1}}, "reference.profile", "v_max"),
+                            ({"track": "nowhere"}, "reference.track", "track not found"),
+                            ({"track": {"segments": [[1, 0]]}}, "reference.track", "half_width"),
+                            ({"track": {"segments": [[1, 0]], "half_width": 1, "hw": 1}}, "reference.track.hw",
+                             "unknown track key")):
+        with pytest.raises(InputError, match=match) as err:
+            factory(bad, BlockContext())
+        assert err.value.key == key
+
+
+def synthetic_trace(track: Track, offset: float, v: float = 2.0, duration: float = 25.0):
+    t = np.arange(0.0, duration, STEP)
+    s = v * t
+    x, y, psi = track.centerline(s)
+    mode = (t >= 10.0).astype(float)
+    return {"time": t, "X": x - offset * np.sin(psi), "Y": y + offset * np.cos(psi), "psi": psi,
+            "vx": np.full_like(t, v), "vx_ref": v - 0.1 - 0.1 * mode, "omega": np.zeros_like(t),
+            "omega_ref": 0.05 * (1 - mode), "mode": mode}
+
+
+def test_track_metrics_on_a_synthetic_trace():
+    track = Track.load("l_shape")
+    trace = synthetic_trace(track, offset=0.1)
+    m = track_metrics(trace, track)
+    lap = track.length / 2.0
+    assert m["lap_times_s"] == pytest.approx([lap, lap]) and m["best_lap_s"] == pytest.approx(lap)
+    assert m["max_abs_ey"] == pytest.approx(0.1) and m["track_violations"] == 0
+    assert track_metrics(trace, track, half_width=0.1 - 1e-9)["track_violations"] == len(trace["time"])
+    assert m["rmse_vx_cruise"] == pytest.approx(0.1) and m["rmse_vx_racing"] == pytest.approx(0.2)
+    assert m["rmse_omega_cruise"] == pytest.approx(0.05) and m["rmse_omega_racing"] == pytest.approx(0.0)
+    no_pose = dict(trace, X=np.full_like(trace["X"], np.nan))
+    m = track_metrics(no_pose, track)
+    assert m["lap_times_s"] == [] and math.isnan(m["max_abs_ey"]) and m["rmse_vx_racing"] == pytest.approx(0.2)
+
+
+def test_steady_sideslip_matches_the_reference_plant():
+    """The linear-tyre sideslip against the nonlinear steady state of the BARC equations on the 1.43 m radius."""
+    from scipy.optimize import fsolve
+
+    from testbench.plant.barc import BarcParameters, derivatives
+
+    p = BarcParameters()
+    for v in (0.5, 1.0, 1.5, 2.0):
+        def rates(z, v=v):
+            return derivatives(np.array([v, z[0], v * KAPPA]), np.array([z[1], z[2]]), p)
+
+        vy = fsolve(rates, [0.0, 0.1, 1.0], xtol=1e-12)[0]
+        assert steady_sideslip(v, KAPPA) == pytest.approx(math.atan(vy / v), abs=2e-3)
+
+
+def test_scenario_errors_name_the_scenario_key_and_line(tmp_path, barc_fmu):
+    from testbench.runner import validate
+
+    scenario = tmp_path / "race.yaml"
+    scenario.write_text("duration: 1.0\nreference:\n  type: racing\n  track: nowhere\ncontroller: {type: pi}\n")
+    with pytest.raises(InputError, match="track not found") as err:
+        validate(scenario)
+    assert err.value.file == str(scenario) and err.value.key == "reference.track" and err.value.line == 4
+    scenario.write_text("duration: 1.0\nreference: {type: racing, track: oval, k_ey: -1}\ncontroller: {type: pi}\n")
+    with pytest.raises(InputError, match="k_ey must be >= 0") as err:
+        validate(scenario)
+    assert err.value.key == "reference" and err.value.line == 2
