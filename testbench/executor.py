@@ -56,7 +56,7 @@ def iter_results(scenarios: Sequence[Scenario], *, jobs: int = 1, executor: str 
 def _pebble(scenarios: Sequence[Scenario], jobs: int, timeout: float | None) -> Iterator[tuple[int, RunResult]]:
     from pebble import ProcessExpired, ProcessPool
 
-    with ProcessPool(max_workers=max(1, jobs)) as pool:
+    with ProcessPool(max_workers=max(1, jobs), max_tasks=0) as pool:
         futures = {pool.schedule(execute_safely, (sc,), timeout=timeout): i for i, sc in enumerate(scenarios)}
         for future in concurrent.futures.as_completed(futures):
             i = futures[future]
