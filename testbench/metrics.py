@@ -5,7 +5,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from testbench.envelope import BOUND_TOL, DU_MAX, U_MAX, U_MIN
+from testbench.envelope import BOUND_TOL, DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.trace import Trace
 
 KNOWN_METRICS = {
@@ -15,6 +15,7 @@ KNOWN_METRICS = {
     "rmse_vy_hat": "RMS of vy_hat - vy [m/s]",
     "rmse_omega_hat": "RMS of omega_hat - omega [rad/s]",
     "max_abs_vy_hat_error": "largest |vy_hat - vy| [m/s]",
+    "estimate_outside_envelope": "steps with an estimate (vx_hat, vy_hat, omega_hat) outside the state envelope X_d",
     "input_violations": "steps with delta or a outside the input bounds",
     "rate_violations": "steps whose input change from the previous step exceeds the rate bounds",
     "ctrl_time_ms_median": "median controller wall time per step [ms]",
@@ -82,6 +83,10 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
         "max_abs_vy": _extreme(np.abs(trace["vy"]), np.max),
         "max_abs_omega": _extreme(np.abs(trace["omega"]), np.max),
     }
+    est = np.column_stack([trace["vx_hat"], trace["vy_hat"], trace["omega_hat"]])
+    with np.errstate(invalid="ignore"):
+        m["estimate_outside_envelope"] = int(np.sum(np.any((est < X_MIN - BOUND_TOL) | (est > X_MAX + BOUND_TOL),
+                                                           axis=1)))
     m["max_abs_vy_hat_error"] = _extreme(np.abs(trace["vy_hat"] - trace["vy"])[win], np.max)
     for column, name in (("mpc_failed", "mpc_failures"), ("mhe_failed", "mhe_failures"), ("kf_failed", "kf_failures")):
         if column in trace:

@@ -62,3 +62,8 @@ def test_trace_csv_round_trip(tmp_path):
     assert back.columns == tr.columns
     for k in tr.columns:
         np.testing.assert_array_equal(back[k], tr[k])
+
+
+def test_estimate_outside_the_envelope_counts_steps():
+    tr = trace(vx_hat=[1.0, 2.8, 1.0, np.nan], vy_hat=[0.0, 0.0, -0.13, 0.0], omega_hat=[0.0, 0.0, 0.0, 0.0])
+    assert compute_metrics(tr)["estimate_outside_envelope"] == 2

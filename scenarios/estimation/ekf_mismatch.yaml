@@ -1,0 +1,11 @@
+extends: base.yaml
+name: estimation_ekf_mismatch
+description: >
+  vy estimated by ekf when the plant differs from the learned model: rolling resistance mu and mass m +20 %.
+plant:
+  parameters: {mu: 0.12, m: 2.376}
+estimator: {type: ekf}
+criteria:
+  rmse_vy_hat: {max: 0.02}
+  max_abs_vy_hat_error: {max: 0.06}
+  estimate_outside_envelope: {max: 0}

@@ -1,0 +1,9 @@
+extends: base.yaml
+name: estimation_ekf_paper_noise
+description: vy estimated by ekf on the learned TS model, measurement noise at the paper's levels.
+estimator: {type: ekf}
+criteria:
+  rmse_vy_hat: {max: 0.01}
+  max_abs_vy_hat_error: {max: 0.04}
+  estimate_outside_envelope: {max: 0}
+  kf_failures: {max: 0}
