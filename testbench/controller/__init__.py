@@ -1,2 +1,2 @@
 """Controller blocks: `open-loop`, `pi`, `ts-mpc` and `ltv-mpc` (registered by importing their modules)."""
-from testbench.controller import openloop, pi  # noqa: F401
+from testbench.controller import mpc, openloop, pi  # noqa: F401

@@ -41,5 +41,5 @@ class PhysicsModel:
         return (a_mat[0], b_mat[0], c_vec[0]) if single else (a_mat, b_mat, c_vec)
 
     def jacobian(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        a_mat, b_mat, _ = self.matrices(np.concatenate([x, u]))
+        a_mat, b_mat, _ = self.matrices(np.concatenate([np.asarray(x, float), np.asarray(u, float)], axis=-1))
         return a_mat, b_mat

@@ -1,0 +1,545 @@
+"""Quasi-LPV MPC for velocity tracking: the paper's TS-MPC (`ts-mpc`) and a physics LTV-MPC (`ltv-mpc`).
+
+Problem (SPEC.md section 4), solved at every step k from x_hat_k and the last applied input u_{k-1}:
+
+    min   sum_{i=1}^{N-1} (r_i - x_i)' Q (r_i - x_i) + (x_N - x_s)' P (x_N - x_s)
+          + sum_{i=0}^{N-1} du_i' R du_i + rho * 1's + rho_2 * s's
+    s.t.  x_0 = x_hat_k,  x_{i+1} = A_i x_i + B_i u_i + C_i,  u_i = u_{i-1} + du_i   (u_{-1} = u_{k-1})
+          -DU_MAX <= du_i <= DU_MAX,  U_MIN <= u_i <= U_MAX                         (hard)
+          X_MIN - s_env <= x_i <= X_MAX + s_env,  i = 1..N                          (soft)
+          |x_N - x_s| <= h + s_term                                                 (soft terminal set)
+          s >= 0
+
+- r_i = [vx_ref_i, 0, omega_ref_i] from the reference rows i = 0..N (ref row i is for t_k + i h); the i = 0
+  stage term is constant (x_0 is given) and is left out.
+- x_s, the terminal target, is r_N with vy replaced by the steady-state lateral velocity at
+  (vx_ref_N, omega_ref_N) of the last stage's affine model: x = A x + B u + C solved for (vy, delta, a),
+  clipped into the envelope. The stage costs keep vy_ref = 0 (its weight is 6.5e-7), but the LMI terminal P
+  weights vy (P_vy ~ 2.5), and a zero there would pull every cornering plan away from its steady state.
+- Terminal ingredients (`testbench.controller.terminal`): P and the set {(x - x_s)' P (x - x_s) <= level}.
+  The set enters as the largest-proportional box inside the ellipsoid (`TerminalIngredients.box`, an inner
+  polytopic approximation: 6 linear rows), soft with its own slacks because a far reference cannot reach it
+  in N steps. `terminal="none"`: P = Q and no terminal rows.
+- Slacks: one per state component shared by all steps and both sides (s_env, 3: the worst violation of that
+  component), one per component for the terminal box (s_term, 3). L1 weight rho = `soft_penalty` (exact
+  penalty: the slacks stay zero whenever the hard-constrained problem is feasible and rho exceeds the
+  multipliers), L2 weight rho_2 = 1e-3 rho (keeps the Hessian positive definite).
+- Condensed form: decision z = [du_0..du_{N-1}, s_env, s_term], n = 2N + 6 = 18 for N = 6; simple bounds on z
+  (rate bounds, s >= 0) plus 8N + 6 = 54 general rows (2N input, 3N + 3N envelope, 6 terminal).
+
+Scheduling (the stage models A_i, B_i, C_i = model.matrices(zeta_i), i = 0..N-1, or their Taylor form, see
+`linearization`):
+- with a plan: the previous optimal plan (states x~_0..x~_N, inputs u~_0..u~_{N-1}, computed s steps ago,
+  s = 1 normally) shifted by s: zeta_i = [x~_{min(i+s, N)}, u~_{min(i+s, N-1)}] (its last value held);
+- without a plan (first call after reset, or an old plan used up by failures): the planner's references with
+  the estimate's vy and the last input held: zeta_i = [vx_ref_i, vy_hat, omega_ref_i, u_{k-1}];
+- in both cases the state part of zeta_0 is x_hat_k itself (the estimate is the best guess of x_0);
+- every zeta is clipped into the envelope [X_MIN, X_MAX] x [U_MIN, U_MAX] (the TS model's data range; the
+  physics model is singular at vx = 0).
+`reschedule = 1` re-solves once with zeta_i = [x_i, u_i] from the first solution's own plan.
+
+Linearization: `blend` (default, the paper) takes the TS model's blended matrices at zeta; `taylor` expands
+model.predict at zeta. Both reproduce the prediction at zeta itself, but an ANFIS model with MFs on delta
+carries much of the steering effect in its weights, so its blended B(zeta) can be ~10x below d x+/d delta
+(e.g. 0.3 vs 3.7 rad/s per rad at 1 m/s); the MPC then over-steers. With the learned model the step
+references of the tests settle to ~1e-3 with `taylor` and to 0.2-0.5 with `blend`.
+
+An estimate without vy (NaN, as from the `measured` estimator: the car does not measure it) gets the previous
+plan's prediction of vy for this step (0 without a plan); a non-finite vx or omega is a failure.
+
+Failures (solver status, non-finite estimate, reference, data or solution, an exception, a solve slower than
+`time_limit_s`) never raise: the controller applies the previous plan's next input (info mpc_fallback = 1)
+while it lasts, then holds the last input (mpc_fallback = 2). Every output is clipped to U_MIN..U_MAX and to
+u_{k-1} +- DU_MAX. `info` after each step: mpc_failed (0/1), mpc_fallback (0/1/2), mpc_qp_us (solver wall
+time, both passes with reschedule), mpc_slack (largest slack of the solution: a predicted envelope or
+terminal-set violation; NaN on failure).
+
+Solvers: `daqp` (default) solves this QP in about 15-30 us from a warm start and is exact (active set).
+`osqp-native` reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM iterations, or
+fails at its iteration limit, when several envelope rows are active at once (e.g. vy at its bound along the
+horizon); each failure is a flagged fallback.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from testbench.blocks import BlockContext, register, settings_from
+from testbench.controller.terminal import LINEARIZATIONS, TerminalIngredients, dare_terminal, linearize, steady_states
+from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.model.base import PredictionModel
+
+log = logging.getLogger(__name__)
+
+TERMINALS = ("lmi", "dare", "none")
+NATIVE_SOLVERS = ("daqp", "osqp-native")
+_INF = 1e30
+"""Bound magnitude the solvers read as infinite."""
+_L2_FRACTION = 1e-3
+"""Slack L2 weight relative to the L1 weight `soft_penalty`."""
+_ZETA_LO, _ZETA_HI = np.r_[X_MIN, U_MIN], np.r_[X_MAX, U_MAX]
+_OSQP_DEFAULTS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "verbose": False}
+"""OSQP needs tight tolerances and polishing to respect the 0.05 rad rate bound to round-off."""
+_NO_WARM_START = {"highs"}
+"""qpsolvers back-ends that warn on (and ignore) an initial guess."""
+_TIME_LIMIT_KEYS = {"daqp": "time_limit", "osqp": "time_limit", "osqp-native": "time_limit",
+                    "clarabel": "time_limit", "highs": "time_limit", "scs": "time_limit_secs"}
+"""Each solver's own time-limit setting [s] (others rely on the wall-clock check alone)."""
+
+
+def _qpsolvers_names() -> tuple[str, ...]:
+    import qpsolvers
+
+    return tuple(qpsolvers.available_solvers)
+
+
+@dataclass
+class MPCSettings:
+    """Tuning of the MPC (defaults: the paper's TS-MPC, SPEC.md section 4)."""
+
+    horizon: int = 6
+    """Prediction horizon N (steps of the model, 1/30 s)."""
+    Q: tuple[float, float, float] = (0.26, 6.5e-7, 0.39)
+    """Diagonal state weights on [vx, vy, omega] (0.65 * diag(0.4, 1e-6, 0.6))."""
+    R: tuple[float, float] = (0.245, 0.105)
+    """Diagonal weights on the input changes [d delta, d a] (0.35 * diag(0.7, 0.3))."""
+    linearization: str = "taylor"
+    """Stage models from the prediction model: `blend` = model.matrices(zeta) (the paper's quasi-LPV TS
+    instantiation; for the physics model its Taylor linearization); `taylor` = first-order expansion of
+    model.predict at zeta (needs a batched model.jacobian, as TSModel has). A learned TS model whose MFs carry
+    part of the steering effect has a blended B far from its own sensitivity: use `taylor` then."""
+    terminal: str = "lmi"
+    """`lmi`: the model's stored LMI ingredients (`model.terminal`), else `dare` with a logged note;
+    `dare`: Riccati P and its set at the model's steady state at vx = 1.4 m/s, straight; `none`: P = Q, no set."""
+    solver: str = "daqp"
+    """`daqp` (direct call, warm-started active set), `osqp-native` (one persistent osqp.OSQP: set up once,
+    updated and warm-started every step) or any qpsolvers name (`osqp`, `clarabel`, ...; via qpsolvers)."""
+    solver_options: dict[str, Any] = field(default_factory=dict)
+    """Extra keyword settings for the solver (override the built-in OSQP tolerances, for instance)."""
+    soft_penalty: float = 1e3
+    """L1 weight of the state-envelope and terminal-set slacks (exact penalty); the L2 weight is 1e-3 of it."""
+    reschedule: int = 0
+    """Extra re-linearize-and-re-solve passes (0 or 1) with the scheduling taken from the new plan."""
+    time_limit_s: float | None = None
+    """A solve that takes longer counts as failed (fallback); also passed to solvers that support a limit."""
+    model_params: dict[str, float] = field(default_factory=dict)
+    """ltv-mpc only: BARC parameter overrides of the physics prediction model (`BarcParameters.with_values`)."""
+
+    def __post_init__(self) -> None:
+        self.horizon = int(self.horizon)
+        self.Q = tuple(float(q) for q in self.Q)
+        self.R = tuple(float(r) for r in self.R)
+        if self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {self.horizon}")
+        if len(self.Q) != 3 or min(self.Q) <= 0.0:
+            raise ValueError(f"Q needs 3 positive diagonal weights, got {self.Q}")
+        if len(self.R) != 2 or min(self.R) <= 0.0:
+            raise ValueError(f"R needs 2 positive diagonal weights, got {self.R}")
+        if self.linearization not in LINEARIZATIONS:
+            raise ValueError(f"linearization must be one of {LINEARIZATIONS}, got {self.linearization!r}")
+        if self.terminal not in TERMINALS:
+            raise ValueError(f"terminal must be one of {TERMINALS}, got {self.terminal!r}")
+        if self.solver not in NATIVE_SOLVERS and self.solver not in _qpsolvers_names():
+            raise ValueError(f"solver {self.solver!r} is not available; "
+                             f"choose from {NATIVE_SOLVERS + _qpsolvers_names()}")
+        if not self.soft_penalty > 0.0:
+            raise ValueError(f"soft_penalty must be > 0, got {self.soft_penalty}")
+        if self.reschedule not in (0, 1):
+            raise ValueError(f"reschedule must be 0 or 1, got {self.reschedule}")
+        if self.time_limit_s is not None and not self.time_limit_s > 0.0:
+            raise ValueError(f"time_limit_s must be > 0 (or null), got {self.time_limit_s}")
+        if not isinstance(self.solver_options, Mapping) or not isinstance(self.model_params, Mapping):
+            raise TypeError("solver_options and model_params must be mappings")
+
+
+# ---- solver back-ends --------------------------------------------------------------------------------------
+# All solve  min 0.5 z'Hz + f'z  s.t.  lower <= [I; G] z <= upper  (daqp's convention: the first n entries of
+# lower/upper are simple bounds on z) and return z, or None when the solver reports anything but optimal.
+class _Daqp:
+    """daqp.solve called directly (no qpsolvers layer), warm-started from the shifted previous solution."""
+
+    def __init__(self, options: Mapping[str, Any]):
+        import daqp
+
+        self._solve = daqp.solve
+        self._options = dict(options)
+
+    def __call__(self, H, f, G, lower, upper, z0) -> np.ndarray | None:
+        z, _, flag, _ = self._solve(H, f, G, upper, lower, primal_start=z0, **self._options)
+        return z if flag == 1 else None
+
+
+class _OsqpNative:
+    """One persistent osqp.OSQP: sparsity fixed at set-up (the structural pattern), values updated each call."""
+
+    def __init__(self, options: Mapping[str, Any], a_full: np.ndarray, p_mask: np.ndarray, a_mask: np.ndarray):
+        import osqp
+        import scipy.sparse as sp
+
+        self._osqp, self._sp = osqp, sp
+        self._options = {**_OSQP_DEFAULTS, **options}
+        self._a_full = a_full  # [I; G], G a view the MPC fills in place
+        self._p_mask_t, self._a_mask_t = np.triu(p_mask).T, a_mask.T
+        self._solver = None
+        self._solved = osqp.SolverStatus.OSQP_SOLVED
+
+    def _csc(self, dense: np.ndarray, mask_t: np.ndarray):
+        cols, rows = np.nonzero(mask_t)
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=mask_t.shape[0]))])
+        return self._sp.csc_matrix((dense.T[mask_t], rows, indptr), shape=mask_t.T.shape)
+
+    def __call__(self, H, f, G, lower, upper, z0) -> np.ndarray | None:
+        if self._solver is None:
+            self._solver = self._osqp.OSQP()
+            self._solver.setup(self._csc(H, self._p_mask_t), f, self._csc(self._a_full, self._a_mask_t),
+                               lower, upper, **self._options)
+        else:
+            self._solver.update(q=f, l=lower, u=upper, Px=H.T[self._p_mask_t], Ax=self._a_full.T[self._a_mask_t])
+            self._solver.warm_start(x=z0)
+        res = self._solver.solve(raise_error=False)
+        return res.x if res.info.status_val == self._solved else None
+
+
+class _Qpsolvers:
+    """Any qpsolvers back-end; the two-sided rows become one-sided rows G' z <= h (sparse for sparse solvers)."""
+
+    def __init__(self, name: str, options: Mapping[str, Any], n: int, upper_rows: np.ndarray,
+                 lower_rows: np.ndarray):
+        import qpsolvers
+        import scipy.sparse as sp
+
+        self._solve = qpsolvers.solve_qp
+        self._sparse = sp.csc_matrix if name in qpsolvers.sparse_solvers else None
+        self._name, self._n = name, n
+        self._options = {**(_OSQP_DEFAULTS if name == "osqp" else {}), **options}
+        self._warm = name not in _NO_WARM_START
+        self._upper_rows, self._lower_rows = upper_rows, lower_rows
+
+    def __call__(self, H, f, G, lower, upper, z0) -> np.ndarray | None:
+        n, bl, bu = self._n, lower[self._n:], upper[self._n:]
+        g_one = np.vstack([G[self._upper_rows], -G[self._lower_rows]])
+        h_one = np.concatenate([bu[self._upper_rows], -bl[self._lower_rows]])
+        ub = np.where(upper[:n] >= _INF, np.inf, upper[:n])
+        if self._sparse is not None:
+            H, g_one = self._sparse(H), self._sparse(g_one)
+        return self._solve(H, f, g_one, h_one, lb=lower[:n], ub=ub, solver=self._name,
+                           initvals=z0 if self._warm else None, **self._options)
+
+
+class MPC:
+    """Condensed quasi-LPV MPC on any `PredictionModel` (see the module docstring for the exact problem)."""
+
+    def __init__(self, model: PredictionModel, settings: MPCSettings | None = None):
+        self.model = model
+        self.settings = s = settings or MPCSettings()
+        self.preview = s.horizon + 1
+        self.info: dict[str, float] = {"mpc_failed": 0.0, "mpc_fallback": 0.0, "mpc_qp_us": 0.0, "mpc_slack": 0.0}
+        self.terminal, self.terminal_method = self._terminal()
+        self._nh = n_h = s.horizon
+        self._nd = nd = 2 * n_h
+        self._box = None
+        if self.terminal is not None and not math.isinf(self.terminal.level):
+            self._box = self.terminal.box()
+        n_s = 3 if self._box is None else 6
+        self._n = n = nd + n_s
+        # cost: residuals of x_1..x_N weighted by sqrt(2 diag(Q)) and sqrt(2) chol(P)' (the 2 of 0.5 z'Hz)
+        q = np.asarray(s.Q)
+        p_mat = np.diag(q) if self.terminal is None else self.terminal.P
+        self._sqrt_q = np.tile(np.sqrt(2.0 * q), n_h - 1)[:, None]
+        self._chol_p = math.sqrt(2.0) * np.linalg.cholesky(p_mat).T
+        self._r2 = np.diag(np.tile(2.0 * np.asarray(s.R), n_h))
+        self._H = np.zeros((n, n))
+        self._H[nd:, nd:] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n_s)
+        self._f = np.zeros(n)
+        self._f[nd:] = s.soft_penalty
+        # prediction buffers: x_{i+1} = M_i du + m_i as one augmented recursion on (3, 2N + 2) blocks
+        # [M_i | m_i | 0]; B_i acts on du_0..du_i (u_i = u_{-1} + du_0 + ... + du_i)
+        self._lower4 = np.tril(np.ones((n_h, n_h)))[:, None, :, None]  # (N, 1, N, 1)
+        self._step_aug = np.zeros((n_h, 3, n_h + 1, 2))
+        self._pred = np.zeros((n_h, 3, nd + 2))
+        self._pred2 = self._pred.reshape(3 * n_h, nd + 2)
+        self._weighted = np.zeros((3 * n_h, nd + 2))
+        # constraints: lower <= [I; G] z <= upper; rows of G: 2N input, 3N envelope upper, 3N lower, 6 terminal
+        n_env = 3 * n_h
+        m_rows = nd + 2 * n_env + (0 if self._box is None else 6)
+        self._a_full = np.zeros((n + m_rows, n))
+        self._a_full[:n, :n] = np.eye(n)
+        self._G = self._a_full[n:]
+        self._lower = np.full(n + m_rows, -_INF)
+        self._upper = np.full(n + m_rows, _INF)
+        self._lower[:n] = np.concatenate([np.tile(-DU_MAX, n_h), np.zeros(n_s)])
+        self._upper[:nd] = np.tile(DU_MAX, n_h)
+        self._G[:nd, :nd] = np.kron(np.tril(np.ones((n_h, n_h))), np.eye(2))
+        self._in_lo = self._lower[n:n + nd].reshape(n_h, 2)
+        self._in_hi = self._upper[n:n + nd].reshape(n_h, 2)
+        self._env_hi, self._env_lo = slice(nd, nd + n_env), slice(nd + n_env, nd + 2 * n_env)
+        env_slack = np.tile(np.eye(3), (n_h, 1))
+        self._G[self._env_hi, nd:nd + 3] = -env_slack
+        self._G[self._env_lo, nd:nd + 3] = env_slack
+        self._x_max, self._x_min = np.tile(X_MAX, n_h), np.tile(X_MIN, n_h)
+        if self._box is not None:
+            t0 = nd + 2 * n_env
+            self._term_hi, self._term_lo = slice(t0, t0 + 3), slice(t0 + 3, t0 + 6)
+            self._G[self._term_hi, nd + 3:] = -np.eye(3)
+            self._G[self._term_lo, nd + 3:] = np.eye(3)
+        # scheduling index tables: plan rows for a plan s steps old, s = 1..N-1
+        self._shift_x = {k: np.minimum(np.arange(n_h) + k, n_h) for k in range(1, n_h)}
+        self._shift_u = {k: np.minimum(np.arange(n_h) + k, n_h - 1) for k in range(1, n_h)}
+        self._backend = self._make_backend()
+        self.reset(0, np.array([1.0, 0.0, 0.0]), np.zeros(2))
+
+    # ---- set-up ---------------------------------------------------------------------------------------------
+    def _terminal(self) -> tuple[TerminalIngredients | None, str]:
+        s = self.settings
+        if s.terminal == "none":
+            return None, "none"
+        if s.terminal == "lmi":
+            stored = getattr(self.model, "terminal", None)
+            if stored:
+                terminal = TerminalIngredients.from_dict(stored)
+                designed = (terminal.info.get("Q"), terminal.info.get("R"))
+                if designed[0] is not None and not (np.allclose(designed[0], np.diag(s.Q))
+                                                    and np.allclose(designed[1], np.diag(s.R))):
+                    log.warning("MPC: the stored terminal ingredients were designed for other Q, R weights")
+                if terminal.info.get("linearization", s.linearization) != s.linearization:
+                    log.warning("MPC: the stored terminal ingredients were designed for the %r linearization, "
+                                "the MPC uses %r", terminal.info["linearization"], s.linearization)
+                return terminal, "lmi"
+            log.info("MPC: the model has no stored LMI terminal ingredients; using the DARE terminal instead")
+        vx_op = 0.5 * (X_MIN[0] + X_MAX[0])
+        zeta = steady_states(self.model, vx_op, 0.0)[0]
+        if not np.all(np.isfinite(zeta)):
+            zeta = np.array([vx_op, 0.0, 0.0, 0.0, 0.0])
+        a_m, b_m, _ = (m[0] for m in linearize(self.model, zeta[None, :], s.linearization))
+        u_op = zeta[3:]
+        return dare_terminal(a_m, b_m, s.Q, s.R, u_min=U_MIN - u_op, u_max=U_MAX - u_op), "dare"
+
+    def _make_backend(self):
+        s, n, nd = self.settings, self._n, self._nd
+        options = dict(s.solver_options)
+        if s.time_limit_s is not None and s.solver in _TIME_LIMIT_KEYS:
+            options.setdefault(_TIME_LIMIT_KEYS[s.solver], s.time_limit_s)
+        if s.solver == "daqp":
+            return _Daqp(options)
+        if s.solver == "osqp-native":
+            # structural non-zeros: x_{i+1} depends on du_0..du_i only; H is dense in du, diagonal in slacks
+            a_mask = self._a_full != 0.0
+            m_pattern = np.repeat(np.tril(np.ones((self._nh, self._nh), dtype=bool)), 3, axis=0).repeat(2, axis=1)
+            rows = n + np.arange(len(self._G))
+            a_mask[rows[self._env_hi], :nd] = m_pattern
+            a_mask[rows[self._env_lo], :nd] = m_pattern
+            if self._box is not None:
+                a_mask[rows[self._term_hi], :nd] = True
+                a_mask[rows[self._term_lo], :nd] = True
+            p_mask = np.eye(n, dtype=bool)
+            p_mask[:nd, :nd] = True
+            return _OsqpNative(options, self._a_full, p_mask, a_mask)
+        upper_rows, lower_rows = np.zeros(len(self._G), dtype=bool), np.zeros(len(self._G), dtype=bool)
+        upper_rows[:nd] = lower_rows[:nd] = True
+        upper_rows[self._env_hi] = lower_rows[self._env_lo] = True
+        if self._box is not None:
+            upper_rows[self._term_hi] = lower_rows[self._term_lo] = True
+        return _Qpsolvers(s.solver, options, n, upper_rows, lower_rows)
+
+    # ---- the block protocol -----------------------------------------------------------------------------------
+    def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
+        """Forget the plan; the last applied input is u0 clipped into the input bounds."""
+        u0 = np.nan_to_num(np.asarray(u0, dtype=float), nan=0.0)
+        self._u_prev = np.clip(u0, U_MIN, U_MAX)
+        self._plan_x: np.ndarray | None = None
+        self._plan_u: np.ndarray | None = None
+        self._z = np.zeros(self._n)
+        self._age = 0
+        self._warned = False
+        self.info.update(mpc_failed=0.0, mpc_fallback=0.0, mpc_qp_us=0.0, mpc_slack=0.0)
+
+    @property
+    def plan(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The last optimal plan: states x_0..x_N (N+1, 3) and inputs u_0..u_{N-1} (N, 2), or None."""
+        if self._plan_x is None:
+            return None
+        return self._plan_x.copy(), self._plan_u.copy()
+
+    def make_step(self, x_hat: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """u_k from the estimate x_hat (3,) and reference rows ref (preview, 2) = [vx_ref, omega_ref]."""
+        shift = self._age + 1
+        self._qp_s = 0.0
+        try:
+            u = self._solve(np.asarray(x_hat, dtype=float), np.asarray(ref, dtype=float).reshape(-1, 2), shift)
+        except Exception as exc:  # noqa: BLE001 -- a controller must never stop the loop: fall back, flag it
+            if not self._warned:
+                log.warning("MPC step failed (falling back; further failures are not logged): %r", exc)
+                self._warned = True
+            u = None
+        failed = u is None
+        if failed:
+            if self._plan_u is not None and shift < self._nh:
+                u, fallback = self._plan_u[shift], 1.0
+            else:
+                u, fallback = self._u_prev, 2.0
+            self._age = shift
+            self.info["mpc_slack"] = math.nan
+        else:
+            fallback = 0.0
+            self._age = 0
+        u_prev = self._u_prev
+        u = np.minimum(np.maximum(u, np.maximum(U_MIN, u_prev - DU_MAX)), np.minimum(U_MAX, u_prev + DU_MAX))
+        self._u_prev = u
+        self.info["mpc_failed"] = float(failed)
+        self.info["mpc_fallback"] = fallback
+        self.info["mpc_qp_us"] = self._qp_s * 1e6
+        return u.copy()
+
+    # ---- one optimization ---------------------------------------------------------------------------------------
+    def _schedule(self, x_hat: np.ndarray, ref: np.ndarray, shift: int) -> np.ndarray:
+        """Scheduling vectors zeta_0..zeta_{N-1} (N, 5), as the module docstring specifies."""
+        n_h = self._nh
+        zeta = np.empty((n_h, 5))
+        if self._plan_x is not None and shift < n_h:
+            zeta[:, :3] = self._plan_x[self._shift_x[shift]]
+            zeta[:, 3:] = self._plan_u[self._shift_u[shift]]
+        else:
+            zeta[:, 0], zeta[:, 1], zeta[:, 2] = ref[:n_h, 0], x_hat[1], ref[:n_h, 1]
+            zeta[:, 3:] = self._u_prev
+        zeta[0, :3] = x_hat
+        return np.minimum(np.maximum(zeta, _ZETA_LO, out=zeta), _ZETA_HI, out=zeta)
+
+    def _solve(self, x_hat: np.ndarray, ref: np.ndarray, shift: int) -> np.ndarray | None:
+        n_h = self._nh
+        if not math.isfinite(x_hat[1]):  # vy not estimated (e.g. the `measured` estimator): predict it
+            x_hat = x_hat.copy()
+            has_plan = self._plan_x is not None and shift <= n_h
+            x_hat[1] = self._plan_x[shift, 1] if has_plan else 0.0
+        if not math.isfinite(x_hat.sum() + ref.sum()):
+            return None
+        if len(ref) != n_h + 1:
+            ref = ref[np.minimum(np.arange(n_h + 1), len(ref) - 1)]
+        zeta = self._schedule(x_hat, ref, shift)
+        z0 = np.zeros(self._n)
+        z0[:self._nd - 2] = self._z[2:self._nd]
+        plan = self._solve_qp(x_hat, ref, zeta, z0)
+        if plan is not None and self.settings.reschedule:
+            zeta = np.hstack([plan[0][:-1], plan[1]])
+            zeta = np.minimum(np.maximum(zeta, _ZETA_LO, out=zeta), _ZETA_HI, out=zeta)
+            plan = self._solve_qp(x_hat, ref, zeta, plan[2])
+        if plan is None:
+            return None
+        self._plan_x, self._plan_u, self._z = plan
+        self.info["mpc_slack"] = float(self._z[self._nd:].max())
+        return self._plan_u[0]
+
+    def _terminal_vy(self, a_n: np.ndarray, b_n: np.ndarray, c_n: np.ndarray, vx: float, om: float) -> float:
+        """Steady-state vy of x = A x + B u + C at (vx, omega) (Cramer's rule on the unknowns vy, delta, a)."""
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a_n.tolist()
+        (b00, b01), (b10, b11), (b20, b21) = b_n.tolist()
+        c0, c1, c2 = c_n.tolist()
+        # columns: (I - A)[:, 1], -B[:, 0], -B[:, 1]; right-hand side C - (I - A)[:, 0] vx - (I - A)[:, 2] om
+        k0, k1, k2 = -a01, 1.0 - a11, -a21
+        r0 = c0 - (1.0 - a00) * vx + a02 * om
+        r1 = c1 + a10 * vx + a12 * om
+        r2 = c2 + a20 * vx - (1.0 - a22) * om
+        m0, m1, m2 = b10 * b21 - b20 * b11, b20 * b01 - b00 * b21, b00 * b11 - b10 * b01  # (-B0) x (-B1)
+        det = k0 * m0 + k1 * m1 + k2 * m2
+        vy = (r0 * m0 + r1 * m1 + r2 * m2) / det if det != 0.0 else 0.0
+        return min(max(vy, X_MIN[1]), X_MAX[1]) if math.isfinite(vy) else 0.0
+
+    def _solve_qp(self, x_hat, ref, zeta, z0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Build and solve the condensed QP at the scheduling zeta -> (plan x (N+1,3), plan u (N,2), z) or None."""
+        n_h, nd = self._nh, self._nd
+        a_m, b_m, c_v = linearize(self.model, zeta, self.settings.linearization)
+        u_prev = self._u_prev
+        # prediction: pred[i] = [M_i | m_i | 0] with x_{i+1} = M_i du + m_i
+        aug = self._step_aug
+        np.multiply(b_m[:, :, None, :], self._lower4, out=aug[:, :, :n_h, :])
+        aug[:, :, n_h, 0] = b_m @ u_prev + c_v
+        aug = aug.reshape(n_h, 3, nd + 2)
+        pred = self._pred
+        pred[0] = aug[0]
+        pred[0, :, nd] += a_m[0] @ x_hat
+        for i in range(1, n_h):
+            np.matmul(a_m[i], pred[i - 1], out=pred[i])
+            pred[i] += aug[i]
+        pred2 = self._pred2
+        m_free = pred2[:, nd].copy()
+        # references of x_1..x_N; the terminal one with the model's steady-state vy
+        target = np.zeros((n_h, 3))
+        target[:, 0], target[:, 2] = ref[1:, 0], ref[1:, 1]
+        target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], ref[n_h, 0], ref[n_h, 1])
+        target = target.ravel()
+        pred2[:, nd] -= target
+        weighted = self._weighted
+        np.multiply(self._sqrt_q, pred2[:-3], out=weighted[:-3])
+        np.matmul(self._chol_p, pred2[-3:], out=weighted[-3:])
+        gram = weighted.T @ weighted  # [[2 M'WM, 2 M'W(m - r)], ...]
+        if not math.isfinite(gram.sum()):
+            return None
+        H, f = self._H, self._f
+        np.add(gram[:nd, :nd], self._r2, out=H[:nd, :nd])
+        f[:nd] = gram[:nd, nd]
+        m_mat = pred2[:, :nd]
+        G, lower, upper = self._G, self._lower[self._n:], self._upper[self._n:]
+        np.subtract(U_MIN, u_prev, out=self._in_lo)
+        np.subtract(U_MAX, u_prev, out=self._in_hi)
+        G[self._env_hi, :nd] = m_mat
+        G[self._env_lo, :nd] = m_mat
+        np.subtract(self._x_max, m_free, out=upper[self._env_hi])
+        np.subtract(self._x_min, m_free, out=lower[self._env_lo])
+        if self._box is not None:
+            G[self._term_hi, :nd] = m_mat[-3:]
+            G[self._term_lo, :nd] = m_mat[-3:]
+            upper[self._term_hi] = target[-3:] + self._box - m_free[-3:]
+            lower[self._term_lo] = target[-3:] - self._box - m_free[-3:]
+        tic = time.perf_counter()
+        z = self._backend(H, f, G, self._lower, self._upper, z0)
+        elapsed = time.perf_counter() - tic
+        self._qp_s += elapsed
+        limit = self.settings.time_limit_s
+        if z is None or not math.isfinite(z.sum()) or (limit is not None and elapsed > limit):
+            return None
+        du = z[:nd]
+        plan_u = u_prev + np.cumsum(du.reshape(n_h, 2), axis=0)
+        plan_x = np.empty((n_h + 1, 3))
+        plan_x[0] = x_hat
+        plan_x[1:] = (m_mat @ du + m_free).reshape(n_h, 3)
+        return plan_x, plan_u, z
+
+
+# ---- registry factories --------------------------------------------------------------------------------------
+@register("controller", "ts-mpc")
+def ts_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
+    """The paper's TS-MPC on the scenario's learned TS model (`context.model()`) and its stored terminal."""
+    from testbench.errors import InputError
+
+    s = settings_from(MPCSettings, settings, "controller.settings")
+    if s.model_params:
+        raise InputError("model_params applies to ltv-mpc only (ts-mpc uses the learned model)",
+                         key="controller.settings.model_params")
+    model = context.model()
+    try:
+        return MPC(model, s)
+    except ValueError as exc:  # malformed "terminal" entry of the model file
+        raise InputError(f"TS model: {exc}", file=str(context.model_path) if context.model_path else None,
+                         key="terminal") from None
+
+
+@register("controller", "ltv-mpc")
+def ltv_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
+    """The same MPC on the physics model (the reference equations, RK4, linearized along the horizon)."""
+    from testbench.errors import InputError
+    from testbench.model.physics import PhysicsModel
+    from testbench.plant.barc import BarcParameters
+
+    s = settings_from(MPCSettings, settings, "controller.settings")
+    # the physics model's matrices() is its Taylor linearization already: both settings mean the same here
+    s.linearization = "blend"
+    try:
+        params = BarcParameters().with_values(s.model_params)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(str(exc), key="controller.settings.model_params") from None
+    return MPC(PhysicsModel(params, step=context.step), s)

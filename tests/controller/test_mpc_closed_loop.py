@@ -1,0 +1,78 @@
+"""Closed loop on the pure-Python BARC plant: step references of vx and omega are tracked within the bounds."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from testbench.blocks import BlockContext
+from testbench.controller.mpc import MPC, ltv_mpc, ts_mpc
+from testbench.controller.terminal import design_terminal, vertices_from_model
+from testbench.envelope import BOUND_TOL, DU_MAX, PAPER_NOISE_VARIANCE, STEP, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.plant.barc import BarcPlant
+
+SEGMENT_S = 2.0
+STEPS = [(1.0, 0.0), (1.8, 0.0), (1.8, 1.2), (1.2, -0.8), (2.4, 0.6)]
+"""(vx_ref, omega_ref) held for SEGMENT_S each: speed-ups, cornering both ways (within the paper's range)."""
+
+
+def _reference(t: np.ndarray) -> np.ndarray:
+    idx = np.minimum((t / SEGMENT_S + 1e-9).astype(int), len(STEPS) - 1)
+    return np.asarray(STEPS)[idx]
+
+
+def _run(mpc: MPC, seed: int = 0) -> dict[str, np.ndarray]:
+    """The paper's loop without estimator: noisy vx, omega (the paper's variances), true vy."""
+    rng = np.random.default_rng(seed)
+    std = np.sqrt([PAPER_NOISE_VARIANCE["vx"], 0.0, PAPER_NOISE_VARIANCE["omega"]])
+    plant = BarcPlant(initial={"vx": STEPS[0][0]})
+    u = np.array([0.0, 0.981])
+    mpc.reset(seed, np.array([STEPS[0][0], 0.0, 0.0]), u)
+    n = round(len(STEPS) * SEGMENT_S / STEP)
+    out = {k: [] for k in ("x", "ref", "u", "failed")}
+    for k in range(n):
+        t = k * STEP
+        o = plant.outputs()
+        x = np.array([o["vx"], o["vy"], o["omega"]])
+        ref = _reference(t + STEP * np.arange(mpc.preview))
+        u = mpc.make_step(x + std * rng.standard_normal(3), ref)
+        plant.do_step(t, STEP, u)
+        for key, val in (("x", x), ("ref", ref[0]), ("u", u), ("failed", mpc.info["mpc_failed"])):
+            out[key].append(val)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def _check(run: dict[str, np.ndarray], tol_vx: float, tol_omega: float) -> None:
+    x, ref, u = run["x"], run["ref"], run["u"]
+    assert run["failed"].sum() == 0
+    assert np.all(u >= U_MIN - BOUND_TOL) and np.all(u <= U_MAX + BOUND_TOL)
+    du = np.diff(np.vstack([[0.0, 0.981], u]), axis=0)
+    assert np.all(np.abs(du) <= DU_MAX + BOUND_TOL)
+    assert np.all(x >= X_MIN - 1e-3) and np.all(x <= X_MAX + 1e-3)  # soft envelope, never violated here
+    per_segment = round(SEGMENT_S / STEP)
+    settle = round(0.5 / STEP)
+    for j in range(len(STEPS)):
+        end = (j + 1) * per_segment - round(0.25 / STEP)  # before the next step shows in the preview
+        window = slice(end - settle, end)
+        err = np.abs(x[window][:, [0, 2]] - ref[window])
+        assert err[:, 0].max() < tol_vx and err[:, 1].max() < tol_omega, (STEPS[j], err.max(axis=0))
+
+
+@pytest.mark.parametrize("terminal", ["dare", "lmi"])
+def test_ltv_mpc_tracks_step_references_on_the_plant(terminal):
+    mpc = ltv_mpc({"terminal": "dare"}, BlockContext())
+    if terminal == "lmi":  # design the LMI ingredients for the physics model and store them on it
+        mpc.model.terminal = design_terminal(vertices_from_model(mpc.model, 4, 4), mpc.settings.Q,
+                                             mpc.settings.R).to_dict()
+        mpc = MPC(mpc.model, mpc.settings.__class__(terminal="lmi"))
+        assert mpc.terminal_method == "lmi"
+    _check(_run(mpc), tol_vx=0.01, tol_omega=0.01)
+
+
+def test_ts_mpc_tracks_step_references_with_the_shipped_model():
+    from testbench.model.tsmodel import default_model_path
+
+    if not default_model_path().exists():
+        pytest.skip("models/barc_ts.json is not there yet")
+    # `taylor`: the learned model's blended B is far from its own steering sensitivity (see MPCSettings)
+    mpc = ts_mpc({"linearization": "taylor"}, BlockContext())
+    _check(_run(mpc), tol_vx=0.02, tol_omega=0.02)
