@@ -36,6 +36,11 @@ def escape(value: Any) -> Html:
     return Html(html.escape(value if isinstance(value, str) else format_number(value), quote=True))
 
 
+def slug(text: str, length: int = 60) -> str:
+    """A fragment of an element id from free text: letters, digits, '-' and '_' kept, the rest as '-'."""
+    return "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in text)[:length]
+
+
 def format_number(value: Any) -> str:
     """A compact human-readable form of a metric: 4 significant digits, '—' for missing/NaN, lists joined."""
     if value is None:
@@ -178,17 +183,25 @@ def _decimate(n: int, max_points: int) -> np.ndarray:
 
 # ---------------------------------------------------------------- plots
 
+LINE_STYLES = ("line", "steps", "points", "bars")
+
+
 @dataclass(frozen=True)
 class Line:
     """One series of a `line_plot` with its style; a plain sequence gets the default style."""
 
     values: Sequence[float]
     color: str | None = None
-    """CSS colour; default: the next colour of the palette."""
+    """CSS colour (#rrggbb for bars, which are filled translucent); default: the next colour of the palette."""
     dash: bool = False
-    """Dashed (references)."""
-    stepped: bool = False
-    """Drawn as a staircase held from each x to the next (sampled inputs)."""
+    """Dashed (references, baselines)."""
+    style: str = "line"
+    """"line"; "steps": a staircase held from each x to the next (sampled inputs); "points": markers only
+    (one value per run of a sweep); "bars": bars from zero (counts per bin)."""
+
+    def __post_init__(self) -> None:
+        if self.style not in LINE_STYLES:
+            raise ValueError(f"Line.style must be one of {LINE_STYLES}, got {self.style!r}")
 
 
 def _figure(title: str, spec: Mapping[str, Any], min_height: int) -> Html:
@@ -209,6 +222,8 @@ def line_plot(
     bounds: Mapping[str, float] | None = None,
     height: int = 220,
     bands: Sequence[tuple[str, str]] = (),
+    markers: Mapping[str, float] | None = None,
+    spans: Sequence[tuple[float, float]] = (),
     group: str | None = None,
     max_points: int = MAX_POINTS,
 ) -> Html:
@@ -216,9 +231,12 @@ def line_plot(
 
     bounds: horizontal dashed limit lines by label, e.g. {"max": 0.249, "min": -0.249}; the y range includes them.
     bands: pairs of series names whose gap is shaded (e.g. an estimate and the true value).
+    markers: vertical lines by label at x positions (e.g. where a trace leaves its baseline's tolerance).
+    spans: x intervals (start, end) shaded behind the data (e.g. the racing mode of a run).
     group: plots with the same group share the cursor and the x zoom (one scenario's time plots).
     NaN values make gaps; more than `max_points` rows are reduced by `downsample_minmax`; a uniform x (a time
-    axis) is sent as a grid of four numbers.
+    axis) is sent as a grid of four numbers. A plot with bars includes zero in its y range and half a bar
+    beyond the first and last x.
     """
     lines = {name: s if isinstance(s, Line) else Line(s) for name, s in series.items()}
     names = list(lines)
@@ -233,11 +251,14 @@ def line_plot(
         "x": _axis(np.asarray(x, dtype=float), max_points),
         "series": [
             {"name": n, "values": encode_array(ys[:, i]), "color": lines[n].color, "dash": lines[n].dash,
-             "stepped": lines[n].stepped}
+             "style": lines[n].style}
             for i, n in enumerate(names)
         ],
         "bounds": {k: float(v) for k, v in (bounds or {}).items()},
         "bands": [[names.index(a), names.index(b)] for a, b in bands],
+        "markers": {k: float(v) for k, v in (markers or {}).items() if math.isfinite(v)},
+        "spans": [[float(a), float(b)] for a, b in spans],
+        "bars": any(line.style == "bars" for line in lines.values()),
     }
     return _figure(title, spec, height + 40)
 
@@ -284,6 +305,18 @@ def xy_plot(
 
 # ---------------------------------------------------------------- tables, badges, page
 
+@dataclass(frozen=True)
+class Cell:
+    """A table cell with its own CSS class (e.g. "best": the best value of a column, highlighted)."""
+
+    value: Any
+    css: str = ""
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
 def table(
     headers: Sequence[Any],
     rows: Iterable[Sequence[Any]],
@@ -293,17 +326,23 @@ def table(
 ) -> Html:
     """An HTML table; every cell is escaped unless it is `Html`; numbers are formatted and right-aligned.
 
-    classes: optional CSS class per column (applied to its header and cells).
+    classes: optional CSS class per column (applied to its header and cells); a `Cell` adds its own class.
     """
     def cls(i: int, value: Any = None) -> str:
         names = [classes[i]] if classes and i < len(classes) and classes[i] else []
-        if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        if isinstance(value, Cell):
+            names += [value.css] if value.css else []
+            value = value.value
+        if _is_number(value):
             names.append("num")
-        return f' class="{" ".join(names)}"' if names else ""
+        return f' class="{escape(" ".join(names))}"' if names else ""
+
+    def text(value: Any) -> Html:
+        return escape(value.value if isinstance(value, Cell) else value)
 
     head = "".join(f"<th{cls(i)}>{escape(h)}</th>" for i, h in enumerate(headers))
     body = "".join(
-        "<tr>" + "".join(f"<td{cls(i, v)}>{escape(v)}</td>" for i, v in enumerate(row)) + "</tr>" for row in rows
+        "<tr>" + "".join(f"<td{cls(i, v)}>{text(v)}</td>" for i, v in enumerate(row)) + "</tr>" for row in rows
     )
     return Html(f'<table class="tb {escape(table_class)}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
 

@@ -1,56 +1,73 @@
 """The suite report: `DIR/index.html` for a results folder of `testbench run` (CONTRACTS.md, "Results").
 
-Reads `DIR/summary.json` and each `DIR/<scenario>/trace.csv`, and writes one offline page: a sticky header
-with the counts, a summary table (status, key metrics, checks, links to the files) and one section per scenario
-with its checks, metrics and the paper's figures (states with references, estimates and the envelope; inputs
-and their per-step changes with the bounds; controller/estimator time per step; the XY path by speed).
+Reads `DIR/summary.json` and each `DIR/<scenario>/trace.csv`, and writes one offline page:
+- a sticky header with the counts (and regressions against baselines);
+- a summary table: one row per scenario, and one aggregated row per sweep (passed/total, worst metrics);
+- per comparison group (metrics.json `group`, two or more scenarios outside sweeps): a table of the blocks
+  and key metrics side by side, the best value per column highlighted, and overlays of vx, ω and v̂y;
+- per sweep (runs sharing `sweep.base`): the distribution of each key metric (min / median / p90 / max, the
+  worst run linked, a strip plot over the run index), a table of all runs (swept values, status, metrics,
+  links to their files); only the worst runs get a full section, so a 200-run sweep stays small;
+- per scenario: checks, metrics, laps, the regression table against the baseline and the figures of
+  `figures.run_figures`.
 
-Optional input: `DIR/<scenario>/track.csv` with columns `X, Y` (centre line) and `X_left, Y_left, X_right,
-Y_right` (borders); when present it is drawn under the XY path.
+Optional files per scenario folder: `track.csv` (drawn under the XY path) and `baseline.csv` (the accepted
+trace, drawn dashed over the states and inputs).
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
 from datetime import datetime
-from functools import partial
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 from urllib.parse import quote
 
 import numpy as np
 
-from testbench.envelope import DU_MAX, INPUT_NAMES, STATE_NAMES, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.atomic import write_text
 from testbench.errors import InputError
-from testbench.report.html import Html, Line, badge, escape, format_number, line_plot, render_page, table, xy_plot
+from testbench.report.aggregate import (
+    KEY_METRICS,
+    KeyMetric,
+    baseline_checks,
+    best_mask,
+    distribution,
+    metric_value,
+    present,
+    worst_index,
+    worst_value,
+)
+from testbench.report.figures import DEFAULT_HALF_WIDTH, RunViews, overlay_figures, read_trace, run_figures
+from testbench.report.html import (
+    Cell,
+    Html,
+    Line,
+    badge,
+    escape,
+    format_number,
+    line_plot,
+    render_page,
+    slug,
+    table,
+)
 
-TRUE, REF, HAT = "#0969da", "#1f2328", "#cf222e"
-STATE_LABELS = {"vx": ("vx", "m/s"), "vy": ("vy", "m/s"), "omega": ("ω", "rad/s")}
-INPUT_LABELS = {"delta": ("δ", "rad"), "a": ("a", "m/s²")}
+__all__ = ["read_trace", "write_report"]
+
+SWEEP_FULL_RUNS = 3
+"""Runs of a sweep shown with a full section (the worst ones); the others are rows of the sweep's run table."""
+SWEEP_OPEN_RUNS = 30
+"""A sweep's run table starts expanded up to this many runs, collapsed above."""
+STATUS_ORDER = ("passed", "unknown", "failed", "error")
+"""From best to worst: the status of a sweep is that of its worst run."""
+LAP = KeyMetric("lap", "lap", "s")
+_KEY = {m.name: m for m in KEY_METRICS}
 _NONE = Html('<span class="none">—</span>')
 
 
-def read_trace(path: Path) -> dict[str, np.ndarray]:
-    """The columns of a trace.csv by header name; {} when the file is missing or has no header.
-
-    Empty or non-numeric cells read as NaN, so optional and diagnostic columns need no special care.
-    """
-    if not path.is_file():
-        return {}
-    with path.open(newline="") as f:
-        header = next(csv.reader(f), [])
-    if not header:
-        return {}
-    data = np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float, ndmin=2)
-    if data.size == 0:
-        data = np.empty((0, len(header)))
-    return {name.strip(): data[:, i] for i, name in enumerate(header) if i < data.shape[1]}
-
-
 def write_report(results_dir: Path) -> Path:
-    """Write `results_dir/index.html` (atomically: temp file then os.replace) and return its path."""
+    """Write `results_dir/index.html` (atomically: temp file then rename) and return its path."""
     results_dir = Path(results_dir)
     summary_path = results_dir / "summary.json"
     try:
@@ -66,16 +83,13 @@ def write_report(results_dir: Path) -> Path:
     folders = _folders(results_dir)
     records = [_Record(i, rec, folders, results_dir, scrub)
                for i, rec in enumerate(summary) if isinstance(rec, Mapping)]
+    items = list(_items(records))
+    groups = _groups(records)
     finished = datetime.fromtimestamp(summary_path.stat().st_mtime).astimezone().strftime("%Y-%m-%d %H:%M %Z")
-    body = _summary(records) + "\n".join(r.section() for r in records)
-    page = render_page("Test bench report", Html(body), subtitle=_header(records, finished))
+    body = "\n".join([_summary(items), *(g.section() for g in groups), *(item.sections() for item in items)])
+    page = render_page("Test bench report", Html(body), subtitle=_header(records, items, finished))
     out = results_dir / "index.html"
-    tmp = results_dir / f".index.html.{os.getpid()}.tmp"
-    try:
-        tmp.write_text(page, encoding="utf-8")
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_text(out, page)
     return out
 
 
@@ -92,7 +106,7 @@ def _folders(results_dir: Path) -> dict[str, Path]:
     return found
 
 
-def _scrubber(roots: Sequence[Path]):
+def _scrubber(roots: Sequence[Path]) -> Callable[[Any], str]:
     """Replace absolute local paths (results folder, working directory, home) by relative ones in free text."""
     pairs = sorted({(str(r) + os.sep, "") for r in roots} | {(str(Path.home()) + os.sep, "~" + os.sep)},
                    key=lambda p: -len(p[0]))
@@ -114,25 +128,72 @@ def _num(value: Any) -> float:
         return math.nan
 
 
+def _value_text(value: Any) -> str:
+    """A swept value as text: strings as they are, numbers compact, mappings as JSON."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, Mapping):
+        return json.dumps(value, sort_keys=True)
+    return format_number(value)
+
+
+def _link(href: str, text: Any) -> Html:
+    return Html(f'<a href="{escape(href)}">{escape(text)}</a>')
+
+
+def _worst_status(statuses: Sequence[str]) -> str:
+    return max(statuses, key=lambda s: STATUS_ORDER.index(s) if s in STATUS_ORDER else 1, default="unknown")
+
+
+# ------------------------------------------------------------------------------------------- one scenario
+
 class _Record:
     """One scenario's metrics.json plus what the report derives from it."""
 
     def __init__(self, index: int, rec: Mapping[str, Any], folders: Mapping[str, Path], results_dir: Path,
-                 scrub) -> None:
-        self.rec, self.scrub = rec, scrub
+                 scrub: Callable[[Any], str]) -> None:
+        self.rec, self.scrub, self.index = rec, scrub, index
         self.name = str(rec.get("scenario", f"scenario {index + 1}"))
         self.status = str(rec.get("status", "unknown"))
         self.metrics: Mapping[str, Any] = rec.get("metrics") or {}
         self.checks: list[Mapping[str, Any]] = [c for c in rec.get("checks") or [] if isinstance(c, Mapping)]
-        self.anchor = f"s{index + 1}-" + "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in self.name)[:60]
+        self.anchor = f"s{index + 1}-" + slug(self.name)
         self.dir = folders.get(self.name, results_dir / self.name)
         self.href = quote(self.dir.name, safe="")
-        self.index = index
+        sweep = rec.get("sweep")
+        self.sweep: Mapping[str, Any] | None = sweep if isinstance(sweep, Mapping) and "base" in sweep else None
+        group = rec.get("group")
+        self.group = str(group) if group not in (None, "") and self.sweep is None else None
+        self.baseline = baseline_checks(rec)
+        self.regressions = [c for c in self.baseline if not c.get("passed")]
+        self.full = self.sweep is None
+        """Shown with a full section (every scenario outside a sweep, and a sweep's worst runs)."""
+        self.note: Html | str = ""
+        """Why a sweep run is shown in full."""
+
+    @property
+    def target(self) -> str:
+        """The anchor a link to this run goes to: its section, or its row in the sweep's run table."""
+        return self.anchor if self.full else f"{self.anchor}-row"
+
+    def value(self, name: str) -> float:
+        return metric_value(self.rec, name)
+
+    def point(self) -> Mapping[str, Any]:
+        """The values a sweep run set, by dotted key ({} outside a sweep)."""
+        point = (self.sweep or {}).get("point")
+        return point if isinstance(point, Mapping) else {}
+
+    def point_text(self) -> str:
+        return ", ".join(f"{k} = {_value_text(v)}" for k, v in self.point().items())
 
     def link(self, file: str) -> Html:
         if not (self.dir / file).is_file():
             return _NONE
-        return Html(f'<a href="{escape(self.href + "/" + file)}">{escape(file)}</a>')
+        return _link(self.href + "/" + file, file)
+
+    def files(self) -> Html:
+        return Html(f"{self.link('trace.csv')} · {self.link('metrics.json')}")
 
     def failing(self) -> list[str]:
         return [
@@ -140,29 +201,37 @@ class _Record:
             for c in self.checks if not c.get("passed")
         ]
 
+    def status_cell(self) -> Html:
+        regression = " " + badge("failed", "regression") if self.regressions else ""
+        return Html(badge(self.status) + regression)
+
+    def checks_cell(self) -> Html:
+        if not self.checks:
+            return _NONE
+        return Html(f"{sum(1 for c in self.checks if c.get('passed'))}/{len(self.checks)}" + "".join(
+            f'<div class="fails">✗ {escape(f)}</div>' for f in self.failing()))
+
     def summary_row(self) -> list[Any]:
-        m = self.metrics
-        counts = [_num(m.get(k)) for k in ("input_violations", "rate_violations")]
-        if "track_violations" in m:
-            counts.append(_num(m.get("track_violations")))
-        viol = " / ".join(format_number(v) for v in counts)
-        laps = [v for v in map(_num, m.get("lap_times_s") or []) if math.isfinite(v)]
-        fails = self.failing()
-        checks = Html(f"{sum(1 for c in self.checks if c.get('passed'))}/{len(self.checks)}" + "".join(
-            f'<div class="fails">✗ {escape(f)}</div>' for f in fails)) if self.checks else _NONE
         return [
-            Html(f'<a href="#{escape(self.anchor)}">{escape(self.name)}</a>'),
-            badge(self.status),
-            _num(m.get("rmse_vx")), _num(m.get("rmse_omega")), _num(m.get("rmse_vy_hat")),
-            Html(f'<span class="{"fails" if any(v > 0 for v in counts) else ""}">{escape(viol)}</span>'),
-            _num(m.get("ctrl_time_ms_median")), _num(m.get("est_time_ms_median")),
-            min(laps) if laps else math.nan,
-            checks,
-            _num(m.get("wall_time_s")),
-            Html(f"{self.link('trace.csv')} · {self.link('metrics.json')}"),
+            _link(f"#{self.anchor}", self.name),
+            self.status_cell(),
+            self.value("rmse_vx"), self.value("rmse_omega"), self.value("rmse_vy_hat"),
+            _violations([self]),
+            self.value("ctrl_time_ms_median"), self.value("est_time_ms_median"), self.value("best_lap_s"),
+            self.checks_cell(),
+            _num(self.metrics.get("wall_time_s")),
+            self.files(),
         ]
 
-    def section(self) -> str:
+    def views(self) -> RunViews:
+        hw = _num(self.metrics.get("track_half_width"))
+        regressions = {str(c["metric"]).removeprefix("baseline_"): _num(c.get("at_time")) for c in self.regressions
+                       if str(c.get("metric", "")).startswith("baseline_") and math.isfinite(_num(c.get("at_time")))}
+        return RunViews(track=read_trace(self.dir / "track.csv"), baseline=read_trace(self.dir / "baseline.csv"),
+                        regressions=regressions, half_width=hw if math.isfinite(hw) and hw > 0 else DEFAULT_HALF_WIDTH)
+
+    def meta_line(self, files: bool = True) -> str:
+        """Blocks, duration and step (and links to the run's files)."""
         rec, scrub = self.rec, self.scrub
         blocks = " · ".join(
             f"{label} <b>{escape(scrub(rec.get(key)))}</b>"
@@ -172,27 +241,40 @@ class _Record:
         timing = [f"{format_number(_num(rec.get('duration')))} s"] if rec.get("duration") is not None else []
         if rec.get("step"):
             timing.append(f"step {format_number(1e3 * _num(rec.get('step')))} ms")
-        meta = " · ".join(p for p in (blocks, escape(" · ".join(timing)),
-                                      f"{self.link('trace.csv')} · {self.link('metrics.json')}") if p)
+        return " · ".join(p for p in (blocks, escape(" · ".join(timing)), self.files() if files else "") if p)
+
+    def section(self) -> str:
+        rec, scrub = self.rec, self.scrub
         parts = [
             f'<section class="card" id="{escape(self.anchor)}" data-scenario="{escape(self.name)}">',
-            f'<h2>{escape(self.name)} {badge(self.status)}<a class="top" href="#summary">↑ summary</a></h2>',
-            f'<div class="meta">{meta}</div>',
+            f'<h2>{escape(self.name)} {self.status_cell()}<a class="top" href="#summary">↑ summary</a></h2>',
+            f'<div class="meta">{self.meta_line()}</div>',
         ]
+        if self.note:
+            parts.append(f'<div class="meta">{self.note}</div>')
         if rec.get("description"):
             parts.append(f'<p class="desc">{escape(scrub(rec["description"]))}</p>')
         if rec.get("tags"):
             parts.append("<div>" + "".join(f'<span class="tag">{escape(t)}</span>' for t in rec["tags"]) + "</div>")
         if rec.get("error"):
             parts.append(f'<pre class="error">{escape(scrub(rec["error"]))}</pre>')
-        if self.checks:
+        criteria = [c for c in self.checks if c not in self.baseline]
+        if criteria:
             rows = [[c.get("metric"), c.get("op"), _num(c.get("limit")), _num(c.get("value")),
-                     badge("passed" if c.get("passed") else "failed")] for c in self.checks]
+                     badge("passed" if c.get("passed") else "failed")] for c in criteria]
             parts += ["<h3>Checks</h3>", table(["metric", "op", "limit", "value", "result"], rows,
                                                table_class="compact")]
+        if self.baseline:
+            parts += ["<h3>Regression against baseline</h3>", _baseline_table(self.baseline)]
         if self.metrics:
             parts += ["<h3>Metrics</h3>", _metrics_grid(self.metrics)]
-        figures = _figures(read_trace(self.dir / "trace.csv"), read_trace(self.dir / "track.csv"), f"g{self.index}")
+        laps = [v for v in map(_num, self.metrics.get("lap_times_s") or []) if math.isfinite(v)]
+        if laps:
+            best = best_mask(laps, LAP)
+            row = ["time [s]", *(Cell(v, "best" if b else "") for v, b in zip(laps, best))]
+            parts += ["<h3>Laps (best highlighted)</h3>", '<div class="scroll">',
+                      table(["lap", *range(1, len(laps) + 1)], [row], table_class="compact laps"), "</div>"]
+        figures = run_figures(read_trace(self.dir / "trace.csv"), self.views(), f"g{self.index}")
         if figures:
             parts += ["<h3>Signals</h3>", '<div class="plots">', *figures, "</div>"]
         else:
@@ -200,13 +282,262 @@ class _Record:
         parts.append("</section>")
         return "\n".join(parts)
 
+    def sections(self) -> str:
+        return self.section()
 
-def _header(records: Sequence[_Record], finished: str) -> Html:
+
+def _violations(records: Sequence[_Record]) -> Html:
+    """The worst input / rate (/ track) violation counts of the records, red when any is above zero."""
+    names = ["input_violations", "rate_violations"]
+    if any("track_violations" in r.metrics for r in records):
+        names.append("track_violations")
+    counts = [worst_value([r.value(n) for r in records], _KEY[n]) for n in names]
+    text = " / ".join(format_number(v) for v in counts)
+    return Html(f'<span class="{"fails" if any(v > 0 for v in counts) else ""}">{escape(text)}</span>')
+
+
+def _baseline_table(checks: Sequence[Mapping[str, Any]]) -> Html:
+    """The baseline checks, regressions first and largest deviation first."""
+    order = sorted(checks, key=lambda c: (bool(c.get("passed")), -np.nan_to_num(_num(c.get("value")), nan=-np.inf)))
+    rows = []
+    for c in order:
+        metric = str(c.get("metric"))
+        value: Any = _num(c.get("value"))
+        if metric == "baseline":
+            value = "no accepted trace"
+        elif metric == "baseline_length":
+            value = f"{format_number(c.get('value'))} rows, accepted {format_number(c.get('limit'))}"
+        rows.append([metric.removeprefix("baseline_"), value, _num(c.get("at_time")),
+                     badge("passed" if c.get("passed") else "failed")])
+    return table(["signal", Html("worst deviation<br><small>× tolerance (passes ≤ 1)</small>"),
+                  Html("at time<br><small>s</small>"), "result"], rows, table_class="compact")
+
+
+def _metrics_grid(metrics: Mapping[str, Any]) -> Html:
+    """All metrics as a compact name/value grid; lists (lap times) take a full row."""
+    cells = []
+    for name, value in metrics.items():
+        wide = ' class="wide"' if isinstance(value, list) else ""
+        cells.append(f"<div{wide}><span>{escape(name)}</span><span>{escape(format_number(value))}</span></div>")
+    return Html('<div class="kv">' + "".join(cells) + "</div>")
+
+
+# ------------------------------------------------------------------------------------------------ sweeps
+
+class _Sweep:
+    """The runs of one sweep (same `sweep.base`), in run order, and what the report aggregates over them."""
+
+    def __init__(self, number: int, base: str, runs: list[_Record]) -> None:
+        self.base = base
+        self.runs = sorted(runs, key=lambda r: (_num(r.sweep.get("index")), r.index))
+        self.anchor = f"sweep{number}-" + slug(base)
+        self.keys = list(dict.fromkeys(k for r in self.runs for k in r.point()))
+        self.repeated = any(_num(r.sweep.get("repetition")) > 0 for r in self.runs)
+        self.metrics = present(r.rec for r in self.runs)
+        self.worst = {m.name: worst_index([r.value(m.name) for r in self.runs], m) for m in self.metrics}
+        checked = {str(c.get("metric")) for r in self.runs for c in r.checks}
+        chosen: dict[int, list[str]] = {}
+        for m in sorted(self.metrics, key=lambda m: m.name not in checked):  # criteria first, then display order
+            i = self.worst[m.name]
+            if i is not None and (i in chosen or len(chosen) < SWEEP_FULL_RUNS):
+                chosen.setdefault(i, []).append(m.label)
+        for i, labels in chosen.items():
+            run = self.runs[i]
+            run.full = True
+            run.note = Html(f'worst run of sweep {_link("#" + self.anchor, base)} in {escape(", ".join(labels))}'
+                            f" · {escape(run.point_text())}")
+
+    def statuses(self) -> list[str]:
+        return [r.status for r in self.runs]
+
+    def summary_row(self) -> list[Any]:
+        runs, n = self.runs, len(self.runs)
+        passed = sum(s == "passed" for s in self.statuses())
+        regressed = sum(bool(r.regressions) for r in runs)
+        status = badge(_worst_status(self.statuses()), f"{passed}/{n} passed")
+        if regressed:
+            status = Html(status + " " + badge("failed", f"{regressed} regression{'s' if regressed > 1 else ''}"))
+        fails: dict[str, int] = {}
+        for r in runs:
+            for c in r.checks:
+                if not c.get("passed"):
+                    fails[str(c.get("metric"))] = fails.get(str(c.get("metric")), 0) + 1
+        ok_runs = sum(all(c.get("passed") for c in r.checks) for r in runs)
+        checks = Html(f"{ok_runs}/{n} runs" + "".join(
+            f'<div class="fails">✗ {escape(m)} fails in {k} run{"s" if k > 1 else ""}</div>' for m, k in fails.items()))
+        worst = {m.name: worst_value([r.value(m.name) for r in runs], m) for m in self.metrics}
+        wall = [v for r in runs if math.isfinite(v := _num(r.metrics.get("wall_time_s")))]
+        return [
+            Html(f'{_link("#" + self.anchor, self.base)}<div class="hint">sweep · {n} runs · worst values</div>'),
+            status,
+            *(worst.get(k, math.nan) for k in ("rmse_vx", "rmse_omega", "rmse_vy_hat")),
+            _violations(runs),
+            *(worst.get(k, math.nan) for k in ("ctrl_time_ms_median", "est_time_ms_median", "best_lap_s")),
+            checks,
+            sum(wall) if wall else math.nan,
+            _link(f"#{self.anchor}-runs", "runs"),
+        ]
+
+    def section(self) -> str:
+        first = self.runs[0]
+        n = len(self.runs)
+        passed = sum(s == "passed" for s in self.statuses())
+        swept = ", ".join(self.keys) or "—"
+        meta = f"{n} runs · swept: <b>{escape(swept)}</b>" + (" · repeated with new seeds" if self.repeated else "")
+        parts = [
+            f'<section class="card sweep" id="{escape(self.anchor)}" data-sweep="{escape(self.base)}">',
+            f"<h2>Sweep: {escape(self.base)} {badge(_worst_status(self.statuses()), f'{passed}/{n} passed')}"
+            + '<a class="top" href="#summary">↑ summary</a></h2>',
+            f'<div class="meta">{meta}</div>',
+            f'<div class="meta">{first.meta_line(files=False)}</div>',
+        ]
+        if first.rec.get("description"):
+            parts.append(f'<p class="desc">{escape(first.scrub(first.rec["description"]))}</p>')
+        if self.metrics:
+            parts += ["<h3>Distribution over the runs (worst run linked)</h3>", '<div class="scroll">',
+                      self._distribution_table(), "</div>"]
+            plots = self._strip_plots()
+            if plots:
+                parts += ['<div class="plots">', *plots, "</div>"]
+        label = f"all {n} runs"
+        parts += [f'<h3 id="{escape(self.anchor)}-runs">Runs</h3>',
+                  f'<details{" open" if n <= SWEEP_OPEN_RUNS else ""}><summary>{escape(label)}</summary>',
+                  '<div class="scroll">', self._runs_table(), "</div></details>", "</section>"]
+        return "\n".join(parts)
+
+    def _distribution_table(self) -> Html:
+        rows = []
+        for m in self.metrics:
+            d = distribution([r.value(m.name) for r in self.runs])
+            where: Any = Html('<span class="none">all equal</span>')
+            if (i := self.worst[m.name]) is not None:
+                run = self.runs[i]
+                where = Html(f'{_link("#" + run.target, run.name)}'
+                             f'<div class="hint">{escape(run.point_text())}</div>')
+            rows.append([m.label, m.unit, d["n"], d["min"], d["median"], d["p90"], d["max"], where])
+        return table(["metric", "unit", "runs", "min", "median", "p90", "max", "worst run"], rows,
+                     table_class="compact dist")
+
+    def _strip_plots(self) -> list[Html]:
+        """Per varying key metric, its value per run (x: run index) coloured by the run's status, with the
+        criteria limits on it."""
+        x = np.array([_num(r.sweep.get("index")) for r in self.runs])
+        if not (np.isfinite(x).all() and np.all(np.diff(x) > 0)):
+            x = np.arange(len(self.runs), dtype=float)
+        statuses = np.array(self.statuses())
+        colours = {"passed": "#1a7f37", "failed": "#cf222e", "error": "#9a6700"}
+        plots = []
+        for m in self.metrics:
+            v = np.array([r.value(m.name) for r in self.runs])
+            fin = v[np.isfinite(v)]
+            if fin.size < 2 or np.ptp(fin) == 0:
+                continue
+            series = {s: Line(np.where(statuses == s, v, np.nan), color=c, style="points")
+                      for s, c in colours.items() if np.isfinite(v[statuses == s]).any()}
+            bounds = {f"{c.get('op')} {format_number(c.get('limit'))}": _num(c.get("limit"))  # the criteria
+                      for r in self.runs for c in r.checks
+                      if c.get("metric") == m.name and math.isfinite(_num(c.get("limit")))}
+            plots.append(line_plot(f"{m.label} per run", x, series, xlabel="run index", ylabel=m.unit, height=150,
+                                   bounds=bounds))
+        return plots
+
+    def _runs_table(self) -> Html:
+        headers: list[Any] = ["run"] + (["repetition"] if self.repeated else []) + list(self.keys) + ["status"]
+        headers += [Html(f"{escape(m.label)}<br><small>{escape(m.unit)}</small>") for m in self.metrics]
+        headers += ["failing", "files"]
+        rows = []
+        for r in self.runs:
+            name = Html(f'<span id="{escape(r.anchor)}-row" data-run="{escape(r.name)}"></span>'
+                        + (_link("#" + r.anchor, r.name) if r.full else escape(r.name)))
+            fails = [*r.failing(), *([r.scrub(r.rec["error"]).splitlines()[0][:200]] if r.rec.get("error") else [])]
+            row: list[Any] = [name] + ([_num(r.sweep.get("repetition"))] if self.repeated else [])
+            row += [_value_text(r.point()[k]) if k in r.point() else _NONE for k in self.keys]
+            row += [r.status_cell(), *(r.value(m.name) for m in self.metrics)]
+            row += [Html("".join(f'<div class="fails">✗ {escape(f)}</div>' for f in fails)) if fails else _NONE,
+                    r.files()]
+            rows.append(row)
+        return table(headers, rows, classes=[None] * (len(headers) - 1) + ["nowrap"], table_class="runs")
+
+    def sections(self) -> str:
+        return "\n".join([self.section(), *(r.section() for r in self.runs if r.full)])
+
+
+def _items(records: Sequence[_Record]) -> Iterator[_Record | _Sweep]:
+    """The report's entries in summary order: each scenario outside a sweep, each sweep at its first run."""
+    bases: dict[str, list[_Record]] = {}
+    for r in records:
+        if r.sweep is not None:
+            bases.setdefault(str(r.sweep["base"]), []).append(r)
+    done = set()
+    for r in records:
+        if r.sweep is None:
+            yield r
+        elif (base := str(r.sweep["base"])) not in done:
+            done.add(base)
+            yield _Sweep(len(done), base, bases[base])
+
+
+# ------------------------------------------------------------------------------------- comparison groups
+
+COMPARE_BLOCKS = ("plant", "estimator", "controller", "reference")
+
+
+class _Group:
+    """Scenarios (outside sweeps) with the same `group`: blocks and key metrics side by side, overlays."""
+
+    def __init__(self, number: int, name: str, members: list[_Record]) -> None:
+        self.name, self.members = name, members
+        self.anchor = f"group{number}-" + slug(name)
+        self.number = number
+
+    def section(self) -> str:
+        metrics = present(r.rec for r in self.members)
+        best = {m.name: best_mask([r.value(m.name) for r in self.members], m) for m in metrics}
+        rows = []
+        for i, r in enumerate(self.members):
+            row: list[Any] = [_link("#" + r.anchor, r.name), r.status_cell()]
+            row += [r.scrub(r.rec.get(k)) if r.rec.get(k) else _NONE for k in COMPARE_BLOCKS]
+            row += [Cell(r.value(m.name), "best" if best[m.name][i] else "") for m in metrics]
+            rows.append(row)
+        headers = ["scenario", "status", *COMPARE_BLOCKS]
+        headers += [Html(f"{escape(m.label)}<br><small>{escape(m.unit)}</small>") for m in metrics]
+        traces = [(r.name, read_trace(r.dir / "trace.csv")) for r in self.members]
+        plots = overlay_figures(traces, f"cmp{self.number}")
+        parts = [
+            f'<section class="card compare" id="{escape(self.anchor)}" data-group="{escape(self.name)}">',
+            f'<h2>Comparison: {escape(self.name)}<a class="top" href="#summary">↑ summary</a></h2>',
+            f'<div class="meta">{len(self.members)} scenarios · best value per column highlighted</div>',
+            '<div class="scroll">', table(headers, rows, table_class="compare"), "</div>",
+        ]
+        if plots:
+            parts += ['<div class="plots">', *plots, "</div>"]
+        parts.append("</section>")
+        return "\n".join(parts)
+
+
+def _groups(records: Sequence[_Record]) -> list[_Group]:
+    members: dict[str, list[_Record]] = {}
+    for r in records:
+        if r.group is not None:
+            members.setdefault(r.group, []).append(r)
+    named = [(name, rs) for name, rs in members.items() if len(rs) >= 2]
+    return [_Group(i + 1, name, rs) for i, (name, rs) in enumerate(named)]
+
+
+# ---------------------------------------------------------------------------------------- header, summary
+
+def _header(records: Sequence[_Record], items: Sequence[_Record | _Sweep], finished: str) -> Html:
     counts = {s: sum(1 for r in records if r.status == s) for s in ("passed", "failed", "error")}
     wall = sum(v for r in records if math.isfinite(v := _num(r.metrics.get("wall_time_s"))))
     pills = " ".join(badge(s, f"{n} {s}") for s, n in counts.items())
+    regressed = sum(bool(r.regressions) for r in records)
+    if regressed:
+        pills += " " + badge("failed", f"{regressed} regression{'s' if regressed > 1 else ''}")
+    sweeps = [i for i in items if isinstance(i, _Sweep)]
+    in_sweeps = (f" ({sum(len(s.runs) for s in sweeps)} in {len(sweeps)} sweep{'s' if len(sweeps) > 1 else ''})"
+                 if sweeps else "")
     return Html(
-        f"<span>{len(records)} scenario{'s' if len(records) != 1 else ''}</span><span>{pills}</span>"
+        f"<span>{len(records)} scenario{'s' if len(records) != 1 else ''}{in_sweeps}</span><span>{pills}</span>"
         f"<span>run finished {escape(finished)}</span>"
         f"<span>total scenario wall time {escape(format_number(wall))} s</span>"
     )
@@ -220,74 +551,11 @@ SUMMARY_HEADERS = (
 )
 
 
-def _summary(records: Sequence[_Record]) -> str:
+def _summary(items: Sequence[_Record | _Sweep]) -> str:
     headers = [Html(f"{h}<br><small>{escape(unit)}</small>" if unit else h) for h, unit in SUMMARY_HEADERS]
     classes = [None] * 9 + ["checks", None, "nowrap"]
     return (
         '<section class="card" id="summary"><h2>Summary</h2><div class="scroll">'
-        + table(headers, [r.summary_row() for r in records], classes=classes)
+        + table(headers, [item.summary_row() for item in items], classes=classes)
         + "</div></section>\n"
     )
-
-
-def _metrics_grid(metrics: Mapping[str, Any]) -> Html:
-    """All metrics as a compact name/value grid; lists (lap times) take a full row."""
-    cells = []
-    for name, value in metrics.items():
-        wide = ' class="wide"' if isinstance(value, list) else ""
-        cells.append(f"<div{wide}><span>{escape(name)}</span><span>{escape(format_number(value))}</span></div>")
-    return Html('<div class="kv">' + "".join(cells) + "</div>")
-
-
-def _has(trace: Mapping[str, np.ndarray], name: str) -> bool:
-    return name in trace and bool(np.isfinite(trace[name]).any())
-
-
-def _figures(trace: Mapping[str, np.ndarray], track: Mapping[str, np.ndarray], group: str) -> list[Html]:
-    """The paper's figures for one trace: (a) states, (b) inputs and their changes, (c) times; plus the XY path."""
-    if not _has(trace, "time"):
-        return []
-    t = trace["time"]
-    plot = partial(line_plot, x=t, xlabel="time [s]", group=group)
-    figs: list[Html] = []
-    for j, state in enumerate(STATE_NAMES):
-        label, unit = STATE_LABELS[state]
-        styles = ((state, TRUE, False), (f"{state}_ref", REF, True), (f"{state}_hat", HAT, False))
-        series = {name: Line(trace[name], color=color, dash=dash) for name, color, dash in styles if _has(trace, name)}
-        if not series:
-            continue
-        estimated = state == "vy" and {state, f"{state}_hat"} <= set(series)
-        bands = [(state, f"{state}_hat")] if estimated else []
-        title = f"{label} [{unit}]" + (" — estimate vs true (shaded: error)" if estimated else "")
-        figs.append(plot(title, series=series, ylabel=unit, bands=bands, bounds={"max": X_MAX[j], "min": X_MIN[j]}))
-    inputs = [(j, name, *INPUT_LABELS[name]) for j, name in enumerate(INPUT_NAMES) if _has(trace, name)]
-    for j, name, label, unit in inputs:
-        figs.append(plot(f"{label} [{unit}]", series={name: Line(trace[name], color=TRUE, stepped=True)}, ylabel=unit,
-                         bounds={"max": U_MAX[j], "min": U_MIN[j]}))
-    for j, name, label, unit in inputs:
-        change = Line(np.diff(trace[name], prepend=np.nan), color=TRUE, stepped=True)
-        figs.append(plot(f"Δ{label} per step [{unit}]", series={f"Δ{name}": change}, ylabel=unit,
-                         bounds={"+Δmax": DU_MAX[j], "−Δmax": -DU_MAX[j]}))
-    times = {label: Line(trace[col] * 1e3, color=color, stepped=True)
-             for col, label, color in (("ctrl_time_s", "controller", TRUE), ("est_time_s", "estimator", HAT))
-             if _has(trace, col)}
-    if times:
-        figs.append(plot("time per step [ms]", series=times, ylabel="ms"))
-    if _has(trace, "X") and _has(trace, "Y"):
-        figs.append(_xy(trace, track))
-    return figs
-
-
-def _xy(trace: Mapping[str, np.ndarray], track: Mapping[str, np.ndarray]) -> Html:
-    """The car's path coloured by speed over the track's centre line and borders (when track.csv exists)."""
-    speed = None
-    if _has(trace, "vx"):
-        speed = np.hypot(trace["vx"], np.nan_to_num(trace["vy"])) if "vy" in trace else trace["vx"]
-    extra = {
-        label: (track[cx], track[cy])
-        for label, cx, cy in (("track centre", "X", "Y"), ("left border", "X_left", "Y_left"),
-                              ("right border", "X_right", "Y_right"))
-        if _has(track, cx) and _has(track, cy)
-    }
-    return xy_plot("XY path (colour: speed)", trace["X"], trace["Y"], speed, color_label="m/s", extra_paths=extra,
-                   name="car")

@@ -5,11 +5,22 @@ manoeuvre, PI speed/yaw tracking with a model-based vy observer, path following 
 plant error), records the trace columns of CONTRACTS.md and writes metrics.json / summary.json in the runner's
 format. The plant uses 4 RK4 sub-steps per step (instead of 34) to keep the fixture fast.
 
+Besides single scenarios the folder holds what the report aggregates:
+- a comparison group: the two PI scenarios (inexact and exact observer model) share a `group`;
+- a baseline: the exact-observer run is checked by `testbench.baseline.compare` against the inexact-observer
+  run as its accepted trace (as if the observer model had changed since), copied beside it as baseline.csv:
+  vy_hat regresses, the other signals stay inside their tolerance;
+- a track run: the circle scenario has track.csv, laps, the planner-like columns `ey`, `s`, `mode` (racing
+  after 40 % of the run, faster) and an `mpc_failed` flag on the steps where its command was clipped;
+- a sweep of 6 short PI runs (`sweep` metadata as `testbench.scenario.expand` writes it) over the observer's
+  tyre-force parameter d and a speed profile with a name that needs escaping.
+
 Run as a script to build a folder by hand: `python tests/report/report_fixtures.py OUT [--duration 120]`.
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 from dataclasses import dataclass
@@ -19,14 +30,25 @@ from typing import Callable
 import numpy as np
 
 from testbench.envelope import BOUND_TOL, DU_MAX, PAPER_NOISE_VARIANCE, STEP, U_MAX, U_MIN
+from testbench.baseline import BaselineSettings, compare
 from testbench.plant.barc import BarcParameters, BarcPlant, PlantError, rk4_step
+from testbench.trace import Trace
 
 COLUMNS = ("time", "vx", "vy", "omega", "X", "Y", "psi", "vx_meas", "omega_meas", "vx_hat", "vy_hat", "omega_hat",
-           "vx_ref", "omega_ref", "delta", "a", "ctrl_time_s", "est_time_s", "ey")
+           "vx_ref", "omega_ref", "delta", "a", "ctrl_time_s", "est_time_s", "ey", "s", "mode", "mpc_failed",
+           "kf_failed")
 PARAMS = BarcParameters().with_values({"max_internal_step": STEP / 4})
-RADIUS, HALF_WIDTH = 1.5, 0.4
+OBSERVER = PARAMS.with_values({"max_internal_step": STEP / 2})
+"""The observer's model: the plant's equations with 2 RK4 sub-steps per sample (cheaper than the plant's 4,
+still close to exact: h * 37 1/s, the fastest lateral mode at 1 m/s, is 0.6 per sub-step)."""
+RADIUS, HALF_WIDTH = 1.5, 0.45  # not the report's default 0.4: metrics say it
 ESCAPE_NAME = "<script>alert(1)</script>"
 """A scenario name that must come out escaped (it has no folder: '/' cannot be in a directory name)."""
+GROUP = 'observer <model> & "d"'
+"""The comparison group of the two PI scenarios (a name that must come out escaped)."""
+SWEEP_BASE = "sweep_observer_d"
+SWEEP_GRID = {"estimator.d": [6.5, 7.76, 9.0], "reference.profile": ["slow", '<fast> & "q"']}
+SWEEP_LIMIT = ("rmse_vy_hat", "<=", 0.002)
 
 Law = Callable[[float, dict[str, float], np.ndarray, np.ndarray], tuple[np.ndarray, dict[str, float]]]
 
@@ -46,11 +68,11 @@ def _open_loop(t: float, s: dict, x_hat: np.ndarray, u_prev: np.ndarray):
 class _Pi:
     """PI speed control with friction feed-forward and kinematic yaw-rate steering plus P feedback."""
 
-    def __init__(self) -> None:
-        self.integral = 0.0
+    def __init__(self, speed_offset: float = 0.0) -> None:
+        self.integral, self.speed_offset = 0.0, speed_offset
 
     def __call__(self, t: float, s: dict, x_hat: np.ndarray, u_prev: np.ndarray):
-        vx_ref = 1.0 + 0.5 * min(int(t // 20), 2) + (0.4 if t >= 85 else 0.0)
+        vx_ref = 1.0 + self.speed_offset + 0.5 * min(int(t // 20), 2) + (0.4 if t >= 85 else 0.0)
         omega_ref = (0.8 if t < 85 else 1.4) * np.sin(2 * np.pi * t / 12)
         err = vx_ref - x_hat[0]
         self.integral += err * STEP
@@ -60,22 +82,29 @@ class _Pi:
 
 
 class _Circle:
-    """Path following on a circle of radius RADIUS (centre (0, RADIUS)) at 1.2 m/s, then full braking."""
+    """Path following on a circle of radius RADIUS (centre (0, RADIUS)) at 1.2 m/s, 1.5 m/s in racing mode
+    (from `race_at` on), then full braking. Columns like the racing planner's: ey, s (arc length in the lap),
+    mode; mpc_failed marks the steps whose command the rate or input bounds clipped."""
 
-    def __init__(self, brake_at: float) -> None:
-        self.brake_at, self.integral = brake_at, 0.0
+    def __init__(self, race_at: float, brake_at: float) -> None:
+        self.race_at, self.brake_at, self.integral = race_at, brake_at, 0.0
 
     def __call__(self, t: float, s: dict, x_hat: np.ndarray, u_prev: np.ndarray):
         dx, dy = s["X"], s["Y"] - RADIUS
         theta = np.arctan2(dy, dx)
         ey = np.hypot(dx, dy) - RADIUS
         epsi = (s["psi"] - theta - np.pi / 2 + np.pi) % (2 * np.pi) - np.pi
-        vx_ref = 1.2 if t < self.brake_at else 0.0
+        racing = t >= self.race_at
+        vx_ref = (1.5 if racing else 1.2) if t < self.brake_at else 0.0
         err = vx_ref - s["vx"]
         self.integral += err * STEP
         a = PARAMS.mu * PARAMS.g + 2.0 * err + 0.5 * self.integral if t < self.brake_at else U_MIN[1]
         delta = np.arctan((PARAMS.lf + PARAMS.lr) / RADIUS) + 0.8 * ey - 1.0 * epsi
-        return _limit(np.array([delta, a]), u_prev), {"vx_ref": vx_ref, "omega_ref": vx_ref / RADIUS, "ey": ey}
+        u = np.array([delta, a])
+        limited = _limit(u, u_prev)
+        return limited, {"vx_ref": vx_ref, "omega_ref": vx_ref / RADIUS, "ey": ey,
+                         "s": RADIUS * ((theta + np.pi / 2) % (2 * np.pi)), "mode": float(racing),
+                         "mpc_failed": float(np.any(limited != u))}
 
 
 def _simulate(law: Law, duration: float, observer: BarcParameters | None,
@@ -112,6 +141,7 @@ def _simulate(law: Law, duration: float, observer: BarcParameters | None,
         if observer is not None:
             row[[col["vx_hat"], col["vy_hat"], col["omega_hat"]]] = x_hat
             row[col["est_time_s"]] = t1 - t0
+            row[col["kf_failed"]] = 0.0  # the observer never falls back: an all-zero flag is not plotted
         row[[col["delta"], col["a"]]] = u
         row[col["ctrl_time_s"]] = t2 - t1
         for name, value in extra.items():
@@ -154,6 +184,10 @@ def _metrics(tr: dict[str, np.ndarray], wall: float) -> dict:
         m["lap_times_s"] = np.diff(np.concatenate([[0.0], tr["time"][laps]])).round(4).tolist()
         m["max_abs_ey"] = float(np.nanmax(np.abs(tr["ey"])))
         m["track_violations"] = int((np.abs(tr["ey"]) > HALF_WIDTH).sum())
+        m["track_half_width"] = HALF_WIDTH
+    for flag, name in (("mpc_failed", "mpc_failures"), ("kf_failed", "kf_failures")):
+        if np.isfinite(tr[flag]).any():
+            m[name] = int(np.nansum(tr[flag]))
     return m
 
 
@@ -185,53 +219,90 @@ class _Spec:
     controller: str
     reference: str
     track: bool = False
+    group: str | None = None
+    sweep: dict | None = None
 
 
 def _specs(duration: float) -> list[_Spec]:
     return [
         _Spec("open_loop_steering_steps", _open_loop, None, [("input_violations", "<=", 0)],
               "Open-loop steering steps and a throttle wave.", ["open-loop", "manoeuvre"], "open-loop", "steps"),
-        _Spec("pi_tracking_observer", _Pi(), PARAMS.with_values({"d": 7.0}),
+        _Spec("pi_tracking_observer", _Pi(), OBSERVER.with_values({"d": 7.0}),
               [("rmse_vx", "<=", 0.2), ("rmse_omega", "<=", 1e-3), ("rate_violations", "<=", 0)],
               "PI speed/yaw tracking, racing mode after 85 s, vy observer with a 10 % tyre-force error.",
-              ["closed-loop", "estimator"], "pi", "profile"),
-        _Spec('circle <b>laps & "quotes"', _Circle(brake_at=0.8 * duration), None, [("track_violations", "<=", 0)],
-              "Path following on a circle, then full braking until the plant stops <i>with an error</i>.",
-              ["track", "<tag>"], "circle-follow", "circle", track=True),
-        _Spec("pi_tracking_exact_observer", _Pi(), PARAMS, [("rmse_vx", "<=", 0.5)],
-              "Same as pi_tracking_observer with the exact model in the observer.", ["closed-loop"], "pi", "profile"),
+              ["closed-loop", "estimator"], "pi", "profile", group=GROUP),
+        _Spec('circle <b>laps & "quotes"', _Circle(race_at=0.4 * duration, brake_at=0.8 * duration), None,
+              [("track_violations", "<=", 0)],
+              "Path following on a circle, faster in racing mode, then full braking until the plant stops "
+              "<i>with an error</i>.", ["track", "<tag>"], "circle-follow", "circle", track=True),
+        _Spec("pi_tracking_exact_observer", _Pi(), OBSERVER, [("rmse_vx", "<=", 0.5)],
+              "Same as pi_tracking_observer with the exact model in the observer.", ["closed-loop"], "pi", "profile",
+              group=GROUP),
     ]
 
 
+def _sweep_specs() -> list[_Spec]:
+    """The runs of the sweep, in the order and with the metadata of `testbench.scenario.expand`."""
+    points = [dict(zip(SWEEP_GRID, values)) for values in itertools.product(*SWEEP_GRID.values())]
+    return [
+        _Spec(f"{SWEEP_BASE}--{i:03d}", _Pi(speed_offset=0.0 if p["reference.profile"] == "slow" else 0.6),
+              OBSERVER.with_values({"d": p["estimator.d"]}), [SWEEP_LIMIT],
+              "PI tracking with the vy observer's tyre-force parameter d swept around the plant's 7.76 N.",
+              ["sweep"], "pi", "profile", group="sweep runs are compared in their sweep",
+              sweep={"base": SWEEP_BASE, "index": i, "point": p, "repetition": 0})
+        for i, p in enumerate(points)
+    ]
+
+
+def _run(out: Path, spec: _Spec, duration: float, seed: int) -> tuple[dict, dict[str, np.ndarray]]:
+    """Simulate one spec, write its trace.csv (and track.csv) and metrics.json; returns (record, trace)."""
+    folder = out / spec.name
+    folder.mkdir(exist_ok=True)
+    t0 = time.perf_counter()
+    trace, error = _simulate(spec.law, duration, spec.observer, seed)
+    wall = time.perf_counter() - t0
+    _write_csv(folder / "trace.csv", trace)
+    if spec.track:
+        _write_track(folder)
+    metrics = _metrics(trace, wall)
+    checks = _checks(metrics, spec.checks)
+    status = "error" if error else ("passed" if all(c["passed"] for c in checks) else "failed")
+    if error:  # an absolute path, as a runner's message may hold: the report must not show it
+        error += f"\n  while stepping {folder.resolve() / 'trace.csv'}"
+    rec = {"scenario": spec.name, "status": status, "error": error, "metrics": metrics, "checks": checks,
+           "description": spec.description, "tags": spec.tags, "group": spec.group, "plant": "BARC.fmu",
+           "estimator": "vy-observer" if spec.observer else "none", "controller": spec.controller,
+           "reference": spec.reference, "duration": duration, "step": STEP, "seed": seed, "sweep": spec.sweep}
+    (folder / "metrics.json").write_text(json.dumps(rec, indent=1))
+    return rec, trace
+
+
+def _write_csv(path: Path, trace: dict[str, np.ndarray]) -> None:
+    np.savetxt(path, np.column_stack([trace[c] for c in COLUMNS]), delimiter=",", header=",".join(COLUMNS),
+               comments="", fmt="%.9g")
+
+
+def _check_baseline(out: Path, rec: dict, trace: dict, accepted: dict) -> None:
+    """What the runner's `--baseline` does: real baseline checks, status update, baseline.csv beside the trace."""
+    rec["checks"] += compare(Trace(trace), Trace(accepted), BaselineSettings.from_scenario(None), STEP)
+    if rec["status"] == "passed" and not all(c["passed"] for c in rec["checks"]):
+        rec["status"] = "failed"
+    _write_csv(out / rec["scenario"] / "baseline.csv", accepted)
+    (out / rec["scenario"] / "metrics.json").write_text(json.dumps(rec, indent=1))
+
+
 def build_results(out: Path, duration: float = 120.0) -> list[dict]:
-    """Write a results folder (4 simulated scenarios + 1 that errors before running) and return summary.json."""
+    """Write a results folder (4 simulated scenarios, 1 that errors before running, a sweep of 6 runs of
+    duration / 6) and return summary.json."""
     out.mkdir(parents=True, exist_ok=True)
-    summary = []
-    for seed, spec in enumerate(_specs(duration)):
-        folder = out / spec.name
-        folder.mkdir(exist_ok=True)
-        t0 = time.perf_counter()
-        trace, error = _simulate(spec.law, duration, spec.observer, seed)
-        wall = time.perf_counter() - t0
-        np.savetxt(folder / "trace.csv", np.column_stack([trace[c] for c in COLUMNS]), delimiter=",",
-                   header=",".join(COLUMNS), comments="", fmt="%.9g")
-        if spec.track:
-            _write_track(folder)
-        metrics = _metrics(trace, wall)
-        checks = _checks(metrics, spec.checks)
-        status = "error" if error else ("passed" if all(c["passed"] for c in checks) else "failed")
-        if error:  # an absolute path, as a runner's message may hold: the report must not show it
-            error += f"\n  while stepping {folder.resolve() / 'trace.csv'}"
-        rec = {"scenario": spec.name, "status": status, "error": error, "metrics": metrics, "checks": checks,
-               "description": spec.description, "tags": spec.tags, "plant": "BARC.fmu",
-               "estimator": "vy-observer" if spec.observer else "none", "controller": spec.controller,
-               "reference": spec.reference, "duration": duration, "step": STEP}
-        (folder / "metrics.json").write_text(json.dumps(rec, indent=1))
-        summary.append(rec)
+    runs = {spec.name: _run(out, spec, duration, seed) for seed, spec in enumerate(_specs(duration))}
+    _check_baseline(out, *runs["pi_tracking_exact_observer"], accepted=runs["pi_tracking_observer"][1])
+    summary = [rec for rec, _ in runs.values()]
     summary.append({"scenario": ESCAPE_NAME, "status": "error", "error": "scenario failed to load: <img src=x>",
                     "metrics": {}, "checks": [], "description": "</script><script>alert(2)</script>",
-                    "tags": ["<script>"], "plant": "BARC.fmu", "estimator": "", "controller": "", "reference": "",
-                    "duration": None, "step": STEP})
+                    "tags": ["<script>"], "group": None, "plant": "BARC.fmu", "estimator": "", "controller": "",
+                    "reference": "", "duration": None, "step": STEP, "sweep": None})
+    summary += [_run(out, spec, duration / 6, 100 + i)[0] for i, spec in enumerate(_sweep_specs())]
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     return summary
 

@@ -7,6 +7,7 @@ Chromium's --dump-dom gives the resulting DOM, --enable-logging=stderr shows any
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -69,15 +70,46 @@ def _load(results_dir: Path, profile: Path, hash_: str, size: str = "1400,2000")
     return json.loads(dom.selfcheck), dom, run.stderr
 
 
+def _all_rendered(page: Path, check: dict, dom: _Dom, log: str) -> None:
+    assert check["errors"] == []
+    assert [line for line in log.splitlines() if ":CONSOLE" in line] == []  # the page logs nothing
+    n_source = page.read_text().count('<figure class="tb-plot" data-title=')
+    assert check["plots"] == check["rendered"] == len(dom.figures) == n_source
+    assert all(f["canvas"] for f in dom.figures), [f["title"] for f in dom.figures if not f["canvas"]]
+
+
 def test_every_scenario_listed_and_every_plot_rendered(results, tmp_path):
     out, summary = results
     check, dom, log = _load(out, tmp_path / "profile", "#selfcheck")
-    assert check["errors"] == []
-    assert [line for line in log.splitlines() if ":CONSOLE" in line] == []  # the page logs nothing
-    assert check["scenarios"] == [r["scenario"] for r in summary]
-    n_source = (out / "index.html").read_text().count('<figure class="tb-plot" data-title=')
-    assert check["plots"] == check["rendered"] == len(dom.figures) == n_source == 4 * 9
-    assert all(f["canvas"] for f in dom.figures), [f["title"] for f in dom.figures if not f["canvas"]]
+    _all_rendered(out / "index.html", check, dom, log)
+    singles = [r["scenario"] for r in summary if not r.get("sweep")]
+    sweep = [r["scenario"] for r in summary if r.get("sweep")]
+    assert check["scenarios"][: len(singles)] == singles and set(check["scenarios"][len(singles):]) <= set(sweep)
+    assert check["runs"] == sweep  # every sweep run has its row
+    full_runs = len(check["scenarios"]) - len(singles)
+    strips = len([f for f in dom.figures if f["title"].endswith(" per run")])  # one per varying metric (timing!)
+    # 4 scenarios with a trace and the sweep's runs in full: 9 each, +3 on the track; 3 group overlays
+    assert 1 <= full_runs <= 3 and strips >= 3 and check["plots"] == (4 + full_runs) * 9 + 3 + 3 + strips
+
+
+def test_identification_page_renders(identification, tmp_path):
+    page, _ = identification
+    run = _chromium(page.as_uri() + "#selfcheck", tmp_path / "profile", "--dump-dom")
+    dom = _Dom()
+    dom.feed(run.stdout)
+    check = json.loads(dom.selfcheck)
+    _all_rendered(page, check, dom, run.stderr)
+    assert check["plots"] == 5 + 3 + 3  # MFs per input, coverage and training per sub-system
+
+
+def test_link_into_a_collapsed_run_table_opens_it(large_sweep, tmp_path):
+    out, records = large_sweep
+    html = (out / "index.html").read_text()
+    row = re.search(r'<span id="([^"]+-row)" data-run="big_sweep--150"', html).group(1)
+    closed, _, _ = _load(out, tmp_path / "closed", "")
+    opened, _, log = _load(out, tmp_path / "opened", "#" + row)
+    assert closed["errors"] == opened["errors"] == [] and ":CONSOLE" not in log
+    assert opened["opened"] == closed["opened"] + 1
 
 
 def test_plots_render_lazily(results, tmp_path):
@@ -97,7 +129,10 @@ document.addEventListener("DOMContentLoaded", function () {  // runs after the r
   }
   steps.push(function () {
     var figs = window.tbReport.figures();
-    var lines = figs.filter(function (f) { return f.chart && f.chart.uplot; });
+    var lines = figs.filter(function (f) {
+      var section = f.fig.closest("[data-scenario]");
+      return f.chart && f.chart.uplot && section && section.getAttribute("data-scenario") === "open_loop_steering_steps";
+    });
     a = lines[0].chart.uplot; b = lines[1].chart.uplot;
     xy = figs.filter(function (f) { return f.chart && f.chart.view; })[0]; c = xy.fig.querySelector("canvas");
     out.full = [a.scales.x.min, a.scales.x.max];

@@ -10,8 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from pages import positions
 
 from testbench.report.html import (
+    Cell,
     Html,
     Line,
     downsample_minmax,
@@ -33,16 +35,6 @@ def _strict_json(text: str):
     def reject(token: str):
         raise ValueError(f"non-standard JSON token {token}")
     return json.loads(text, parse_constant=reject)
-
-
-def _positions(x) -> np.ndarray:
-    """The x positions of a line plot's spec, as the page's runtime rebuilds them (axis() in report.js)."""
-    if isinstance(x, list):
-        return np.array(x, dtype=float)
-    i = np.arange(0, x["n"], max(1, x["bucket"]))
-    if x["bucket"] > 1:
-        i = np.column_stack([i, np.minimum(i + x["bucket"], x["n"]) - 1]).ravel()
-    return x["start"] + x["step"] * i
 
 
 def _payloads(fragment: str) -> list[dict]:
@@ -128,7 +120,7 @@ def test_line_plot_gaps_bounds_and_downsampling():
     assert "vx &lt;/script&gt;" in out and out.count("</script>") == 1  # only the data script's own end tag
     (spec,) = _payloads(out)
     assert spec["bounds"] == {"max": 2.7, "min": 0.1} and spec["bands"] == [[0, 1]]
-    x, vx = _positions(spec["x"]), spec["series"][0]["values"]
+    x, vx = positions(spec["x"]), spec["series"][0]["values"]
     assert len(x) == len(vx) <= 1000
     np.testing.assert_allclose(x, downsample_minmax(t, v, 1000)[0], atol=1e-9)
     in_gap = (x > 20.5) & (x < 29.5)
@@ -162,3 +154,24 @@ def test_render_page_is_self_contained():
     assert not re.search(r"""(src|href)=["']?(https?:|//|file:)""", page)
     scripts = re.findall(r"<script([^>]*)>(.*?)</script>", page, re.S)
     assert len(scripts) == 3 and all(attrs == "" for attrs, _ in scripts)  # capture, uPlot, runtime: no others
+
+
+def test_line_styles_markers_spans_and_bars():
+    x = np.arange(32.0)
+    out = line_plot("coverage", x, {"share": Line(np.linspace(0, 5, 32), color="#0969da", style="bars"),
+                                    "runs": Line(np.ones(32), style="points")},
+                    markers={"best": 3.0, "never": math.nan}, spans=[(2.0, 4.5)])
+    (spec,) = _payloads(out)
+    assert [s["style"] for s in spec["series"]] == ["bars", "points"]
+    assert spec["markers"] == {"best": 3.0} and spec["spans"] == [[2.0, 4.5]]  # a NaN marker is dropped
+    assert spec["bars"] is True  # the runtime includes zero and pads half a bar
+    (plain,) = _payloads(line_plot("p", x, {"y": x}))
+    assert plain["bars"] is False and plain["markers"] == {} and plain["spans"] == []
+    with pytest.raises(ValueError, match="style"):
+        Line([1.0], style="stepped")
+
+
+def test_table_cells_carry_their_class():
+    out = table(["a", "b"], [[Cell(1.5, "best"), Cell(EVIL, 'x" onclick="y')], [Cell(None), 2]])
+    assert '<td class="best num">1.5</td>' in out and "<td>—</td>" in out
+    assert "onclick=&quot;y" in out and 'onclick="y' not in out and "&lt;script&gt;" in out

@@ -2,82 +2,72 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
-from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import unquote
 
 import numpy as np
 import pytest
-from report_fixtures import ESCAPE_NAME
+from conftest import LARGE_RUNS, LARGE_SWEEP
+from pages import Page, positions, values
+from report_fixtures import ESCAPE_NAME, GROUP, HALF_WIDTH, SWEEP_BASE, SWEEP_GRID, SWEEP_LIMIT
 
 from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.errors import InputError
 from testbench.report import write_report
-from testbench.report.html import format_number
-from testbench.report.suite import read_trace
-
-
-class _Page(HTMLParser):
-    """Collects the sections (data-scenario), their figures' JSON payloads, all text and all start tags."""
-
-    def __init__(self) -> None:
-        super().__init__(convert_charrefs=True)
-        self.sections: dict[str, list[dict]] = {}
-        self.text: list[str] = []
-        self.tags: list[tuple[str, dict]] = []
-        self._section: str | None = None
-        self._json = False
-
-    def handle_starttag(self, tag, attrs):
-        a = dict(attrs)
-        self.tags.append((tag, a))
-        if tag == "section" and "data-scenario" in a:
-            self._section = a["data-scenario"]
-            self.sections[self._section] = []
-        self._json = tag == "script" and a.get("type") == "application/json"
-
-    def handle_data(self, data):
-        if self._json:
-            self.sections[self._section].append(json.loads(data))
-        else:
-            self.text.append(data)
-
-    def handle_endtag(self, tag):
-        self._json = False
+from testbench.report.aggregate import KEY_METRICS, metric_value, worst_index
+from testbench.report.html import downsample_minmax, format_number
+from testbench.report.suite import SWEEP_FULL_RUNS, read_trace
 
 
 @pytest.fixture(scope="module")
-def page(results) -> tuple[str, _Page]:
+def page(results) -> tuple[str, Page]:
     html = (results[0] / "index.html").read_text(encoding="utf-8")
-    parsed = _Page()
-    parsed.feed(html)
-    return html, parsed
+    return html, Page(html)
 
 
-def _plot(figs: list[dict], first_series: str) -> dict:
-    (spec,) = [f for f in figs if f["kind"] == "line" and f["series"][0]["name"] == first_series]
-    return spec
+def _sweep_runs(summary: list[dict], base: str = SWEEP_BASE) -> list[dict]:
+    return [r for r in summary if (r.get("sweep") or {}).get("base") == base]
 
 
-def test_every_scenario_has_a_section_and_a_summary_row(results, page):
+def _scenario(page: Page, name: str):
+    return page.with_attr("data-scenario")[name]
+
+
+def _near(got: float, want: float, span: float) -> bool:
+    """Equal within the plot encoding's resolution (1e-4 of the plotted span)."""
+    return abs(got - want) <= 1e-4 * span + 1e-12
+
+
+def test_sections_summary_rows_and_internal_links(results, page):
     _, parsed = page
-    names = [r["scenario"] for r in results[1]]
-    assert list(parsed.sections) == names
-    anchors = {a["href"][1:] for t, a in parsed.tags if t == "a" and a.get("href", "").startswith("#s")} - {"summary"}
-    ids = {a["id"] for t, a in parsed.tags if t == "section" and "data-scenario" in a}
-    assert anchors == ids and len(ids) == len(names)
+    summary = results[1]
+    singles = [r["scenario"] for r in summary if not r.get("sweep")]
+    sweep = [r["scenario"] for r in _sweep_runs(summary)]
+    shown = list(parsed.with_attr("data-scenario"))
+    assert shown[: len(singles)] == singles  # every single scenario in full, in summary order
+    assert 1 <= len(shown[len(singles):]) <= SWEEP_FULL_RUNS and set(shown[len(singles):]) <= set(sweep)
+    rows = parsed.sections["summary"].tables[0][1:]
+    assert [row[0].text for row in rows] == singles + [f"{SWEEP_BASE}sweep · 6 runs · worst values"]
+    ids = {a["id"] for _, a in parsed.tags if "id" in a}
+    internal = [a["href"][1:] for t, a in parsed.tags if t == "a" and a.get("href", "").startswith("#")]
+    assert internal and set(internal) <= ids
 
 
-def test_scenario_text_is_escaped(page):
+def test_scenario_text_is_escaped(results, page):
     html, parsed = page
     assert ESCAPE_NAME not in html and "alert(2)</script>" not in html and "<img src=x>" not in html
     assert "<b>laps" not in html and "<tag>" not in html and "<i>with an error" not in html
+    swept = SWEEP_GRID["reference.profile"][1]
+    assert GROUP not in html and swept not in html  # group names and swept values too
     text = "".join(parsed.text)
     assert ESCAPE_NAME in text and "scenario failed to load: <img src=x>" in text  # shown, as text
+    assert f"Comparison: {GROUP}" in text and swept in text
+    assert list(parsed.with_attr("data-group")) == [GROUP]
     script_tags = [a for t, a in parsed.tags if t == "script"]
-    n_plots = sum(len(f) for f in parsed.sections.values())
+    n_plots = sum(len(s.figures) for s in parsed.sections.values())
     assert len(script_tags) == 3 + n_plots and sum(a.get("type") == "application/json" for a in script_tags) == n_plots
 
 
@@ -91,53 +81,216 @@ def test_no_absolute_local_paths(results, page):
 
 def test_links_point_to_existing_files(results, page):
     _, parsed = page
-    hrefs = [a["href"] for t, a in parsed.tags if t == "a" and not a["href"].startswith("#")]
-    assert len(hrefs) == 2 * 2 * 4  # trace.csv + metrics.json, in the table and the section, 4 folders
-    assert all((results[0] / unquote(h)).is_file() for h in hrefs)
+    hrefs = [unquote(a["href"]) for t, a in parsed.tags if t == "a" and not a["href"].startswith("#")]
+    assert all((results[0] / h).is_file() for h in hrefs)
+    folders = {p.parent.name for p in results[0].glob("*/trace.csv")}
+    assert {h.split("/")[0] for h in hrefs if h.endswith("/trace.csv")} == folders  # every run, sweep runs too
 
 
 def test_summary_header_and_failing_checks(results, page):
     _, parsed = page
     text = " ".join(parsed.text)
-    assert "5 scenarios" in text and "2 passed" in text and "1 failed" in text and "2 error" in text
+    assert "11 scenarios (6 in 1 sweep)" in text
+    assert "5 passed" in text and "4 failed" in text and "2 error" in text and "1 regression" in text
     rmse = next(r for r in results[1] if r["scenario"] == "pi_tracking_observer")["metrics"]["rmse_omega"]
     assert f"✗ rmse_omega = {format_number(rmse)} (needs <= 0.001)" in text
 
 
 def test_figures_follow_the_paper_with_the_envelope(results, page):
     out = results[0]
-    _, parsed = page
-    figs = parsed.sections["pi_tracking_observer"]
-    assert [f["kind"] for f in figs] == ["line"] * 8 + ["xy"]
+    figs = _scenario(page[1], "pi_tracking_observer")
+    assert [f["kind"] for f in figs.figures] == ["line"] * 8 + ["xy"]  # its all-zero kf_failed is not plotted
     for j, state in enumerate(("vx", "vy", "omega")):
-        spec = _plot(figs, state)
+        spec = figs.plot(state)
         expected = [state, f"{state}_hat"] if state == "vy" else [state, f"{state}_ref", f"{state}_hat"]  # no vy_ref
         assert [s["name"] for s in spec["series"]] == expected
-        assert spec["bounds"] == {"max": X_MAX[j], "min": X_MIN[j]}
-    assert _plot(figs, "vy")["bands"] == [[0, 1]]
+        assert spec["bounds"] == {"max": X_MAX[j], "min": X_MIN[j]} and spec["spans"] == [] and spec["markers"] == {}
+    assert figs.plot("vy")["bands"] == [[0, 1]]
     trace = read_trace(out / "pi_tracking_observer" / "trace.csv")
     for j, name in enumerate(("delta", "a")):
-        assert _plot(figs, name)["bounds"] == {"max": U_MAX[j], "min": U_MIN[j]}
-        rate = _plot(figs, f"Δ{name}")
+        assert figs.plot(name)["bounds"] == {"max": U_MAX[j], "min": U_MIN[j]}
+        rate = figs.plot(f"Δ{name}")
         assert rate["bounds"] == {"+Δmax": DU_MAX[j], "−Δmax": -DU_MAX[j]}
         du = np.diff(trace[name])
-        got = np.array([v for v in rate["series"][0]["values"] if v is not None])
+        got = values(rate["series"][0])
         span = du.max() - du.min()
-        assert abs(got.max() - du.max()) <= 1e-4 * span and abs(got.min() - du.min()) <= 1e-4 * span
-    times = _plot(figs, "controller")
+        assert _near(np.nanmax(got), du.max(), span) and _near(np.nanmin(got), du.min(), span)
+    times = figs.plot("controller")
     assert [s["name"] for s in times["series"]] == ["controller", "estimator"]
-    slowest = np.nanmax(np.array(times["series"][1]["values"], dtype=float))  # min/max keeps the slowest step
+    slowest = np.nanmax(values(times["series"][1]))  # min/max keeps the slowest step
     assert slowest == pytest.approx(np.nanmax(trace["est_time_s"]) * 1e3, rel=1e-3)
 
 
-def test_optional_columns_are_tolerated(results, page):
+def test_optional_columns_are_tolerated(page):
     _, parsed = page
-    open_loop = parsed.sections["open_loop_steering_steps"]  # no references, no estimator
-    assert [s["name"] for s in _plot(open_loop, "vx")["series"]] == ["vx"]
-    assert [s["name"] for s in _plot(open_loop, "controller")["series"]] == ["controller"]
-    circle = next(f for f in parsed.sections['circle <b>laps & "quotes"'] if f["kind"] == "xy")
+    open_loop = _scenario(parsed, "open_loop_steering_steps")  # no references, no estimator
+    assert [s["name"] for s in open_loop.plot("vx")["series"]] == ["vx"]
+    assert [s["name"] for s in open_loop.plot("controller")["series"]] == ["controller"]
+    circle = next(f for f in _scenario(parsed, 'circle <b>laps & "quotes"').figures if f["kind"] == "xy")
     assert [p["name"] for p in circle["paths"]] == ["track centre", "left border", "right border", "car"]
-    assert parsed.sections[ESCAPE_NAME] == []  # no folder: no plots, still listed
+    assert _scenario(parsed, ESCAPE_NAME).figures == []  # no folder: no plots, still listed
+
+
+def test_track_laps_lateral_error_mode_and_fallbacks(results, page):
+    rec = next(r for r in results[1] if r["scenario"] == 'circle <b>laps & "quotes"')
+    section = _scenario(page[1], rec["scenario"])
+    trace = read_trace(results[0] / rec["scenario"] / "trace.csv")
+    laps = rec["metrics"]["lap_times_s"]
+    header, row = section.table_with("lap")
+    assert [c.text for c in header] == ["lap", *map(str, range(1, len(laps) + 1))]
+    assert [c.text for c in row[1:]] == [format_number(v) for v in laps]
+    assert [c.text for c in row if "best" in c.classes] == [format_number(min(laps))]
+    ey = section.plot("ey")
+    assert ey["bounds"] == {"+half width": HALF_WIDTH, "−half width": -HALF_WIDTH}  # metrics' half width, not 0.4
+    assert np.nanmax(np.abs(values(ey["series"][0]))) == pytest.approx(rec["metrics"]["max_abs_ey"], rel=1e-3)
+    progress = downsample_minmax(trace["time"], trace["s"][:, None], 1000)[1][:, 0]
+    assert values(section.plot("s")["series"][0]) == pytest.approx(progress, abs=1e-3)
+    racing = np.flatnonzero(trace["mode"] == 1)
+    span = [trace["time"][racing[0]], trace["time"][racing[-1]] + trace["time"][1]]  # held over the last step
+    lines = [f for f in section.figures if f["kind"] == "line"]
+    assert len(lines) == 11 and all(len(f["spans"]) == 1 and f["spans"][0] == pytest.approx(span) for f in lines)
+    fallbacks = section.plot("MPC")
+    assert [s["name"] for s in fallbacks["series"]] == ["MPC"]  # the circle run has no KF
+    assert np.nansum(values(fallbacks["series"][0])) > 0 and np.nanmax(values(fallbacks["series"][0])) == 1
+
+
+def test_baseline_overlay_and_regression_table(results, page):
+    out, summary = results
+    rec = next(r for r in summary if r["scenario"] == "pi_tracking_exact_observer")
+    section = _scenario(page[1], rec["scenario"])
+    accepted = read_trace(out / "pi_tracking_observer" / "trace.csv")  # the fixture's accepted trace
+    t = accepted["time"]
+    for name in ("vx", "vy", "omega", "delta", "a"):
+        spec = next(f for f in section.figures if f["kind"] == "line" and "baseline" in [s["name"] for s in f["series"]]
+                    and f["series"][0]["name"] == name)
+        base = next(s for s in spec["series"] if s["name"] == "baseline")
+        assert base["dash"] and base["style"] == ("steps" if name in ("delta", "a") else "line")
+        want = downsample_minmax(t, np.column_stack([accepted[name]]), 1000)[1][:, 0]
+        assert np.allclose(values(base), want, atol=1e-4 * np.ptp(want) + 1e-12)
+    vy = section.plot("vy")
+    assert [s["name"] for s in vy["series"]] == ["vy", "vy_hat", "baseline", "baseline vy_hat"]
+    failing = {c["metric"]: c for c in rec["checks"] if c["metric"].startswith("baseline_") and not c["passed"]}
+    assert "baseline_vy_hat" in failing and failing["baseline_vy_hat"]["value"] > 1
+    assert vy["markers"] == {"✗ vy_hat": pytest.approx(failing["baseline_vy_hat"]["at_time"])}
+    rows = section.table_with("signal")[1:]
+    baseline = [c for c in rec["checks"] if c["metric"].startswith("baseline")]
+    assert len(rows) == len(baseline)
+    ordered = sorted(baseline, key=lambda c: (c["passed"], -c["value"]))  # regressions first, worst first
+    assert [r[0].text for r in rows] == [c["metric"].removeprefix("baseline_") for c in ordered]
+    assert [r[1].text for r in rows] == [format_number(c["value"]) for c in ordered]
+    assert [r[3].text for r in rows] == ["failed" if not c["passed"] else "passed" for c in ordered]
+    checks = section.table_with("metric")[1:]
+    assert [r[0].text for r in checks] == ["rmse_vx"]  # the baseline checks are in their own table only
+    row = next(r for r in page[1].sections["summary"].tables[0] if r[0].text == rec["scenario"])
+    assert row[1].text == "failed regression"
+
+
+def test_comparison_group_table_and_overlays(results, page):
+    out, summary = results
+    members = [r for r in summary if r.get("group") == GROUP]
+    section = page[1].with_attr("data-group")[GROUP]
+    rows = section.tables[0]
+    header = [c.text for c in rows[0]]
+    assert header[:6] == ["scenario", "status", "plant", "estimator", "controller", "reference"]
+    assert [r[0].text for r in rows[1:]] == [m["scenario"] for m in members]
+    for j, metric in enumerate(m for m in KEY_METRICS if any(not math.isnan(metric_value(r, m.name)) for r in members)):
+        assert header[6 + j].startswith(metric.label)
+        col = [metric_value(r, metric.name) for r in members]
+        best = [i for i, r in enumerate(rows[1:]) if "best" in r[6 + j].classes]
+        if np.ptp(col) > 0:
+            assert best == [int(np.argmin(col))], metric.name
+        else:
+            assert best == []
+    assert [f["_title"] for f in section.figures] == ["vx [m/s]", "ω [rad/s]", "v̂y [m/s]"]
+    for spec, signal in zip(section.figures, ("vx", "omega", "vy_hat"), strict=True):
+        assert [s["name"] for s in spec["series"]] == [m["scenario"] for m in members]
+        for s, m in zip(spec["series"], members, strict=True):
+            tr = read_trace(out / m["scenario"] / "trace.csv")
+            want = downsample_minmax(tr["time"], tr[signal][:, None], 1000)[1][:, 0]
+            assert np.allclose(values(s), want, atol=1e-4 * np.ptp(want) + 1e-12)
+        assert len(set(spec["group"] for spec in section.figures)) == 1
+
+
+def test_sweep_summary_row(results, page):
+    runs = _sweep_runs(results[1])
+    row = next(r for r in page[1].sections["summary"].tables[0] if r[0].text.startswith(SWEEP_BASE))
+    passed = sum(r["status"] == "passed" for r in runs)
+    fails = sum(not c["passed"] for r in runs for c in r["checks"])
+    assert 0 < passed < len(runs) and row[1].text == f"{passed}/{len(runs)} passed"
+    for col, name in ((2, "rmse_vx"), (3, "rmse_omega"), (4, "rmse_vy_hat"), (6, "ctrl_time_ms_median")):
+        assert row[col].text == format_number(max(r["metrics"][name] for r in runs))  # the worst run's value
+    assert row[9].text == f"{passed}/{len(runs)} runs✗ {SWEEP_LIMIT[0]} fails in {fails} runs"
+    assert row[10].text == format_number(sum(r["metrics"]["wall_time_s"] for r in runs))
+
+
+def _distribution_rows(section) -> dict[str, list]:
+    return {r[0].text: r for r in section.table_with("metric")[1:]}
+
+
+def test_sweep_distribution_matches_numpy(results, page):
+    runs = _sweep_runs(results[1])
+    section = page[1].with_attr("data-sweep")[SWEEP_BASE]
+    rows = _distribution_rows(section)
+    for metric in KEY_METRICS:
+        v = np.array([metric_value(r, metric.name) for r in runs])
+        if np.isnan(v).all():
+            assert metric.label not in rows
+            continue
+        row = rows[metric.label]
+        stats = [np.min(v), np.median(v), np.percentile(v, 90), np.max(v)]
+        assert [c.text for c in row[2:7]] == [str(len(v)), *map(format_number, stats)], metric.name
+        worst = worst_index(v, metric)
+        if worst is None:
+            assert row[7].text == "all equal"
+        else:
+            point = ", ".join(f"{k} = {v if isinstance(v, str) else format_number(v)}"
+                              for k, v in runs[worst]["sweep"]["point"].items())
+            assert row[7].text == runs[worst]["scenario"] + point
+
+
+def test_sweep_worst_runs_are_shown_in_full_the_others_as_rows(results, page):
+    runs = _sweep_runs(results[1])
+    parsed = page[1]
+    full = [n for n in parsed.with_attr("data-scenario") if n.startswith(SWEEP_BASE)]
+    vy = [r["metrics"]["rmse_vy_hat"] for r in runs]
+    assert runs[int(np.argmax(vy))]["scenario"] in full  # the criteria's metric comes first
+    for name in full:
+        assert "worst run of sweep" in "".join(_scenario(parsed, name).text)
+    section = parsed.with_attr("data-sweep")[SWEEP_BASE]
+    table = section.table_with("run")
+    assert [c.text for c in table[0][1:3]] == list(SWEEP_GRID)
+    assert [r[0].text for r in table[1:]] == [r["scenario"] for r in runs]
+    for row, run in zip(table[1:], runs, strict=True):
+        point = run["sweep"]["point"]
+        assert [c.text for c in row[1:3]] == [format_number(point["estimator.d"]), point["reference.profile"]]
+        assert row[3].text == run["status"]
+        assert row[-1].text == "trace.csv · metrics.json"
+    anchors = [a["id"] for t, a in parsed.tags if t == "span" and "data-run" in a]
+    assert len(set(anchors)) == len(runs) and all(a.endswith("-row") for a in anchors)  # link targets of every run
+
+
+def test_sweep_strip_plots_show_each_run_by_status(results, page):
+    runs = _sweep_runs(results[1])
+    section = page[1].with_attr("data-sweep")[SWEEP_BASE]
+    (spec,) = section.titled("RMSE v̂y per run")
+    assert positions(spec["x"]) == pytest.approx([r["sweep"]["index"] for r in runs])
+    assert spec["bounds"] == {f"<= {SWEEP_LIMIT[2]}": SWEEP_LIMIT[2]}
+    got = {s["name"]: values(s) for s in spec["series"]}
+    assert set(got) == {r["status"] for r in runs} and all(s["style"] == "points" for s in spec["series"])
+    vy = np.array([r["metrics"]["rmse_vy_hat"] for r in runs])
+    for status, v in got.items():
+        mine = np.array([r["status"] == status for r in runs])
+        assert np.isnan(v[~mine]).all()
+        assert np.allclose(v[mine], vy[mine], atol=1e-4 * np.ptp(vy))
+    plotted = {f["_title"].removesuffix(" per run") for f in section.figures}
+    constant = {m.label for m in KEY_METRICS if np.ptp([metric_value(r, m.name) for r in runs] or [0]) == 0}
+    assert not plotted & constant  # constant metrics (all 0 violations) get no plot
+
+
+def test_sweep_runs_outside_groups(results, page):
+    """The sweep runs carry a group of their own; a sweep is compared in its section, not as a group."""
+    assert any(r.get("group") and r.get("sweep") for r in results[1])
+    assert list(page[1].with_attr("data-group")) == [GROUP]
 
 
 def test_minimal_trace_and_missing_summary(tmp_path):
@@ -150,17 +303,50 @@ def test_minimal_trace_and_missing_summary(tmp_path):
     (tmp_path / "summary.json").write_text(json.dumps([rec]))
     (tmp_path / "index.html").write_text("old")
     out = write_report(tmp_path)
-    parsed = _Page()
-    parsed.feed(out.read_text())
-    figs = parsed.sections["s"]
+    figs = _scenario(Page(out.read_text()), "s").figures
     assert [f["series"][0]["name"] for f in figs] == ["vx", "delta", "Δdelta"]
     assert figs[0]["series"][0]["values"] == [1, None, 1.1]
     assert sorted(os.listdir(tmp_path)) == ["index.html", "s", "summary.json"]  # replaced, no temp file left
 
 
 def test_page_size_budget(results):
-    """4 scenarios of 120 s (3600 rows each) stay well under a megabyte thanks to min/max downsampling."""
+    """11 runs (4 of 120 s), a group, a baseline and a sweep stay under a megabyte thanks to min/max downsampling
+    and showing only the sweep's worst runs in full."""
     size = (results[0] / "index.html").stat().st_size
-    trace_bytes = sum(p.stat().st_size for p in results[0].glob("*/trace.csv"))
-    assert size < 900_000 and size < trace_bytes / 2
+    trace_bytes = sum(p.stat().st_size for p in results[0].glob("*/*.csv"))
+    assert size < 1_000_000 and size < trace_bytes / 3
     assert re.search(r"uPlot \(v1\.\d+\.\d+\)", (results[0] / "index.html").read_text())
+
+
+def test_large_sweep_is_one_summary_row_and_stays_small(large_sweep):
+    out, records = large_sweep
+    html = (out / "index.html").read_text(encoding="utf-8")
+    parsed = Page(html)
+    assert len(html.encode()) < 600_000  # 3 runs in full, 200 table rows
+    rows = parsed.sections["summary"].tables[0][1:]
+    assert [r[0].text for r in rows] == [records[0]["scenario"], f"{LARGE_SWEEP}sweep · {LARGE_RUNS} runs · worst values"]
+    assert len(parsed.with_attr("data-scenario")) == 1 + SWEEP_FULL_RUNS
+    section = parsed.with_attr("data-sweep")[LARGE_SWEEP]
+    assert len(section.table_with("run")) == 1 + LARGE_RUNS
+    assert re.search(r"<details><summary>all 200 runs</summary>", html)  # collapsed
+    assert "&lt;p17&gt;" in html and "<p17>" not in html
+    runs = records[1:]
+    row = _distribution_rows(section)["RMSE vx"]
+    v = [r["metrics"]["rmse_vx"] for r in runs]
+    assert [c.text for c in row[3:7]] == [format_number(f(v)) for f in (np.min, np.median,
+                                                                        lambda a: np.percentile(a, 90), np.max)]
+    assert "repetition" in [c.text for c in section.table_with("run")[0]]
+
+
+def test_missing_or_mismatched_baseline_is_a_regression(tmp_path):
+    """The runner's checks when there is no accepted trace, or one of another length (testbench.baseline)."""
+    checks = {"a": [{"metric": "baseline", "op": "exists", "limit": "trace.csv", "value": None, "passed": False}],
+              "b": [{"metric": "baseline_length", "op": "==", "limit": 300, "value": 299, "passed": False}]}
+    summary = [{"scenario": k, "status": "failed", "error": None, "metrics": {}, "checks": c, "sweep": None}
+               for k, c in checks.items()]
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    parsed = Page(write_report(tmp_path).read_text())
+    assert "2 regressions" in " ".join(parsed.text)
+    for name, signal, text in (("a", "baseline", "no accepted trace"), ("b", "length", "299 rows, accepted 300")):
+        (row,) = _scenario(parsed, name).table_with("signal")[1:]
+        assert [c.text for c in row] == [signal, text, "—", "failed"]

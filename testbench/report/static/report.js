@@ -2,13 +2,13 @@
  *
  * Each figure holds its data in a <script type="application/json"> child. Plots are drawn lazily when they come
  * near the viewport (a 30-scenario report opens fast); with the URL hash #selfcheck every plot is drawn at once.
- * After each render the hidden div#selfcheck gets a JSON summary (scenarios, plots, rendered, errors) that
- * the browser test reads from the dumped DOM.
+ * After each render the hidden div#selfcheck gets a JSON summary (scenarios shown in full, sweep runs listed
+ * as rows, open <details>, plots, rendered, errors) that the browser test reads from the dumped DOM.
  */
 (function () {
   "use strict";
   var PALETTE = ["#0969da", "#cf222e", "#1a7f37", "#8250df", "#bc4c00", "#1b7c83", "#6e7781", "#bf3989"];
-  var BOUND_COLOR = "rgba(154, 103, 0, 0.9)";
+  var BOUND_COLOR = "rgba(154, 103, 0, 0.9)", MARKER_COLOR = "rgba(207, 34, 46, 0.9)", SPAN_COLOR = "rgba(130, 80, 223, 0.09)";
   var VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
   var figures = [];
   var groups = {};
@@ -19,33 +19,68 @@
 
   function finite(v) { return v !== null && isFinite(v); }
 
+  /* a #rrggbb colour with an alpha byte appended (other CSS colours are kept opaque) */
+  function translucent(color, alpha) { return /^#[0-9a-f]{6}$/i.test(color) ? color + alpha : color; }
+
   /* ---------- line plots (uPlot) ---------- */
 
-  function boundsPlugin(bounds) {
-    var names = Object.keys(bounds || {});
+  /* horizontal limit lines (bounds), vertical markers and shaded x spans, drawn on uPlot's canvas */
+  function overlayPlugin(s) {
+    var bounds = s.bounds || {}, names = Object.keys(bounds), markers = s.markers || {}, labels = Object.keys(markers);
+    var spans = s.spans || [];
+    function dashed(u, color) {
+      var ctx = u.ctx, dpr = uPlot.pxRatio;
+      ctx.save();
+      ctx.strokeStyle = color; ctx.fillStyle = color;
+      ctx.lineWidth = dpr; ctx.setLineDash([6 * dpr, 4 * dpr]);
+      ctx.font = (10 * dpr) + "px system-ui, sans-serif";
+      return ctx;
+    }
     return {
       hooks: {
-        draw: function (u) {
-          if (!names.length) return;
-          var ctx = u.ctx, l = u.bbox.left, w = u.bbox.width, dpr = uPlot.pxRatio;
+        drawClear: function (u) {
+          if (!spans.length) return;
+          var ctx = u.ctx, b = u.bbox;
           ctx.save();
-          ctx.strokeStyle = BOUND_COLOR; ctx.fillStyle = BOUND_COLOR;
-          ctx.lineWidth = dpr; ctx.setLineDash([6 * dpr, 4 * dpr]);
-          ctx.font = (10 * dpr) + "px system-ui, sans-serif"; ctx.textAlign = "right";
-          names.forEach(function (name) {
-            var y = Math.round(u.valToPos(bounds[name], "y", true));
-            if (y < u.bbox.top || y > u.bbox.top + u.bbox.height) return;
-            ctx.beginPath(); ctx.moveTo(l, y); ctx.lineTo(l + w, y); ctx.stroke();
-            ctx.fillText(name, l + w - 4 * dpr, y - 3 * dpr);
+          ctx.fillStyle = SPAN_COLOR;
+          spans.forEach(function (sp) {
+            var x0 = Math.max(b.left, u.valToPos(sp[0], "x", true)), x1 = Math.min(b.left + b.width, u.valToPos(sp[1], "x", true));
+            if (x1 > x0) ctx.fillRect(x0, b.top, x1 - x0, b.height);
           });
           ctx.restore();
+        },
+        draw: function (u) {
+          var l = u.bbox.left, w = u.bbox.width, t = u.bbox.top, h = u.bbox.height, dpr = uPlot.pxRatio, ctx;
+          if (names.length) {
+            ctx = dashed(u, BOUND_COLOR);
+            ctx.textAlign = "right";
+            names.forEach(function (name) {
+              var y = Math.round(u.valToPos(bounds[name], "y", true));
+              if (y < t || y > t + h) return;
+              ctx.beginPath(); ctx.moveTo(l, y); ctx.lineTo(l + w, y); ctx.stroke();
+              ctx.fillText(name, l + w - 4 * dpr, y - 3 * dpr);
+            });
+            ctx.restore();
+          }
+          if (labels.length) {
+            ctx = dashed(u, MARKER_COLOR);
+            ctx.textAlign = "left";
+            labels.forEach(function (name) {
+              var x = Math.round(u.valToPos(markers[name], "x", true));
+              if (x < l || x > l + w) return;
+              ctx.beginPath(); ctx.moveTo(x, t); ctx.lineTo(x, t + h); ctx.stroke();
+              ctx.fillText(name, x + 3 * dpr, t + 11 * dpr);
+            });
+            ctx.restore();
+          }
         }
       }
     };
   }
 
-  function yRange(bounds) {
+  function yRange(bounds, zero) {
     var vals = Object.keys(bounds || {}).map(function (k) { return bounds[k]; }).filter(finite);
+    if (zero) vals.push(0);
     return function (u, lo, hi) {
       var all = vals.slice();
       if (finite(lo)) all.push(lo);
@@ -70,6 +105,12 @@
     };
   }
 
+  /* the x range of a bar plot: half a bar (of the mean spacing) beyond the first and the last bar */
+  function padHalfBar(u, lo, hi) {
+    var n = u.data[0].length, half = n > 1 ? 0.5 * (hi - lo) / (n - 1) : 0.5;
+    return [lo - half, hi + half];
+  }
+
   /* x positions: an array, or a uniform grid downsampled in buckets (two positions each: first and last row) */
   function axis(x) {
     if (Array.isArray(x)) return x;
@@ -85,7 +126,14 @@
       var color = line.color || PALETTE[i % PALETTE.length];
       var opts = { label: line.name, stroke: color, width: 1.25, spanGaps: false, points: { show: false } };
       if (line.dash) opts.dash = [5, 3];
-      if (line.stepped) opts.paths = uPlot.paths.stepped({ align: 1 });
+      if (line.style === "steps") opts.paths = uPlot.paths.stepped({ align: 1 });
+      else if (line.style === "points") {
+        opts.paths = function () { return null; };
+        opts.points = { show: true, space: 0, size: 6, width: 1, stroke: color, fill: translucent(color, "b3") };
+      } else if (line.style === "bars") {
+        opts.paths = uPlot.paths.bars({ size: [0.8, 40] });
+        opts.fill = translucent(color, "66");
+      }
       series.push(opts);
     });
     var bands = [];  /* uPlot fills a band only where its first series is above: add both orders */
@@ -98,7 +146,7 @@
       height: s.height,
       series: series,
       bands: bands,
-      scales: { x: { time: false }, y: { range: yRange(s.bounds) } },
+      scales: { x: s.bars ? { time: false, range: padHalfBar } : { time: false }, y: { range: yRange(s.bounds, s.bars) } },
       axes: [
         { label: s.xlabel, size: 34, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" } },
         { label: s.ylabel, size: 52, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" } }
@@ -106,7 +154,7 @@
       legend: { live: true },
       cursor: { sync: s.group ? { key: s.group } : undefined, drag: { x: true, y: false } },
       hooks: { setScale: [syncZoom(s.group)] },
-      plugins: [boundsPlugin(s.bounds)]
+      plugins: [overlayPlugin(s)]
     };
     var u = new uPlot(opts, [axis(s.x)].concat(s.series.map(function (l) { return l.values; })), box);
     if (s.group) {
@@ -279,11 +327,17 @@
     selfcheck();
   }
 
+  function attrs(name) {
+    return Array.prototype.map.call(document.querySelectorAll("[" + name + "]"), function (e) { return e.getAttribute(name); });
+  }
+
   function selfcheck() {
     var out = document.getElementById("selfcheck");
     if (!out) return;
     out.textContent = JSON.stringify({
-      scenarios: Array.prototype.map.call(document.querySelectorAll("[data-scenario]"), function (e) { return e.getAttribute("data-scenario"); }),
+      scenarios: attrs("data-scenario"),
+      runs: attrs("data-run"),
+      opened: document.querySelectorAll("details[open]").length,
       plots: figures.length,
       rendered: figures.filter(function (f) { return f.fig.querySelector("canvas"); }).length,
       errors: window.__tbErrors
@@ -313,8 +367,19 @@
       clearTimeout(timer);
       timer = setTimeout(function () { figures.forEach(function (f) { if (f.chart) f.chart.resize(); }); }, 150);
     });
+    reveal();
     selfcheck();
   }
+
+  /* a link into a collapsed <details> (a sweep's run table) opens it first, then scrolls there */
+  function reveal() {
+    var id = decodeURIComponent(location.hash.slice(1)), el = id && document.getElementById(id);
+    if (!el) return;
+    var opened = false;
+    for (var p = el.parentElement; p; p = p.parentElement) if (p.tagName === "DETAILS" && !p.open) { p.open = true; opened = true; }
+    if (opened) el.scrollIntoView();
+  }
+  window.addEventListener("hashchange", reveal);
 
   /* for debugging and the browser test: the figures with their charts ({uplot} or {view()} once drawn) */
   window.tbReport = { figures: function () { return figures; } };

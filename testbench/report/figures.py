@@ -1,0 +1,185 @@
+"""The figures of one run (the paper's plots plus track, fallback and baseline views) and of a comparison group.
+
+Inputs are trace columns by name (`read_trace`): the trace.csv columns of CONTRACTS.md plus the optional
+columns of blocks (`ey`, `s`, `mode` of the racing planner; `mpc_failed`, `mhe_failed`, `kf_failed` of the
+MPC, MHE and Kalman filters), a track.csv (`X, Y` centre line, `X_left, Y_left, X_right, Y_right` borders) and
+the accepted baseline trace (baseline.csv, same columns as trace.csv).
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from testbench.envelope import DU_MAX, INPUT_NAMES, STATE_NAMES, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.report.html import Html, Line, line_plot, xy_plot
+
+Columns = Mapping[str, np.ndarray]
+
+TRUE, REF, HAT = "#0969da", "#1f2328", "#cf222e"
+BASE, BASE_HAT = "#6e7781", "#ff8182"
+STATE_LABELS = {"vx": ("vx", "m/s"), "vy": ("vy", "m/s"), "omega": ("ω", "rad/s")}
+INPUT_LABELS = {"delta": ("δ", "rad"), "a": ("a", "m/s²")}
+FAILURE_FLAGS = (("mpc_failed", "MPC", "#cf222e"), ("mhe_failed", "MHE", "#8250df"), ("kf_failed", "KF", "#bc4c00"))
+DEFAULT_HALF_WIDTH = 0.4
+"""Track half width [m] used for the e_y bounds when metrics has no `track_half_width` (SPEC.md section 7)."""
+
+
+def read_trace(path: Path) -> dict[str, np.ndarray]:
+    """The columns of a trace.csv by header name; {} when the file is missing or has no header.
+
+    Empty or non-numeric cells read as NaN, so optional and diagnostic columns need no special care.
+    """
+    if not path.is_file():
+        return {}
+    with path.open(newline="") as f:
+        header = next(csv.reader(f), [])
+    if not header:
+        return {}
+    data = np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float, ndmin=2)
+    if data.size == 0:
+        data = np.empty((0, len(header)))
+    return {name.strip(): data[:, i] for i, name in enumerate(header) if i < data.shape[1]}
+
+
+def has(trace: Columns, name: str) -> bool:
+    """True when the trace has the column with at least one finite value."""
+    return name in trace and bool(np.isfinite(trace[name]).any())
+
+
+def on_grid(t: np.ndarray, other: Columns, name: str) -> np.ndarray:
+    """Column `name` of another trace on the time grid t: rows matched one to one when the grids agree (a
+    shorter run is padded with NaN), else linear interpolation, NaN outside the other trace's time span."""
+    out = np.full(len(t), np.nan)
+    if not (has(other, "time") and has(other, name)):
+        return out
+    src_t, src = other["time"], other[name]
+    n = min(len(t), len(src_t))
+    if n and np.allclose(src_t[:n], t[:n], rtol=0.0, atol=1e-6):
+        out[:n] = src[:n]
+        return out
+    ok = np.isfinite(src_t) & np.isfinite(src)
+    return np.interp(t, src_t[ok], src[ok], left=np.nan, right=np.nan)
+
+
+def mode_spans(t: np.ndarray, mode: np.ndarray) -> list[tuple[float, float]]:
+    """The time intervals of racing mode (mode >= 0.5), each row held until the next row's time."""
+    on = np.nan_to_num(mode) >= 0.5
+    if len(t) < 2 or not on.any():
+        return []
+    ends_t = np.append(t[1:], t[-1] + (t[-1] - t[-2]))
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(float(t[a]), float(ends_t[b])) for a, b in zip(starts, stops)]
+
+
+@dataclass(frozen=True)
+class RunViews:
+    """What a run's figures show besides its trace."""
+
+    track: Columns = field(default_factory=dict)
+    """track.csv columns (centre line and borders under the XY path)."""
+    baseline: Columns = field(default_factory=dict)
+    """The accepted trace (dashed "baseline" series in the state and input plots)."""
+    regressions: Mapping[str, float] = field(default_factory=dict)
+    """Signal -> time of its worst deviation from the baseline, for the signals that regressed (markers)."""
+    half_width: float = DEFAULT_HALF_WIDTH
+    """Track half width [m]: the bounds of the lateral error plot."""
+
+
+def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -> list[Html]:
+    """The figures of one run, in order: (a) states, (b) inputs and their per-step changes, (c) controller and
+    estimator time per step (the paper's figures), then lateral error and progress on a track, solver
+    fallbacks when any occurred, and the XY path. Racing mode is shaded in every time plot."""
+    if not has(trace, "time"):
+        return []
+    t = trace["time"]
+    spans = mode_spans(t, trace["mode"]) if has(trace, "mode") else []
+    plot = partial(line_plot, x=t, xlabel="time [s]", group=group or None, spans=spans)
+    racing = " (shaded: racing mode)" if spans else ""
+    base = views.baseline if has(views.baseline, "time") else {}
+
+    def markers(*signals: str) -> dict[str, float]:
+        return {f"✗ {s}": views.regressions[s] for s in signals if s in views.regressions}
+
+    figs: list[Html] = []
+    for j, state in enumerate(STATE_NAMES):
+        label, unit = STATE_LABELS[state]
+        styles = ((state, TRUE, False), (f"{state}_ref", REF, True), (f"{state}_hat", HAT, False))
+        series = {name: Line(trace[name], color=color, dash=dash) for name, color, dash in styles if has(trace, name)}
+        if not series:
+            continue
+        for name, shown, color in (("baseline", state, BASE), (f"baseline {state}_hat", f"{state}_hat", BASE_HAT)):
+            if shown in series and has(base, shown):
+                series[name] = Line(on_grid(t, base, shown), color=color, dash=True)
+        estimated = state == "vy" and {state, f"{state}_hat"} <= set(series)
+        bands = [(state, f"{state}_hat")] if estimated else []
+        title = f"{label} [{unit}]" + (" — estimate vs true (shaded: error)" if estimated else "") + racing
+        figs.append(plot(title, series=series, ylabel=unit, bands=bands, bounds={"max": X_MAX[j], "min": X_MIN[j]},
+                         markers=markers(state, f"{state}_hat")))
+    inputs = [(j, name, *INPUT_LABELS[name]) for j, name in enumerate(INPUT_NAMES) if has(trace, name)]
+    for j, name, label, unit in inputs:
+        series = {name: Line(trace[name], color=TRUE, style="steps")}
+        if has(base, name):
+            series["baseline"] = Line(on_grid(t, base, name), color=BASE, dash=True, style="steps")
+        figs.append(plot(f"{label} [{unit}]{racing}", series=series, ylabel=unit,
+                         bounds={"max": U_MAX[j], "min": U_MIN[j]}, markers=markers(name)))
+    for j, name, label, unit in inputs:
+        change = Line(np.diff(trace[name], prepend=np.nan), color=TRUE, style="steps")
+        figs.append(plot(f"Δ{label} per step [{unit}]{racing}", series={f"Δ{name}": change}, ylabel=unit,
+                         bounds={"+Δmax": DU_MAX[j], "−Δmax": -DU_MAX[j]}))
+    times = {label: Line(trace[col] * 1e3, color=color, style="steps")
+             for col, label, color in (("ctrl_time_s", "controller", TRUE), ("est_time_s", "estimator", HAT))
+             if has(trace, col)}
+    if times:
+        figs.append(plot(f"time per step [ms]{racing}", series=times, ylabel="ms"))
+    if has(trace, "ey"):
+        hw = views.half_width
+        figs.append(plot(f"lateral error e_y [m]{racing}", series={"ey": Line(trace["ey"], color=TRUE)}, ylabel="m",
+                         bounds={"+half width": hw, "−half width": -hw}))
+    if has(trace, "s"):
+        figs.append(plot(f"progress s [m]{racing}", series={"s": Line(trace["s"], color=TRUE)}, ylabel="m"))
+    flags = {label: Line(trace[col], color=color, style="steps")
+             for col, label, color in FAILURE_FLAGS if has(trace, col) and np.nansum(np.abs(trace[col])) > 0}
+    if flags:
+        figs.append(plot(f"solver fallbacks (1: the step fell back){racing}", series=flags, ylabel="failed"))
+    if has(trace, "X") and has(trace, "Y"):
+        figs.append(_xy(trace, views.track))
+    return figs
+
+
+def _xy(trace: Columns, track: Columns) -> Html:
+    """The car's path coloured by speed over the track's centre line and borders (when track.csv exists)."""
+    speed = None
+    if has(trace, "vx"):
+        speed = np.hypot(trace["vx"], np.nan_to_num(trace["vy"])) if "vy" in trace else trace["vx"]
+    extra = {
+        label: (track[cx], track[cy])
+        for label, cx, cy in (("track centre", "X", "Y"), ("left border", "X_left", "Y_left"),
+                              ("right border", "X_right", "Y_right"))
+        if has(track, cx) and has(track, cy)
+    }
+    return xy_plot("XY path (colour: speed)", trace["X"], trace["Y"], speed, color_label="m/s", extra_paths=extra,
+                   name="car")
+
+
+OVERLAY_SIGNALS = (("vx", "vx [m/s]", "m/s"), ("omega", "ω [rad/s]", "rad/s"), ("vy_hat", "v̂y [m/s]", "m/s"))
+
+
+def overlay_figures(traces: Sequence[tuple[str, Columns]], group: str) -> list[Html]:
+    """One plot per signal of OVERLAY_SIGNALS with a series per run (named by the run), on the time grid of
+    the longest run; signals no run has are left out."""
+    runs = [(name, tr) for name, tr in traces if has(tr, "time")]
+    if not runs:
+        return []
+    t = max((tr["time"] for _, tr in runs), key=len)
+    figs = []
+    for signal, title, unit in OVERLAY_SIGNALS:
+        series = {name: on_grid(t, tr, signal) for name, tr in runs if has(tr, signal)}
+        if series:
+            figs.append(line_plot(title, t, series, xlabel="time [s]", ylabel=unit, group=group))
+    return figs
