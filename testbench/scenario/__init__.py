@@ -112,7 +112,9 @@ def _load_merged(path: Path, stack: tuple[Path, ...]) -> tuple[dict[str, Any], O
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for key, value in over.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict) and "type" not in value:
+        if value is None:  # `key: null` removes an inherited key (e.g. a criterion that does not apply)
+            out.pop(key, None)
+        elif isinstance(value, dict) and isinstance(out.get(key), dict) and "type" not in value:
             out[key] = _merge(out[key], value)
         else:
             out[key] = value  # a block with a new `type` replaces the inherited block whole

@@ -125,3 +125,9 @@ def test_shipped_schema_is_valid_json_schema():
 def test_exponent_numbers_without_a_dot_are_numbers(tmp_path):
     sc = load_scenario(write(tmp_path, "e.yaml", "duration: 1\ncriteria:\n  rmse_vx: {max: 1e-3}\n"))
     assert sc.criteria["rmse_vx"]["max"] == 1e-3
+
+
+def test_null_removes_an_inherited_key(tmp_path):
+    write(tmp_path, "base.yaml", "duration: 1\ncriteria:\n  rmse_vx: {max: 1}\n  mhe_failures: {max: 0}\n")
+    sc = load_scenario(write(tmp_path, "c.yaml", "extends: base.yaml\ncriteria:\n  mhe_failures: null\n"))
+    assert sc.criteria == {"rmse_vx": {"max": 1}}
