@@ -89,7 +89,8 @@ def _fmu_check(args: argparse.Namespace) -> int:
 def _identify(args: argparse.Namespace) -> int:
     from testbench.model.identify import main_identify
 
-    return main_identify(Path(args.out) if args.out else None, Path(args.settings) if args.settings else None)
+    return main_identify(Path(args.out) if args.out else None, Path(args.settings) if args.settings else None,
+                         Path(args.report))
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -142,6 +143,8 @@ def parser() -> argparse.ArgumentParser:
     ident = sub.add_parser("identify", help="generate identification data on the plant FMU and learn the TS model")
     ident.add_argument("--out", help="model file (default models/barc_ts.json)")
     ident.add_argument("--settings", help="identification settings YAML (default models/identify.yaml)")
+    ident.add_argument("--report", default="reports/identification",
+                       help="folder for identification.html and .json (default reports/identification)")
     ident.set_defaults(func=_identify)
     bench = sub.add_parser("bench", help="measure the performance figures and print them as JSON")
     bench.add_argument("figures", nargs="*", help="only these figures (default all)")
