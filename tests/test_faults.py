@@ -2,6 +2,7 @@
 report complete. Fault-injection FMUs (tests/fmus) error, output NaN, hang or segfault at a chosen time."""
 from __future__ import annotations
 
+import faulthandler
 import json
 
 import pytest
@@ -10,6 +11,16 @@ from fmus import FAULT_MODES, build_faulty_fmu
 from testbench.runner import run_suite
 from testbench.scenario import load_scenario
 from testbench.trace import Trace
+
+
+@pytest.fixture(autouse=True)
+def quiet_segfault():
+    """pytest's faulthandler is inherited by the forked workers and would dump the crashed worker's stack."""
+    was = faulthandler.is_enabled()
+    faulthandler.disable()
+    yield
+    if was:
+        faulthandler.enable()
 
 
 @pytest.fixture(scope="module")
