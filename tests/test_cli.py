@@ -98,3 +98,13 @@ def test_fmu_build_and_check(tmp_path, barc_fmu):
     (tmp_path / "junk.fmu").write_text("not a zip")
     junk = cli("fmu", "check", str(tmp_path / "junk.fmu"))
     assert junk.returncode == 1 and "zip" in junk.stdout
+
+
+def test_bench_prints_the_figures_as_json(tmp_path, barc_fmu):
+    done = cli("bench", "fmu_step_us", "--out", str(tmp_path / "b.json"))
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(done.stdout)
+    assert json.loads((tmp_path / "b.json").read_text()) == figures
+    assert set(figures) == {"fmu_step_us"} and 0 < figures["fmu_step_us"]["median"] <= figures["fmu_step_us"]["p99"]
+    bad = cli("bench", "warp_speed")
+    assert bad.returncode == 2 and "unknown figure" in bad.stderr
