@@ -1,5 +1,5 @@
 # Shared manoeuvre of the estimation scenarios: PI control on the measurements through speed changes and
-# yaw-rate sines and steps that excite the lateral velocity (|vy| up to about 0.08 m/s).
+# yaw-rate sines and steps that excite the lateral velocity (|vy| up to about 0.1 m/s, inside the envelope).
 abstract: true
 description: Estimation of the unmeasured vy
 tags: [estimation]
@@ -20,9 +20,10 @@ reference:
   omega:
     type: sum
     of:
-      - {type: sine, amplitude: 0.9, frequency: 0.25, start: 2.0}
-      - {type: step, initial: 0.0, final: 0.6, time: 30.0, rise_time: 0.5}
+      - {type: sine, amplitude: 0.7, frequency: 0.25, start: 2.0}
+      - {type: step, initial: 0.0, final: 0.3, time: 30.0, rise_time: 0.5}
 controller: {type: pi}
 criteria:
   input_violations: {max: 0}
   rate_violations: {max: 0}
+  max_abs_vy: {max: 0.12}   # the manoeuvre stays inside the envelope the model was learned on

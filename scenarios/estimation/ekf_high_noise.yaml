@@ -4,6 +4,6 @@ description: vy estimated by ekf with the measurement noise variances x100 (std 
 noise: {preset: paper, scale: 100}
 estimator: {type: ekf}
 criteria:
-  rmse_vy_hat: {max: 0.02}
-  max_abs_vy_hat_error: {max: 0.06}
+  rmse_vy_hat: {max: 0.003}
+  max_abs_vy_hat_error: {max: 0.01}
   estimate_outside_envelope: {max: 0}

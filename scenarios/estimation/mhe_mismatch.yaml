@@ -6,6 +6,6 @@ plant:
   parameters: {mu: 0.12, m: 2.376}
 estimator: {type: ts-mhe}
 criteria:
-  rmse_vy_hat: {max: 0.02}
-  max_abs_vy_hat_error: {max: 0.06}
+  rmse_vy_hat: {max: 0.01}
+  max_abs_vy_hat_error: {max: 0.02}
   estimate_outside_envelope: {max: 0}
