@@ -291,6 +291,9 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
         else:
             todo.append(i)
     done = len(results)
+    where = {"inline": "in this process", "process": f"in {jobs} worker process{'es' if jobs > 1 else ''}",
+             "dask": f"on Dask ({scheduler or f'local cluster, {jobs} workers'})"}[executor]
+    print(f"running {len(todo)} of {len(scenarios)} scenario runs {where}; results in {out_dir}", file=log, flush=True)
     runs = iter_results([scenarios[i] for i in todo], jobs=jobs, executor=executor, scheduler=scheduler,
                         timeout=timeout or DEFAULT_TIMEOUT_S)
     for j, result in runs:
