@@ -1,0 +1,112 @@
+"""The block protocol: built-ins pass the checker; third-party blocks plug in by entry point or dotted path."""
+from __future__ import annotations
+
+import importlib
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from testbench.blocks import BlockContext, available, check_block, resolve, settings_from
+from testbench.errors import InputError
+from testbench.runner import run_scenario
+
+USER_PACKAGE = '''
+from dataclasses import dataclass, field
+import numpy as np
+from testbench.blocks import settings_from
+
+@dataclass
+class BangBangSettings:
+    accel: float = 1.5
+
+@dataclass
+class BangBang:
+    settings: BangBangSettings
+    preview: int = 1
+    info: dict = field(default_factory=dict)
+
+    def reset(self, seed, x0, u0):
+        self.calls = 0
+
+    def make_step(self, x_hat, ref):
+        self.calls += 1
+        self.info = {"bang_calls": float(self.calls)}
+        return np.array([0.0, self.settings.accel if x_hat[0] < ref[0, 0] else 0.0])
+
+def make(settings, context):
+    return BangBang(settings_from(BangBangSettings, settings, "controller"))
+'''
+
+
+@pytest.fixture
+def user_package(tmp_path, monkeypatch):
+    """A package of the user's own, installed the way pip would: module + dist-info with an entry point."""
+    (tmp_path / "userblocks.py").write_text(USER_PACKAGE)
+    info = tmp_path / "userblocks-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: userblocks\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(textwrap.dedent("""\
+        [testbench.controllers]
+        bang-bang = userblocks:make
+        """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    importlib.invalidate_caches()
+    yield
+    sys.modules.pop("userblocks", None)
+
+
+@pytest.mark.parametrize("kind, name, settings", [
+    ("estimator", "measured", {}), ("controller", "open-loop", {}), ("controller", "pi", {}),
+    ("controller", "ltv-mpc", {}), ("controller", "ts-mpc", {}), ("estimator", "ts-mhe", {}),
+    ("estimator", "ekf", {}), ("estimator", "ukf", {}),
+    ("reference", "signals", {"vx": 1.0, "omega": 0.2}), ("reference", "racing", {}),
+])
+def test_builtin_blocks_pass_the_checker(kind, name, settings):
+    block = resolve(kind, name)({"type": name, **settings}, BlockContext(duration=10.0))
+    check_block(block, kind)
+
+
+def test_checker_rejects_a_broken_block():
+    class Broken:
+        info: dict = {}
+        preview = 1
+
+        def reset(self, seed, x0, u0):
+            pass
+
+        def make_step(self, x_hat, ref):
+            return np.array([np.nan, 0.0])
+
+    with pytest.raises(AssertionError, match="finite"):
+        check_block(Broken(), "controller")
+
+
+def test_entry_point_block_runs_in_a_scenario(user_package, barc_fmu):
+    assert "bang-bang" in available("controller")
+    result = run_scenario({"duration": 2.0, "plant": {"initial": {"vx": 1.0}},
+                           "reference": {"type": "signals", "vx": 1.3, "omega": 0.0},
+                           "controller": {"type": "bang-bang", "accel": 2.0}})
+    assert result.status == "passed"
+    assert result.trace["bang_calls"][-1] == 60 and set(np.unique(result.trace["a"])) <= {0.0, 2.0}
+    assert 1.25 < result.trace["vx"][-1] < 1.4
+
+
+def test_dotted_path_block_and_its_settings_errors(user_package, barc_fmu):
+    scenario = {"duration": 1.0, "reference": {"type": "signals", "vx": 1.3, "omega": 0.0},
+                "controller": {"type": "userblocks:make"}}
+    assert run_scenario(scenario).status == "passed"
+    with pytest.raises(InputError, match="unknown setting 'acel'"):
+        run_scenario({**scenario, "controller": {"type": "userblocks:make", "acel": 1}})
+    with pytest.raises(InputError, match="cannot load controller"):
+        run_scenario({**scenario, "controller": {"type": "userblocks:nothing"}})
+
+
+def test_settings_are_type_checked():
+    from testbench.controller.pi import PISettings
+
+    assert settings_from(PISettings, {"kp_speed": 3}).kp_speed == 3.0
+    with pytest.raises(InputError) as err:
+        settings_from(PISettings, {"kp_speed": "3"}, "controller")
+    assert err.value.key == "controller.kp_speed" and "valid number" in err.value.message
