@@ -60,13 +60,16 @@ def identify_s() -> float:
         return _timed_command(["identify", "--out", str(Path(tmp) / "model.json")])
 
 
-def suite_s() -> float:
-    """Wall time of `testbench run scenarios/` (into a temporary folder)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "testbench", "run", "scenarios", "--out", tmp, "--overwrite"],
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        return time.perf_counter() - start
+def suite_s() -> dict[str, float]:
+    """Wall time of `testbench run scenarios/` with one and with two worker processes, and the speed-up."""
+    times = {}
+    for jobs in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "testbench", "run", "scenarios", "--out", tmp, "--overwrite",
+                            "--jobs", str(jobs)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            times[f"jobs{jobs}"] = time.perf_counter() - start
+    return {**times, "speedup": times["jobs1"] / times["jobs2"]}
 
 
 def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:

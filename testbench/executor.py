@@ -53,11 +53,17 @@ def iter_results(scenarios: Sequence[Scenario], *, jobs: int = 1, executor: str 
         raise ValueError(f"unknown executor {executor!r}")
 
 
+def _longest_first(scenarios: Sequence[Scenario]) -> list[int]:
+    """Submission order for workers: the longest simulated runs first, so no long run starts last (LPT)."""
+    return sorted(range(len(scenarios)), key=lambda i: -scenarios[i].duration)
+
+
 def _pebble(scenarios: Sequence[Scenario], jobs: int, timeout: float | None) -> Iterator[tuple[int, RunResult]]:
     from pebble import ProcessExpired, ProcessPool
 
     with ProcessPool(max_workers=max(1, jobs), max_tasks=0) as pool:
-        futures = {pool.schedule(execute_safely, (sc,), timeout=timeout): i for i, sc in enumerate(scenarios)}
+        futures = {pool.schedule(execute_safely, (scenarios[i],), timeout=timeout): i
+                   for i in _longest_first(scenarios)}
         for future in concurrent.futures.as_completed(futures):
             i = futures[future]
             sc = scenarios[i]
@@ -85,9 +91,10 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None) -> It
         cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = client.map(execute_safely, list(scenarios), key=[f"testbench-{i}-{sc.name}" for i, sc in
-                                                                    enumerate(scenarios)], pure=False, retries=0)
-        index = {f.key: i for i, f in enumerate(futures)}
+        order = _longest_first(scenarios)
+        futures = client.map(execute_safely, [scenarios[i] for i in order],
+                             key=[f"testbench-{i}-{scenarios[i].name}" for i in order], pure=False, retries=0)
+        index = {f.key: i for i, f in zip(order, futures)}
         for future in as_completed(futures):
             i = index[future.key]
             try:
