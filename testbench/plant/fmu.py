@@ -1,9 +1,10 @@
 """FMU plants: build an FMI 2.0 co-simulation FMU from its C sources, check an FMU for use as a plant, run one.
 
 - `build_fmu` / `ensure_built` / `default_fmu_path`: compile a folder in the layout of the Modelica Reference-FMUs
-  (`modelDescription.xml`, `sources/*.c`; FMI headers from `fmus/include/`) with the system C compiler and zip it,
-  atomically, into an `.fmu` that keeps its sources (any FMI tool can rebuild it) and the content hash of what
-  it was built from (`resources/source_hash.txt`), so `ensure_built` rebuilds exactly when the sources change.
+  (`modelDescription.xml`, `sources/*.c`; FMI headers from `fmus/include/`, the shared FMI plumbing
+  `fmi2_slave.c/.h` from `fmus/common/`) with the system C compiler and zip it, atomically, into an `.fmu` that
+  keeps all its sources (any FMI tool can rebuild it from `sources/` alone) and the content hash of what it was
+  built from (`resources/source_hash.txt`), so `ensure_built` rebuilds exactly when the sources change.
 - `check_fmu`: the problems that keep an FMU from being used as the bench's plant (empty list = usable).
 - `FMUPlant`: the plant over fmpy's low-level `FMU2Slave`, with the interface of `testbench.plant.barc.BarcPlant`
   (`reset`, `do_step`, `outputs`) plus FMU state save/restore. A step costs one fmi2SetReal, one fmi2DoStep and
@@ -50,6 +51,9 @@ FMUS = Path(__file__).resolve().parents[2] / "fmus"
 """The repository's FMU source folders (one per FMU) and their build output `<modelIdentifier>.fmu`."""
 FMI_INCLUDE = FMUS / "include"
 """The vendored FMI 2.0 headers (BSD-2-Clause, Modelica Association); packed into every built FMU's sources/."""
+FMI_COMMON = FMUS / "common"
+"""The FMI 2.0 co-simulation functions shared by our models (`fmi2_slave.c/.h`: a model defines `MODEL`, its
+variable table and hooks); packed into every built FMU's sources/, a model lists `fmi2_slave.c` in SourceFiles."""
 BARC_SOURCES = FMUS / "barc"
 
 REQUIRED_SIGNALS = INPUT_NAMES + STATE_NAMES
@@ -78,8 +82,9 @@ class FMUBuildError(RuntimeError):
 def build_fmu(source_dir: Path = BARC_SOURCES, out: Path | None = None) -> Path:
     """Compile `source_dir` into `out` (default `<source_dir>/../<modelIdentifier>.fmu`) and return its path.
 
-    The model identifier and the C files come from `modelDescription.xml` (its `SourceFiles`, else every
-    `sources/*.c`); the library is built with `cc` (or `$CC`) `-shared -fPIC -O2 ... -lm`."""
+    The model identifier and the C files come from `modelDescription.xml` (its `SourceFiles`, each in the
+    folder's `sources/` or in `fmus/common/`; else every `sources/*.c`); the library is built with `cc` (or `$CC`)
+    `-shared -fPIC -O2 ... -lm`."""
     source_dir = Path(source_dir)
     identifier, c_files = _build_inputs(source_dir)
     out = _out_path(source_dir, identifier, out)
@@ -142,7 +147,9 @@ def _build_inputs(source_dir: Path) -> tuple[str, list[Path]]:
     identifier = identifiers.pop()
     names = [f for bc in md.buildConfigurations if bc.modelIdentifier == identifier
              for fs in bc.sourceFileSets for f in fs.sourceFiles]
-    c_files = [source_dir / "sources" / n for n in names] or sorted((source_dir / "sources").glob("*.c"))
+    packed = _packed_files(source_dir)
+    c_files = ([packed.get(f"sources/{n}", source_dir / "sources" / n) for n in names]
+               or sorted((source_dir / "sources").glob("*.c")))
     missing = [str(f) for f in c_files if not f.is_file()]
     if not c_files or missing:
         raise FMUBuildError(f"{source_dir}: missing C sources {missing or ['sources/*.c']}")
@@ -157,6 +164,7 @@ def _packed_files(source_dir: Path) -> dict[str, Path]:
     """Archive name -> file for everything an FMU carries besides its binary (sorted, so hashes are stable)."""
     files = {"modelDescription.xml": source_dir / "modelDescription.xml"}
     files.update({f"sources/{h.name}": h for h in sorted(FMI_INCLUDE.glob("*.h"))})
+    files.update({f"sources/{f.name}": f for f in sorted(FMI_COMMON.glob("*.[ch]"))})
     for folder in ("sources", "resources"):
         for f in sorted((source_dir / folder).rglob("*")):
             if f.is_file() and "__pycache__" not in f.parts:
@@ -185,7 +193,7 @@ def _compile(source_dir: Path, c_files: list[Path], library: Path) -> None:
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise FMUBuildError(f"no C compiler {cc!r} on PATH (install one or set CC) to build {source_dir}")
-    cmd = [cc, *CFLAGS, "-I", str(source_dir / "sources"), "-I", str(FMI_INCLUDE),
+    cmd = [cc, *CFLAGS, "-I", str(source_dir / "sources"), "-I", str(FMI_COMMON), "-I", str(FMI_INCLUDE),
            *map(str, c_files), "-o", str(library), *LIBS]
     result = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
     if result.returncode != 0:
@@ -200,10 +208,13 @@ def _write_zip_atomically(out: Path, files: Mapping[str, Path], texts: Mapping[s
     try:
         with os.fdopen(fd, "wb") as fh:
             with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
-                for name, path in files.items():
-                    zf.write(path, name)
-                for name, text in texts.items():
-                    zf.writestr(name, text)
+                # fixed member times and order: the same sources give the same FMU bytes (reproducible builds)
+                members = {**{n: p.read_bytes() for n, p in files.items()}, **{n: t.encode() for n, t in texts.items()}}
+                for name in sorted(members):
+                    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                    info.external_attr = 0o644 << 16
+                    zf.writestr(info, members[name])
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)

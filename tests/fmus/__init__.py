@@ -27,7 +27,7 @@ def build_faulty_fmu(tmp_dir: str | Path) -> Path:
     folder = tmp_dir / "barc_faulty"
     (folder / "sources").mkdir(parents=True, exist_ok=True)
     wrapper = FAULTY / "sources" / "barc_faulty.c"
-    shutil.copy(BARC_SOURCES / "sources" / "barc.c", folder / "sources")  # compiled in by the wrapper's #include
+    shutil.copy(BARC_SOURCES / "sources" / "barc.c", folder / "sources")  # the model; FMI functions: the wrapper
     shutil.copy(wrapper, folder / "sources")
     (folder / "modelDescription.xml").write_text(_model_description(_guid(wrapper.read_text())), encoding="utf-8")
     return build_fmu(folder, out=tmp_dir / f"{IDENTIFIER}.fmu")
@@ -41,8 +41,9 @@ def _guid(source: str) -> str:
 
 
 def _model_description(guid: str) -> str:
-    """BARC's modelDescription.xml with the faulty FMU's name, GUID, source file and the two fault parameters
-    (value references after BARC's last, as the wrapper expects)."""
+    """BARC's modelDescription.xml with the faulty FMU's name, GUID, source files (BARC's model and the wrapper,
+    which compiles fmi2_slave.c in) and the two fault parameters (value references after BARC's last, as the
+    wrapper expects)."""
     root = ET.parse(BARC_SOURCES / "modelDescription.xml").getroot()
     root.set("modelName", IDENTIFIER)
     root.set("guid", guid)
@@ -52,7 +53,8 @@ def _model_description(guid: str) -> str:
     files = cs.find("SourceFiles")
     for f in list(files):
         files.remove(f)
-    ET.SubElement(files, "File", name="barc_faulty.c")
+    for name in ("barc.c", "barc_faulty.c"):
+        ET.SubElement(files, "File", name=name)
     variables = root.find("ModelVariables")
     vr = max(int(v.get("valueReference")) for v in variables) + 1
     for offset, (name, unit, text) in enumerate((

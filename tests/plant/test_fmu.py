@@ -2,43 +2,18 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from plant_runs import random_inputs, run_outputs
 from scipy.integrate import solve_ivp
 
-from testbench.envelope import STEP, U_MAX, U_MIN
+from testbench.envelope import STEP
 from testbench.errors import InputError, SimulationError
 from testbench.plant.barc import STATE, BarcParameters, BarcPlant, derivatives
 from testbench.plant.fmu import FMUPlant
 
 P = BarcParameters()
-
-
-def _inputs(fmu: Path, seed: int, seconds: float, h: float = STEP) -> list[np.ndarray]:
-    """Random piecewise-constant inputs inside U_MIN/U_MAX (held 3..30 steps); a steers vx into [0.6, 2.4]
-    (fed back from a plant run alongside: the inputs are only a stimulus, the tests compare other runs)."""
-    rng, out = np.random.default_rng(seed), []
-    with FMUPlant(fmu) as plant:
-        while len(out) * h < seconds:
-            vx = plant.outputs()["vx"]
-            lo, hi = (1.5, U_MAX[1]) if vx < 0.6 else (U_MIN[1], 0.5) if vx > 2.4 else (0.0, 2.0)
-            u = np.array([rng.uniform(U_MIN[0], U_MAX[0]), rng.uniform(lo, hi)])
-            for _ in range(int(rng.integers(3, 31))):
-                plant.do_step(len(out) * h, h, u)
-                out.append(u)
-    return out
-
-
-def _run(plant, inputs: list[np.ndarray], h: float = STEP) -> np.ndarray:
-    """Outputs after each step, (len(inputs), 6) in the order of STATE."""
-    rows = []
-    for k, u in enumerate(inputs):
-        plant.do_step(k * h, h, u)
-        out = plant.outputs()
-        rows.append([out[s] for s in STATE])
-    return np.array(rows)
 
 
 @pytest.fixture
@@ -48,15 +23,15 @@ def plant(barc_fmu):
 
 
 def test_matches_python_reference_under_random_inputs(barc_fmu, plant) -> None:
-    inputs = _inputs(barc_fmu, seed=7, seconds=12.0)
-    fmu, ref = _run(plant, inputs), _run(BarcPlant(), inputs)
+    inputs = random_inputs(barc_fmu, seed=7, seconds=12.0)
+    fmu, ref = run_outputs(plant, inputs), run_outputs(BarcPlant(), inputs)
     assert np.ptp(fmu[:, 0]) > 1.0 and np.max(np.abs(fmu[:, 2])) > 0.5  # it accelerated, braked and turned
     np.testing.assert_allclose(fmu, ref, rtol=0, atol=1e-8)
 
 
 def test_matches_solve_ivp(barc_fmu, plant) -> None:
-    inputs = _inputs(barc_fmu, seed=3, seconds=10.0)
-    fmu = _run(plant, inputs)
+    inputs = random_inputs(barc_fmu, seed=3, seconds=10.0)
+    fmu = run_outputs(plant, inputs)
     ends = [k for k in range(len(inputs)) if k + 1 == len(inputs) or inputs[k + 1] is not inputs[k]]
     x, start, worst = np.array([1.0, 0, 0, 0, 0, 0]), 0, 0.0
     for end in ends:  # one solve per constant-input segment
@@ -72,17 +47,17 @@ def test_friction_changes_vx_by_minus_dmu_g_t(barc_fmu) -> None:
     t = 60 * STEP
     inputs = [np.array([0.0, 1.5])] * 60
     with FMUPlant(barc_fmu, parameters={"mu": 0.2}, initial={"vx": 2.0}) as p:
-        vx = _run(p, inputs)[-1, 0]
+        vx = run_outputs(p, inputs)[-1, 0]
     assert vx == pytest.approx(2.0 + (1.5 - 0.2 * P.g) * t, abs=1e-12)
     assert vx - (2.0 + (1.5 - P.mu * P.g) * t) == pytest.approx(-(0.2 - P.mu) * P.g * t, abs=1e-12)
 
 
 def test_initial_pose_shifts_and_rotates_the_path(barc_fmu) -> None:
-    inputs = _inputs(barc_fmu, seed=5, seconds=3.0)
+    inputs = random_inputs(barc_fmu, seed=5, seconds=3.0)
     with FMUPlant(barc_fmu) as p:
-        base = _run(p, inputs)
+        base = run_outputs(p, inputs)
     with FMUPlant(barc_fmu, initial={"vx": 1.0, "X": 1.0, "Y": -2.0, "psi": math.pi / 2}) as p:
-        moved = _run(p, inputs)
+        moved = run_outputs(p, inputs)
     np.testing.assert_allclose(moved[:, :3], base[:, :3], atol=1e-12)  # the body-frame motion is the same
     np.testing.assert_allclose(moved[:, 3], 1.0 - base[:, 4], atol=1e-9)  # X' = X0 - Y (rotated by 90 deg)
     np.testing.assert_allclose(moved[:, 4], -2.0 + base[:, 3], atol=1e-9)  # Y' = Y0 + X
@@ -90,16 +65,16 @@ def test_initial_pose_shifts_and_rotates_the_path(barc_fmu) -> None:
 
 
 def test_mass_parameter_matches_python_reference(barc_fmu) -> None:
-    inputs = _inputs(barc_fmu, seed=11, seconds=4.0)
+    inputs = random_inputs(barc_fmu, seed=11, seconds=4.0)
     with FMUPlant(barc_fmu, parameters={"m": 3.0, "d": 11.76}) as p:
-        heavy = _run(p, inputs)
-    ref = _run(BarcPlant(params=P.with_values({"m": 3.0, "d": 11.76})), inputs)
+        heavy = run_outputs(p, inputs)
+    ref = run_outputs(BarcPlant(params=P.with_values({"m": 3.0, "d": 11.76})), inputs)
     np.testing.assert_allclose(heavy, ref, atol=1e-10)
-    assert np.max(np.abs(heavy - _run(BarcPlant(), inputs))) > 1e-3  # the parameters were applied
+    assert np.max(np.abs(heavy - run_outputs(BarcPlant(), inputs))) > 1e-3  # the parameters were applied
 
 
 def test_two_instances_do_not_interfere(barc_fmu) -> None:
-    a_in, b_in = _inputs(barc_fmu, seed=1, seconds=2.0), _inputs(barc_fmu, seed=2, seconds=2.0)
+    a_in, b_in = random_inputs(barc_fmu, seed=1, seconds=2.0), random_inputs(barc_fmu, seed=2, seconds=2.0)
     n = min(len(a_in), len(b_in))
     with FMUPlant(barc_fmu) as a, FMUPlant(barc_fmu, initial={"vx": 2.0}) as b:
         rows_a, rows_b = [], []
@@ -108,29 +83,29 @@ def test_two_instances_do_not_interfere(barc_fmu) -> None:
             b.do_step(k * STEP, STEP, b_in[k])
             rows_a.append([a.outputs()[s] for s in STATE])
             rows_b.append([b.outputs()[s] for s in STATE])
-    np.testing.assert_allclose(rows_a, _run(BarcPlant(), a_in[:n]), atol=1e-12)
-    np.testing.assert_allclose(rows_b, _run(BarcPlant(initial={"vx": 2.0}), b_in[:n]), atol=1e-12)
+    np.testing.assert_allclose(rows_a, run_outputs(BarcPlant(), a_in[:n]), atol=1e-12)
+    np.testing.assert_allclose(rows_b, run_outputs(BarcPlant(initial={"vx": 2.0}), b_in[:n]), atol=1e-12)
 
 
 def test_reset_returns_to_the_initial_state(barc_fmu) -> None:
-    inputs = _inputs(barc_fmu, seed=4, seconds=2.0)
+    inputs = random_inputs(barc_fmu, seed=4, seconds=2.0)
     with FMUPlant(barc_fmu, initial={"vx": 1.5, "Y": 0.5}) as p:
-        first = _run(p, inputs)
+        first = run_outputs(p, inputs)
         p.reset()
         assert p.outputs() == {"vx": 1.5, "vy": 0.0, "omega": 0.0, "X": 0.0, "Y": 0.5, "psi": 0.0}
-        np.testing.assert_array_equal(_run(p, inputs), first)
+        np.testing.assert_array_equal(run_outputs(p, inputs), first)
         p.reset({"vx": 2.0})
         assert p.outputs()["vx"] == 2.0 and p.outputs()["Y"] == 0.0  # a new initial replaces the old one
 
 
 def test_state_round_trip_reproduces_the_trajectory(barc_fmu, plant) -> None:
-    inputs = _inputs(barc_fmu, seed=9, seconds=3.0)
-    _run(plant, inputs[:30])
+    inputs = random_inputs(barc_fmu, seed=9, seconds=3.0)
+    run_outputs(plant, inputs[:30])
     saved, at_save = plant.get_state(), plant.outputs()
-    later = _run(plant, inputs[30:])
+    later = run_outputs(plant, inputs[30:])
     plant.set_state(saved)
     assert plant.outputs() == at_save
-    np.testing.assert_array_equal(_run(plant, inputs[30:]), later)
+    np.testing.assert_array_equal(run_outputs(plant, inputs[30:]), later)
 
 
 @pytest.mark.parametrize("h", [STEP, 0.01, 0.1])
@@ -139,8 +114,8 @@ def test_communication_steps(barc_fmu, h: float) -> None:
     n = round(3.0 / h)
     inputs = [np.array([0.15, 1.2])] * n
     with FMUPlant(barc_fmu) as p:
-        fmu = _run(p, inputs, h)
-    np.testing.assert_allclose(fmu, _run(BarcPlant(), inputs, h), atol=1e-10)
+        fmu = run_outputs(p, inputs, h)
+    np.testing.assert_allclose(fmu, run_outputs(BarcPlant(), inputs, h), atol=1e-10)
     x = solve_ivp(lambda _t, s: derivatives(s, inputs[0], P), (0.0, 3.0), [1.0, 0, 0, 0, 0, 0], method="DOP853",
                   rtol=1e-10, atol=1e-12).y[:, -1]
     np.testing.assert_allclose(fmu[-1], x, atol=1e-6)

@@ -18,11 +18,12 @@ import numpy as np
 import pytest
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
+from fmus import build_faulty_fmu  # tests/fmus: tests/ is on sys.path for tests/conftest.py
 
 from testbench.envelope import STEP
 from testbench.errors import InputError
 from testbench.plant.barc import STATE, BarcPlant
-from testbench.plant.fmu import (BARC_SOURCES, FMI_INCLUDE, FMUBuildError, FMUPlant, build_fmu, check_fmu,
+from testbench.plant.fmu import (BARC_SOURCES, FMI_INCLUDE, FMUS, FMUBuildError, FMUPlant, build_fmu, check_fmu,
                                  ensure_built)
 
 HOST = Path(__file__).parent / "c_host" / "host.c"
@@ -78,6 +79,20 @@ def _fmutool_check(fmu: Path) -> subprocess.CompletedProcess:
                           text=True, timeout=120)
 
 
+def _rebuild(fmu: Path, tmp: Path) -> Path:
+    """The FMU's library compiled again, warning-free, from its sources/ alone (the SourceFiles it lists)."""
+    unzipped = Path(fmpy.extract(str(fmu), tmp / f"{fmu.stem}-unzipped"))
+    md = fmpy.read_model_description(str(fmu), validate=False)
+    files = [unzipped / "sources" / f for bc in md.buildConfigurations for fs in bc.sourceFileSets
+             for f in fs.sourceFiles]
+    lib = tmp / f"{fmu.stem}-rebuilt{fmpy.sharedLibraryExtension}"
+    run = subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror", "-I",
+                          str(unzipped / "sources"), *map(str, files), "-o", str(lib), "-lm"],
+                         check=False, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    return lib
+
+
 def _host(tmp: Path) -> Path:
     exe = tmp / "host"
     subprocess.run(["cc", "-O2", "-I", str(FMI_INCLUDE), str(HOST), "-o", str(exe), "-ldl"], check=True,
@@ -107,17 +122,24 @@ def test_independent_checker_agrees(barc_fmu: Path, tmp_path: Path) -> None:
 def test_fmu_carries_sources_and_hash(barc_fmu: Path) -> None:
     with zipfile.ZipFile(barc_fmu) as zf:
         names = set(zf.namelist())
-    assert {"modelDescription.xml", "sources/barc.c", "sources/fmi2Functions.h", "sources/fmi2FunctionTypes.h",
-            "sources/fmi2TypesPlatform.h", f"binaries/{fmpy.platform}/BARC{fmpy.sharedLibraryExtension}",
-            "resources/source_hash.txt"} <= names
+    assert {"modelDescription.xml", "sources/barc.c", "sources/fmi2_slave.c", "sources/fmi2_slave.h",
+            "sources/fmi2Functions.h", "sources/fmi2FunctionTypes.h", "sources/fmi2TypesPlatform.h",
+            f"binaries/{fmpy.platform}/BARC{fmpy.sharedLibraryExtension}", "resources/source_hash.txt"} <= names
+    sources = fmpy.read_model_description(str(barc_fmu), validate=False).buildConfigurations[0].sourceFileSets
+    assert sources[0].sourceFiles == ["barc.c", "fmi2_slave.c"]
+
+
+def test_every_fmu_rebuilds_warning_free_from_its_sources_alone(tmp_path: Path) -> None:
+    """BARC_HiFi and the fault-injection FMU too (the C host test below covers BARC's rebuilt library)."""
+    for fmu in (build_fmu(FMUS / "barc_hifi", tmp_path / "BARC_HiFi.fmu"), build_faulty_fmu(tmp_path)):
+        lib = ctypes.CDLL(str(_rebuild(fmu, tmp_path)))
+        assert hasattr(lib, "fmi2DoStep") and not hasattr(lib, "MODEL")  # internal, even without -fvisibility
 
 
 def test_c_host_runs_the_binary_and_the_rebuilt_sources(barc_fmu: Path, tmp_path: Path) -> None:
     """A C program (no libm, only dlopen) runs the shipped binary and one rebuilt from the FMU's sources/."""
     unzipped = fmpy.extract(str(barc_fmu), tmp_path / "fmu")
-    rebuilt = tmp_path / "rebuilt.so"
-    subprocess.run(["cc", "-shared", "-fPIC", "-O2", "-I", str(unzipped / "sources"),
-                    str(unzipped / "sources" / "barc.c"), "-o", str(rebuilt), "-lm"], check=True)
+    rebuilt = _rebuild(barc_fmu, tmp_path)
     host = _host(tmp_path)
     ref = BarcPlant(initial={"vx": 1.2})
     for k in range(90):

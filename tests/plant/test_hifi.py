@@ -15,11 +15,12 @@ import pytest
 import yaml
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
+from plant_runs import random_inputs, run_outputs
 from scipy.integrate import solve_ivp
 
-from testbench.envelope import STEP, U_MAX, U_MIN
+from testbench.envelope import STEP
 from testbench.errors import InputError, SimulationError
-from testbench.plant.barc import STATE, BarcPlant
+from testbench.plant.barc import BarcPlant
 from testbench.plant.fmu import FMI_INCLUDE, FMUS, FMUPlant, build_fmu, check_fmu
 from testbench.plant.hifi import HifiParameters, derivatives, normal_loads
 from testbench.runner import run_scenario
@@ -38,31 +39,6 @@ def hifi(tmp_path_factory) -> Path:
 
 def _plant(fmu: Path, parameters: dict | None = None, initial: dict | None = None) -> FMUPlant:
     return FMUPlant(fmu, mapping=MAPPING, parameters=parameters, initial=initial)
-
-
-def _inputs(barc_fmu: Path, seed: int, seconds: float) -> list[np.ndarray]:
-    """Random piecewise-constant inputs inside U_MIN/U_MAX (held 3..30 steps); a keeps vx in [0.6, 2.4]
-    (fed back from a BARC FMU run alongside: the inputs are only a stimulus, the tests compare other runs)."""
-    rng, out = np.random.default_rng(seed), []
-    with FMUPlant(barc_fmu) as barc:
-        while len(out) * STEP < seconds:
-            vx = barc.outputs()["vx"]
-            lo, hi = (1.5, U_MAX[1]) if vx < 0.6 else (U_MIN[1], 0.5) if vx > 2.4 else (0.0, 2.0)
-            u = np.array([rng.uniform(U_MIN[0], U_MAX[0]), rng.uniform(lo, hi)])
-            for _ in range(int(rng.integers(3, 31))):
-                barc.do_step(len(out) * STEP, STEP, u)
-                out.append(u)
-    return out
-
-
-def _run(plant, inputs: list[np.ndarray], h: float = STEP) -> np.ndarray:
-    """Bench outputs after each step, (len(inputs), 6) in the order of STATE."""
-    rows = []
-    for k, u in enumerate(inputs):
-        plant.do_step(k * h, h, u)
-        out = plant.outputs()
-        rows.append([out[s] for s in STATE])
-    return np.array(rows)
 
 
 def _raw(fmu: Path, names: list[str], u: list[float], steps: int, h: float,
@@ -144,22 +120,22 @@ def test_mapping_file_makes_a_scenario_run_on_the_hifi_plant(hifi, tmp_path) -> 
 
 
 def test_reduces_to_barc_without_lags_load_transfer_and_ellipse(hifi, barc_fmu) -> None:
-    inputs = _inputs(barc_fmu, seed=7, seconds=12.0)
-    ref = _run(BarcPlant(), inputs)
+    inputs = random_inputs(barc_fmu, seed=7, seconds=12.0)
+    ref = run_outputs(BarcPlant(), inputs)
     with _plant(hifi, IDEAL) as plant:
-        fmu = _run(plant, inputs)
+        fmu = run_outputs(plant, inputs)
     assert np.ptp(ref[:, 0]) > 1.5 and np.max(np.abs(ref[:, 2])) > 1.0  # it accelerated, braked and turned
     np.testing.assert_allclose(fmu, ref, rtol=0, atol=1e-8)
 
 
 def test_converges_to_barc_as_the_lags_vanish(hifi, barc_fmu) -> None:
     """A tiny lag is resolved (not stiff, not skipped): the distance to BARC falls in proportion to tau."""
-    inputs = _inputs(barc_fmu, seed=11, seconds=8.0)
-    ref = _run(BarcPlant(), inputs)
+    inputs = random_inputs(barc_fmu, seed=11, seconds=8.0)
+    ref = run_outputs(BarcPlant(), inputs)
     errors = []
     for tau in (1e-5, 1e-6):
         with _plant(hifi, {**IDEAL, "tau_steer": tau, "tau_motor": tau}) as plant:
-            errors.append(np.max(np.abs(_run(plant, inputs) - ref)))
+            errors.append(np.max(np.abs(run_outputs(plant, inputs) - ref)))
     assert errors[1] < 1e-4
     assert 7.0 < errors[0] / errors[1] < 13.0
 
@@ -168,16 +144,16 @@ def test_straight_driving_matches_barc_with_load_transfer_and_ellipse_on(hifi) -
     """delta = 0: no lateral force, so load transfer and the ellipse change nothing; only the lags matter."""
     inputs = [np.array([0.0, a]) for a in (3.0, 4.0, -1.0, 0.5, 2.0) for _ in range(20)]
     with _plant(hifi, {"tau_steer": 0.0, "tau_motor": 0.0}, {"vx": 0.8}) as plant:
-        fmu = _run(plant, inputs)
-    np.testing.assert_allclose(fmu, _run(BarcPlant(initial={"vx": 0.8}), inputs), rtol=0, atol=1e-12)
+        fmu = run_outputs(plant, inputs)
+    np.testing.assert_allclose(fmu, run_outputs(BarcPlant(initial={"vx": 0.8}), inputs), rtol=0, atol=1e-12)
 
 
 def test_matches_its_equations_solved_by_dop853(hifi, barc_fmu) -> None:
     """Every effect on (defaults, plus a rate-limited steering): the FMU against hifi.derivatives as one
     8-state ODE (actuators as states) solved by an adaptive solver."""
-    inputs = _inputs(barc_fmu, seed=3, seconds=10.0)
+    inputs = random_inputs(barc_fmu, seed=3, seconds=10.0)
     with _plant(hifi) as plant:
-        fmu = _run(plant, inputs)
+        fmu = run_outputs(plant, inputs)
     ends = [k for k in range(len(inputs)) if k + 1 == len(inputs) or inputs[k + 1] is not inputs[k]]
     x, start, worst = np.array([1.0, 0, 0, 0, 0, 0, 0, 0]), 0, 0.0
     for end in ends:  # one solve per constant-input segment
@@ -253,7 +229,7 @@ def test_load_transfer_changes_the_yaw_response_with_the_sign_of_the_acceleratio
         for h_cg in (0.0, 0.05):
             with _plant(hifi, {"tau_steer": 0.0, "tau_motor": 0.0, "combined_slip": 0.0, "h_cg": h_cg},
                         {"vx": 2.0}) as plant:
-                yaw[a, h_cg] = _run(plant, [np.array([0.15, a])] * 15)[:, 2]
+                yaw[a, h_cg] = run_outputs(plant, [np.array([0.15, a])] * 15)[:, 2]
     assert np.all(yaw[-1.0, 0.05] > yaw[-1.0, 0.0] + 3e-3)
     assert np.all(yaw[2.0, 0.05] < yaw[2.0, 0.0] - 3e-3)
 
@@ -265,7 +241,7 @@ def test_friction_ellipse_reduces_the_lateral_force_only_under_drive_force(hifi)
     for slip in (0.0, 1.0):
         for a in (2.0, 0.0):
             with _plant(hifi, {"combined_slip": slip, "tau_motor": 0.0}, {"vx": 2.0}) as plant:
-                yaw[a, slip] = _run(plant, [np.array([0.249, a])] * 25)[:, 2]
+                yaw[a, slip] = run_outputs(plant, [np.array([0.249, a])] * 25)[:, 2]
     assert np.all(yaw[2.0, 1.0][5:] < yaw[2.0, 0.0][5:] - 0.01)
     np.testing.assert_array_equal(yaw[0.0, 1.0], yaw[0.0, 0.0])
 
@@ -302,10 +278,10 @@ def test_wheel_lift_and_bad_values_are_errors_not_nan(hifi) -> None:
 def test_state_save_restore_and_reset_include_the_actuators(hifi) -> None:
     warmup, rest = [np.array([0.2, 3.0])] * 10, [np.array([-0.1, -0.5])] * 10
     with _plant(hifi, initial={"vx": 1.2, "psi": 0.3}) as plant:
-        first = _run(plant, warmup)
+        first = run_outputs(plant, warmup)
         state = plant.get_state()  # mid-transient: the servo and motor are still moving
-        after = _run(plant, rest)
+        after = run_outputs(plant, rest)
         plant.set_state(state)
-        np.testing.assert_array_equal(_run(plant, rest), after)
+        np.testing.assert_array_equal(run_outputs(plant, rest), after)
         plant.reset()
-        np.testing.assert_array_equal(_run(plant, warmup), first)
+        np.testing.assert_array_equal(run_outputs(plant, warmup), first)

@@ -18,16 +18,15 @@
  * Safe region: every sub-step must keep the state finite, v_long >= v_long_min (the slip angles divide by
  * v_long) and both normal loads > 0 (no wheel lift). Otherwise fmi2DoStep logs the reason, returns fmi2Error
  * and leaves the state where it was; the instance is then in the error state (getters, fmi2Reset,
- * fmi2SetFMUstate, fmi2Terminate still work). All data lives in the instance.
+ * fmi2SetFMUstate, fmi2Terminate still work). This file is the model only; the FMI functions are
+ * fmi2_slave.c (fmus/common), driven by MODEL below.
  */
 #include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
 #include <string.h>
 
-#include "fmi2Functions.h"
+#include "fmi2_slave.h"
 
-#define MODEL_GUID "{47eef3eb-2668-411d-b333-e3d885a62a3f}"
+#define MODEL_GUID "{47eef3eb-2668-411d-b333-e3d885a62a3f}" /* = modelDescription.xml */
 
 /* Value references = indices into Instance.r (the order of modelDescription.xml). */
 enum {
@@ -63,92 +62,6 @@ static const fmi2Real START[N_VARS] = {
     0.1, 9.81, 0.05, 0.05, 3.0, 0.1, 0.5, 1.0,   /* rolling resistance .. combined_slip */
     1e-3, 0.05,                                  /* integrator, safe region */
     1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};     /* initial state */
-
-typedef enum { MODE_INSTANTIATED = 1, MODE_INITIALIZATION = 2, MODE_STEP = 4, MODE_TERMINATED = 8, MODE_ERROR = 16 } Mode;
-#define ANY_MODE (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP | MODE_TERMINATED | MODE_ERROR)
-#define BEFORE_STEP (MODE_INSTANTIATED | MODE_INITIALIZATION)
-#define SETTABLE (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP)
-
-typedef struct {
-    fmi2CallbackFunctions cb; /* a copy: the host's struct need not outlive fmi2Instantiate */
-    char *name;
-    fmi2Boolean log_events; /* debug category logEvents; errors are always logged */
-    Mode mode;
-    fmi2Real time;
-    fmi2Real r[N_VARS];
-} Instance;
-
-#define STATE_MAGIC 0x48694669u /* "HiFi": guards fmi2SetFMUstate / fmi2DeSerializeFMUstate */
-
-typedef struct {
-    unsigned magic;
-    Mode mode;
-    fmi2Real time;
-    fmi2Real r[N_VARS];
-} State;
-
-/* ---------------------------------------------------------------- logging */
-
-static void log_to(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status status, fmi2String category,
-                   const char *fmt, va_list ap) {
-    char message[512];
-    if (cb == NULL || cb->logger == NULL) return;
-    vsnprintf(message, sizeof message, fmt, ap);
-    /* pass the text as an argument: a '%' in it never reaches the host's formatter */
-    cb->logger(cb->componentEnvironment, name, status, category, "%s", message);
-}
-
-static void log_early(const fmi2CallbackFunctions *cb, fmi2String name, const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    log_to(cb, name ? name : "BARC_HiFi", fmi2Error, "logStatusError", fmt, ap);
-    va_end(ap);
-}
-
-/* Log an error and return fmi2Error; the instance keeps its mode (the call had no effect). */
-static fmi2Status fail(Instance *in, const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    log_to(&in->cb, in->name, fmi2Error, "logStatusError", fmt, ap);
-    va_end(ap);
-    return fmi2Error;
-}
-
-static void log_event(Instance *in, const char *fmt, ...) {
-    va_list ap;
-    if (!in->log_events) return;
-    va_start(ap, fmt);
-    log_to(&in->cb, in->name, fmi2OK, "logEvents", fmt, ap);
-    va_end(ap);
-}
-
-static const char *mode_name(Mode mode) {
-    switch (mode) {
-    case MODE_INSTANTIATED: return "instantiated";
-    case MODE_INITIALIZATION: return "initialization mode";
-    case MODE_STEP: return "step mode";
-    case MODE_TERMINATED: return "terminated";
-    default: return "error";
-    }
-}
-
-/* The call `fn` is allowed in the modes of `mask` (FMI 2.0 co-simulation state machine). */
-static int allowed(Instance *in, const char *fn, unsigned mask) {
-    if (in->mode & mask) return 1;
-    fail(in, "%s is not allowed in %s", fn, mode_name(in->mode));
-    return 0;
-}
-
-#define GUARD(fn, mask)                                                                                      \
-    Instance *in = (Instance *)c;                                                                             \
-    if (in == NULL) return fmi2Error;                                                                         \
-    if (!allowed(in, fn, mask)) return fmi2Error
-
-static fmi2Status unsupported(fmi2Component c, const char *fn, const char *why) {
-    Instance *in = (Instance *)c;
-    if (in == NULL) return fmi2Error;
-    return fail(in, "%s is not supported: %s", fn, why);
-}
 
 /* ---------------------------------------------------------------- model */
 
@@ -283,334 +196,23 @@ static int state_ok(Instance *in, const fmi2Real s[N_STATES], fmi2Real t) {
     return 1;
 }
 
-/* ---------------------------------------------------------------- FMI: common */
+static int initial_ok(Instance *in) { return parameters_ok(in) && state_ok(in, &in->r[VR_V_LONG], in->time); }
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[]) {
-    size_t i;
-    GUARD("fmi2SetDebugLogging", ANY_MODE);
-    for (i = 0; i < nCategories; i++)
-        if (categories[i] == NULL ||
-            (strcmp(categories[i], "logEvents") != 0 && strcmp(categories[i], "logStatusError") != 0))
-            return fail(in, "fmi2SetDebugLogging: unknown log category %s (known: logEvents, logStatusError)",
-                        categories[i] ? categories[i] : "NULL");
-    for (i = 0; i < nCategories; i++)
-        if (strcmp(categories[i], "logEvents") == 0) in->log_events = loggingOn;
-    if (nCategories == 0) in->log_events = loggingOn;
-    return fmi2OK;
-}
-
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                              fmi2Boolean visible, fmi2Boolean loggingOn) {
-    Instance *in;
-    (void)fmuResourceLocation; /* no resources */
-    (void)visible;             /* no user interface */
-    if (functions == NULL) return NULL;
-    if (instanceName == NULL || instanceName[0] == '\0') {
-        log_early(functions, instanceName, "fmi2Instantiate: the instance name must not be empty");
-        return NULL;
-    }
-    if (fmuType != fmi2CoSimulation) {
-        log_early(functions, instanceName, "fmi2Instantiate: BARC_HiFi is a co-simulation FMU (no model exchange)");
-        return NULL;
-    }
-    if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
-        log_early(functions, instanceName,
-                  "fmi2Instantiate: GUID mismatch: modelDescription.xml has %s, the binary %s "
-                  "(the FMU was not built from these sources)",
-                  fmuGUID ? fmuGUID : "NULL", MODEL_GUID);
-        return NULL;
-    }
-    if (functions->allocateMemory == NULL || functions->freeMemory == NULL) {
-        log_early(functions, instanceName, "fmi2Instantiate: allocateMemory and freeMemory are required");
-        return NULL;
-    }
-    in = (Instance *)functions->allocateMemory(1, sizeof(Instance));
-    if (in == NULL) return NULL;
-    in->name = (char *)functions->allocateMemory(strlen(instanceName) + 1, 1);
-    if (in->name == NULL) {
-        functions->freeMemory(in);
-        return NULL;
-    }
-    strcpy(in->name, instanceName);
-    in->cb = *functions;
-    in->log_events = loggingOn;
-    in->mode = MODE_INSTANTIATED;
-    in->time = 0.0;
-    memcpy(in->r, START, sizeof START);
-    return in;
-}
-
-void fmi2FreeInstance(fmi2Component c) {
-    Instance *in = (Instance *)c;
-    if (in == NULL) return;
-    in->cb.freeMemory(in->name);
-    in->cb.freeMemory(in);
-}
-
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    GUARD("fmi2SetupExperiment", MODE_INSTANTIATED);
-    (void)toleranceDefined, (void)tolerance; /* fixed-step integrator: max_internal_step sets the accuracy */
-    (void)stopTimeDefined, (void)stopTime;
-    if (!isfinite(startTime)) return fail(in, "fmi2SetupExperiment: startTime=%g is not finite", startTime);
-    in->time = startTime;
-    return fmi2OK;
-}
-
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    GUARD("fmi2EnterInitializationMode", MODE_INSTANTIATED);
-    in->mode = MODE_INITIALIZATION;
-    return fmi2OK;
-}
-
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    GUARD("fmi2ExitInitializationMode", MODE_INITIALIZATION);
-    if (!parameters_ok(in) || !state_ok(in, &in->r[VR_V_LONG], in->time)) {
-        in->mode = MODE_ERROR;
-        return fmi2Error;
-    }
-    in->mode = MODE_STEP;
-    log_event(in, "initialized at t=%g: v_long=%g v_lat=%g yaw_rate=%g pos_x=%g pos_y=%g heading=%g "
-                  "steering_actual=%g accel_actual=%g", in->time, in->r[VR_V_LONG], in->r[VR_V_LAT],
-              in->r[VR_YAW_RATE], in->r[VR_POS_X], in->r[VR_POS_Y], in->r[VR_HEADING], in->r[VR_STEERING_ACTUAL],
-              in->r[VR_ACCEL_ACTUAL]);
-    return fmi2OK;
-}
-
-fmi2Status fmi2Terminate(fmi2Component c) {
-    GUARD("fmi2Terminate", MODE_STEP | MODE_ERROR);
-    in->mode = MODE_TERMINATED;
-    return fmi2OK;
-}
-
-fmi2Status fmi2Reset(fmi2Component c) {
-    GUARD("fmi2Reset", ANY_MODE);
-    in->mode = MODE_INSTANTIATED;
-    in->time = 0.0;
-    memcpy(in->r, START, sizeof START);
-    log_event(in, "reset to the start values");
-    return fmi2OK;
-}
-
-/* ---------------------------------------------------------------- FMI: values */
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+/* The normal loads, outputs computed on read. */
+static void computed(const Instance *in, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     fmi2Real fz[2];
     size_t i;
-    GUARD("fmi2GetReal", ANY_MODE);
-    for (i = 0; i < nvr; i++)
-        if (vr[i] >= N_VARS) return fail(in, "fmi2GetReal: unknown value reference %u", vr[i]);
     normal_loads(in->r, in->r[VR_ACCEL_ACTUAL], &fz[0], &fz[1]);
     for (i = 0; i < nvr; i++)
-        value[i] = (vr[i] == VR_LOAD_FRONT || vr[i] == VR_LOAD_REAR) ? fz[vr[i] - VR_LOAD_FRONT] : in->r[vr[i]];
-    return fmi2OK;
+        if (vr[i] == VR_LOAD_FRONT || vr[i] == VR_LOAD_REAR) value[i] = fz[vr[i] - VR_LOAD_FRONT];
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    size_t i;
-    GUARD("fmi2SetReal", SETTABLE);
-    for (i = 0; i < nvr; i++) {
-        const fmi2ValueReference v = vr[i];
-        if (v >= N_VARS) return fail(in, "fmi2SetReal: unknown value reference %u", v);
-        if (v >= VR_V_LONG && v <= VR_LOAD_REAR) return fail(in, "fmi2SetReal: %s is an output", NAMES[v]);
-        if (v >= VR_V_LONG_0 && !(in->mode & BEFORE_STEP))
-            return fail(in, "fmi2SetReal: %s can only be set before fmi2ExitInitializationMode", NAMES[v]);
-    }
-    for (i = 0; i < nvr; i++) {
-        in->r[vr[i]] = value[i];
-        if (vr[i] >= VR_V_LONG_0) in->r[VR_V_LONG + (vr[i] - VR_V_LONG_0)] = value[i]; /* outputs follow */
-    }
-    return fmi2OK;
-}
-
-#define NO_VARIABLES(fn, type)                                                                               \
-    GUARD(fn, ANY_MODE);                                                                                      \
-    (void)value;                                                                                              \
-    return nvr == 0 ? fmi2OK : fail(in, fn ": BARC_HiFi has no " type " variables (value reference %u)", vr[0])
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    NO_VARIABLES("fmi2GetInteger", "Integer");
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    NO_VARIABLES("fmi2GetBoolean", "Boolean");
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    NO_VARIABLES("fmi2GetString", "String");
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    NO_VARIABLES("fmi2SetInteger", "Integer");
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    NO_VARIABLES("fmi2SetBoolean", "Boolean");
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    NO_VARIABLES("fmi2SetString", "String");
-}
-
-/* ---------------------------------------------------------------- FMI: FMU state */
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    State *s;
-    GUARD("fmi2GetFMUstate", ANY_MODE);
-    s = (State *)*FMUstate;
-    if (s == NULL) {
-        s = (State *)in->cb.allocateMemory(1, sizeof(State));
-        if (s == NULL) return fail(in, "fmi2GetFMUstate: out of memory");
-        *FMUstate = s;
-    }
-    s->magic = STATE_MAGIC;
-    s->mode = in->mode;
-    s->time = in->time;
-    memcpy(s->r, in->r, sizeof in->r);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
-    const State *s = (const State *)FMUstate;
-    GUARD("fmi2SetFMUstate", ANY_MODE);
-    if (s == NULL || s->magic != STATE_MAGIC) return fail(in, "fmi2SetFMUstate: not a BARC_HiFi FMU state");
-    in->mode = s->mode;
-    in->time = s->time;
-    memcpy(in->r, s->r, sizeof in->r);
-    return fmi2OK;
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    GUARD("fmi2FreeFMUstate", ANY_MODE);
-    if (FMUstate != NULL && *FMUstate != NULL) {
-        in->cb.freeMemory(*FMUstate);
-        *FMUstate = NULL;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
-    GUARD("fmi2SerializedFMUstateSize", ANY_MODE);
-    (void)FMUstate;
-    *size = sizeof(State);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
-    GUARD("fmi2SerializeFMUstate", ANY_MODE);
-    if (FMUstate == NULL || ((const State *)FMUstate)->magic != STATE_MAGIC)
-        return fail(in, "fmi2SerializeFMUstate: not a BARC_HiFi FMU state");
-    if (size < sizeof(State)) return fail(in, "fmi2SerializeFMUstate: buffer of %zu bytes is too small", size);
-    memcpy(serializedState, FMUstate, sizeof(State));
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
-                                   fmi2FMUstate *FMUstate) {
-    State s;
-    GUARD("fmi2DeSerializeFMUstate", ANY_MODE);
-    if (size != sizeof(State))
-        return fail(in, "fmi2DeSerializeFMUstate: %zu bytes is not a BARC_HiFi FMU state", size);
-    memcpy(&s, serializedState, sizeof s);
-    if (s.magic != STATE_MAGIC) return fail(in, "fmi2DeSerializeFMUstate: not a BARC_HiFi FMU state");
-    if (*FMUstate == NULL) {
-        *FMUstate = in->cb.allocateMemory(1, sizeof(State));
-        if (*FMUstate == NULL) return fail(in, "fmi2DeSerializeFMUstate: out of memory");
-    }
-    memcpy(*FMUstate, &s, sizeof s);
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
-                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
-                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
-    return unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative is false");
-}
-
-/* ---------------------------------------------------------------- FMI: model exchange (not provided) */
-
-#define ME_ONLY "BARC_HiFi is a co-simulation FMU"
-
-fmi2Status fmi2EnterEventMode(fmi2Component c) { return unsupported(c, "fmi2EnterEventMode", ME_ONLY); }
-
-fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo) {
-    (void)fmi2eventInfo;
-    return unsupported(c, "fmi2NewDiscreteStates", ME_ONLY);
-}
-
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
-    return unsupported(c, "fmi2EnterContinuousTimeMode", ME_ONLY);
-}
-
-fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
-                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode, (void)terminateSimulation;
-    return unsupported(c, "fmi2CompletedIntegratorStep", ME_ONLY);
-}
-
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
-    (void)time;
-    return unsupported(c, "fmi2SetTime", ME_ONLY);
-}
-
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    (void)x, (void)nx;
-    return unsupported(c, "fmi2SetContinuousStates", ME_ONLY);
-}
-
-fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives, (void)nx;
-    return unsupported(c, "fmi2GetDerivatives", ME_ONLY);
-}
-
-fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators, (void)ni;
-    return unsupported(c, "fmi2GetEventIndicators", ME_ONLY);
-}
-
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    (void)x, (void)nx;
-    return unsupported(c, "fmi2GetContinuousStates", ME_ONLY);
-}
-
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal, (void)nx;
-    return unsupported(c, "fmi2GetNominalsOfContinuousStates", ME_ONLY);
-}
-
-/* ---------------------------------------------------------------- FMI: co-simulation */
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[]) {
-    (void)vr, (void)nvr, (void)order, (void)value;
-    return unsupported(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs is false (inputs are held)");
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                        const fmi2Integer order[], fmi2Real value[]) {
-    (void)vr, (void)nvr, (void)order, (void)value;
-    return unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0");
-}
-
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    const fmi2Real t = currentCommunicationPoint, h = communicationStepSize;
+static fmi2Status do_step(Instance *in, fmi2Real t, fmi2Real h) {
     fmi2Real s[N_STATES], k1[N_VEHICLE], k2[N_VEHICLE], k3[N_VEHICLE], k4[N_VEHICLE], tmp[N_VEHICLE];
     fmi2Real nominal, shortest, tau, dt, n_real, d_mid, a_mid, d_end, a_end;
     Actuator steer, motor;
     long k;
     int i;
-    GUARD("fmi2DoStep", MODE_STEP);
-    (void)noSetFMUStatePriorToCurrentPoint;
-    if (!isfinite(t) || !isfinite(h) || h < 0.0)
-        return fail(in, "fmi2DoStep: invalid communication point t=%g or step size h=%g", t, h);
     if (!isfinite(in->r[VR_STEERING_CMD]) || !isfinite(in->r[VR_ACCEL_CMD]))
         return fail(in, "non-finite input steering_cmd=%g, accel_cmd=%g at t=%.4f; state not advanced",
                     in->r[VR_STEERING_CMD], in->r[VR_ACCEL_CMD], t);
@@ -652,42 +254,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         }
     }
     memcpy(&in->r[VR_V_LONG], s, sizeof s);
-    in->time = t + h;
     return fmi2OK;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c) {
-    return unsupported(c, "fmi2CancelStep", "fmi2DoStep is synchronous (canRunAsynchronuously is false)");
-}
-
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    GUARD("fmi2GetStatus", ANY_MODE);
-    (void)s, (void)value;
-    return fmi2Discard; /* no asynchronous step: no pending status */
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    GUARD("fmi2GetRealStatus", ANY_MODE);
-    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
-    *value = in->time;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    GUARD("fmi2GetIntegerStatus", ANY_MODE);
-    (void)s, (void)value;
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    GUARD("fmi2GetBooleanStatus", ANY_MODE);
-    if (s != fmi2Terminated) return fmi2Discard;
-    *value = fmi2False; /* the FMU never asks to end the simulation */
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    GUARD("fmi2GetStringStatus", ANY_MODE);
-    (void)s, (void)value;
-    return fmi2Discard;
-}
+const Model MODEL = {
+    .identifier = "BARC_HiFi", .guid = MODEL_GUID, .state_magic = 0x48694669u /* "HiFi" */,
+    .n_vars = N_VARS, .names = NAMES, .start = START,
+    .first_output = VR_V_LONG, .n_outputs = VR_LOAD_REAR + 1 - VR_V_LONG, .first_start = VR_V_LONG_0,
+    .n_states = N_STATES, .initial_ok = initial_ok, .do_step = do_step, .computed = computed};

@@ -1,7 +1,8 @@
 /* BARC_faulty: the BARC plant FMU with injectable faults, for the tests of how the bench handles bad FMUs.
  *
- * This file compiles fmus/barc/sources/barc.c in (copied beside it by tests/fmus/__init__.py) with five of
- * its FMI functions renamed, and wraps them: the same variables as BARC plus two tunable parameters,
+ * Built from fmus/barc/sources/barc.c (the BARC model, copied beside it by tests/fmus/__init__.py) and this
+ * file, which compiles the shared FMI functions (fmus/common/fmi2_slave.c) in with five of them renamed and
+ * wraps those: the same variables as BARC plus two tunable parameters,
  *   fault_time [s]  the first fmi2DoStep at a communication point >= fault_time (1e-9 s slack) is faulty;
  *   fault_mode      0 none, 1 fmi2DoStep returns fmi2Error with a logged message, 2 the step runs but every
  *                   output reads NaN from then on (fmi2OK: a silent fault), 3 fmi2DoStep hangs (sleeps for an
@@ -29,7 +30,7 @@
 #define fmi2GetReal barc_GetReal
 #define fmi2SetReal barc_SetReal
 #define fmi2DoStep barc_DoStep
-#include "barc.c"
+#include "fmi2_slave.c"
 #undef fmi2Instantiate
 #undef fmi2Reset
 #undef fmi2GetReal
@@ -38,7 +39,8 @@
 
 #define FAULTY_GUID "{1affad92-6f38-4b13-83d6-41c1758ee2cf}"
 
-enum { VR_FAULT_TIME = N_VARS, VR_FAULT_MODE };
+#define VR_FAULT_TIME ((fmi2ValueReference)MODEL.n_vars) /* after BARC's variables */
+#define VR_FAULT_MODE (VR_FAULT_TIME + 1)
 enum { FAULT_NONE, FAULT_ERROR, FAULT_NAN, FAULT_HANG, FAULT_SEGFAULT, FAULT_FATAL, N_FAULTS };
 
 /* A BARC instance with the fault settings (the BARC functions see the first member). */
@@ -77,7 +79,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                   "binary %s", fmuGUID ? fmuGUID : "NULL", FAULTY_GUID);
         return NULL;
     }
-    base = (Instance *)barc_Instantiate(instanceName, fmuType, MODEL_GUID, fmuResourceLocation, functions,
+    base = (Instance *)barc_Instantiate(instanceName, fmuType, MODEL.guid, fmuResourceLocation, functions,
                                         visible, loggingOn);
     if (base == NULL) return NULL;
     f = (Faulty *)functions->allocateMemory(1, sizeof(Faulty));
@@ -85,7 +87,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         fmi2FreeInstance(base);
         return NULL;
     }
-    f->base = *base; /* takes over the name; fmi2FreeInstance frees f through &f->base */
+    f->base = *base; /* takes over the name and values; fmi2FreeInstance frees f through &f->base */
     functions->freeMemory(base);
     f->fault_time = f->fault_mode = 0.0;
     f->nan_outputs = 0;
@@ -109,7 +111,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             continue;
         }
         if (barc_GetReal(c, &vr[i], 1, &value[i]) != fmi2OK) return fmi2Error;
-        if (f->nan_outputs && vr[i] >= VR_VX && vr[i] <= VR_PSI) value[i] = NAN;
+        if (f->nan_outputs && in_range(vr[i], MODEL.first_output, MODEL.n_outputs)) value[i] = NAN;
     }
     return fmi2OK;
 }
