@@ -12,9 +12,11 @@ ctrl_time_s and est_time_s are the wall times of steps 5 and 3. Blocks' `info` k
 from __future__ import annotations
 
 import math
+import operator
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -58,19 +60,25 @@ class RunAborted(SimulationError):
 def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, seed: int = 0,
              u0: np.ndarray | None = None, time_limit: float | None = None,
              progress: Callable[[int], None] | None = None) -> Trace:
-    """Run `steps` communication steps of size `step`; raises RunAborted (with the partial trace) on failure."""
+    """Run `steps` communication steps of size `step`; raises RunAborted (with the partial trace) on failure.
+
+    The loop itself stays cheap next to the blocks (a few microseconds per step): rows are collected as tuples
+    of Python floats and the blocks' info as dict copies, both turned into columns once at the end."""
     plant, est, ctrl, ref_src = loop.plant, loop.estimator, loop.controller, loop.reference
     out = plant.outputs()
     x0 = np.array([out["vx"], out["vy"], out["omega"]])
     # every output must stay finite; only a pose the plant does not have (NaN from the start) is exempt
     checked = [i for i, s in enumerate(SIGNALS) if i < 3 or math.isfinite(out[s])]
+    checked_values = operator.itemgetter(*checked)
+    signals = operator.itemgetter(*SIGNALS)
     u_prev = np.zeros(2) if u0 is None else np.asarray(u0, dtype=float)
     for i, block in enumerate((ref_src, est, ctrl)):
         block.reset(seed + i, x0.copy(), u_prev.copy())
     noise = np.array([loop.noise_std.get("vx", 0.0), loop.noise_std.get("omega", 0.0)])
-    draws = rng.standard_normal((steps, 2)) * noise  # drawn up front: the noise never depends on block behaviour
-    cols = np.full((steps, len(COLUMNS)), np.nan)
-    info_cols: dict[str, np.ndarray] = {}
+    # drawn up front: the noise never depends on block behaviour
+    draws = (rng.standard_normal((steps, 2)) * noise).tolist()
+    rows: list[tuple[float, ...]] = []
+    infos: list[tuple[dict[str, float], ...]] = []
     preview = int(ctrl.preview)
     deadline = None if time_limit is None else time.perf_counter() + time_limit
     perf = time.perf_counter
@@ -78,27 +86,24 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
     try:
         for k in range(steps):
             t = k * step
-            out = plant.outputs()
-            truth = [out[s] for s in SIGNALS]
-            if not all(math.isfinite(truth[i]) for i in checked):
+            truth = signals(plant.outputs())
+            if not math.isfinite(sum(checked_values(truth))):  # a sum of finite values is finite (or overflows)
                 bad = ", ".join(f"{SIGNALS[i]}={truth[i]}" for i in checked if not math.isfinite(truth[i]))
-                raise SimulationError(f"plant returned non-finite outputs ({bad}) at t={t:.3f} s")
-            y = np.array([truth[0], truth[2]]) + draws[k]
+                if bad:
+                    raise SimulationError(f"plant returned non-finite outputs ({bad}) at t={t:.3f} s")
+            noise_vx, noise_omega = draws[k]
+            y0, y1 = truth[0] + noise_vx, truth[2] + noise_omega
             t0 = perf()
-            x_hat = np.asarray(est.make_step(y, u_prev), dtype=float)
+            x_hat = np.asarray(est.make_step(np.array((y0, y1)), u_prev), dtype=float)
             t1 = perf()
-            meas = {"vx": y[0], "omega": y[1], "X": truth[3], "Y": truth[4], "psi": truth[5]}
+            meas = {"vx": y0, "omega": y1, "X": truth[3], "Y": truth[4], "psi": truth[5]}
             ref = np.asarray(ref_src.make_step(t, meas, preview), dtype=float)
             t2 = perf()
             u = np.asarray(ctrl.make_step(x_hat, ref), dtype=float)
             t3 = perf()
-            r0 = (np.nan, np.nan) if loop.open_loop else (ref[0, 0], ref[0, 1])
-            cols[k] = (t, *truth, y[0], y[1], x_hat[0], x_hat[1], x_hat[2], *r0, u[0], u[1], t3 - t2, t1 - t0)
-            for block in (est, ctrl, ref_src):
-                for key, value in block.info.items():
-                    if key not in info_cols:
-                        info_cols[key] = np.full(steps, np.nan)
-                    info_cols[key][k] = value
+            r0 = (math.nan, math.nan) if loop.open_loop else ref[0, :2].tolist()
+            rows.append((t, *truth, y0, y1, *x_hat.tolist(), *r0, *u.tolist(), t3 - t2, t1 - t0))
+            infos.append((dict(est.info), dict(ctrl.info), dict(ref_src.info)))
             plant.do_step(t, step, u)
             u_prev = u
             if progress is not None:
@@ -107,12 +112,23 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
                 raise SimulationError(f"run exceeded its time limit of {time_limit:g} s at t={t + step:.3f} s")
     except Exception as exc:
         reason = str(exc) if isinstance(exc, SimulationError) else f"{type(exc).__name__}: {exc}"
-        rows = k + 1 if not np.isnan(cols[k, 0]) else k  # row k is kept when it was recorded before the failure
-        raise RunAborted(f"{reason} (step {k}, t={k * step:.3f} s)", _trace(cols, info_cols).head(rows)) from exc
-    return _trace(cols, info_cols)
+        # row k is kept when it was recorded before the failure
+        raise RunAborted(f"{reason} (step {k}, t={k * step:.3f} s)", _trace(rows, infos)) from exc
+    return _trace(rows, infos)
 
 
-def _trace(cols: np.ndarray, info_cols: Mapping[str, np.ndarray]) -> Trace:
+def _trace(rows: list[tuple[float, ...]], infos: list[tuple[dict[str, float], ...]]) -> Trace:
+    """The trace of the recorded rows: the fixed columns, then every info key in the order first seen (NaN in
+    the rows where its block did not report it)."""
+    cols = np.array(rows, dtype=float).reshape(len(rows), len(COLUMNS))
     data = {name: cols[:, i] for i, name in enumerate(COLUMNS)}
+    info_cols: dict[str, np.ndarray] = {}
+    for k, step_infos in enumerate(infos):
+        for info in step_infos:
+            for key, value in info.items():
+                col = info_cols.get(key)
+                if col is None:
+                    col = info_cols[key] = np.full(len(rows), np.nan)
+                col[k] = value
     data.update(info_cols)
     return Trace(data)

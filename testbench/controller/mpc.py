@@ -54,7 +54,11 @@ u_{k-1} +- DU_MAX. `info` after each step: mpc_failed (0/1), mpc_fallback (0/1/2
 time, both passes with reschedule), mpc_slack (largest slack of the solution: a predicted envelope or
 terminal-set violation; NaN on failure).
 
-Solvers: `daqp` (default) solves this QP in about 15-30 us from a warm start and is exact (active set).
+Solvers: `daqp` (default) solves this QP in about 15-30 us from a warm start and is exact (active set). Before
+it, the `daqp` back-end tries the minimizer with no constraint active and the slacks at 0 (one 2N x 2N Cholesky
+solve, a few microseconds): when it satisfies every bound it is the solution (the slacks' L1 weight is positive
+and they enter only the constraint rows), which is where a dual active-set method stops with an empty active
+set; in the paper's racing run that is 98-99% of the steps. Otherwise daqp runs as usual.
 `osqp-native` reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM iterations, or
 fails at its iteration limit, when several envelope rows are active at once (e.g. vy at its bound along the
 horizon); each failure is a flagged fallback.
@@ -84,6 +88,8 @@ _INF = 1e30
 _L2_FRACTION = 1e-3
 """Slack L2 weight relative to the L1 weight `soft_penalty`."""
 _ZETA_LO, _ZETA_HI = np.r_[X_MIN, U_MIN], np.r_[X_MAX, U_MAX]
+_U_LO, _U_HI, _DU = U_MIN.tolist(), U_MAX.tolist(), DU_MAX.tolist()
+_VY_LO, _VY_HI = float(X_MIN[1]), float(X_MAX[1])
 _OSQP_DEFAULTS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "verbose": False}
 """OSQP needs tight tolerances and polishing to respect the 0.05 rad rate bound to round-off."""
 _NO_WARM_START = {"highs"}
@@ -162,15 +168,28 @@ class MPCSettings:
 # All solve  min 0.5 z'Hz + f'z  s.t.  lower <= [I; G] z <= upper  (daqp's convention: the first n entries of
 # lower/upper are simple bounds on z) and return z, or None when the solver reports anything but optimal.
 class _Daqp:
-    """daqp.solve called directly (no qpsolvers layer), warm-started from the shifted previous solution."""
+    """daqp.solve called directly (no qpsolvers layer), warm-started from the shifted previous solution; first
+    the unconstrained minimizer over the first `n_free` variables with the others (the slacks) at 0, which is
+    the solution when it satisfies every bound (see the module docstring)."""
 
-    def __init__(self, options: Mapping[str, Any]):
+    def __init__(self, options: Mapping[str, Any], a_full: np.ndarray, n_free: int):
         import daqp
+        from scipy.linalg.lapack import dposv
 
-        self._solve = daqp.solve
+        self._solve, self._dposv = daqp.solve, dposv
         self._options = dict(options)
+        self._a_free = a_full[:, :n_free]  # [I; G] (a view the MPC fills in place), the free variables' columns
+        self._n_free = n_free
 
     def __call__(self, H, f, G, lower, upper, z0) -> np.ndarray | None:
+        n_free = self._n_free
+        _, x, info = self._dposv(H[:n_free, :n_free], -f[:n_free])
+        if info == 0:
+            rows = self._a_free @ x
+            if (rows >= lower).all() and (rows <= upper).all():
+                z = np.zeros(len(f))
+                z[:n_free] = x
+                return z
         z, _, flag, _ = self._solve(H, f, G, upper, lower, primal_start=z0, **self._options)
         return z if flag == 1 else None
 
@@ -251,46 +270,74 @@ class MPC:
         # cost: residuals of x_1..x_N weighted by sqrt(2 diag(Q)) and sqrt(2) chol(P)' (the 2 of 0.5 z'Hz)
         q = np.asarray(s.Q)
         p_mat = np.diag(q) if self.terminal is None else self.terminal.P
-        self._sqrt_q = np.tile(np.sqrt(2.0 * q), n_h - 1)[:, None]
+        self._sqrt_q = np.sqrt(2.0 * q)[:, None]
         self._chol_p = math.sqrt(2.0) * np.linalg.cholesky(p_mat).T
         self._r2 = np.diag(np.tile(2.0 * np.asarray(s.R), n_h))
         self._H = np.zeros((n, n))
         self._H[nd:, nd:] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n_s)
         self._f = np.zeros(n)
         self._f[nd:] = s.soft_penalty
-        # prediction buffers: x_{i+1} = M_i du + m_i as one augmented recursion on (3, 2N + 2) blocks
-        # [M_i | m_i | 0]; B_i acts on du_0..du_i (u_i = u_{-1} + du_0 + ... + du_i)
-        self._lower4 = np.tril(np.ones((n_h, n_h)))[:, None, :, None]  # (N, 1, N, 1)
-        self._step_aug = np.zeros((n_h, 3, n_h + 1, 2))
-        self._pred = np.zeros((n_h, 3, nd + 2))
-        self._pred2 = self._pred.reshape(3 * n_h, nd + 2)
-        self._weighted = np.zeros((3 * n_h, nd + 2))
+        # prediction: x_{i+1} = M_i du + m_i as blocks pred_i = [M_i | m_i | 0] (3, 2N + 2), by the recursion
+        # pred_i = A_i pred_{i-1} + aug_i from pred_{-1} = [0 | x_hat | 0], aug_i = [B_i on du_0..du_i (u_i = u_{-1}
+        # + du_0 + ... + du_i) | B_i u_{-1} + C_i | 0]. One matmul per stage: pred_i = [A_i | I] [pred_{i-1}; aug_i],
+        # on a buffer that interleaves them, chain[2i] = pred_{i-1} and chain[2i + 1] = aug_i.
+        self._causal = np.tril(np.ones((n_h, n_h), dtype=bool))[:, None, :, None]  # (N, 1, N, 1): du_j, j <= i
+        chain = np.zeros((2 * n_h + 1, 3, n_h + 1, 2))
+        self._aug_b = chain[1::2, :, :n_h, :]  # (N, 3, N, 2) views
+        self._aug_c = chain[1::2, :, n_h, 0]
+        chain = chain.reshape(2 * n_h + 1, 3, nd + 2)
+        self._x0_col = chain[0, :, nd]
+        self._pred = chain[2::2]  # (N, 3, 2N + 2)
+        self._stages = np.zeros((n_h, 3, 6))
+        self._stages[:, :, 3:] = np.eye(3)
+        self._links = [(self._stages[i], chain[2 * i:2 * i + 2].reshape(6, nd + 2), chain[2 * i + 2])
+                       for i in range(n_h)]
+        self._target = np.zeros((n_h, 3))
+        self._weighted = np.zeros((n_h, 3, nd + 2))
+        self._weighted2 = self._weighted.reshape(3 * n_h, nd + 2)
         # constraints: lower <= [I; G] z <= upper; rows of G: 2N input, 3N envelope upper, 3N lower, 6 terminal
         n_env = 3 * n_h
         m_rows = nd + 2 * n_env + (0 if self._box is None else 6)
         self._a_full = np.zeros((n + m_rows, n))
         self._a_full[:n, :n] = np.eye(n)
         self._G = self._a_full[n:]
-        self._lower = np.full(n + m_rows, -_INF)
-        self._upper = np.full(n + m_rows, _INF)
+        m_all = n + m_rows
+        self._bounds = np.empty((2, m_all))  # rows: lower, upper
+        self._lower, self._upper = self._bounds
+        self._lower[:], self._upper[:] = -_INF, _INF
         self._lower[:n] = np.concatenate([np.tile(-DU_MAX, n_h), np.zeros(n_s)])
         self._upper[:nd] = np.tile(DU_MAX, n_h)
         self._G[:nd, :nd] = np.kron(np.tril(np.ones((n_h, n_h))), np.eye(2))
-        self._in_lo = self._lower[n:n + nd].reshape(n_h, 2)
-        self._in_hi = self._upper[n:n + nd].reshape(n_h, 2)
+        # bounds updated every step, each as one (lower, upper) pair view: U - u_{k-1}, X - m, x_s +- box - m_N
+        self._in_bounds = _pair(self._bounds, n, n, (n_h, 2))
+        self._u_box = np.stack([U_MIN, U_MAX])[:, None, :]
         self._env_hi, self._env_lo = slice(nd, nd + n_env), slice(nd + n_env, nd + 2 * n_env)
+        self._g_env = _view(self._G[nd:nd + 2 * n_env, :nd], (2, n_h, 3, nd))  # both envelope sides: M
+        self._env_bounds = _pair(self._bounds, n + nd + n_env, n + nd, (n_h, 3))  # lower of env_lo, upper of env_hi
+        self._x_box = np.stack([X_MIN, X_MAX])[:, None, :]
         env_slack = np.tile(np.eye(3), (n_h, 1))
         self._G[self._env_hi, nd:nd + 3] = -env_slack
         self._G[self._env_lo, nd:nd + 3] = env_slack
-        self._x_max, self._x_min = np.tile(X_MAX, n_h), np.tile(X_MIN, n_h)
         if self._box is not None:
             t0 = nd + 2 * n_env
             self._term_hi, self._term_lo = slice(t0, t0 + 3), slice(t0 + 3, t0 + 6)
             self._G[self._term_hi, nd + 3:] = -np.eye(3)
             self._G[self._term_lo, nd + 3:] = np.eye(3)
-        # scheduling index tables: plan rows for a plan s steps old, s = 1..N-1
-        self._shift_x = {k: np.minimum(np.arange(n_h) + k, n_h) for k in range(1, n_h)}
-        self._shift_u = {k: np.minimum(np.arange(n_h) + k, n_h - 1) for k in range(1, n_h)}
+            self._g_term = _view(self._G[t0:t0 + 6, :nd], (2, 3, nd))  # both sides: the rows of x_N in M
+            self._term_bounds = _pair(self._bounds, n + t0 + 3, n + t0, (3,))  # lower of term_lo, upper of term_hi
+            self._term_box = np.stack([-self._box, self._box])
+        # the plan as one vector [u_0..u_{N-1}, x_1..x_N] = (the input and upper envelope rows of G) du + offsets
+        self._g_plan = self._G[:nd + n_env, :nd]
+        self._offsets = np.zeros(nd + n_env)
+        self._off_u, self._m_free = _view(self._offsets[:nd], (n_h, 2)), _view(self._offsets[nd:], (n_h, 3))
+        # scheduling index tables into that vector: rows zeta_i = [x_{min(i+s, N)}, u_{min(i+s, N-1)}] of a plan
+        # s = 1..N-1 steps old; s = 0 (the plan itself, for `reschedule`) with x_0 to be filled in
+        i = np.arange(n_h)[:, None]
+        x_idx = nd + 3 * (np.maximum(np.minimum(i + np.arange(n_h)[None, :], n_h), 1) - 1)  # (i, s)
+        u_idx = 2 * np.minimum(i + np.arange(n_h)[None, :], n_h - 1)
+        self._sched = [np.hstack([x_idx[:, k, None] + np.arange(3), u_idx[:, k, None] + np.arange(2)])
+                       for k in range(n_h)]
+        self._z0 = np.zeros(n)
         self._backend = self._make_backend()
         self.reset(0, np.array([1.0, 0.0, 0.0]), np.zeros(2))
 
@@ -326,7 +373,7 @@ class MPC:
         if s.time_limit_s is not None and s.solver in _TIME_LIMIT_KEYS:
             options.setdefault(_TIME_LIMIT_KEYS[s.solver], s.time_limit_s)
         if s.solver == "daqp":
-            return _Daqp(options)
+            return _Daqp(options, self._a_full, nd)
         if s.solver == "osqp-native":
             # structural non-zeros: x_{i+1} depends on du_0..du_i only; H is dense in du, diagonal in slacks
             a_mask = self._a_full != 0.0
@@ -352,8 +399,9 @@ class MPC:
         """Forget the plan; the last applied input is u0 clipped into the input bounds."""
         u0 = np.nan_to_num(np.asarray(u0, dtype=float), nan=0.0)
         self._u_prev = np.clip(u0, U_MIN, U_MAX)
-        self._plan_x: np.ndarray | None = None
-        self._plan_u: np.ndarray | None = None
+        self._traj: np.ndarray | None = None
+        """The last optimal plan [u_0..u_{N-1}, x_1..x_N] (5N,) (see __init__); x_0 is in _traj_x0."""
+        self._traj_x0 = np.zeros(3)
         self._z = np.zeros(self._n)
         self._age = 0
         self._warned = False
@@ -362,9 +410,10 @@ class MPC:
     @property
     def plan(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The last optimal plan: states x_0..x_N (N+1, 3) and inputs u_0..u_{N-1} (N, 2), or None."""
-        if self._plan_x is None:
+        if self._traj is None:
             return None
-        return self._plan_x.copy(), self._plan_u.copy()
+        n_h, nd = self._nh, self._nd
+        return np.vstack([self._traj_x0, self._traj[nd:].reshape(n_h, 3)]), self._traj[:nd].reshape(n_h, 2).copy()
 
     def make_step(self, x_hat: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """u_k from the estimate x_hat (3,) and reference rows ref (preview, 2) = [vx_ref, omega_ref]."""
@@ -379,8 +428,8 @@ class MPC:
             u = None
         failed = u is None
         if failed:
-            if self._plan_u is not None and shift < self._nh:
-                u, fallback = self._plan_u[shift], 1.0
+            if self._traj is not None and shift < self._nh:
+                u, fallback = self._traj[2 * shift:2 * shift + 2], 1.0
             else:
                 u, fallback = self._u_prev, 2.0
             self._age = shift
@@ -388,23 +437,24 @@ class MPC:
         else:
             fallback = 0.0
             self._age = 0
-        u_prev = self._u_prev
-        u = np.minimum(np.maximum(u, np.maximum(U_MIN, u_prev - DU_MAX)), np.minimum(U_MAX, u_prev + DU_MAX))
-        self._u_prev = u
+        # clip into the input bounds and the rate bounds around u_{k-1} (plain floats: two numbers)
+        (d, a), (d_prev, a_prev) = u.tolist(), self._u_prev.tolist()
+        d = min(max(d, max(_U_LO[0], d_prev - _DU[0])), min(_U_HI[0], d_prev + _DU[0]))
+        a = min(max(a, max(_U_LO[1], a_prev - _DU[1])), min(_U_HI[1], a_prev + _DU[1]))
+        self._u_prev = np.array([d, a])
         self.info["mpc_failed"] = float(failed)
         self.info["mpc_fallback"] = fallback
         self.info["mpc_qp_us"] = self._qp_s * 1e6
-        return u.copy()
+        return self._u_prev.copy()
 
     # ---- one optimization ---------------------------------------------------------------------------------------
     def _schedule(self, x_hat: np.ndarray, ref: np.ndarray, shift: int) -> np.ndarray:
         """Scheduling vectors zeta_0..zeta_{N-1} (N, 5), as the module docstring specifies."""
         n_h = self._nh
-        zeta = np.empty((n_h, 5))
-        if self._plan_x is not None and shift < n_h:
-            zeta[:, :3] = self._plan_x[self._shift_x[shift]]
-            zeta[:, 3:] = self._plan_u[self._shift_u[shift]]
+        if self._traj is not None and shift < n_h:
+            zeta = self._traj[self._sched[shift]]
         else:
+            zeta = np.empty((n_h, 5))
             zeta[:, 0], zeta[:, 1], zeta[:, 2] = ref[:n_h, 0], x_hat[1], ref[:n_h, 1]
             zeta[:, 3:] = self._u_prev
         zeta[0, :3] = x_hat
@@ -414,25 +464,27 @@ class MPC:
         n_h = self._nh
         if not math.isfinite(x_hat[1]):  # vy not estimated (e.g. the `measured` estimator): predict it
             x_hat = x_hat.copy()
-            has_plan = self._plan_x is not None and shift <= n_h
-            x_hat[1] = self._plan_x[shift, 1] if has_plan else 0.0
-        if not math.isfinite(x_hat.sum() + ref.sum()):
+            has_plan = self._traj is not None and shift <= n_h
+            x_hat[1] = self._traj[self._nd + 3 * shift - 2] if has_plan else 0.0  # vy of x_shift
+        if not math.isfinite(sum(x_hat.tolist()) + sum(ref.ravel().tolist())):
             return None
         if len(ref) != n_h + 1:
             ref = ref[np.minimum(np.arange(n_h + 1), len(ref) - 1)]
         zeta = self._schedule(x_hat, ref, shift)
-        z0 = np.zeros(self._n)
+        z0 = self._z0  # the previous solution shifted by one step (the slacks and the last du start at 0)
         z0[:self._nd - 2] = self._z[2:self._nd]
-        plan = self._solve_qp(x_hat, ref, zeta, z0)
-        if plan is not None and self.settings.reschedule:
-            zeta = np.hstack([plan[0][:-1], plan[1]])
+        solution = self._solve_qp(x_hat, ref, zeta, z0)
+        if solution is not None and self.settings.reschedule:
+            zeta = solution[0][self._sched[0]]
+            zeta[0, :3] = x_hat
             zeta = np.minimum(np.maximum(zeta, _ZETA_LO, out=zeta), _ZETA_HI, out=zeta)
-            plan = self._solve_qp(x_hat, ref, zeta, plan[2])
-        if plan is None:
+            solution = self._solve_qp(x_hat, ref, zeta, solution[1])
+        if solution is None:
             return None
-        self._plan_x, self._plan_u, self._z = plan
-        self.info["mpc_slack"] = float(self._z[self._nd:].max())
-        return self._plan_u[0]
+        self._traj, self._z = solution
+        self._traj_x0[:] = x_hat
+        self.info["mpc_slack"] = max(self._z[self._nd:].tolist())
+        return self._traj[:2]
 
     def _terminal_vy(self, a_n: np.ndarray, b_n: np.ndarray, c_n: np.ndarray, vx: float, om: float) -> float:
         """Steady-state vy of x = A x + B u + C at (vx, omega) (Cramer's rule on the unknowns vy, delta, a)."""
@@ -447,67 +499,72 @@ class MPC:
         m0, m1, m2 = b10 * b21 - b20 * b11, b20 * b01 - b00 * b21, b00 * b11 - b10 * b01  # (-B0) x (-B1)
         det = k0 * m0 + k1 * m1 + k2 * m2
         vy = (r0 * m0 + r1 * m1 + r2 * m2) / det if det != 0.0 else 0.0
-        return min(max(vy, X_MIN[1]), X_MAX[1]) if math.isfinite(vy) else 0.0
+        return min(max(vy, _VY_LO), _VY_HI) if math.isfinite(vy) else 0.0
 
-    def _solve_qp(self, x_hat, ref, zeta, z0) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """Build and solve the condensed QP at the scheduling zeta -> (plan x (N+1,3), plan u (N,2), z) or None."""
+    def _solve_qp(self, x_hat, ref, zeta, z0) -> tuple[np.ndarray, np.ndarray] | None:
+        """Build and solve the condensed QP at the scheduling zeta -> (plan [u_0..u_{N-1}, x_1..x_N], z) or None."""
         n_h, nd = self._nh, self._nd
         a_m, b_m, c_v = linearize(self.model, zeta, self.settings.linearization)
         u_prev = self._u_prev
-        # prediction: pred[i] = [M_i | m_i | 0] with x_{i+1} = M_i du + m_i
-        aug = self._step_aug
-        np.multiply(b_m[:, :, None, :], self._lower4, out=aug[:, :, :n_h, :])
-        aug[:, :, n_h, 0] = b_m @ u_prev + c_v
-        aug = aug.reshape(n_h, 3, nd + 2)
-        pred = self._pred
-        pred[0] = aug[0]
-        pred[0, :, nd] += a_m[0] @ x_hat
-        for i in range(1, n_h):
-            np.matmul(a_m[i], pred[i - 1], out=pred[i])
-            pred[i] += aug[i]
-        pred2 = self._pred2
-        m_free = pred2[:, nd].copy()
+        # prediction: the stage recursion (see __init__) fills pred[i] = [M_i | m_i | 0]
+        np.copyto(self._aug_b, b_m[:, :, None, :], where=self._causal)  # the blocks j > i stay 0
+        np.add(b_m @ u_prev, c_v, out=self._aug_c)
+        self._stages[:, :, :3] = a_m
+        self._x0_col[:] = x_hat
+        for stage, previous, out in self._links:
+            np.matmul(stage, previous, out=out)
+        pred, m_free = self._pred, self._m_free
+        np.copyto(m_free, pred[:, :, nd])  # (N, 3)
         # references of x_1..x_N; the terminal one with the model's steady-state vy
-        target = np.zeros((n_h, 3))
-        target[:, 0], target[:, 2] = ref[1:, 0], ref[1:, 1]
-        target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], ref[n_h, 0], ref[n_h, 1])
-        target = target.ravel()
-        pred2[:, nd] -= target
+        target = self._target
+        target[:, ::2] = ref[1:]
+        target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], *ref[n_h].tolist())
+        pred[:, :, nd] -= target
         weighted = self._weighted
-        np.multiply(self._sqrt_q, pred2[:-3], out=weighted[:-3])
-        np.matmul(self._chol_p, pred2[-3:], out=weighted[-3:])
-        gram = weighted.T @ weighted  # [[2 M'WM, 2 M'W(m - r)], ...]
+        np.multiply(self._sqrt_q, pred[:-1], out=weighted[:-1])
+        np.matmul(self._chol_p, pred[-1], out=weighted[-1])
+        gram = self._weighted2.T @ self._weighted2  # [[2 M'WM, 2 M'W(m - r)], ...]
         if not math.isfinite(gram.sum()):
             return None
         H, f = self._H, self._f
         np.add(gram[:nd, :nd], self._r2, out=H[:nd, :nd])
         f[:nd] = gram[:nd, nd]
-        m_mat = pred2[:, :nd]
-        G, lower, upper = self._G, self._lower[self._n:], self._upper[self._n:]
-        np.subtract(U_MIN, u_prev, out=self._in_lo)
-        np.subtract(U_MAX, u_prev, out=self._in_hi)
-        G[self._env_hi, :nd] = m_mat
-        G[self._env_lo, :nd] = m_mat
-        np.subtract(self._x_max, m_free, out=upper[self._env_hi])
-        np.subtract(self._x_min, m_free, out=lower[self._env_lo])
+        m_mat = pred[:, :, :nd]  # (N, 3, 2N)
+        self._off_u[...] = u_prev
+        np.subtract(self._u_box, u_prev, out=self._in_bounds)
+        self._g_env[...] = m_mat
+        np.subtract(self._x_box, m_free, out=self._env_bounds)
         if self._box is not None:
-            G[self._term_hi, :nd] = m_mat[-3:]
-            G[self._term_lo, :nd] = m_mat[-3:]
-            upper[self._term_hi] = target[-3:] + self._box - m_free[-3:]
-            lower[self._term_lo] = target[-3:] - self._box - m_free[-3:]
+            self._g_term[...] = m_mat[-1]
+            np.add(target[-1] - m_free[-1], self._term_box, out=self._term_bounds)
         tic = time.perf_counter()
-        z = self._backend(H, f, G, self._lower, self._upper, z0)
+        z = self._backend(H, f, self._G, self._lower, self._upper, z0)
         elapsed = time.perf_counter() - tic
         self._qp_s += elapsed
         limit = self.settings.time_limit_s
         if z is None or not math.isfinite(z.sum()) or (limit is not None and elapsed > limit):
             return None
-        du = z[:nd]
-        plan_u = u_prev + np.cumsum(du.reshape(n_h, 2), axis=0)
-        plan_x = np.empty((n_h + 1, 3))
-        plan_x[0] = x_hat
-        plan_x[1:] = (m_mat @ du + m_free).reshape(n_h, 3)
-        return plan_x, plan_u, z
+        traj = self._g_plan @ z[:nd]
+        traj += self._offsets
+        return traj, z
+
+
+def _pair(bounds: np.ndarray, lower_at: int, upper_at: int, shape: tuple[int, ...]) -> np.ndarray:
+    """A writable (2, *shape) view of bounds (2, m): [0] = lower[lower_at:...], [1] = upper[upper_at:...] (each
+    block contiguous), so one numpy call updates both sides."""
+    item = bounds.itemsize
+    start = bounds[0, lower_at:]
+    side = (bounds.shape[1] + upper_at - lower_at) * item
+    inner = tuple(int(np.prod(shape[k + 1:])) * item for k in range(len(shape)))
+    return np.lib.stride_tricks.as_strided(start, (2, *shape), (side, *inner), writeable=True)
+
+
+def _view(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """a reshaped without a copy (writes through it must reach a's memory)."""
+    out = a.reshape(shape)
+    if not np.shares_memory(out, a):
+        raise ValueError(f"a reshape to {shape} would copy")
+    return out
 
 
 # ---- registry factories --------------------------------------------------------------------------------------

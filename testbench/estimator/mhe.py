@@ -18,9 +18,13 @@ form, w_i = x_{i+1} - A_i x_i - B_i u_i - C_i eliminated): the Hessian is block 
   step through the sample that leaves the window, P <- A_j (P - P H' (H P H' + Rn)^-1 H P) A_j' + Qn, with the
   noise covariances implied by the weights, Qn = Q^-1 and Rn = R^-1; the weight is W = P^-1. The covariance starts
   at `P0` (same units) around the x0 given to `reset`. Scaling Q, R, P0 together leaves the estimate unchanged.
+  It is carried as W, in information form: the measurement update is (W + H' R H)^-1 (the same matrix), and the
+  3x3 inverses are closed-form in plain floats (cheaper than any numpy call on matrices this small).
 - X_d: hard bounds on every window state by default. They can never make the QP infeasible, because the process
   noises w are free (any trajectory inside X_d is reachable); `soft_penalty` makes them soft instead.
-- Speed: when the unconstrained minimizer (one linear solve) already lies in X_d it is the solution; only
+- Speed: the window's samples live in one buffer (one copy slides them all); the block-tridiagonal Hessian is
+  filled block by block into preallocated buffers (scatter indices built once per window length). When the
+  unconstrained minimizer (one Cholesky solve, LAPACK dposv) already lies in X_d it is the solution; only
   otherwise the box-constrained QP goes to the qpsolvers back-end, warm started from the last trajectory.
 - Failures never raise: a non-finite or impossible measurement (far outside X_d), a non-finite input or model
   output, or a solver failure make the step fall back to `model.predict(xhat_{k-1}, u_{k-1})` (the prior before any
@@ -29,12 +33,15 @@ form, w_i = x_{i+1} - A_i x_i - B_i u_i - C_i eliminated): the Hessian is block 
 """
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, NamedTuple
 
 import numpy as np
 import qpsolvers
+from scipy.linalg.lapack import dposv as _dposv
 
 from testbench.blocks import BlockContext, register, settings_from
 from testbench.envelope import BOUND_TOL, X_MAX, X_MIN
@@ -43,8 +50,12 @@ from testbench.model.base import PredictionModel
 
 MEASURED = (0, 2)
 """Indices of the measured states (vx, omega) in x: H = I[MEASURED]."""
+_MEAS = slice(0, None, 2)
+"""MEASURED = (0, 2) as a slice: basic indexing (a view) of the measured entries of x and of P's columns."""
 MODELS = ("ts", "physics")
 _X_MID = 0.5 * (X_MIN + X_MAX)
+_MEAS_LO, _MEAS_HI = X_MIN[list(MEASURED)].tolist(), X_MAX[list(MEASURED)].tolist()
+_X_LO, _X_HI = X_MIN.tolist(), X_MAX.tolist()
 
 
 def float_tuple(value: Any, n: int, name: str, low: float | None = 0.0, strict: bool = True) -> tuple[float, ...]:
@@ -82,9 +93,11 @@ def estimator_model(name: str, context: BlockContext) -> PredictionModel:
 
 def plausible(y: np.ndarray, margin: float) -> bool:
     """Whether a measurement [vx, omega] is finite and within X_d widened by `margin` times its width."""
-    lo, hi = X_MIN[list(MEASURED)], X_MAX[list(MEASURED)]
-    pad = margin * (hi - lo)
-    return bool(np.all(np.isfinite(y)) and np.all(y >= lo - pad) and np.all(y <= hi + pad))
+    (lo0, lo1), (hi0, hi1) = _MEAS_LO, _MEAS_HI
+    y0, y1 = np.asarray(y, dtype=float).reshape(2).tolist()
+    # NaN fails every comparison and +-inf is outside: the range test also rejects non-finite values
+    return (lo0 - margin * (hi0 - lo0) <= y0 <= hi0 + margin * (hi0 - lo0)
+            and lo1 - margin * (hi1 - lo1) <= y1 <= hi1 + margin * (hi1 - lo1))
 
 
 def initial_state(x0: np.ndarray) -> np.ndarray:
@@ -141,15 +154,13 @@ class TSMHE:
         self.model = model
         self.settings = s = settings or MHESettings()
         n = s.horizon
-        self._q_diag = np.tile(s.Q, n - 1)
+        self._q = np.asarray(s.Q)
+        self._q_rows = self._q[:, None]  # Q A = q_rows * A
         self._r = np.asarray(s.R)
-        self._qn = np.diag(1.0 / np.asarray(s.Q))
-        self._rn = np.diag(1.0 / self._r)
+        self._qn = np.diag(1.0 / self._q)
         self._lo, self._hi = np.tile(X_MIN, n), np.tile(X_MAX, n)
-        self._q_col = np.concatenate([np.zeros(3), self._q_diag])  # weights of the rows of L X - d
-        blk, r, c = np.meshgrid(np.arange(n - 1), np.arange(3), np.arange(3), indexing="ij")
-        self._sub_rows, self._sub_cols = (3 * (blk + 1) + r).ravel(), (3 * blk + c).ravel()  # blocks (i+1, i)
-        self._meas = (3 * np.arange(n)[:, None] + np.array(MEASURED)).ravel()  # measured entries of X
+        self._lo_tol, self._hi_tol = self._lo - BOUND_TOL, self._hi + BOUND_TOL
+        self._windows: dict[int, _Window] = {}
         self.info: dict[str, float] = {}
         self.reset(0, _X_MID, np.zeros(2))
 
@@ -157,13 +168,13 @@ class TSMHE:
         """Empty the window; x0 is the prior of the first state (weight P0^-1), u0 the input before t_0."""
         n = self.settings.horizon
         self._count = 0  # samples in the window
-        self._y = np.zeros((n, 2))
-        self._y_ok = np.zeros(n, dtype=bool)
-        self._a = np.zeros((n - 1, 3, 3))
-        self._c = np.zeros((n - 1, 3))  # B_i u_i + C_i
-        self._xs = np.zeros((n, 3))  # last window trajectory (warm start, smoothing prior)
+        # one row per sample i: its measurement weights R (0 for a rejected sample) and R y, the last window
+        # trajectory x_i (warm start, smoothing prior), and the transition to sample i + 1: A_i and c_i = B_i u_i + C_i
+        self._samples = buf = np.zeros((n, 19))
+        self._rw, self._ry, self._xs = buf[:, 0:2], buf[:, 2:4], buf[:, 4:7]
+        self._a, self._c = buf[:, 7:16].reshape(n, 3, 3), buf[:, 16:19]
         self._prior = initial_state(x0)
-        self._cov = np.diag(self.settings.P0)
+        self._w0 = np.diag(1.0 / np.asarray(self.settings.P0))  # arrival weight W = P^-1
         self._x = self._prior.copy()
         u0 = np.asarray(u0, dtype=float).reshape(2)
         self._u = np.where(np.isfinite(u0), u0, 0.0)
@@ -173,7 +184,7 @@ class TSMHE:
         """y_k = [vx_meas, omega_meas], u_prev = u_{k-1} -> xhat_k = [vx, vy, omega]."""
         y = np.asarray(y, dtype=float).reshape(2)
         u = np.asarray(u_prev, dtype=float).reshape(2)
-        failed = not np.all(np.isfinite(u))
+        failed = not (math.isfinite(u[0]) and math.isfinite(u[1]))
         if failed:
             u = self._u  # hold the last finite input
         self._u = u
@@ -185,7 +196,10 @@ class TSMHE:
             self._a[i], self._c[i] = a, b @ u + c
         n = self._count
         ok = plausible(y, self.settings.reject_margin)
-        self._y[n], self._y_ok[n] = (y if ok else 0.0), ok  # a rejected sample gets weight 0 (and no NaN)
+        if ok:
+            self._rw[n], self._ry[n] = self._r, self._r * y
+        else:  # a rejected sample gets weight 0 (and no NaN)
+            self._rw[n], self._ry[n] = 0.0, 0.0
         self._count = n = n + 1
         failed |= not ok
 
@@ -203,52 +217,69 @@ class TSMHE:
         else:
             self._xs[:n] = traj
             x = traj[-1]
-        clipped = bool(np.any(x < X_MIN - BOUND_TOL) or np.any(x > X_MAX + BOUND_TOL))
-        self._x = np.clip(x, X_MIN, X_MAX)
+        # into X_d (plain floats: three numbers); beyond the round-off tolerance it counts as clipped
+        (v0, v1, v2), (lo0, lo1, lo2), (hi0, hi1, hi2) = x.tolist(), _X_LO, _X_HI
+        clipped = not (lo0 - BOUND_TOL <= v0 <= hi0 + BOUND_TOL and lo1 - BOUND_TOL <= v1 <= hi1 + BOUND_TOL
+                       and lo2 - BOUND_TOL <= v2 <= hi2 + BOUND_TOL)
+        self._x = np.array([min(max(v0, lo0), hi0), min(max(v1, lo1), hi1), min(max(v2, lo2), hi2)])
         self.info = {"mhe_failed": float(failed), "mhe_clipped": float(clipped), "mhe_qp_us": qp_us}
         return self._x.copy()
 
     def _slide(self) -> None:
         """Drop the oldest sample: move the prior to the last estimate of x_{j+1}, one EKF step on its covariance."""
-        p = self._cov
-        if self._y_ok[0]:
-            ph = p[:, MEASURED]
-            p = p - ph @ np.linalg.solve(ph[MEASURED, :] + self._rn, ph.T)
-        p = self._a[0] @ p @ self._a[0].T + self._qn
-        self._cov = 0.5 * (p + p.T)
+        (w00, w01, w02), (_, w11, w12), (_, _, w22) = self._w0.tolist()
+        if self._rw[0, 0] > 0.0:  # the sample was accepted: its measurement update, P <- (W + H' R H)^-1
+            r0, r1 = self._rw[0].tolist()
+            w00, w22 = w00 + r0, w22 + r1
+        a0 = self._a[0]
+        p = a0 @ np.array(_sym_inverse(w00, w01, w02, w11, w12, w22)) @ a0.T + self._qn
+        (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = p.tolist()
+        # W = P^-1 of the symmetric part of P (round-off would make P slightly asymmetric)
+        self._w0 = np.array(_sym_inverse(p00, 0.5 * (p01 + p10), 0.5 * (p02 + p20), p11, 0.5 * (p12 + p21), p22))
         self._prior = self._xs[1].copy()
-        for arr in (self._y, self._y_ok, self._a, self._c, self._xs):
-            arr[:-1] = arr[1:]
+        self._samples[:-1] = self._samples[1:]
         self._count -= 1
+
+    def _window(self, n: int) -> _Window:
+        """Buffers and scatter indices of the n-sample window's Hessian (built on the first use of a length)."""
+        win = self._windows[n] = _Window.of(n, self._q)
+        return win
 
     def _solve(self, n: int) -> np.ndarray | None:
         """The window's state trajectory (n, 3) minimizing the MHE cost, or None if the solver failed."""
-        m = 3 * n
-        # residuals r = L X - d: r_0 = x_j - xbar (weight W), r_{i+1} = x_{i+1} - A_i x_i - c_i = w_i (weight Q);
-        # the cost is X' hess X + 2 grad' X + const, i.e. twice qpsolvers' 1/2 x' P x + q' x with (P, q) = (hess, grad)
-        lmat = np.eye(m)
-        lmat[self._sub_rows[:9 * (n - 1)], self._sub_cols[:9 * (n - 1)]] = -self._a[:n - 1].ravel()
-        w0 = np.linalg.inv(self._cov)
-        wl = self._q_col[:m, None] * lmat
-        wl[:3, :3] = w0
-        hess = lmat.T @ wl
-        wd = self._q_col[:m] * np.concatenate([self._prior, self._c[:n - 1].ravel()])
-        wd[:3] = w0 @ self._prior
-        grad = -(lmat.T @ wd)
-        meas = self._meas[:2 * n]
-        rw = (self._r[None, :] * self._y_ok[:n, None]).ravel()
-        hess[meas, meas] += rw
-        grad[meas] -= rw * self._y[:n].ravel()
-        if not (np.all(np.isfinite(hess)) and np.all(np.isfinite(grad))):
+        # residuals r = L X - d: r_0 = x_j - xbar (weight W), r_{i+1} = x_{i+1} - A_i x_i - c_i = w_i (weight Q),
+        # plus the measurements. The cost is X' hess X - 2 rhs' X + const, hess = L' W L + H' R H (block
+        # tridiagonal: diagonal blocks D_i, off-diagonal blocks -Q A_i), rhs = L' W d + H' R y; qpsolvers' form is
+        # 1/2 x' P x + q' x with (P, q) = (hess, -rhs).
+        win, k = self._windows.get(n) or self._window(n), n - 1
+        a = self._a[:k]
+        w0, d_blocks, rhs = self._w0, win.diag, win.rhs
+        np.copyto(d_blocks, win.base)
+        d_blocks[0] = w0
+        np.matmul(w0, self._prior, out=rhs[0])
+        if k:
+            qa = np.multiply(self._q_rows, a, out=win.sub)  # Q A_i
+            d_blocks[:k] += a.transpose(0, 2, 1) @ qa
+            np.multiply(self._q, self._c[:k], out=rhs[1:])
+            rows = win.rhs_rows  # rhs as (n, 1, 3): rhs_i -= (Q c_i)' A_i, i.e. A_i' Q c_i
+            rows[:k] -= rows[1:] @ a
+            np.negative(qa, out=qa)
+            win.sup[...] = qa
+        win.diag_flat[:, ::8] += self._rw[:n]  # entries (0, 0) and (2, 2) of each block: vx, omega
+        rhs[:, _MEAS] += self._ry[:n]
+        if not math.isfinite(win.values.sum() + rhs.sum()):
             return None  # never hand non-finite data to a solver
-        try:
-            traj = np.linalg.solve(hess, -grad)
-        except np.linalg.LinAlgError:
+        hess = win.hess
+        hess.put(win.index, win.values)
+        _, traj, info = _dposv(hess, win.rhs_flat)
+        if info != 0:
             return None
-        lo, hi = self._lo[:m], self._hi[:m]
-        if not (np.all(traj >= lo - BOUND_TOL) and np.all(traj <= hi + BOUND_TOL)):
-            traj = self._solve_constrained(n, hess, grad, lo, hi)
-        return traj.reshape(n, 3) if traj is not None and np.all(np.isfinite(traj)) else None
+        m = 3 * n
+        if not ((traj >= self._lo_tol[:m]).all() and (traj <= self._hi_tol[:m]).all()):
+            traj = self._solve_constrained(n, hess, -win.rhs_flat, self._lo[:m], self._hi[:m])
+            if traj is None:
+                return None
+        return traj.reshape(n, 3) if math.isfinite(traj.sum()) else None
 
     def _solve_constrained(self, n: int, hess: np.ndarray, grad: np.ndarray, lo: np.ndarray,
                            hi: np.ndarray) -> np.ndarray | None:
@@ -273,6 +304,50 @@ class TSMHE:
         except Exception:  # noqa: BLE001 - any back-end error is a counted solver failure, never a crash
             return None
         return None if x is None else x[:3 * n]
+
+
+def _sym_inverse(a: float, b: float, c: float, d: float, e: float, f: float) -> list[list[float]]:
+    """Inverse of the symmetric 3x3 matrix [[a, b, c], [b, d, e], [c, e, f]] (adjugate over determinant; a
+    singular matrix gives non-finite entries, which make the next window solve fail instead of raising here)."""
+    ca, cb, cc = d * f - e * e, c * e - b * f, b * e - c * d
+    cd, ce, cf = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * ca + b * cb + c * cc
+    s = 1.0 / det if det != 0.0 else math.inf
+    return [[ca * s, cb * s, cc * s], [cb * s, cd * s, ce * s], [cc * s, ce * s, cf * s]]
+
+
+class _Window(NamedTuple):
+    """Preallocated buffers of one window length n: the Hessian's non-zero values (diagonal blocks, then the
+    blocks below and above the diagonal, as views into `values`), their flat indices in the (3n, 3n) Hessian,
+    the Hessian itself and the right-hand side."""
+
+    values: np.ndarray
+    diag: np.ndarray
+    diag_flat: np.ndarray
+    sub: np.ndarray
+    sup: np.ndarray
+    base: np.ndarray
+    index: np.ndarray
+    hess: np.ndarray
+    rhs: np.ndarray
+    rhs_flat: np.ndarray
+    rhs_rows: np.ndarray
+
+    @classmethod
+    def of(cls, n: int, q: np.ndarray) -> _Window:
+        m, k = 3 * n, n - 1
+        i, r, c = np.arange(n)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
+        j = i[:k]
+        index = np.concatenate([((3 * i + r) * m + 3 * i + c).ravel(),  # block (i, i)
+                                ((3 * j + 3 + r) * m + 3 * j + c).ravel(),  # block (j + 1, j): -Q A_j
+                                ((3 * j + c) * m + 3 * j + 3 + r).ravel()])  # block (j, j + 1): its transpose
+        values = np.zeros(9 * n + 18 * k)
+        diag = values[:9 * n].reshape(n, 3, 3)
+        base = np.broadcast_to(np.diag(q), (n, 3, 3))  # Q on every diagonal block (block 0 takes W instead)
+        rhs = np.zeros((n, 3))
+        return cls(values, diag, diag.reshape(n, 9), values[9 * n:9 * (n + k)].reshape(k, 3, 3),
+                   values[9 * (n + k):].reshape(k, 3, 3), base, index, np.zeros((m, m)), rhs, rhs.reshape(m),
+                   rhs[:, None, :])
 
 
 @register("estimator", "ts-mhe")

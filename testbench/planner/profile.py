@@ -9,7 +9,9 @@ limit, so one forward and one backward pass over one lap give the exact periodic
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from bisect import bisect_right
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -110,12 +112,32 @@ class Profile:
     v: np.ndarray
     length: float
     closed: bool
+    _grid: tuple[list[float], list[float]] = field(init=False, repr=False)
+    """s and v as lists, for the plain-float path of one point."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_grid", (np.asarray(self.s, float).tolist(), np.asarray(self.v, float).tolist()))
 
     def __call__(self, s: np.ndarray | float) -> np.ndarray | float:
         """Speed at progress s (periodic on a closed track)."""
+        if isinstance(s, (float, int)):
+            return self._at(s)
         s = np.mod(s, self.length) if self.closed else np.clip(s, 0.0, self.length)
         out = np.interp(s, self.s, self.v)
         return float(out) if np.ndim(out) == 0 else out
+
+    def _at(self, s: float) -> float:
+        """`__call__` of one float: np.interp's formula (exact grid hits, slope times offset) in plain floats."""
+        s = s % self.length if self.closed else min(max(s, 0.0), self.length)
+        grid, v = self._grid
+        if not s < grid[-1]:
+            return v[-1] if s >= grid[-1] else math.nan  # past the end, or NaN
+        if s <= grid[0]:
+            return v[0]
+        j = bisect_right(grid, s) - 1
+        if grid[j] == s:
+            return v[j]
+        return (v[j + 1] - v[j]) / (grid[j + 1] - grid[j]) * (s - grid[j]) + v[j]
 
     @property
     def lap_time(self) -> float:

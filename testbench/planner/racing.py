@@ -38,6 +38,9 @@ from testbench.planner.track import PROJECT_WINDOW, Track
 from testbench.plant.barc import BarcParameters
 
 _CAR = BarcParameters()
+_OMEGA_MAX = float(X_MAX[2])
+_NOISE_BLOCK = 256
+"""Steps of pose noise drawn at once."""
 
 
 def steady_sideslip(v: float, kappa: float, p: BarcParameters = _CAR) -> float:
@@ -46,7 +49,16 @@ def steady_sideslip(v: float, kappa: float, p: BarcParameters = _CAR) -> float:
     Linear single-track model with the tyres' cornering stiffness b*c*d: beta = kappa*(lr - m*lf*v^2/(C*(lf+lr))).
     On the shipped tracks' 1.43 m radius it is within 0.002 rad of the reference plant's nonlinear steady state
     up to 2 m/s and 0.011 rad above it at 2.7 m/s (where the sideslip itself is small)."""
-    return kappa * (p.lr - p.m * p.lf * v * v / (p.b * p.c * p.d * (p.lf + p.lr)))
+    lr, m_lf, stiffness = _SLIP if p is _CAR else _slip_terms(p)
+    return kappa * (lr - m_lf * v * v / stiffness)
+
+
+def _slip_terms(p: BarcParameters) -> tuple[float, float, float]:
+    """The constant factors of `steady_sideslip`: lr, m*lf, b*c*d*(lf+lr) (the same operations, in order)."""
+    return p.lr, p.m * p.lf, p.b * p.c * p.d * (p.lf + p.lr)
+
+
+_SLIP = _slip_terms(_CAR)
 
 
 @dataclass
@@ -109,20 +121,30 @@ class RacingPlanner:
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         self._rng = self._new_rng()
+        self._noise: list[float] = []
         self._s = self.settings.start_s
         self._progress = self.settings.start_s
         self._v = float(x0[0])
-        self._plan = np.array([self._v])
+        self._plan = [self._v]
         self.info = {"s": math.nan, "ey": math.nan, "epsi": math.nan, "lap": 0.0, "mode": 0.0}
 
+    def _pose_noise(self) -> list[float]:
+        """This step's 3 standard normal draws: the generator's stream in order, drawn 3 * _NOISE_BLOCK at a time
+        (the same numbers as one call per step, at a fraction of the cost)."""
+        if not self._noise:
+            self._noise = self._rng.standard_normal(3 * _NOISE_BLOCK).tolist()[::-1]
+        noise = self._noise
+        return [noise.pop(), noise.pop(), noise.pop()]
+
     def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
-        cfg, h, track = self.settings, self.step, self.track
-        if not all(math.isfinite(plant[k]) for k in ("X", "Y", "psi")):
+        cfg, h, track, profile = self.settings, self.step, self.track, self.profile
+        X, Y, psi = plant["X"], plant["Y"], plant["psi"]
+        if not (math.isfinite(X) and math.isfinite(Y) and math.isfinite(psi)):
             raise SimulationError("the racing planner needs the plant's pose X, Y, psi (this plant gives "
-                                  f"X={plant['X']}, Y={plant['Y']}, psi={plant['psi']})")
+                                  f"X={X}, Y={Y}, psi={psi})")
         sd_xy, sd_psi = cfg.pose_noise
-        noise = self._rng.standard_normal(3)  # drawn every step: the draws never depend on the settings
-        seen = (plant["X"] + sd_xy * noise[0], plant["Y"] + sd_xy * noise[1], plant["psi"] + sd_psi * noise[2])
+        noise = self._pose_noise()  # drawn every step: the draws never depend on the settings
+        seen = (float(X) + sd_xy * noise[0], float(Y) + sd_xy * noise[1], float(psi) + sd_psi * noise[2])
         s, ey, epsi = track.project(*seen, s_guess=self._s)
         if abs(ey) > PROJECT_WINDOW:  # not near the guess (e.g. a start away from start_s): search everywhere
             s, ey, epsi = track.project(*seen)
@@ -132,28 +154,35 @@ class RacingPlanner:
         else:
             self._progress = s
         self._s = s
-        # progress along the preview at the previous plan's speeds (shifted by one step, last one held)
-        speed = self._plan[np.minimum(np.arange(1, n + 1), len(self._plan) - 1)]
-        s_i = s + h * np.concatenate([[0.0], np.cumsum(speed[:-1])])
-        racing = np.clip((t + h * np.arange(n) - cfg.switch_time) / max(cfg.switch_ramp, 1e-12), 0.0, 1.0)
-        fastest = self.profile(s_i)
-        target = np.minimum(cfg.cruise_speed, fastest) + racing * np.maximum(fastest - cfg.cruise_speed, 0.0)
-        kappa = track.mean_curvature(s_i, cfg.smoothing_time * speed)
-        up, down = DRIVE_LIMIT, BRAKE_LIMIT
-        v, omega = np.empty(n), np.empty(n)
-        prev, e_y, e_psi = self._v, ey, epsi
-        omega_max = float(X_MAX[2])
-        for i in range(n):  # rate limit in time, and the predicted path-following errors
-            prev = min(max(float(target[i]), prev - down * h), prev + up * h)
-            k = float(kappa[i])
-            feed, course = k * prev, e_psi + (steady_sideslip(prev, k) if cfg.sideslip else 0.0)
-            om = min(max(feed - prev * (cfg.k_ey * e_y + cfg.k_epsi * math.sin(course)), -omega_max), omega_max)
-            v[i], omega[i] = prev, om
-            e_y, e_psi = e_y + h * prev * math.sin(course), e_psi + h * (om - feed)
-        self._v, self._plan = float(v[0]), v
+        # One pass over the preview rows, in plain floats (n is small: numpy calls would cost more than the math):
+        # progress s_i at the previous plan's speeds (shifted by one step, last one held), the racing blend, the
+        # rate limit in time, and the path-following errors predicted along the preview.
+        plan, last = self._plan, len(self._plan) - 1
+        ramp, switch = max(cfg.switch_ramp, 1e-12), cfg.switch_time
+        cruise, smoothing = cfg.cruise_speed, cfg.smoothing_time
+        k_ey, k_epsi, sideslip = cfg.k_ey, cfg.k_epsi, cfg.sideslip
+        up, down = DRIVE_LIMIT * h, BRAKE_LIMIT * h
+        omega_max = _OMEGA_MAX
+        v, out = [0.0] * n, [0.0] * (2 * n)
+        prev, e_y, e_psi, driven = self._v, ey, epsi, 0.0
+        for i in range(n):
+            speed = plan[i + 1 if i < last else last]
+            s_i = s + h * driven
+            driven += speed
+            racing = min(max((t + h * i - switch) / ramp, 0.0), 1.0)
+            fastest = profile(s_i)
+            target = min(cruise, fastest) + racing * max(fastest - cruise, 0.0)
+            k = track.mean_curvature(s_i, smoothing * speed)
+            prev = min(max(target, prev - down), prev + up)
+            feed = k * prev
+            sin_course = math.sin(e_psi + (steady_sideslip(prev, k) if sideslip else 0.0))
+            om = min(max(feed - prev * (k_ey * e_y + k_epsi * sin_course), -omega_max), omega_max)
+            v[i], out[2 * i], out[2 * i + 1] = prev, prev, om
+            e_y, e_psi = e_y + h * prev * sin_course, e_psi + h * (om - feed)
+        self._v, self._plan = v[0], v
         lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0
         self.info = {"s": s, "ey": ey, "epsi": epsi, "lap": lap, "mode": float(t >= cfg.switch_time)}
-        return np.column_stack([v, omega])
+        return np.array(out).reshape(n, 2)
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """`track_metrics` of a run of this planner (true pose, its track and start)."""

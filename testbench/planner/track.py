@@ -9,9 +9,15 @@ e_y (positive to the LEFT of the centre line) and heading error e_psi = psi - ps
 The projection is the exact nearest point per segment (closed form for lines and arcs). With a guess of s (the
 previous step's s) only the part of the track within `window` of the guess is searched: cheap, and unambiguous
 where the track comes close to itself.
+
+Scalars (a planner's one pose per step) take plain-float paths of the same formulas (`heading`, `curvature`,
+`mean_curvature`, `project` with a guess): a few microseconds instead of tens for the vectorized numpy code,
+equal to it within round-off.
 """
 from __future__ import annotations
 
+import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +35,16 @@ PROJECT_WINDOW = 1.0
 """Half length [m] of the stretch of track searched around a guess of s by `Track.project`."""
 
 _TWO_PI = 2.0 * np.pi
+_HALF_PI = 0.5 * math.pi
+
+
+_SCALAR = (float, int)
+"""Types that take the plain-float paths (numpy's float64 is a float)."""
+
+
+def _wrap_angle1(a: float) -> float:
+    """`wrap_angle` of one float."""
+    return (a + math.pi) % _TWO_PI - math.pi
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
@@ -56,6 +72,13 @@ class Track:
     closed: bool = field(init=False)
     """The centre line ends where it starts, with the same heading (within CLOSE_TOL): a loop with laps."""
     _geometry: _Geometry = field(init=False, repr=False)
+    _segments: tuple[_Segment, ...] = field(init=False, repr=False)
+    _start_list: list[float] = field(init=False, repr=False)
+    _heads: list[tuple[float, float, float]] = field(init=False, repr=False)
+    """(start, start heading, curvature) per segment, for `heading` of one float."""
+    _turn: float = field(init=False, repr=False)
+    """Heading change over the whole centre line [rad] (2 pi for a closed loop turning left)."""
+    _laps: tuple[list[float], list[float], list[tuple[float, _Segment]]] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         starts = np.concatenate([[0.0], np.cumsum(self.lengths)])
@@ -66,8 +89,16 @@ class Track:
         object.__setattr__(self, "length", float(starts[-1]))
         object.__setattr__(self, "poses", poses)
         object.__setattr__(self, "_geometry", _Geometry.of(poses[:-1], self.curvatures))
+        object.__setattr__(self, "_segments", _Segment.of(self._geometry, starts[:-1], self.lengths, self.curvatures))
+        object.__setattr__(self, "_start_list", starts[:-1].tolist())
+        object.__setattr__(self, "_heads", [(seg.start, seg.psi0, seg.kappa) for seg in self._segments])
+        object.__setattr__(self, "_turn", float(poses[-1, 2]))
         gap, heading = self.closure_error()
         object.__setattr__(self, "closed", bool(gap <= CLOSE_TOL and heading <= CLOSE_TOL))
+        # the windowed search's candidates: (unwrapped start, segment) over the lap shifts -1, 0, 1 (closed) or 0
+        shifts = (-1.0, 0.0, 1.0) if self.closed else (0.0,)
+        laps = [(seg.start + self.length * shift, seg) for shift in shifts for seg in self._segments]
+        object.__setattr__(self, "_laps", ([a for a, _ in laps], [a + seg.length for a, seg in laps], laps))
 
     @classmethod
     def from_segments(cls, segments: Sequence[Sequence[float]], half_width: float, name: str = "track") -> Track:
@@ -127,19 +158,33 @@ class Track:
 
     def wrap(self, s: np.ndarray | float) -> np.ndarray | float:
         """Progress mapped into [0, length) on a closed track, clipped to [0, length] on an open one."""
+        if isinstance(s, _SCALAR):
+            return self._wrap1(s)
         return np.mod(s, self.length) if self.closed else np.clip(s, 0.0, self.length)
 
     def _segment(self, s: np.ndarray) -> np.ndarray:
         return np.clip(np.searchsorted(self.starts, s, side="right") - 1, 0, len(self.lengths) - 1)
 
+    def _wrap1(self, s: float) -> float:
+        return s % self.length if self.closed else min(max(s, 0.0), self.length)
+
+    def _segment1(self, wrapped: float) -> _Segment:
+        """The segment holding one wrapped progress value (`_segment` for a float)."""
+        i = bisect_right(self._start_list, wrapped) - 1
+        return self._segments[min(max(i, 0), len(self._segments) - 1)]
+
     def curvature(self, s: np.ndarray | float) -> np.ndarray | float:
         """Curvature at progress s [1/m] (piecewise constant; a segment's own value from its start on)."""
+        if isinstance(s, _SCALAR):
+            return self._segment1(self._wrap1(s)).kappa
         s = np.asarray(self.wrap(s), dtype=float)
         out = self.curvatures[self._segment(s)]
         return float(out) if out.ndim == 0 else out
 
     def heading(self, s: np.ndarray | float) -> np.ndarray | float:
         """Centre-line heading at progress s, continuous over laps on a closed track (+ the lap's turn per lap)."""
+        if isinstance(s, _SCALAR):
+            return self._heading1(s)
         s = np.asarray(s, dtype=float)
         wrapped = self.wrap(s)
         i = self._segment(wrapped)
@@ -148,11 +193,27 @@ class Track:
             psi = psi + np.floor(s / self.length) * self.poses[-1, 2]
         return float(psi) if psi.ndim == 0 else psi
 
+    def _heading1(self, s: float) -> float:
+        length = self.length
+        if self.closed:
+            try:
+                wrapped, laps = s % length, math.floor(s / length) * self._turn
+            except (ValueError, OverflowError):  # s is NaN or infinite: so is the heading
+                return math.nan
+        else:
+            wrapped, laps = min(max(s, 0.0), length), 0.0
+        start, psi0, kappa = self._heads[bisect_right(self._start_list, wrapped) - 1]  # wrapped >= 0 = starts[0]
+        return psi0 + kappa * (wrapped - start) + laps
+
     def mean_curvature(self, s: np.ndarray | float, width: np.ndarray | float) -> np.ndarray | float:
         """Curvature averaged over [s - width/2, s + width/2] (exact: the heading change over the width).
 
         A moving average of the piecewise constant curvature: where it steps it ramps over `width` instead,
         centred on the step, as a car that needs time to steer drives it. width 0 gives `curvature(s)`."""
+        if isinstance(s, _SCALAR) and isinstance(width, _SCALAR):
+            if width > 1e-9:
+                return (self._heading1(s + 0.5 * width) - self._heading1(s - 0.5 * width)) / width
+            return self._segment1(self._wrap1(s)).kappa
         s, width = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(width, dtype=float))
         wide = width > 1e-9
         w = np.where(wide, width, 1.0)
@@ -187,6 +248,12 @@ class Track:
         Scalars give floats; arrays (broadcast together, also with an array `s_guess`) give arrays. Without a
         guess the whole track is searched; with one, only progress within `window` of it.
         """
+        if (isinstance(s_guess, _SCALAR) and isinstance(X, _SCALAR) and isinstance(Y, _SCALAR)
+                and isinstance(psi, _SCALAR) and 2 * window < self.length):
+            guess = self._wrap1(s_guess)
+            found = self._nearest1(X, Y, guess - window, guess + window)
+            if found is not None:
+                return found[0], found[1], _wrap_angle1(psi - found[2])
         X, Y, psi = np.broadcast_arrays(np.asarray(X, float), np.asarray(Y, float), np.asarray(psi, float))
         shape = X.shape
         x, y = X.reshape(-1), Y.reshape(-1)
@@ -235,6 +302,41 @@ class Track:
 
         s, psi, ex, ey = pick(start + t), pick(pose[..., 2]), pick(ex), pick(ey)
         return self.wrap(s), -ex * np.sin(psi) + ey * np.cos(psi), psi
+
+    def _nearest1(self, x: float, y: float, lo_s: float, hi_s: float) -> tuple[float, float, float] | None:
+        """`_nearest` of one point in plain floats, searched over progress [lo_s, hi_s] (unwrapped): (s, e_y,
+        track heading), or None if no segment lies in the interval. The same candidates in the same order (lap
+        shift, then segment; the first of equal distances wins) as the vectorized search, but only those near
+        the interval are visited (`_laps`: the segments of the laps before, at and after the guess, in order)."""
+        starts, ends, laps = self._laps
+        best, best_d2 = None, math.inf
+        for k in range(max(bisect_left(ends, lo_s) - 1, 0), min(bisect_right(starts, hi_s) + 1, len(laps))):
+            start, seg = laps[k]
+            lo, hi = max(lo_s - start, 0.0), min(hi_s - start, seg.length)
+            if lo > hi:
+                continue
+            dx, dy = x - seg.x0, y - seg.y0
+            if seg.arc:
+                theta = (seg.sigma * (math.atan2(dy - seg.cy, dx - seg.cx) - seg.psi0) + _HALF_PI) % _TWO_PI
+                free = theta * seg.radius
+            else:
+                free = dx * seg.c0 + dy * seg.s0
+            if lo <= free <= hi:
+                t = free
+            else:  # the end that is nearer (circularly, on an arc)
+                gap_lo, gap_hi = free - lo, free - hi
+                if seg.arc:
+                    gap_lo, gap_hi = _wrap_angle1(gap_lo / seg.radius), _wrap_angle1(gap_hi / seg.radius)
+                t = lo if abs(gap_lo) <= abs(gap_hi) else hi
+            px, py, ppsi = _advance1(seg, t)
+            ex, ey = x - px, y - py
+            d2 = ex * ex + ey * ey
+            if d2 < best_d2:
+                best, best_d2 = (start + t, ex, ey, ppsi), d2
+        if best is None:
+            return None
+        s, ex, ey, ppsi = best
+        return self._wrap1(s), -ex * math.sin(ppsi) + ey * math.cos(ppsi), ppsi
 
     # --------------------------------------------------------------------------------------- progress, laps
 
@@ -293,6 +395,38 @@ class _Geometry(NamedTuple):
         c0, s0 = np.cos(starts[:, 2]), np.sin(starts[:, 2])
         return cls(starts[:, 0], starts[:, 1], starts[:, 2], c0, s0, arc, np.sign(kappa), np.abs(1.0 / k),
                    -s0 / k, c0 / k)
+
+
+class _Segment(NamedTuple):
+    """One segment's constants as plain floats, for the scalar paths (see `_Geometry`)."""
+
+    start: float
+    length: float
+    kappa: float
+    x0: float
+    y0: float
+    psi0: float
+    c0: float
+    s0: float
+    arc: bool
+    sigma: float
+    radius: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def of(cls, g: _Geometry, starts: np.ndarray, lengths: np.ndarray, kappa: np.ndarray) -> tuple[_Segment, ...]:
+        columns = (starts, lengths, kappa, g.x0, g.y0, g.psi0, g.c0, g.s0, g.arc, g.sigma, g.radius, g.cx, g.cy)
+        return tuple(cls(*row) for row in zip(*(np.asarray(c).tolist() for c in columns)))
+
+
+def _advance1(seg: _Segment, t: float) -> tuple[float, float, float]:
+    """`_advance` from a segment's start pose, in plain floats (np.sinc's formula)."""
+    half = 0.5 * seg.kappa * t
+    y = math.pi * (half / math.pi if half != 0.0 else 1e-20)
+    chord = t * (math.sin(y) / y)
+    mid = seg.psi0 + half
+    return seg.x0 + chord * math.cos(mid), seg.y0 + chord * math.sin(mid), seg.psi0 + 2 * half
 
 
 def _advance(pose: np.ndarray, t: np.ndarray | float, kappa: np.ndarray | float) -> np.ndarray:

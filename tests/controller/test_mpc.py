@@ -234,6 +234,37 @@ def test_terminal_vy_is_the_steady_state_of_the_affine_model():
         assert mpc._terminal_vy(a_m, b_m, c_v, vx, om) == pytest.approx(np.clip(w[0], X_MIN[1], X_MAX[1]))
 
 
+def test_daqp_shortcut_returns_daqps_solution_and_defers_when_a_constraint_is_active():
+    """The `daqp` back-end's unconstrained step (no constraint active, slacks at 0) must give daqp's own
+    optimum on every QP it accepts, and hand the others (active rate, input or envelope rows) to daqp."""
+    import daqp
+
+    mpc = MPC(FAST, BlendSettings())
+    nd = 2 * mpc.settings.horizon
+    backend, qps = mpc._backend, []
+
+    def recording(H, f, G, lower, upper, z0):
+        z = backend(H, f, G, lower, upper, z0)
+        qps.append(tuple(np.array(a) for a in (H, f, G, lower, upper)) + (z,))
+        return z
+
+    mpc._backend = recording
+    for x, u0, ref in _cases(10, seed=6):
+        calm = np.column_stack([np.full(7, x[0]), np.full(7, x[2])])  # hold the state: nothing binds
+        for r in (ref, calm):
+            mpc.reset(0, x, u0)
+            for _ in range(3):
+                mpc.make_step(x, r)
+    free = 0
+    for H, f, G, lower, upper, z in qps:
+        expected, _, flag, _ = daqp.solve(H, f, G, upper, lower)
+        assert flag == 1 and np.allclose(z, expected, atol=1e-9, rtol=0)
+        x = np.linalg.solve(H[:nd, :nd], -f[:nd])
+        rows = np.vstack([np.eye(len(f)), G])[:, :nd] @ x
+        free += bool(np.all(rows >= lower) and np.all(rows <= upper))
+    assert 0 < free < len(qps)  # both paths were taken
+
+
 SOLVERS = {
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000},
     "osqp-native": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000},

@@ -143,6 +143,57 @@ def test_no_process_noise_and_a_sure_prior_is_model_simulation(physics, nominal:
     assert np.abs(est[-1] - nominal.x[steps - 1]).max() > 0.01  # the measurements were really ignored
 
 
+def reference_sliding(model, settings: MHESettings, x0, ys, us) -> np.ndarray:
+    """The MHE's estimates over many windows, solved independently step by step (scipy BVLS on the stacked
+    residuals): when the window is full the oldest sample j leaves, the prior becomes the last solution's x_{j+1}
+    and its covariance takes one EKF step in covariance form, P <- A_j (P - P H' (H P H' + Rn)^-1 H P) A_j' + Qn."""
+    n_max, h = settings.horizon, np.eye(3)[[0, 2]]
+    q_n, r_n = np.diag(1.0 / np.array(settings.Q)), np.diag(1.0 / np.array(settings.R))
+    prior, cov = np.clip(x0, X_MIN, X_MAX), np.diag(settings.P0)
+    xhat, transitions, solution, j = [], [], None, 0
+    for k in range(len(ys)):
+        if k:
+            a, b, c = model.matrices(np.concatenate([xhat[k - 1], us[k - 1]]))
+            transitions.append((a, b @ us[k - 1] + c))
+        if k - j + 1 > n_max:
+            a_j = transitions[j][0]
+            cov = cov - cov @ h.T @ np.linalg.solve(h @ cov @ h.T + r_n, h @ cov)
+            cov = a_j @ cov @ a_j.T + q_n
+            prior, j = solution[1], j + 1
+        n = k - j + 1
+        weight = np.linalg.cholesky(np.linalg.inv(cov)).T  # |weight (x - prior)|^2 = |x - prior|^2_W
+        rows = [np.hstack([weight, np.zeros((3, 3 * (n - 1)))])]
+        rhs = [weight @ prior]
+        for i in range(n - 1):
+            a, c = transitions[j + i]
+            row = np.zeros((3, 3 * n))
+            row[:, 3 * i:3 * i + 3], row[:, 3 * i + 3:3 * i + 6] = -a, np.eye(3)
+            rows.append(np.sqrt(settings.Q)[:, None] * row)
+            rhs.append(np.sqrt(settings.Q) * c)
+        for i in range(n):
+            row = np.zeros((2, 3 * n))
+            row[:, 3 * i:3 * i + 3] = h
+            rows.append(np.sqrt(settings.R)[:, None] * row)
+            rhs.append(np.sqrt(settings.R) * ys[j + i])
+        solution = solve_window(np.vstack(rows), np.concatenate(rhs), settings.soft_penalty).reshape(n, 3)
+        xhat.append(np.clip(solution[-1], X_MIN, X_MAX))
+    return np.array(xhat)
+
+
+def test_sliding_windows_match_the_reference_with_the_arrival_cost(physics, nominal: Drive):
+    """Three windows' worth of steps: every slide moves the prior and takes the covariance through the
+    measurement update and the model (the estimator carries it in information form; the reference does not).
+    A large Q keeps the arrival weight significant: leaving out the omega update then moves the estimates by
+    ~6e-6, leaving out the whole update by ~5e-4 (with the paper's Q the prior barely matters after a slide)."""
+    s = MHESettings(Q=(20.0, 20.0, 20.0), P0=(0.5, 2.0, 0.3))
+    steps = 3 * s.horizon
+    x0 = nominal.x[0] + np.array([0.05, 0.02, -0.1])
+    ys, us = nominal.y[:steps], nominal.u[:steps]
+    est, infos = first_window(TSMHE(physics, s), x0, ys, us)
+    np.testing.assert_allclose(est, reference_sliding(physics, s, x0, ys, us), atol=1e-9)
+    assert sum(i["mhe_failed"] for i in infos) == 0
+
+
 # ---- failures: never raise, fall back, count ---------------------------------------------------------------
 @pytest.mark.parametrize("bad", [[np.nan, 0.3], [50.0, -30.0]], ids=["nan", "impossible"])
 def test_bad_measurement_falls_back_to_the_model(physics, nominal: Drive, bad):

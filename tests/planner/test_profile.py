@@ -74,6 +74,20 @@ def test_profile_interpolates_periodically_and_on_open_tracks():
     assert p(brake_from - 0.05) == pytest.approx(0.95 * 2.7) and p(10.0) == pytest.approx(1.96)
 
 
+@pytest.mark.parametrize("closed", [True, False])
+def test_one_point_equals_numpy_interp(closed):
+    """A float takes the planner's plain-float path: np.interp's formula, so the same number as an array."""
+    track = Track.load("l_shape") if closed else Track.from_segments([[10.0, 0.0], [math.pi / 2, 1.0]], 0.4)
+    prof = VelocityProfile().build(track)
+    rng = np.random.default_rng(3)
+    s = np.concatenate([rng.uniform(-1.5 * track.length, 2.5 * track.length, 2000), prof.s, prof.s[1:] - 1e-9,
+                        [0.0, track.length, -0.0]])
+    vectorized = prof(s)
+    one = [prof(float(v)) for v in s]
+    assert all(isinstance(v, float) for v in one)
+    np.testing.assert_allclose(one, vectorized, rtol=0, atol=1e-15)
+
+
 def test_profile_settings_are_validated():
     with pytest.raises(InputError, match="accel_factor"):
         settings_from(VelocityProfile, {"accel_factor": 1.5}, "reference.profile")

@@ -84,6 +84,48 @@ def ideal_run(p: RacingPlanner, steps: int, n: int = 7, s0: float = 0.0):
     return np.array(rows), infos
 
 
+class VectorReference:
+    """The module docstring's preview written with numpy arrays over the rows (the planner itself runs one
+    plain-float loop): projection of the whole trace at once, the profile, the mean curvature, the blend."""
+
+    def __init__(self, p: RacingPlanner, v0: float):
+        self.p, self.s, self.v, self.plan = p, p.settings.start_s, v0, np.array([v0])
+
+    def rows(self, t: float, pose: dict[str, float], n: int) -> np.ndarray:
+        cfg, h, track = self.p.settings, STEP, self.p.track
+        s, ey, epsi = (float(a[0]) for a in track.project(np.array([pose["X"]]), np.array([pose["Y"]]),
+                                                          np.array([pose["psi"]]), s_guess=np.array([self.s])))
+        speed = self.plan[np.minimum(np.arange(1, n + 1), len(self.plan) - 1)]
+        s_i = s + h * np.concatenate([[0.0], np.cumsum(speed[:-1])])
+        racing = np.clip((t + h * np.arange(n) - cfg.switch_time) / max(cfg.switch_ramp, 1e-12), 0.0, 1.0)
+        fastest = np.asarray(self.p.profile(s_i))
+        target = np.minimum(cfg.cruise_speed, fastest) + racing * np.maximum(fastest - cfg.cruise_speed, 0.0)
+        kappa = np.asarray(track.mean_curvature(s_i, cfg.smoothing_time * speed))
+        v, omega, prev = np.empty(n), np.empty(n), self.v
+        for i in range(n):
+            prev = min(max(target[i], prev - BRAKE_LIMIT * h), prev + DRIVE_LIMIT * h)
+            course = epsi + steady_sideslip(prev, kappa[i])
+            omega[i] = np.clip(kappa[i] * prev - prev * (cfg.k_ey * ey + cfg.k_epsi * np.sin(course)),
+                               -X_MAX[2], X_MAX[2])
+            v[i] = prev
+            ey, epsi = ey + h * prev * np.sin(course), epsi + h * (omega[i] - kappa[i] * prev)
+        self.s, self.v, self.plan = s, v[0], v
+        return np.column_stack([v, omega])
+
+
+def test_preview_matches_a_vectorized_reference():
+    """Off the line, in every kind of segment, through the switch to racing: the same rows (round-off)."""
+    p = planner(vx0=0.8, switch_time=4.0, switch_ramp=1.0)
+    ref = VectorReference(p, 0.8)
+    rng = np.random.default_rng(11)
+    s = 0.0
+    for k in range(round(12 / STEP)):
+        seen = pose(p.track, s, ey=0.15 * math.sin(0.7 * k * STEP), epsi=0.05 * rng.standard_normal())
+        rows = p.make_step(k * STEP, seen, 7)
+        np.testing.assert_allclose(rows, ref.rows(k * STEP, seen, 7), rtol=0, atol=1e-12)
+        s += rows[0, 0] * STEP
+
+
 def test_speed_is_rate_limited_switches_mode_and_reaches_the_profile():
     p = planner(vx0=0.5, switch_time=10.0, switch_ramp=2.0)
     up, down = DRIVE_LIMIT, BRAKE_LIMIT

@@ -99,6 +99,37 @@ def test_projection_matches_brute_force_and_scalar_equals_vectorized(track):
         assert one == pytest.approx((ps[i], ey[i], epsi[i]), abs=1e-9)
 
 
+OPEN = Track.from_segments([[2.0, 0.0], [math.pi / 2, 1.0], [1.5, -0.5]], 0.3)
+
+
+@pytest.mark.parametrize("shape", ["l_shape", "oval", "open"])
+def test_scalar_geometry_equals_the_vectorized(shape):
+    """Floats take plain-float paths (what the planner calls every step); they must give the array results:
+    heading, curvature and mean curvature anywhere (laps before and after, segment ends), and the windowed
+    projection for poses on, beside and far from the centre line, with guesses off by up to 0.9 m."""
+    track = OPEN if shape == "open" else Track.load(shape)
+    rng = np.random.default_rng(7)
+    s = np.concatenate([rng.uniform(-1.5 * track.length, 2.5 * track.length, 600), track.starts,
+                        track.starts + track.length, track.starts - 1e-12, [0.0, track.length]])
+    width = rng.choice([0.0, 1e-10, 0.3, 0.8, 3.0], len(s))
+    for name, args in (("heading", (s,)), ("curvature", (s,)), ("mean_curvature", (s, width))):
+        vectorized = getattr(track, name)(*args)
+        one = [getattr(track, name)(*(float(a[i]) for a in args)) for i in range(len(s))]
+        assert all(isinstance(v, float) for v in one)
+        np.testing.assert_allclose(one, vectorized, rtol=0, atol=1e-13, err_msg=name)
+    s_true = rng.uniform(0, track.length, 400)
+    x, y, psi = track.centerline(s_true)
+    off = rng.uniform(-0.6, 0.6, 400)
+    px, py, heading = x - off * np.sin(psi), y + off * np.cos(psi), rng.uniform(-4, 4, 400)
+    guess = s_true + rng.uniform(-0.9, 0.9, 400)
+    for window in (1.0, 0.3):
+        vec = track.project(px, py, heading, s_guess=guess, window=window)
+        for i in range(len(px)):
+            one = track.project(float(px[i]), float(py[i]), float(heading[i]), s_guess=float(guess[i]),
+                                window=window)
+            assert one == pytest.approx((vec[0][i], vec[1][i], vec[2][i]), abs=1e-12)
+
+
 def test_guess_disambiguates_where_the_track_comes_close_to_itself():
     """A hairpin: two straights 0.5 m apart. A point 0.2 m left of the outbound straight is nearer the return
     straight; with the previous s as the guess it belongs to the outbound one."""
