@@ -258,6 +258,8 @@ def linearize(model: PredictionModel, zeta: np.ndarray, method: str = "blend"
         return model.matrices(zeta)
     if method != "taylor":
         raise ValueError(f"linearization must be one of {LINEARIZATIONS}, got {method!r}")
+    if hasattr(model, "linearize"):  # the TS model's fused expansion (one pass over its weights)
+        return model.linearize(zeta)
     x, u = zeta[..., :3], zeta[..., 3:]
     a_m, b_m = model.jacobian(x, u)
     c_v = model.predict(x, u) - np.einsum("...ij,...j->...i", a_m, x) - np.einsum("...ij,...j->...i", b_m, u)

@@ -97,6 +97,8 @@ class TSModel:
             raise ValueError("MF widths must be > 0 and shapes >= 1")
         self._theta = np.concatenate([self.A_vertices, self.B_vertices, self.C_vertices[:, :, None]], axis=2)
         self._inv_a, self._c_over_a = 1.0 / self.mf_a, self.mf_c / self.mf_a
+        self._one_hot = np.eye(len(SCHEDULING))[self.mf_input]  # (K, 5): MF k belongs to input mf_input[k]
+        self._selector_t = np.ascontiguousarray(self.grid.selector.T)
 
     @property
     def rules(self) -> int:
@@ -149,26 +151,41 @@ class TSModel:
         out = (theta[..., :5] @ z[:, :, None])[..., 0] + theta[..., 5]
         return out[0] if x.ndim == 1 and u.ndim == 1 else out
 
+    def _taylor(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Prediction y (N, 3) and its exact Jacobian d y / d zeta (N, 3, 5) at z (N, 5), in one pass."""
+        log_eta, big_l, dist = self._log_eta(z)
+        mu = self.grid.weights(log_eta)  # (N, 3, R)
+        rule_out = np.matmul(self._theta[None, :, :, :5], z[:, None, :, None])[..., 0] + self._theta[..., 5]
+        y = (mu * rule_out).sum(-1)
+        spread = (mu * (rule_out - y[..., None])) @ self._selector_t  # (N, 3, K)
+        d_eta = dlog_bell_dz(dist, self.mf_a, self.mf_b, log_eta, big_l)  # (N, 3, K)
+        jac = (mu[:, :, None, :] @ self._theta[..., :5])[:, :, 0, :] + (d_eta * spread) @ self._one_hot
+        return y, jac
+
     def jacobian(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exact d x_next/dx (3,3) and d x_next/du (3,2) at (x, u), including the weights' dependence on zeta.
 
         Batched: x (N,3), u (N,2) -> (N,3,3), (N,3,2).
         """
         x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
-        single = x.ndim == 1 and u.ndim == 1
-        z = self._zeta(x, u)
-        log_eta, big_l, dist = self._log_eta(z)
-        mu = self.grid.weights(log_eta)  # (N, 3, R)
-        phi = np.hstack([z, np.ones((len(z), 1))])
-        rule_out = np.einsum("jrk,nk->njr", self._theta, phi)  # (N, 3, R)
-        y = np.einsum("njr,njr->nj", mu, rule_out)
-        spread = (mu * (rule_out - y[..., None])) @ self.grid.selector.T  # (N, 3, K)
-        d_eta = dlog_bell_dz(dist, self.mf_a, self.mf_b, log_eta, big_l)  # (N, 3, K)
-        one_hot = np.eye(len(SCHEDULING))[self.mf_input]  # (K, 5)
-        jac = np.einsum("njr,jrk->njk", mu, self._theta)[..., :5] + (d_eta * spread) @ one_hot
-        if single:
+        _, jac = self._taylor(self._zeta(x, u))
+        if x.ndim == 1 and u.ndim == 1:
             jac = jac[0]
         return jac[..., :3], jac[..., 3:]
+
+    def linearize(self, zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """First-order expansion of `predict` at zeta: x+ ~ A x + B u + C, exact at zeta (the MPC's `taylor`).
+
+        zeta (5,) -> A (3,3), B (3,2), C (3,); (N,5) -> (N,3,3), (N,3,2), (N,3). Unlike `matrices`, B here is the
+        model's own input sensitivity, including the weights' dependence on delta and a.
+        """
+        zeta = np.asarray(zeta, dtype=float)
+        z = np.atleast_2d(zeta)
+        y, jac = self._taylor(z)
+        c = y - (jac @ z[:, :, None])[..., 0]
+        if zeta.ndim == 1:
+            jac, c = jac[0], c[0]
+        return jac[..., :3], jac[..., 3:], c
 
     # ---- construction and files ---------------------------------------------------------------------------
     @classmethod

@@ -135,3 +135,18 @@ def test_bad_model_files_are_input_errors(tmp_path, synthetic_model):
 
 def test_default_model_path_is_the_shipped_file():
     assert default_model_path().parts[-2:] == ("models", "barc_ts.json")
+
+
+def test_linearize_is_the_first_order_expansion_of_predict(synthetic_model, make_points):
+    z = make_points(np.random.default_rng(5), 6)
+    a_m, b_m, c_v = synthetic_model.linearize(z)
+    x, u = z[:, :3], z[:, 3:]
+    # exact at the expansion point, with the Jacobian as its slopes
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", a_m, x) + np.einsum("nij,nj->ni", b_m, u) + c_v,
+                               synthetic_model.predict(x, u), atol=1e-12)
+    ja, jb = synthetic_model.jacobian(x, u)
+    np.testing.assert_array_equal(a_m, ja)
+    np.testing.assert_array_equal(b_m, jb)
+    single = synthetic_model.linearize(z[2])
+    for got, batch in zip(single, (a_m, b_m, c_v)):
+        np.testing.assert_allclose(got, batch[2], atol=1e-14)
