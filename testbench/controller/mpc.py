@@ -573,16 +573,20 @@ def ts_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     """The paper's TS-MPC on the scenario's learned TS model (`context.model()`) and its stored terminal."""
     from testbench.errors import InputError
 
-    s = settings_from(MPCSettings, settings, "controller.settings")
+    s = settings_from(MPCSettings, settings, "controller")
     if s.model_params:
         raise InputError("model_params applies to ltv-mpc only (ts-mpc uses the learned model)",
-                         key="controller.settings.model_params")
+                         key="controller.model_params")
     model = context.model()
     try:
         return MPC(model, s)
     except ValueError as exc:  # malformed "terminal" entry of the model file
         raise InputError(f"TS model: {exc}", file=str(context.model_path) if context.model_path else None,
                          key="terminal") from None
+
+
+LTV_INTERNAL_STEP = 1.0 / 120.0
+"""Integrator sub-step of the LTV-MPC's physics model [s] (the plant FMU uses 1 ms)."""
 
 
 @register("controller", "ltv-mpc")
@@ -592,11 +596,13 @@ def ltv_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     from testbench.model.physics import PhysicsModel
     from testbench.plant.barc import BarcParameters
 
-    s = settings_from(MPCSettings, settings, "controller.settings")
+    s = settings_from(MPCSettings, settings, "controller")
     # the physics model's matrices() is its Taylor linearization already: both settings mean the same here
     s.linearization = "blend"
     try:
-        params = BarcParameters().with_values(s.model_params)
+        # RK4 with 4 sub-steps per 1/30 s step (LTV_INTERNAL_STEP) unless model_params says otherwise: it
+        # tracks as the plant's 1 ms integration does and linearizes 8x faster
+        params = BarcParameters().with_values({"max_internal_step": LTV_INTERNAL_STEP, **s.model_params})
     except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(str(exc), key="controller.settings.model_params") from None
+        raise InputError(str(exc), key="controller.model_params") from None
     return MPC(PhysicsModel(params, step=context.step), s)
