@@ -40,7 +40,10 @@ def read_trace(path: Path) -> dict[str, np.ndarray]:
         header = next(csv.reader(f), [])
     if not header:
         return {}
-    data = np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float, ndmin=2)
+    try:  # the bench's own files: fast path
+        data = np.loadtxt(path, delimiter=",", skiprows=1, dtype=float, ndmin=2)
+    except ValueError:  # empty or non-numeric cells (a file from elsewhere): NaN there
+        data = np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float, ndmin=2)
     if data.size == 0:
         data = np.empty((0, len(header)))
     return {name.strip(): data[:, i] for i, name in enumerate(header) if i < data.shape[1]}
