@@ -38,11 +38,11 @@ Scheduling (the stage models A_i, B_i, C_i = model.matrices(zeta_i), i = 0..N-1,
   physics model is singular at vx = 0).
 `reschedule = 1` re-solves once with zeta_i = [x_i, u_i] from the first solution's own plan.
 
-Linearization: `blend` (default, the paper) takes the TS model's blended matrices at zeta; `taylor` expands
-model.predict at zeta. Both reproduce the prediction at zeta itself, but an ANFIS model with MFs on delta
-carries much of the steering effect in its weights, so its blended B(zeta) can be ~10x below d x+/d delta
-(e.g. 0.3 vs 3.7 rad/s per rad at 1 m/s); the MPC then over-steers. With the learned model the step
-references of the tests settle to ~1e-3 with `taylor` and to 0.2-0.5 with `blend`.
+Linearization: `taylor` (default) expands model.predict at zeta (`TSModel.linearize`); `blend` takes the TS
+model's blended matrices at zeta, the paper's literal quasi-LPV instantiation. Both reproduce the prediction at
+zeta itself, but an ANFIS model with MFs on delta carries part of the steering effect in its weights, so its
+blended B(zeta) is below d x+/d delta and the MPC then over-steers: on paper_racing `blend` leaves the track
+(rmse_omega 1.8 rad/s) where `taylor` passes every criterion. For the physics model the two are the same.
 
 An estimate without vy (NaN, as from the `measured` estimator: the car does not measure it) gets the previous
 plan's prediction of vy for this step (0 without a plan); a non-finite vx or omega is a failure.
