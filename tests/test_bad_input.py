@@ -98,13 +98,15 @@ def test_the_valid_scenario_is_valid(tmp_path, barc_fmu):
     validate(path)
 
 
-def test_cli_answers_with_one_line_and_exit_2(tmp_path, barc_fmu):
-    for which in ("unknown controller", "missing FMU file", "mapping to a missing variable", "step does not divide"):
-        scenario = yaml.safe_load(yaml.safe_dump(VALID))
-        MUTATIONS[which](scenario, lambda strategy: strategy.example())
-        path = tmp_path / "c.yaml"
-        path.write_text(yaml.safe_dump(scenario))
-        done = subprocess.run([sys.executable, "-m", "testbench", "validate", str(path)], capture_output=True,
-                              text=True, timeout=120)
-        assert done.returncode == 2 and "Traceback" not in done.stderr, (which, done.stderr)
-        assert len(done.stderr.strip().splitlines()) == 1 and str(path) in done.stderr
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data(), which=st.sampled_from(["unknown controller", "missing FMU file", "step does not divide",
+                                              "mapping to a missing variable", "bad controller setting type"]))
+def test_cli_answers_with_one_line_and_exit_2(tmp_path, barc_fmu, data, which):
+    scenario = yaml.safe_load(yaml.safe_dump(VALID))
+    MUTATIONS[which](scenario, data.draw)
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    done = subprocess.run([sys.executable, "-m", "testbench", "validate", str(path)], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, (which, done.stderr)
+    assert len(done.stderr.strip().splitlines()) == 1 and str(path) in done.stderr
