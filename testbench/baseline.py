@@ -38,7 +38,8 @@ class BaselineSettings:
         spec = spec or {}
         signals = dict(DEFAULT_TOLERANCES)
         for name, tol in spec.get("signals", {}).items():
-            signals[name] = (float(tol.get("abs", 0.0)), float(tol.get("rel", 0.0)))
+            default_abs, default_rel = DEFAULT_TOLERANCES.get(name, (0.0, 0.0))
+            signals[name] = (float(tol.get("abs", default_abs)), float(tol.get("rel", default_rel)))
         return cls(signals, float(spec.get("time_tolerance", DEFAULT_TIME_TOLERANCE)))
 
 
@@ -56,8 +57,10 @@ def compare(new: Trace, accepted: Trace, settings: BaselineSettings, step: float
         lower = minimum_filter1d(np.nan_to_num(base, nan=np.inf), 2 * k + 1, mode="nearest")
         upper = maximum_filter1d(np.nan_to_num(base, nan=-np.inf), 2 * k + 1, mode="nearest")
         tol = tol_abs + tol_rel * np.abs(np.nan_to_num(base))
-        outside = np.maximum(lower - got, got - upper)
-        ratio = np.where(both_nan, 0.0, np.where(np.isnan(got) ^ np.isnan(base), np.inf, np.maximum(outside, 0) / tol))
+        outside = np.maximum(np.maximum(lower - got, got - upper), 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a zero tolerance: inside is 0, outside is inf
+            scaled = np.where(outside > 0, outside / tol, 0.0)
+        ratio = np.where(both_nan, 0.0, np.where(np.isnan(got) ^ np.isnan(base), np.inf, scaled))
         worst_at = int(np.argmax(ratio)) if ratio.size else 0
         worst = float(ratio[worst_at]) if ratio.size else 0.0
         checks.append({"metric": f"baseline_{name}", "op": "<=", "limit": 1.0, "value": worst,

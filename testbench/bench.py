@@ -42,7 +42,7 @@ def fmu_step_us(steps: int = 20000) -> dict[str, float]:
             if k % 600 == 0:
                 plant.reset()
             t0 = perf()
-            plant.do_step(k * 1 / 30, 1 / 30, u)
+            plant.do_step((k % 600) / 30, 1 / 30, u)
             plant.outputs()
             samples[k] = perf() - t0
     return _stats(samples, 1e6)
@@ -66,8 +66,8 @@ def suite_s() -> dict[str, float]:
     for jobs in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "testbench", "run", "scenarios", "--out", tmp, "--overwrite",
-                            "--jobs", str(jobs)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            subprocess.run([sys.executable, "-m", "testbench", "run", "scenarios", "--out", tmp, "--jobs", str(jobs)],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
             times[f"jobs{jobs}"] = time.perf_counter() - start
     return {**times, "speedup": times["jobs1"] / times["jobs2"]}
 

@@ -160,6 +160,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # FMUBuildError: the plant FMU could not be built (no compiler, bad source)
+        from testbench.plant.fmu import FMUBuildError
+
+        if not isinstance(exc, FMUBuildError):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

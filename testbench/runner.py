@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import hashlib
+import itertools
 import json
 import os
 import shutil
@@ -55,7 +57,8 @@ def _block(sc: Scenario, kind: str, spec: Mapping[str, Any], context: BlockConte
     try:
         return resolve(kind, str(spec["type"]), where=f"{kind}.type")(spec, context)
     except InputError as exc:
-        raise sc.error(exc.message, exc.key or kind) from None
+        message = exc.message if exc.file in (None, sc.source) else f"{exc.file}: {exc.message}"
+        raise sc.error(message, exc.key or kind) from None
 
 
 def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
@@ -105,7 +108,15 @@ def meta(sc: Scenario) -> dict[str, Any]:
 
 
 def _file_digest(path: Path | None) -> str | None:
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path is not None and path.is_file() else None
+    if path is None or not path.is_file():
+        return None
+    stat = path.stat()
+    return _digest_of(path.resolve(), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _digest_of(path: Path, mtime_ns: int, size: int) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def input_hash(sc: Scenario) -> str:
@@ -186,6 +197,12 @@ def collect(paths: Sequence[str | Path]) -> list[Path]:
     return files
 
 
+def _spec(sc: Scenario) -> str:
+    """What building a scenario's loop depends on (to validate each distinct sweep variant once)."""
+    return json.dumps([sc.reference, sc.estimator, sc.controller, str(sc.fmu), sc.parameters, sc.initial,
+                       sc.mapping, str(sc.model)], sort_keys=True, default=str)
+
+
 def load_suite(paths: Sequence[str | Path]) -> list[Scenario]:
     """Load and validate every scenario (sweeps expanded) before running any: bad input stops with exit 2."""
     scenarios = []
@@ -194,7 +211,13 @@ def load_suite(paths: Sequence[str | Path]) -> list[Scenario]:
         sc = validate(file)
         if sc.abstract and file.resolve() not in explicit:
             continue
-        scenarios.extend(expand(sc))
+        runs = expand(sc)
+        built = {_spec(sc)}
+        for run in runs:  # a sweep may set block settings or plant values: build each distinct variant once
+            if _spec(run) not in built:
+                built.add(_spec(run))
+                _close(build_loop(run)[0])
+        scenarios.extend(runs)
     seen: dict[str, str] = {}
     for sc in scenarios:
         if sc.name in seen:
@@ -209,12 +232,14 @@ def prepare_out_dir(out: str | Path | None, overwrite: bool, reports: Path = Pat
     """The output folder: a new `reports/<timestamp>/` (and `reports/latest`), or `out` if it holds no results."""
     if out is None:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-        folder = reports / stamp
-        n = 1
-        while folder.exists():
-            n += 1
-            folder = reports / f"{stamp}-{n}"
-        folder.mkdir(parents=True)
+        reports.mkdir(parents=True, exist_ok=True)
+        for n in itertools.count(1):
+            folder = reports / (stamp if n == 1 else f"{stamp}-{n}")
+            try:
+                folder.mkdir()  # atomic: two runs started in the same second get different folders
+                break
+            except FileExistsError:
+                continue
         link = reports / "latest"
         tmp = reports / f".latest.{os.getpid()}"
         if tmp.is_symlink() or tmp.exists():
@@ -273,7 +298,8 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
               baseline: Path | None = None, update_baseline: bool = False, log=sys.stderr) -> list[RunResult]:
     """Run scenarios, writing each result as it finishes, then the suite files and the report.
 
-    With `resume`, a scenario whose result in `out_dir` was made from the same inputs (`input_hash`) is kept.
+    With `resume`, a scenario whose result in `out_dir` was made from the same inputs (`input_hash`) is kept,
+    unless it ended as `error` (a crash or a time-out is run again).
     With `baseline`, each trace is compared with the accepted one there (regressions fail the scenario);
     `update_baseline` then makes the new results (except errors) the accepted ones.
     """
@@ -285,7 +311,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
     todo = []
     for i, sc in enumerate(scenarios):
         old = load_result(out_dir / sc.name) if resume else None
-        if old is not None and old.meta.get("input_hash") == input_hash(sc):
+        if old is not None and old.status != "error" and old.meta.get("input_hash") == input_hash(sc):
             results[i] = old
             print(f"[{sc.name}] kept ({old.status}, same inputs)", file=log)
         else:

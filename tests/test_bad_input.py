@@ -75,7 +75,7 @@ def test_every_malformed_scenario_is_an_input_error(tmp_path, barc_fmu, data, wh
     try:
         validate(path)
     except InputError as exc:
-        assert exc.file is not None and str(path) in str(exc) or "s.yaml" in str(exc)
+        assert exc.file == str(path) and str(path) in str(exc)
         assert exc.line is not None or exc.key is not None, f"{which}: {exc} has no key or line"
         return
     raise AssertionError(f"{which}: accepted {scenario!r}")

@@ -54,3 +54,14 @@ def test_suite_baseline_pass_then_regression(barc_fmu, tmp_path):
                         baseline=base_dir)
     assert missing[0].status == "failed"
     assert json.loads((tmp_path / "o4" / "new" / "metrics.json").read_text())["checks"][0]["metric"] == "baseline"
+
+
+def test_scenario_tolerances_override_per_key_and_zero_tolerance_is_exact():
+    settings = BaselineSettings.from_scenario({"signals": {"vx": {"abs": 1e-4}, "X": {"rel": 0.0, "abs": 0.0}}})
+    assert settings.signals["vx"] == (1e-4, 1e-2)  # rel keeps its default
+    t = np.arange(10) / 30
+    zero = Trace({"time": t, "X": np.zeros(10)})
+    assert compare(zero, zero, settings, 1 / 30)[0] == {"metric": "baseline_X", "op": "<=", "limit": 1.0,
+                                                        "value": 0.0, "passed": True, "at_time": None}
+    moved = Trace({"time": t, "X": np.full(10, 1e-9)})
+    assert not compare(moved, zero, settings, 1 / 30)[0]["passed"]

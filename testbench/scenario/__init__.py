@@ -27,6 +27,11 @@ def schema() -> dict[str, Any]:
     return json.loads(SCHEMA_PATH.read_text())
 
 
+@lru_cache(maxsize=1)
+def _validator() -> jsonschema.Draft202012Validator:
+    return jsonschema.Draft202012Validator(schema())
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario. Block specs keep their settings as mappings; the runner builds the blocks."""
@@ -114,7 +119,8 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     for key, value in over.items():
         if value is None:  # `key: null` removes an inherited key (e.g. a criterion that does not apply)
             out.pop(key, None)
-        elif isinstance(value, dict) and isinstance(out.get(key), dict) and "type" not in value:
+        elif isinstance(value, dict) and isinstance(out.get(key), dict) and value.get("type", out[key].get("type")) \
+                == out[key].get("type"):
             out[key] = _merge(out[key], value)
         else:
             out[key] = value  # a block with a new `type` replaces the inherited block whole
@@ -122,8 +128,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 
 def _build(data: dict[str, Any], origins: Origins, source: str, default_name: str) -> Scenario:
-    validator = jsonschema.Draft202012Validator(schema())
-    errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    errors = sorted(_validator().iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     probe = Scenario(name=default_name, duration=1.0, step=STEP, seed=0, source=source, origins=origins)
     if errors:
         err = errors[0]
@@ -201,7 +206,8 @@ def _noise(spec: str | Mapping[str, Any]) -> dict[str, float]:
 def expand(sc: Scenario) -> list[Scenario]:
     """The runs of a scenario: itself, or one per sweep point (grid x points x seeds), each with its own seed.
 
-    Run i of a sweep is named `<name>--<i:03d>`; its seed is derived from the scenario seed, the values the point
+    Run i of a sweep is named `<name>--<p:03d>` for point p (`<name>--<p:03d>-<r:03d>` for repetition r when
+    `seeds` > 1, so adding seeds never renames a run); its seed is derived from the scenario seed, the values the point
     sets and the repetition number (so adding seeds or points never changes the draws of an existing point), and
     `sweep_point` records what it set.
     """
@@ -214,7 +220,7 @@ def expand(sc: Scenario) -> list[Scenario]:
     reps = int(sweep.get("seeds", 1))
     base = {k: v for k, v in sc.data.items() if k != "sweep"}
     runs = []
-    for i, (point, rep) in enumerate(itertools.product(points, range(reps))):
+    for i, ((p, point), rep) in enumerate(itertools.product(enumerate(points), range(reps))):
         data = copy.deepcopy(base)
         origins = dict(sc.origins)
         for key, value in point.items():
@@ -224,7 +230,8 @@ def expand(sc: Scenario) -> list[Scenario]:
             origins[path] = locate(sc.origins, where)  # type: ignore[assignment]
         key_of_point = zlib.crc32(json.dumps(point, sort_keys=True).encode())
         data["seed"] = int(np.random.SeedSequence([sc.seed, key_of_point, rep]).generate_state(1)[0])
-        run = _build({**data, "name": f"{sc.name}--{i:03d}"}, origins, sc.source, sc.name)
+        name = f"{sc.name}--{p:03d}" + (f"-{rep:03d}" if reps > 1 else "")
+        run = _build({**data, "name": name}, origins, sc.source, sc.name)
         object.__setattr__(run, "sweep_point", {"base": sc.name, "index": i, "point": point, "repetition": rep})
         runs.append(run)
     return runs

@@ -131,3 +131,11 @@ def test_null_removes_an_inherited_key(tmp_path):
     write(tmp_path, "base.yaml", "duration: 1\ncriteria:\n  rmse_vx: {max: 1}\n  mhe_failures: {max: 0}\n")
     sc = load_scenario(write(tmp_path, "c.yaml", "extends: base.yaml\ncriteria:\n  mhe_failures: null\n"))
     assert sc.criteria == {"rmse_vx": {"max": 1}}
+
+
+def test_same_type_block_override_merges_settings(tmp_path):
+    write(tmp_path, "base.yaml", "duration: 1\ncontroller: {type: pi, kp_speed: 3.0, ki_yaw: 0.2}\n")
+    same = load_scenario(write(tmp_path, "a.yaml", "extends: base.yaml\ncontroller: {type: pi, kp_yaw: 0.1}\n"))
+    assert same.controller == {"type": "pi", "kp_speed": 3.0, "ki_yaw": 0.2, "kp_yaw": 0.1}
+    other = load_scenario(write(tmp_path, "b.yaml", "extends: base.yaml\ncontroller: {type: open-loop}\n"))
+    assert other.controller == {"type": "open-loop"}
