@@ -84,7 +84,14 @@ class BlockContext:
     model_path: Path | None = None
     seed: int = 0
     duration: float = 0.0
+    folder_of: Callable[[str], Path] | None = field(default=None, repr=False)
+    """The folder of the scenario file that wrote a key ('reference.vx.file'): with `extends:`, a path a block
+    reads is relative to the file that wrote it."""
     _model: Any = field(default=None, repr=False)
+
+    def folder(self, key: str) -> Path:
+        """The folder relative to which the path at `key` is read."""
+        return self.folder_of(key) if self.folder_of is not None else self.base_dir
 
     def rng(self, purpose: str) -> np.random.Generator:
         """A generator for one purpose ('noise', 'reference', ...), derived reproducibly from the run's seed."""

@@ -66,7 +66,7 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
     from testbench.plant.fmu import FMUPlant, default_fmu_path, plant_fmu
 
     context = BlockContext(step=sc.step, base_dir=Path(sc.source).parent if sc.source != "<mapping>" else Path.cwd(),
-                           model_path=sc.model, seed=sc.seed, duration=sc.duration)
+                           model_path=sc.model, seed=sc.seed, duration=sc.duration, folder_of=sc.folder_of)
     reference = _block(sc, "reference", sc.reference, context)
     estimator = _block(sc, "estimator", sc.estimator, context)
     controller = _block(sc, "controller", sc.controller, context)

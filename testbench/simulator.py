@@ -90,7 +90,7 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             if not math.isfinite(sum(checked_values(truth))):  # a sum of finite values is finite (or overflows)
                 bad = ", ".join(f"{SIGNALS[i]}={truth[i]}" for i in checked if not math.isfinite(truth[i]))
                 if bad:
-                    raise SimulationError(f"plant returned non-finite outputs ({bad}) at t={t:.3f} s")
+                    raise SimulationError(f"plant returned non-finite outputs ({bad})")
             noise_vx, noise_omega = draws[k]
             y0, y1 = truth[0] + noise_vx, truth[2] + noise_omega
             t0 = perf()
@@ -109,7 +109,7 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             if progress is not None:
                 progress(k)
             if deadline is not None and perf() > deadline:
-                raise SimulationError(f"run exceeded its time limit of {time_limit:g} s at t={t + step:.3f} s")
+                raise SimulationError(f"run exceeded its time limit of {time_limit:g} s")
     except Exception as exc:
         reason = str(exc) if isinstance(exc, SimulationError) else f"{type(exc).__name__}: {exc}"
         # row k is kept when it was recorded before the failure

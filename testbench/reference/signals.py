@@ -75,7 +75,7 @@ def _table(spec: Mapping[str, Any], context: BlockContext, where: str) -> Signal
     if "points" in spec:
         pts = np.asarray(spec["points"], dtype=float)
     elif "file" in spec:
-        path = (context.base_dir / str(spec["file"])).resolve()
+        path = (context.folder(f"{where}.file") / str(spec["file"])).resolve()
         try:
             with path.open(newline="") as fh:
                 rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
@@ -88,7 +88,8 @@ def _table(spec: Mapping[str, Any], context: BlockContext, where: str) -> Signal
             col = header.index(column) if isinstance(column, str) else int(column)
             pts = np.array([[float(r[0]), float(r[col])] for r in rows[start:]])
         except (ValueError, IndexError) as exc:
-            raise InputError(f"bad table (need a time column and a value column): {exc}", file=str(path)) from None
+            raise InputError(f"bad table (need a time column and a value column): {exc}", file=str(path),
+                             key=f"{where}.file") from None
     else:
         raise InputError("a table needs 'points' or 'file'", key=where)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 1 or np.any(np.diff(pts[:, 0]) < 0):

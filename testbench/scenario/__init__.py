@@ -69,16 +69,25 @@ class Scenario:
 
     def error(self, message: str, path: KeyPath | str = ()) -> InputError:
         """An input error located at `path` ('controller.horizon' or a tuple) in the file that set it."""
-        if isinstance(path, str):
-            path = tuple(int(p) if p.isdigit() else p for p in path.replace("[", ".").replace("]", "").split(".") if p)
+        path = _key_path(path)
         file, line = locate(self.origins, path)
         return InputError(message, file=file or self.source, key=format_path(path) or None, line=line)
 
+    def folder_of(self, path: KeyPath | str) -> Path:
+        """The folder of the file that wrote the key at `path` (the working folder for a mapping)."""
+        file, _ = locate(self.origins, _key_path(path))
+        return Path(file).parent if file and not file.startswith("<") else Path.cwd()
+
     def resolve_path(self, path: KeyPath, value: str) -> Path:
         """A path written in the scenario, relative to the file that wrote it."""
-        file, _ = locate(self.origins, path)
-        base = Path(file).parent if file and not file.startswith("<") else Path.cwd()
-        return (base / value).resolve()
+        return (self.folder_of(path) / value).resolve()
+
+
+def _key_path(path: KeyPath | str) -> KeyPath:
+    """'reference.vx.of[1].file' -> ('reference', 'vx', 'of', 1, 'file')."""
+    if not isinstance(path, str):
+        return path
+    return tuple(int(p) if p.isdigit() else p for p in path.replace("[", ".").replace("]", "").split(".") if p)
 
 
 def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:

@@ -89,3 +89,16 @@ def test_signals_reference_preview_and_checker():
     assert rows[:, 0] == pytest.approx(1 + np.arange(4) / 30) and np.all(rows[:, 1] == 0.3)
     with pytest.raises(InputError, match="channels"):
         resolve("reference", "signals")({"type": "signals", "vx": 1.0, "a": 1.0}, ctx)
+
+
+def test_inherited_table_file_is_read_relative_to_the_file_that_names_it(tmp_path, barc_fmu):
+    from testbench.runner import run_scenario
+
+    (tmp_path / "base").mkdir()
+    (tmp_path / "base" / "steer.csv").write_text("time,delta\n0,0\n1,0.05\n")
+    (tmp_path / "base" / "common.yaml").write_text(
+        "abstract: true\nduration: 1.0\nreference:\n  type: signals\n  delta: {type: table, file: steer.csv}\n"
+        "  a: 0.981\n")
+    (tmp_path / "child.yaml").write_text("extends: base/common.yaml\nname: child\n")
+    result = run_scenario(tmp_path / "child.yaml")
+    assert result.status == "passed" and result.trace["delta"][-1] == pytest.approx(29 / 30 * 0.05)
