@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
-from scipy.signal import chirp as _chirp, lfilter
 
 from testbench.blocks import BlockContext, register
 from testbench.errors import InputError
@@ -53,6 +52,8 @@ def _random(spec: Mapping[str, Any], rng: np.random.Generator, horizon: float, w
         raise InputError("'max' must be greater than 'min'", key=f"{where}.max")
     bandwidth = _num(spec, "bandwidth", 0.5, where)  # Hz
     rate = _num(spec, "rate", np.inf, where)  # per second
+    from scipy.signal import lfilter  # imported on use: scipy.signal costs ~0.7 s to import
+
     dt = 0.01
     n = int(np.ceil(horizon / dt)) + 2
     alpha = 1.0 - np.exp(-2 * np.pi * bandwidth * dt)
@@ -143,6 +144,8 @@ def make_signal(spec: Any, context: BlockContext, rng: np.random.Generator, hori
         amp, f, off, ph, t0 = g("amplitude"), g("frequency"), g("offset", 0.0), g("phase", 0.0), g("start", 0.0)
         return lambda t: off + np.where(t >= t0, amp * np.sin(2 * np.pi * f * (t - t0) + ph), 0.0)
     if kind == "chirp":
+        from scipy.signal import chirp as _chirp  # imported on use (slow to import)
+
         amp, f0, f1, off = g("amplitude"), g("f0"), g("f1"), g("offset", 0.0)
         t0 = g("start", 0.0)
         t1 = g("end", t0 + horizon)
