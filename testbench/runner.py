@@ -13,7 +13,7 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -42,10 +42,6 @@ class RunResult:
     meta: dict[str, Any] = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict, repr=False)
     """Extra result files by name (e.g. `track.csv`, the track geometry for the report)."""
-
-    @property
-    def passed(self) -> bool:
-        return self.status == "passed"
 
     def to_json(self) -> dict[str, Any]:
         """The content of metrics.json."""
@@ -130,14 +126,14 @@ def input_hash(sc: Scenario) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def execute(sc: Scenario, progress: Callable[[int], None] | None = None) -> RunResult:
+def execute(sc: Scenario) -> RunResult:
     """Run a loaded scenario. Never raises for a failure during the run: the result says `error`."""
     loop, _ = build_loop(sc)
     start = time.perf_counter()
     error = None
     try:
         trace = simulate(loop, sc.steps, sc.step, np.random.default_rng([sc.seed, 0]), seed=sc.seed,
-                         time_limit=sc.time_limit, progress=progress)
+                         time_limit=sc.time_limit)
     except RunAborted as exc:
         trace, error = exc.trace, str(exc)
     finally:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import operator
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -58,8 +58,7 @@ class RunAborted(SimulationError):
 
 
 def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, seed: int = 0,
-             u0: np.ndarray | None = None, time_limit: float | None = None,
-             progress: Callable[[int], None] | None = None) -> Trace:
+             u0: np.ndarray | None = None, time_limit: float | None = None) -> Trace:
     """Run `steps` communication steps of size `step`; raises RunAborted (with the partial trace) on failure.
 
     The loop itself stays cheap next to the blocks (a few microseconds per step): rows are collected as tuples
@@ -106,8 +105,6 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             infos.append((dict(est.info), dict(ctrl.info), dict(ref_src.info)))
             plant.do_step(t, step, u)
             u_prev = u
-            if progress is not None:
-                progress(k)
             if deadline is not None and perf() > deadline:
                 raise SimulationError(f"run exceeded its time limit of {time_limit:g} s")
     except Exception as exc:

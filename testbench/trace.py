@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -25,10 +25,6 @@ class Trace:
         lengths = {len(v) for v in self._cols.values()}
         if len(lengths) > 1:
             raise ValueError(f"trace columns differ in length: {sorted(lengths)}")
-
-    @classmethod
-    def empty(cls, names: Iterable[str], rows: int) -> "Trace":
-        return cls({k: np.full(rows, np.nan) for k in names})
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self._cols[name]

@@ -597,8 +597,6 @@ def ltv_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     from testbench.plant.barc import BarcParameters
 
     s = settings_from(MPCSettings, settings, "controller")
-    # the physics model's matrices() is its Taylor linearization already: both settings mean the same here
-    s.linearization = "blend"
     try:
         # RK4 with 4 sub-steps per 1/30 s step (LTV_INTERNAL_STEP) unless model_params says otherwise: it
         # tracks as the plant's 1 ms integration does and linearizes 8x faster

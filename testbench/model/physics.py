@@ -40,6 +40,10 @@ class PhysicsModel:
         c_vec = out[:, 10, :] - np.einsum("nij,nj->ni", a_mat, z[:, :3]) - np.einsum("nij,nj->ni", b_mat, z[:, 3:])
         return (a_mat[0], b_mat[0], c_vec[0]) if single else (a_mat, b_mat, c_vec)
 
+    def linearize(self, zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The Taylor expansion of `predict` at zeta: for this model that is `matrices` itself."""
+        return self.matrices(zeta)
+
     def jacobian(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a_mat, b_mat, _ = self.matrices(np.concatenate([np.asarray(x, float), np.asarray(u, float)], axis=-1))
         return a_mat, b_mat

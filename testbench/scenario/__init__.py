@@ -93,10 +93,10 @@ def _key_path(path: KeyPath | str) -> KeyPath:
 def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
     """Read and validate a scenario file (or a mapping of the same shape)."""
     if isinstance(source, Mapping):
-        data, origins, name = dict(source), {}, "<mapping>"
+        data = dict(source)
         if "extends" in data:
             raise InputError("`extends` needs a scenario file, not a mapping", key="extends")
-        return _build(data, origins, "<mapping>", str(data.get("name", "scenario")))
+        return _build(data, {}, "<mapping>", str(data.get("name", "scenario")))
     path = Path(source)
     data, origins = _load_merged(path, ())
     return _build(data, origins, str(path), path.stem)
