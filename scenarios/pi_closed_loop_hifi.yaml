@@ -1,4 +1,3 @@
-extends: ../fmus/barc_hifi/mapping.yaml
 name: pi_closed_loop_hifi
 description: >
   The PI closed-loop case of pi_closed_loop.yaml against the higher-fidelity plant BARC_HiFi (steering servo and
@@ -9,6 +8,7 @@ duration: 20.0
 seed: 4
 evaluate_from: 1.0
 plant:
+  fmu: BARC_HiFi   # the bench's second plant; its mapping to the bench's names comes with it
   initial: {vx: 1.0}
 noise: paper
 reference:

@@ -1,13 +1,14 @@
 """testbench: co-simulation test bench for vehicle controllers and estimators.
 
 Data flow: scenario (YAML) -> plant FMU + blocks -> co-simulation master -> trace -> metrics -> report.
-The stable Python API (CONTRACTS.md): `TSModel` and `run_scenario`, imported on first use.
+The stable Python API (docs/api.md): `TSModel` and `run_scenario`, imported on first use.
 """
 from __future__ import annotations
 
 from typing import Any
 
-__version__ = "0.1.0"
+from testbench.version import VERSION as __version__
+
 __all__ = ["TSModel", "run_scenario", "__version__"]
 
 
@@ -17,7 +18,7 @@ def __getattr__(name: str) -> Any:
 
         return TSModel
     if name == "run_scenario":
-        from testbench.runner import run_scenario
+        from testbench.run import run_scenario
 
         return run_scenario
     raise AttributeError(f"module 'testbench' has no attribute {name!r}")

@@ -2,7 +2,7 @@
 
 The tube of a signal is the accepted trace's min/max over +-`time_tolerance` (so a small timing shift of an
 edge is not a regression), widened by `abs + rel * |accepted|`. A check's value is the largest deviation outside
-the tube in units of the tolerance (0 = inside); it passes at <= 1 (CONTRACTS.md check format).
+the tube in units of the tolerance (0 = inside); it passes at <= 1.
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from testbench.atomic import write_text
+from testbench.results import Check, RunResult
 from testbench.trace import Trace
 
 DEFAULT_TOLERANCES: dict[str, tuple[float, float]] = {
@@ -43,11 +44,11 @@ class BaselineSettings:
         return cls(signals, float(spec.get("time_tolerance", DEFAULT_TIME_TOLERANCE)))
 
 
-def compare(new: Trace, accepted: Trace, settings: BaselineSettings, step: float) -> list[dict[str, Any]]:
+def compare(new: Trace, accepted: Trace, settings: BaselineSettings, step: float) -> list[Check]:
     """One check per signal present in both traces."""
     checks = []
     if len(new) != len(accepted):
-        return [{"metric": "baseline_length", "op": "==", "limit": len(accepted), "value": len(new), "passed": False}]
+        return [Check("baseline_length", "==", len(accepted), len(new), False)]
     k = int(round(settings.time_tolerance / step))
     for name, (tol_abs, tol_rel) in settings.signals.items():
         if name not in new or name not in accepted:
@@ -63,23 +64,22 @@ def compare(new: Trace, accepted: Trace, settings: BaselineSettings, step: float
         ratio = np.where(both_nan, 0.0, np.where(np.isnan(got) ^ np.isnan(base), np.inf, scaled))
         worst_at = int(np.argmax(ratio)) if ratio.size else 0
         worst = float(ratio[worst_at]) if ratio.size else 0.0
-        checks.append({"metric": f"baseline_{name}", "op": "<=", "limit": 1.0, "value": worst,
-                       "passed": worst <= 1.0, "at_time": float(new.time[worst_at]) if worst > 1.0 else None})
+        checks.append(Check(f"baseline_{name}", "<=", 1.0, worst, worst <= 1.0,
+                            float(new.time[worst_at]) if worst > 1.0 else None))
     return checks
 
 
-def check_against(result: Any, baseline_dir: Path, settings: BaselineSettings, step: float, out_dir: Path) -> None:
+def check_against(result: RunResult, baseline_dir: Path, settings: BaselineSettings, step: float,
+                  out_dir: Path) -> None:
     """Add baseline checks to a result (missing baseline = failed check) and copy the accepted trace beside it."""
     accepted_path = baseline_dir / result.scenario / "trace.csv"
     if not accepted_path.is_file():
-        result.checks.append({"metric": "baseline", "op": "exists", "limit": str(accepted_path.name),
-                              "value": None, "passed": False})
+        result.checks.append(Check("baseline", "exists", str(accepted_path.name), None, False))
     elif result.trace is not None:
         accepted = Trace.from_csv(accepted_path)
         result.checks.extend(compare(result.trace, accepted, settings, step))
         write_text(out_dir / result.scenario / BASELINE_COPY, accepted_path.read_text())
-    if result.status == "passed" and not all(c["passed"] for c in result.checks):
-        result.status = "failed"
+    result.decide()
 
 
 def accept(out_dir: Path, names: list[str], baseline_dir: Path) -> None:

@@ -1,4 +1,4 @@
-"""`testbench bench`: the performance figures of CONTRACTS.md, measured on this machine.
+"""`testbench bench`: the performance figures (docs/results.md), measured on this machine.
 
 A benchmark, not a test: machines are shared and noisy, so every figure is a median (and p99) over many samples.
 A figure that cannot be measured (e.g. its scenario does not exist yet) is reported as null with the reason.
@@ -14,15 +14,12 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-PAPER_RACING = Path("scenarios/paper_racing.yaml")
-
+from testbench.resources import examples
 
 def _closed_loop() -> Any:
-    from testbench.runner import run_scenario
+    from testbench.run import run_scenario
 
-    if not PAPER_RACING.exists():
-        raise FileNotFoundError(f"{PAPER_RACING} does not exist")
-    return run_scenario(PAPER_RACING)
+    return run_scenario(examples() / "paper_racing.yaml")
 
 
 def _stats(values_s: np.ndarray, scale: float) -> dict[str, float]:
@@ -32,7 +29,8 @@ def _stats(values_s: np.ndarray, scale: float) -> dict[str, float]:
 
 def fmu_step_us(steps: int = 20000) -> dict[str, float]:
     """Median round trip of set inputs + doStep + get outputs on the BARC FMU, in microseconds."""
-    from testbench.plant.fmu import FMUPlant, default_fmu_path
+    from testbench.plant.build import default_fmu_path
+    from testbench.plant.fmuplant import FMUPlant
 
     with FMUPlant(default_fmu_path()) as plant:
         u = np.array([0.05, 1.0])
@@ -57,16 +55,16 @@ def _timed_command(args: list[str]) -> float:
 def identify_s() -> float:
     """Wall time of `testbench identify` (into a temporary file, the shipped model is left alone)."""
     with tempfile.TemporaryDirectory() as tmp:
-        return _timed_command(["identify", "--out", str(Path(tmp) / "model.json")])
+        return _timed_command(["identify", "--out", str(Path(tmp) / "model.json"), "--report", tmp])
 
 
 def suite_s() -> dict[str, float]:
-    """Wall time of `testbench run scenarios/` with one and with two worker processes, and the speed-up."""
+    """Wall time of `testbench run` on the example suite with one and two worker processes, and the speed-up."""
     times = {}
     for jobs in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "testbench", "run", "scenarios", "--out", tmp, "--jobs", str(jobs)],
+            subprocess.run([sys.executable, "-m", "testbench", "run", str(examples()), "--out", tmp, "--jobs", str(jobs)],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
             times[f"jobs{jobs}"] = time.perf_counter() - start
     return {**times, "speedup": times["jobs1"] / times["jobs2"]}

@@ -14,9 +14,10 @@ estimator gets y_k = [vx_meas, omega_meas] and u_{k-1} (the input applied over [
 x_hat_k; the reference source gives `preview` reference rows for t_k, t_k + h, ...; the controller returns u_k,
 which is held over [t_k, t_k + h).
 
-Blocks are found by name: built-ins register with `@register("controller", "name")`; third-party packages
-declare entry points in the groups `testbench.estimators`, `testbench.controllers`, `testbench.references`
-(each pointing to a factory); a scenario may also name an explicit dotted path `package.module:factory`.
+Blocks are found by name: the built-ins (`BUILTINS`: name -> "module:factory", imported only when a scenario
+uses them, so one block's missing dependency affects that block alone); third-party packages declare entry
+points in the groups `testbench.estimators`, `testbench.controllers`, `testbench.references` (each pointing to
+a factory); a scenario may also name an explicit dotted path `package.module:factory`.
 A factory is called as `factory(settings: dict, context: BlockContext)` and returns the block.
 """
 from __future__ import annotations
@@ -24,7 +25,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib
+import itertools
 import json
+import typing
 import zlib
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -100,53 +103,61 @@ class BlockContext:
     def model(self) -> Any:
         """The scenario's learned TS model (loaded once, shared by the blocks of a run)."""
         if self._model is None:
-            from testbench.model.tsmodel import TSModel, default_model_path
+            from testbench.model.tsmodel import TSModel
+            from testbench.resources import shipped_model_path
 
-            self._model = TSModel.load(self.model_path or default_model_path())
+            self._model = TSModel.load(self.model_path or shipped_model_path())
         return self._model
 
 
 Factory = Callable[[Mapping[str, Any], BlockContext], Any]
-_REGISTRY: dict[str, dict[str, Factory]] = {kind: {} for kind in KINDS}
 
-
-def register(kind: str, name: str) -> Callable[[Factory], Factory]:
-    """Decorator registering a built-in factory under `name`."""
-
-    def deco(factory: Factory) -> Factory:
-        _REGISTRY[kind][name] = factory
-        return factory
-
-    return deco
-
-
-def _load_builtins() -> None:
-    # importing the modules runs their @register decorators
-    import testbench.controller  # noqa: F401
-    import testbench.estimator  # noqa: F401
-    import testbench.reference  # noqa: F401
+BUILTINS: dict[str, dict[str, str]] = {
+    "estimator": {
+        "measured": "testbench.estimator.measured:measured",
+        "ts-mhe": "testbench.estimator.mhe:make_ts_mhe",
+        "ekf": "testbench.estimator.kalman:make_ekf",
+        "ukf": "testbench.estimator.kalman:make_ukf",
+    },
+    "controller": {
+        "open-loop": "testbench.controller.openloop:open_loop",
+        "pi": "testbench.controller.pi:pi_controller",
+        "ts-mpc": "testbench.controller.mpc:ts_mpc",
+        "ltv-mpc": "testbench.controller.mpc:ltv_mpc",
+    },
+    "reference": {
+        "signals": "testbench.reference.signals:signals_reference",
+        "racing": "testbench.reference.racing:racing_reference",
+    },
+}
+"""The built-in blocks of each kind: name -> "module:factory"."""
 
 
 def available(kind: str) -> list[str]:
     """Names a scenario may use for `kind`: built-ins and installed entry points."""
-    _load_builtins()
-    return sorted(set(_REGISTRY[kind]) | {ep.name for ep in entry_points(group=_GROUPS[kind])})
+    return sorted(set(BUILTINS[kind]) | {ep.name for ep in entry_points(group=_GROUPS[kind])})
+
+
+def _load(target: str, kind: str, name: str, where: str) -> Factory:
+    module, _, attr = target.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except ImportError as exc:
+        missing = f" (missing package {exc.name!r})" if exc.name and not exc.name.startswith(module) else ""
+        raise InputError(f"cannot load {kind} {name!r}{missing}: {exc}", key=where) from None
+    except AttributeError as exc:
+        raise InputError(f"cannot load {kind} {name!r}: {exc}", key=where) from None
 
 
 def resolve(kind: str, name: str, where: str = "") -> Factory:
     """Find the factory for `name`: a built-in, an entry point, or an explicit `module:attr` path."""
-    _load_builtins()
-    if name in _REGISTRY[kind]:
-        return _REGISTRY[kind][name]
+    if name in BUILTINS[kind]:
+        return _load(BUILTINS[kind][name], kind, name, where)
     for ep in entry_points(group=_GROUPS[kind]):
         if ep.name == name:
             return ep.load()
     if ":" in name:
-        module, _, attr = name.partition(":")
-        try:
-            return getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as exc:
-            raise InputError(f"cannot load {kind} {name!r}: {exc}", key=where) from None
+        return _load(name, kind, name, where)
     raise InputError(f"unknown {kind} {name!r}; known: {', '.join(available(kind))}", key=where)
 
 
@@ -161,22 +172,41 @@ def settings_from(cls: type, values: Mapping[str, Any], where: str = "") -> Any:
 
     Unknown keys and values of the wrong type or shape are input errors naming the key path.
     """
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - names - {"type"})
-    if unknown:
-        raise InputError(f"unknown setting {unknown[0]!r}; allowed: {', '.join(sorted(names))}",
-                         key=f"{where}.{unknown[0]}" if where else unknown[0])
     values = {k: v for k, v in values.items() if k != "type"}
+    _check_keys(cls, values, where)
     try:
         return _adapter(cls).validate_json(json.dumps(values), strict=True)
     except ValidationError as exc:
         first = exc.errors()[0]
-        loc = ".".join(str(p) for p in first["loc"][:1])
-        key = f"{where}.{loc}" if where and loc else (where or loc)
-        got = values.get(first["loc"][0]) if first["loc"] else None
-        raise InputError(f"{first['msg'].lower()}, got {got!r}", key=key) from None
+        loc = list(itertools.takewhile(lambda part: isinstance(part, str), first["loc"]))  # nested settings names
+        path = ".".join(str(p) for p in loc)
+        key = f"{where}.{path}" if where and path else (where or path)
+        raise InputError(f"{first['msg'].lower()}, got {_at(values, loc)!r}", key=key) from None
     except (TypeError, ValueError) as exc:  # a settings __post_init__ that rejects a value
         raise InputError(str(exc), key=where) from None
+
+
+def _check_keys(cls: type, values: Mapping[str, Any], where: str) -> None:
+    """Unknown keys are errors at every level of nested settings dataclasses (pydantic would ignore them)."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise InputError(f"unknown setting {unknown[0]!r}; allowed: {', '.join(sorted(names))}",
+                         key=f"{where}.{unknown[0]}" if where else unknown[0])
+    hints = typing.get_type_hints(cls)
+    for name, value in values.items():
+        if dataclasses.is_dataclass(hints.get(name)) and isinstance(value, Mapping):
+            _check_keys(hints[name], value, f"{where}.{name}" if where else name)
+
+
+def _at(values: Any, loc: list[Any]) -> Any:
+    """The value at a pydantic error location inside the given settings (None where it is absent)."""
+    for part in loc:
+        try:
+            values = values[part]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return values
 
 
 def check_block(block: Any, kind: str, step: float = STEP) -> None:

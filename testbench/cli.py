@@ -1,4 +1,4 @@
-"""The `testbench` command line (CONTRACTS.md): run, validate, fmu build|check, identify, bench."""
+"""The `testbench` command line (docs/results.md): run, validate, init, fmu build|check, identify, bench."""
 from __future__ import annotations
 
 import argparse
@@ -14,7 +14,8 @@ DEFAULT_SCENARIOS = Path("scenarios")
 
 
 def _run(args: argparse.Namespace) -> int:
-    from testbench.runner import load_suite, prepare_out_dir, run_suite
+    from testbench.results import Status, counts
+    from testbench.suite import load_suite, prepare_out_dir, run_suite
 
     if args.jobs < 1:
         raise InputError("--jobs must be at least 1")
@@ -28,14 +29,16 @@ def _run(args: argparse.Namespace) -> int:
     results = run_suite(scenarios, out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
                         timeout=args.timeout, resume=args.resume,
                         baseline=Path(args.baseline) if args.baseline else None, update_baseline=args.update_baseline)
-    counts = {s: sum(r.status == s for r in results) for s in ("passed", "failed", "error")}
-    print(f"{counts['passed']} passed, {counts['failed']} failed, {counts['error']} error; report: {out / 'index.html'}")
-    return 0 if counts["passed"] == len(results) else 1
+    n = counts(results)
+    print(f"{n[Status.PASSED]} passed, {n[Status.FAILED]} failed, {n[Status.ERROR]} error; "
+          f"report: {out / 'index.html'}")
+    return 0 if n[Status.PASSED] == len(results) else 1
 
 
 def _validate(args: argparse.Namespace) -> int:
-    from testbench.runner import collect, validate
+    from testbench.run import validate
     from testbench.scenario import schema
+    from testbench.suite import collect
 
     if args.schema:
         print(json.dumps(schema(), indent=2))
@@ -54,10 +57,12 @@ def _validate(args: argparse.Namespace) -> int:
 
 
 def _fmu_build(args: argparse.Namespace) -> int:
-    from testbench.plant.fmu import BARC_SOURCES, FMUBuildError, build_fmu
+    from testbench.plant.build import DEFAULT_PLANT, FMUBuildError, build_fmu, builtin_fmus, is_builtin
 
+    source = args.source or DEFAULT_PLANT
+    folder = builtin_fmus()[source] if is_builtin(source) else Path(source)
     try:
-        print(build_fmu(Path(args.source) if args.source else BARC_SOURCES, out=Path(args.out) if args.out else None))
+        print(build_fmu(folder, out=Path(args.out) if args.out else None))
     except FMUBuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -65,18 +70,23 @@ def _fmu_build(args: argparse.Namespace) -> int:
 
 
 def _fmu_check(args: argparse.Namespace) -> int:
-    from testbench.plant.fmu import FMUPlant, check_fmu
+    from testbench.plant.build import builtin_mapping, is_builtin, plant_fmu
+    from testbench.plant.check import check_fmu
+    from testbench.plant.fmuplant import FMUPlant
 
+    path = plant_fmu(args.file)
     if not args.scenario:
-        problems = check_fmu(Path(args.file))
+        problems = check_fmu(path, mapping=builtin_mapping(args.file) if is_builtin(args.file) else None)
     else:  # what this scenario needs of the FMU: its mapping, parameters and initial state
+        from testbench.run import plant_mapping
         from testbench.scenario import load_scenario
 
         sc = load_scenario(args.scenario)
-        problems = check_fmu(Path(args.file), mapping=sc.mapping)
+        mapping = {**(builtin_mapping(args.file) if is_builtin(args.file) else {}), **plant_mapping(sc)}
+        problems = check_fmu(path, mapping=mapping)
         if not problems:
             try:
-                FMUPlant(args.file, mapping=sc.mapping, parameters=sc.parameters, initial=sc.initial).close()
+                FMUPlant(path, mapping=mapping, parameters=sc.parameters, initial=sc.initial).close()
             except InputError as exc:
                 problems.append(f"for {args.scenario}: {exc.message}")
     for p in problems:
@@ -87,10 +97,45 @@ def _fmu_check(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    from testbench.model.identify import main_identify
+    """Learn the model, design the MPC's terminal ingredients for it (stored with the model), save it, write
+    the identification report, print the main figures."""
+    import time
 
-    return main_identify(Path(args.out) if args.out else None, Path(args.settings) if args.settings else None,
-                         Path(args.report))
+    from testbench.atomic import write_json
+    from testbench.controller.mpc import MPCSettings
+    from testbench.controller.terminal import attach_terminal
+    from testbench.errors import SimulationError
+    from testbench.identify import IdentifySettings, identify
+    from testbench.plant.barc import PlantError
+    from testbench.report.identification import write_identification_report
+
+    settings = IdentifySettings.load(args.settings)
+    try:
+        model, report = identify(settings)
+    except (PlantError, SimulationError) as exc:
+        print(f"identification failed: {exc}", file=sys.stderr)
+        return 1
+    mpc = MPCSettings()
+    started = time.perf_counter()
+    attach_terminal(model, mpc.Q, mpc.R, linearization=mpc.linearization)
+    report["timing"]["terminal_s"] = time.perf_counter() - started
+    out = Path(args.out)
+    model.save(out)
+    report_dir = Path(args.report)
+    write_json(report_dir / "identification.json", report)
+    write_identification_report(report, report_dir / "identification.html")
+    summary = {k: report[k] for k in ("one_step_pct", "open_loop_rmse", "spectral_radius", "timing")}
+    summary["model"] = str(out)
+    print(json.dumps(summary, indent=1))
+    return 0
+
+
+def _init(args: argparse.Namespace) -> int:
+    from testbench.starter import write_starter
+
+    folder = write_starter(Path(args.dir))
+    print(f"wrote a starter suite to {folder}: cd {folder} && testbench run")
+    return 0
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -107,8 +152,11 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from testbench.version import VERSION
+
     p = argparse.ArgumentParser(prog="testbench", description="Co-simulation test bench for vehicle controllers "
                                 "and estimators.")
+    p.add_argument("--version", action="version", version=f"testbench {VERSION}")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run scenario files or folders and write results and the HTML report")
     run.add_argument("paths", nargs="*", help="scenario files or folders (default: scenarios/)")
@@ -131,18 +179,21 @@ def parser() -> argparse.ArgumentParser:
     val.add_argument("paths", nargs="*")
     val.add_argument("--schema", action="store_true", help="print the scenario JSON Schema (for editors)")
     val.set_defaults(func=_validate)
+    init = sub.add_parser("init", help="write a starter folder for your own suite (example scenarios, README)")
+    init.add_argument("dir", help="the folder to create (must not exist or be empty)")
+    init.set_defaults(func=_init)
     fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
-    build = fmu.add_parser("build", help="build a plant FMU from its source folder (default fmus/barc -> fmus/BARC.fmu)")
-    build.add_argument("source", nargs="?", help="FMU source folder (default fmus/barc)")
-    build.add_argument("--out", help="FMU file (default <source>/../<modelIdentifier>.fmu)")
+    build = fmu.add_parser("build", help="build an FMU from its source folder (default: the BARC plant)")
+    build.add_argument("source", nargs="?", help="FMU source folder, or a builtin FMU's name (BARC, BARC_HiFi)")
+    build.add_argument("--out", help="FMU file (default: the per-user cache, printed)")
     build.set_defaults(func=_fmu_build)
     check = fmu.add_parser("check", help="validate an FMU for use as a plant")
-    check.add_argument("file")
+    check.add_argument("file", help="an .fmu file, an FMU source folder or a builtin FMU's name")
     check.add_argument("--scenario", help="also check what this scenario needs (mapping, parameters, initial state)")
     check.set_defaults(func=_fmu_check)
     ident = sub.add_parser("identify", help="generate identification data on the plant FMU and learn the TS model")
-    ident.add_argument("--out", help="model file (default models/barc_ts.json)")
-    ident.add_argument("--settings", help="identification settings YAML (default models/identify.yaml)")
+    ident.add_argument("--out", default="models/barc_ts.json", help="model file (default models/barc_ts.json)")
+    ident.add_argument("--settings", help="identification settings YAML (default: those of the shipped model)")
     ident.add_argument("--report", default="reports/identification",
                        help="folder for identification.html and .json (default reports/identification)")
     ident.set_defaults(func=_identify)
@@ -161,7 +212,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:  # FMUBuildError: the plant FMU could not be built (no compiler, bad source)
-        from testbench.plant.fmu import FMUBuildError
+        from testbench.plant.build import FMUBuildError
 
         if not isinstance(exc, FMUBuildError):
             raise

@@ -1,4 +1,4 @@
-"""The operating envelope and actuator limits of the BARC car (SPEC.md sections 1, 3, 4 and 5).
+"""The operating envelope and actuator limits of the BARC car (docs/model.md).
 
 One source for every bound the bench checks, plots or constrains: controllers, estimators, metrics and the
 report all import from here.

@@ -10,23 +10,12 @@ import concurrent.futures
 import signal
 from typing import Iterator, Sequence
 
-from testbench.runner import RunResult, execute, meta
+from testbench.results import RunResult
+from testbench.run import execute_safely, failed
 from testbench.scenario import Scenario
 
 EXECUTORS = ("process", "inline", "dask")
 DEFAULT_TIMEOUT_S = 900.0
-
-
-def execute_safely(sc: Scenario) -> RunResult:
-    """`execute`, with any exception (a block that fails while being built) turned into an `error` result."""
-    try:
-        return execute(sc)
-    except Exception as exc:  # noqa: BLE001 - one run's failure must never stop the others
-        return RunResult(sc.name, "error", f"{type(exc).__name__}: {exc}", meta=meta(sc))
-
-
-def _died(sc: Scenario, reason: str) -> RunResult:
-    return RunResult(sc.name, "error", reason, meta=meta(sc))
 
 
 def _exit_reason(code: int | None) -> str:
@@ -70,11 +59,11 @@ def _pebble(scenarios: Sequence[Scenario], jobs: int, timeout: float | None) -> 
             try:
                 yield i, future.result()
             except concurrent.futures.TimeoutError:
-                yield i, _died(sc, f"run exceeded the per-run timeout of {timeout:g} s; its worker was stopped")
+                yield i, failed(sc, f"run exceeded the per-run timeout of {timeout:g} s; its worker was stopped")
             except ProcessExpired as exc:
-                yield i, _died(sc, f"worker process died ({_exit_reason(exc.exitcode)}) while running this scenario")
+                yield i, failed(sc, f"worker process died ({_exit_reason(exc.exitcode)}) while running this scenario")
             except Exception as exc:  # noqa: BLE001 - e.g. a result that cannot be sent back
-                yield i, _died(sc, f"worker failed: {type(exc).__name__}: {exc}")
+                yield i, failed(sc, f"worker failed: {type(exc).__name__}: {exc}")
 
 
 def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None) -> Iterator[tuple[int, RunResult]]:
@@ -100,7 +89,7 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None) -> It
             try:
                 yield i, future.result()
             except Exception as exc:  # noqa: BLE001 - KilledWorker (a crashed worker) or a lost connection
-                yield i, _died(scenarios[i], f"dask task failed: {type(exc).__name__}: {exc}")
+                yield i, failed(scenarios[i], f"dask task failed: {type(exc).__name__}: {exc}")
     finally:
         client.close()
         if cluster is not None:

@@ -1,4 +1,4 @@
-"""Metrics of a trace (names fixed in CONTRACTS.md) and the pass criteria checks."""
+"""Metrics of a trace (the names are part of the result-file contract, docs/results.md) and the pass criteria."""
 from __future__ import annotations
 
 from typing import Any, Mapping
@@ -6,6 +6,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from testbench.envelope import BOUND_TOL, DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.results import Check
 from testbench.trace import Trace
 
 KNOWN_METRICS = {
@@ -101,13 +102,13 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
 OPS = {"max": ("<=", lambda v, lim: v <= lim), "min": (">=", lambda v, lim: v >= lim)}
 
 
-def check_criteria(metrics: Mapping[str, Any], criteria: Mapping[str, Mapping[str, float]]) -> list[dict[str, Any]]:
-    """One check per bound: {"metric", "op", "limit", "value", "passed"}; a missing or NaN metric fails."""
+def check_criteria(metrics: Mapping[str, Any], criteria: Mapping[str, Mapping[str, float]]) -> list[Check]:
+    """One check per bound; a missing or NaN metric fails."""
     checks = []
     for metric, bounds in criteria.items():
         value = metrics.get(metric)
         for key, limit in bounds.items():
             op, test = OPS[key]
-            ok = isinstance(value, (int, float)) and np.isfinite(value) and bool(test(value, limit))
-            checks.append({"metric": metric, "op": op, "limit": limit, "value": value, "passed": ok})
+            ok = isinstance(value, (int, float)) and bool(np.isfinite(value)) and bool(test(value, limit))
+            checks.append(Check(metric, op, limit, value, ok))
     return checks

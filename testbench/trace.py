@@ -1,4 +1,4 @@
-"""The trace of a run: labelled columns, one row per communication step (CONTRACTS.md `trace.csv`)."""
+"""The trace of a run: labelled columns, one row per communication step (docs/results.md)."""
 from __future__ import annotations
 
 import io

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from testbench.errors import InputError
-from testbench.runner import validate
+from testbench.run import validate
 
 VALID = {
     "duration": 2.0,

@@ -6,8 +6,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from testbench.results import Check
 from testbench.baseline import BaselineSettings, compare
-from testbench.runner import run_suite
+from testbench.suite import run_suite
 from testbench.scenario import load_scenario
 from testbench.trace import Trace
 
@@ -22,10 +23,10 @@ def test_tube_tolerates_a_small_shift_but_not_a_change():
     accepted = Trace({"time": t, "vx": step})
     settings = BaselineSettings({"vx": (1e-3, 0.0)}, time_tolerance=0.1)
     shifted = Trace({"time": t, "vx": np.where(t >= 1.0 + 2 / 30, 1.0, 0.0)})  # 2 steps late, inside 0.1 s
-    assert compare(shifted, accepted, settings, 1 / 30)[0]["passed"]
+    assert compare(shifted, accepted, settings, 1 / 30)[0].passed
     late = Trace({"time": t, "vx": np.where(t >= 1.2, 1.0, 0.0)})
     check = compare(late, accepted, settings, 1 / 30)[0]
-    assert not check["passed"] and 1.0 < check["at_time"] < 1.25
+    assert not check.passed and 1.0 < check.at_time < 1.25
 
 
 def test_offset_is_measured_in_tolerances():
@@ -33,7 +34,7 @@ def test_offset_is_measured_in_tolerances():
     accepted = Trace({"time": t, "vx": np.ones(30)})
     check = compare(Trace({"time": t, "vx": np.ones(30) + 3e-3}), accepted, BaselineSettings({"vx": (1e-3, 0.0)}),
                     1 / 30)[0]
-    assert abs(check["value"] - 3.0) < 1e-9 and not check["passed"]
+    assert abs(check.value - 3.0) < 1e-9 and not check.passed
 
 
 def test_suite_baseline_pass_then_regression(barc_fmu, tmp_path):
@@ -41,11 +42,11 @@ def test_suite_baseline_pass_then_regression(barc_fmu, tmp_path):
     run_suite([load_scenario(BASE)], out, executor="inline", baseline=base_dir, update_baseline=True)
     assert (base_dir / "b" / "trace.csv").exists()
     same = run_suite([load_scenario(BASE)], tmp_path / "o2", executor="inline", baseline=base_dir)
-    assert same[0].status == "passed" and any(c["metric"] == "baseline_vx" for c in same[0].checks)
+    assert same[0].status == "passed" and any(c.metric == "baseline_vx" for c in same[0].checks)
     rougher = {**BASE, "plant": {**BASE["plant"], "parameters": {"mu": 0.2}}}  # the PI needs 0.98 m/s^2 more
     worse = run_suite([load_scenario(rougher)], tmp_path / "o3", executor="inline", baseline=base_dir)
     assert worse[0].status == "failed"
-    failed = {c["metric"] for c in worse[0].checks if not c["passed"]}
+    failed = {c.metric for c in worse[0].checks if not c.passed}
     assert "baseline_a" in failed
     case = ET.parse(tmp_path / "o3" / "junit.xml").getroot().find("testcase/failure")
     assert case is not None and "baseline_" in case.get("message")
@@ -61,7 +62,6 @@ def test_scenario_tolerances_override_per_key_and_zero_tolerance_is_exact():
     assert settings.signals["vx"] == (1e-4, 1e-2)  # rel keeps its default
     t = np.arange(10) / 30
     zero = Trace({"time": t, "X": np.zeros(10)})
-    assert compare(zero, zero, settings, 1 / 30)[0] == {"metric": "baseline_X", "op": "<=", "limit": 1.0,
-                                                        "value": 0.0, "passed": True, "at_time": None}
+    assert compare(zero, zero, settings, 1 / 30)[0] == Check("baseline_X", "<=", 1.0, 0.0, True, None)
     moved = Trace({"time": t, "X": np.full(10, 1e-9)})
-    assert not compare(moved, zero, settings, 1 / 30)[0]["passed"]
+    assert not compare(moved, zero, settings, 1 / 30)[0].passed

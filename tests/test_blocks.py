@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib
+import subprocess
 import sys
 import textwrap
 
@@ -10,7 +11,7 @@ import pytest
 
 from testbench.blocks import BlockContext, available, check_block, resolve, settings_from
 from testbench.errors import InputError
-from testbench.runner import run_scenario
+from testbench.run import run_scenario
 
 USER_PACKAGE = '''
 from dataclasses import dataclass, field
@@ -110,3 +111,22 @@ def test_settings_are_type_checked():
     with pytest.raises(InputError) as err:
         settings_from(PISettings, {"kp_speed": "3"}, "controller")
     assert err.value.key == "controller.kp_speed" and "valid number" in err.value.message
+
+
+def test_a_missing_dependency_only_breaks_its_own_block():
+    """Built-ins load lazily: without filterpy the `ekf` says what is missing and `pi` still resolves."""
+    code = """
+import subprocess
+import sys
+sys.modules["filterpy"] = None  # as if filterpy were not installed
+from testbench.blocks import resolve
+from testbench.errors import InputError
+assert callable(resolve("controller", "pi")) and callable(resolve("estimator", "ts-mhe"))
+try:
+    resolve("estimator", "ekf", where="estimator.type")
+except InputError as exc:
+    print(exc)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "cannot load estimator 'ekf'" in done.stdout and "filterpy" in done.stdout

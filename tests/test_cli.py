@@ -108,3 +108,31 @@ def test_bench_prints_the_figures_as_json(tmp_path, barc_fmu):
     assert set(figures) == {"fmu_step_us"} and 0 < figures["fmu_step_us"]["median"] <= figures["fmu_step_us"]["p99"]
     bad = cli("bench", "warp_speed")
     assert bad.returncode == 2 and "unknown figure" in bad.stderr
+
+
+def test_version():
+    from testbench import __version__
+
+    done = cli("--version")
+    assert done.returncode == 0 and done.stdout.strip() == f"testbench {__version__}"
+    assert __version__[0].isdigit()
+
+
+def test_init_writes_a_suite_that_validates(tmp_path, barc_fmu):
+    done = cli("init", str(tmp_path / "mine"), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    files = sorted(p.relative_to(tmp_path / "mine").as_posix() for p in (tmp_path / "mine").rglob("*") if p.is_file())
+    assert "README.md" in files and "scenarios/paper_racing.yaml" in files and "scenarios/estimation/base.yaml" in files
+    checked = cli("validate", "scenarios", cwd=tmp_path / "mine")
+    assert checked.returncode == 0 and checked.stdout.count(": ok") == len([f for f in files if f.endswith(".yaml")])
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "notes.txt").write_text("mine")
+    refused = cli("init", str(tmp_path / "full"), cwd=tmp_path)
+    assert refused.returncode == 2 and "not an empty folder" in refused.stderr and "Traceback" not in refused.stderr
+
+
+def test_fmu_build_and_check_by_builtin_name(tmp_path, barc_fmu):
+    built = cli("fmu", "build", "BARC_HiFi")
+    assert built.returncode == 0 and built.stdout.strip().endswith("BARC_HiFi.fmu")
+    checked = cli("fmu", "check", "BARC_HiFi")  # its own mapping comes with the name
+    assert checked.returncode == 0 and checked.stdout.strip().endswith(": ok"), checked.stdout

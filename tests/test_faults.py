@@ -8,7 +8,7 @@ import json
 import pytest
 from fmus import FAULT_MODES, build_faulty_fmu
 
-from testbench.runner import run_suite
+from testbench.suite import run_suite
 from testbench.scenario import load_scenario
 from testbench.trace import Trace
 

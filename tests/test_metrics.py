@@ -50,7 +50,7 @@ def test_criteria_checks():
     checks = check_criteria({"rmse_vx": 0.04, "rate_violations": 0, "rmse_omega": float("nan")},
                             {"rmse_vx": {"max": 0.05, "min": 0.045}, "rate_violations": {"max": 0},
                              "rmse_omega": {"max": 1.0}, "max_abs_ey": {"max": 0.4}})
-    assert [(c["metric"], c["op"], c["passed"]) for c in checks] == [
+    assert [(c.metric, c.op, c.passed) for c in checks] == [
         ("rmse_vx", "<=", True), ("rmse_vx", ">=", False), ("rate_violations", "<=", True),
         ("rmse_omega", "<=", False), ("max_abs_ey", "<=", False)]
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from testbench.runner import run_suite
+from testbench.suite import run_suite
 from testbench.scenario import expand, load_scenario
 
 

@@ -1,2 +1,1 @@
-"""Controller blocks: `open-loop`, `pi`, `ts-mpc` and `ltv-mpc` (registered by importing their modules)."""
-from testbench.controller import mpc, openloop, pi  # noqa: F401
+"""Controller blocks: `open-loop`, `pi`, `ts-mpc` and `ltv-mpc` (`mpc`, with its offline `terminal` design)."""

@@ -1,6 +1,6 @@
 """Quasi-LPV MPC for velocity tracking: the paper's TS-MPC (`ts-mpc`) and a physics LTV-MPC (`ltv-mpc`).
 
-Problem (SPEC.md section 4), solved at every step k from x_hat_k and the last applied input u_{k-1}:
+Problem (docs/model.md), solved at every step k from x_hat_k and the last applied input u_{k-1}:
 
     min   sum_{i=1}^{N-1} (r_i - x_i)' Q (r_i - x_i) + (x_N - x_s)' P (x_N - x_s)
           + sum_{i=0}^{N-1} du_i' R du_i + rho * 1's + rho_2 * s's
@@ -74,8 +74,9 @@ from typing import Any
 
 import numpy as np
 
-from testbench.blocks import BlockContext, register, settings_from
-from testbench.controller.terminal import LINEARIZATIONS, TerminalIngredients, dare_terminal, linearize, steady_states
+from testbench.blocks import BlockContext, settings_from
+from testbench.controller.terminal import TerminalIngredients, dare_terminal
+from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
 from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.model.base import PredictionModel
 
@@ -107,7 +108,7 @@ def _qpsolvers_names() -> tuple[str, ...]:
 
 @dataclass
 class MPCSettings:
-    """Tuning of the MPC (defaults: the paper's TS-MPC, SPEC.md section 4)."""
+    """Tuning of the MPC (defaults: the paper's TS-MPC, docs/model.md)."""
 
     horizon: int = 6
     """Prediction horizon N (steps of the model, 1/30 s)."""
@@ -568,7 +569,6 @@ def _view(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
 
 
 # ---- registry factories --------------------------------------------------------------------------------------
-@register("controller", "ts-mpc")
 def ts_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     """The paper's TS-MPC on the scenario's learned TS model (`context.model()`) and its stored terminal."""
     from testbench.errors import InputError
@@ -589,7 +589,6 @@ LTV_INTERNAL_STEP = 1.0 / 120.0
 """Integrator sub-step of the LTV-MPC's physics model [s] (the plant FMU uses 1 ms)."""
 
 
-@register("controller", "ltv-mpc")
 def ltv_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     """The same MPC on the physics model (the reference equations, RK4, linearized along the horizon)."""
     from testbench.errors import InputError

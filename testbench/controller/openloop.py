@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from testbench.blocks import BlockContext, register, settings_from
+from testbench.blocks import BlockContext, settings_from
 
 
 @dataclass
@@ -26,7 +26,6 @@ class OpenLoop:
         return ref[0].copy()
 
 
-@register("controller", "open-loop")
 def open_loop(settings: Mapping[str, Any], context: BlockContext) -> OpenLoop:
     settings_from(OpenLoopSettings, settings, "controller")
     return OpenLoop()

@@ -11,7 +11,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from testbench.blocks import BlockContext, register, settings_from
+from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import DU_MAX, STEP, U_MAX, U_MIN
 
 
@@ -57,6 +57,5 @@ class PIController:
         return u.copy()
 
 
-@register("controller", "pi")
 def pi_controller(settings: Mapping[str, Any], context: BlockContext) -> PIController:
     return PIController(settings_from(PISettings, settings, "controller"), step=context.step)

@@ -45,6 +45,7 @@ import scipy.linalg
 
 from testbench.envelope import U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.model.base import PredictionModel
+from testbench.model.linearize import linearize, steady_states
 
 METHODS = ("lmi", "dare")
 
@@ -241,59 +242,6 @@ def dare_terminal(A: np.ndarray, B: np.ndarray, Q: Any, R: Any, u_min: Any = Non
     return TerminalIngredients(P=P, K=K, level=level, method="dare", info={"binding": binding})
 
 
-LINEARIZATIONS = ("blend", "taylor")
-
-
-def linearize(model: PredictionModel, zeta: np.ndarray, method: str = "blend"
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Affine one-step models x+ = A x + B u + C at the scheduling points zeta (n, 5).
-
-    `blend`: `model.matrices(zeta)`, the paper's quasi-LPV instantiation (for the physics model this is its
-    Taylor linearization already). `taylor`: the first-order expansion of `model.predict` at zeta,
-    A, B = model.jacobian(x, u) (batched), C = f(x, u) - A x - B u. The two differ for a learned TS model
-    whose membership functions carry part of an input's effect: its blended B is then not the sensitivity
-    of its own prediction.
-    """
-    if method == "blend":
-        return model.matrices(zeta)
-    if method != "taylor":
-        raise ValueError(f"linearization must be one of {LINEARIZATIONS}, got {method!r}")
-    if hasattr(model, "linearize"):  # the TS model's fused expansion (one pass over its weights)
-        return model.linearize(zeta)
-    x, u = zeta[..., :3], zeta[..., 3:]
-    a_m, b_m = model.jacobian(x, u)
-    c_v = model.predict(x, u) - np.einsum("...ij,...j->...i", a_m, x) - np.einsum("...ij,...j->...i", b_m, u)
-    return a_m, b_m, c_v
-
-
-def steady_states(model: PredictionModel, vx: Any, delta: Any, iterations: int = 30) -> np.ndarray:
-    """Steady operating points zeta = [vx, vy, omega, delta, a] (n, 5) of the model for given vx and delta.
-
-    Newton's method on x = model.predict(x, u) with the unknowns w = (vy, omega, a), its Jacobian by forward
-    differences of `predict` (batched over all points: uses nothing but the prediction itself). Points that
-    do not converge come back as NaN rows.
-    """
-    vx, delta = np.broadcast_arrays(np.asarray(vx, dtype=float).ravel(), np.asarray(delta, dtype=float).ravel())
-    n = vx.size
-    eps = 1e-6
-    unknown = [1, 2, 4]  # vy, omega, a in zeta
-    zeta = np.column_stack([vx, np.zeros(n), np.zeros(n), delta, np.zeros(n)])
-    done = np.zeros(n, dtype=bool)
-    for _ in range(iterations):
-        pts = np.repeat(zeta[None], 4, axis=0)  # base point and one perturbation per unknown
-        pts[np.arange(1, 4), :, unknown] += eps
-        pts = pts.reshape(-1, 5)
-        residual = (model.predict(pts[:, :3], pts[:, 3:]) - pts[:, :3]).reshape(4, n, 3)
-        jac = np.stack([(residual[k + 1] - residual[0]) / eps for k in range(3)], axis=2)  # (n, 3, 3)
-        step = np.linalg.solve(jac, residual[0][..., None])[..., 0]
-        zeta[:, unknown] -= step
-        done = np.max(np.abs(step), axis=1) < 1e-10
-        if done.all():
-            break
-    zeta[~done] = np.nan
-    return zeta
-
-
 def vertices_from_model(model: PredictionModel, n_vx: int = 14, n_delta: int = 11, margin: float = 0.1,
                         linearization: str = "blend") -> tuple[np.ndarray, np.ndarray]:
     """Local models (A (n,3,3), B (n,3,2)) of `model` at its steady states over a vx x delta grid.
@@ -322,22 +270,16 @@ def vertices_from_model(model: PredictionModel, n_vx: int = 14, n_delta: int = 1
     return a_m, b_m
 
 
-def attach_terminal(model: Any, path: str | os.PathLike | None = None, Q: Any = None, R: Any = None,
+def attach_terminal(model: Any, Q: Any, R: Any, path: str | os.PathLike | None = None,
                     u_min: Any = -DEFAULT_INPUT_DEVIATION, u_max: Any = DEFAULT_INPUT_DEVIATION,
                     vertices: tuple[np.ndarray, np.ndarray] | None = None,
                     linearization: str = "blend") -> TerminalIngredients:
     """Design the LMI terminal ingredients for `model` and store them as `model.terminal` (a dict).
 
-    Q, R default to the MPC's paper tuning; vertices default to `vertices_from_model(model, linearization=...)`
-    (use the MPC's `linearization`; it is recorded in the ingredients' info). With `path`, the model is saved
-    there (`model.save(path)`, a TSModel) so the MPC finds the ingredients next run.
+    Q, R: the MPC's stage weights (`MPCSettings.Q`, `.R`); vertices default to `vertices_from_model(model,
+    linearization=...)` (use the MPC's `linearization`; it is recorded in the ingredients' info). With `path`,
+    the model is saved there (`model.save(path)`, a TSModel) so the MPC finds the ingredients next run.
     """
-    if Q is None or R is None:
-        from testbench.controller.mpc import MPCSettings
-
-        defaults = MPCSettings()
-        Q = defaults.Q if Q is None else Q
-        R = defaults.R if R is None else R
     if vertices is None:
         vertices = vertices_from_model(model, linearization=linearization)
     ingredients = design_terminal(vertices, Q, R, u_min=u_min, u_max=u_max)

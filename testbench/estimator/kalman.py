@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from testbench.blocks import BlockContext, register, settings_from
+from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
 from testbench.estimator.mhe import MEASURED, check_model_name, estimator_model, float_tuple, initial_state, plausible
 from testbench.model.base import PredictionModel
@@ -157,13 +157,11 @@ def _factory(unscented: bool, settings: Mapping[str, Any], context: BlockContext
     return KalmanEstimator(estimator_model(s.model, context), s, unscented=unscented)
 
 
-@register("estimator", "ekf")
 def make_ekf(settings: Mapping[str, Any], context: BlockContext) -> KalmanEstimator:
     """Factory: `ekf` on the scenario's TS model (or `model: physics`), settings as in `KalmanSettings`."""
     return _factory(False, settings, context)
 
 
-@register("estimator", "ukf")
 def make_ukf(settings: Mapping[str, Any], context: BlockContext) -> KalmanEstimator:
     """Factory: `ukf` on the scenario's TS model (or `model: physics`), settings as in `KalmanSettings`."""
     return _factory(True, settings, context)

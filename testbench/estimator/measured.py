@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from testbench.blocks import BlockContext, register, settings_from
+from testbench.blocks import BlockContext, settings_from
 
 
 @dataclass
@@ -25,7 +25,6 @@ class Measured:
         return np.array([y[0], np.nan, y[1]])
 
 
-@register("estimator", "measured")
 def measured(settings: Mapping[str, Any], context: BlockContext) -> Measured:
     settings_from(MeasuredSettings, settings, "estimator")
     return Measured()

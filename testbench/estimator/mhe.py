@@ -1,4 +1,4 @@
-"""TS-MHE: the paper's moving horizon estimator of x = [vx, vy, omega] from measured y = [vx, omega] (SPEC.md 5).
+"""TS-MHE: the paper's moving horizon estimator of x = [vx, vy, omega] from measured y = [vx, omega] (docs/model.md).
 
 At step k the window holds the last n <= N samples i = j..k (j = k - n + 1): measurements y_i and the inputs
 u_j..u_{k-1} applied between them. The estimator solves the quadratic program
@@ -43,7 +43,7 @@ import numpy as np
 import qpsolvers
 from scipy.linalg.lapack import dposv as _dposv
 
-from testbench.blocks import BlockContext, register, settings_from
+from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import BOUND_TOL, X_MAX, X_MIN
 from testbench.errors import InputError
 from testbench.model.base import PredictionModel
@@ -108,7 +108,7 @@ def initial_state(x0: np.ndarray) -> np.ndarray:
 
 @dataclass
 class MHESettings:
-    """Settings of the TS-MHE block (defaults: the paper's tuning, SPEC.md section 5)."""
+    """Settings of the TS-MHE block (defaults: the paper's tuning, docs/model.md)."""
 
     horizon: int = 10
     """Number of measurements in the window (N); N - 1 transitions."""
@@ -350,7 +350,6 @@ class _Window(NamedTuple):
                    rhs[:, None, :])
 
 
-@register("estimator", "ts-mhe")
 def make_ts_mhe(settings: Mapping[str, Any], context: BlockContext) -> TSMHE:
     """Factory: `ts-mhe` on the scenario's TS model (or `model: physics`), settings as in `MHESettings`."""
     s = settings_from(MHESettings, settings, "estimator")

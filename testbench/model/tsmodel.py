@@ -1,4 +1,4 @@
-"""The learned Takagi-Sugeno (TS) model of the car: three MISO sub-systems, one per state (SPEC.md section 3).
+"""The learned Takagi-Sugeno (TS) model of the car: three MISO sub-systems, one per state (docs/model.md).
 
 Sub-system j (output x_j at k+1) has its own generalized-bell MFs on the scheduling vector
 zeta = [vx, vy, omega, delta, a] and vertex rows A_ji (1x3), B_ji (1x2), C_ji per rule i:
@@ -44,11 +44,6 @@ def _dumps(doc: dict) -> str:
     """Indented JSON with each innermost list of numbers on one line (one vertex row, one MF set per line)."""
     text = json.dumps(doc, indent=1, allow_nan=False)
     return _NUMBER_LIST.sub(lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
-
-
-def default_model_path() -> Path:
-    """The TS model shipped with the repository: `models/barc_ts.json`."""
-    return Path(__file__).resolve().parents[2] / "models" / "barc_ts.json"
 
 
 @dataclass

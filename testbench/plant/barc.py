@@ -1,7 +1,7 @@
 """Pure-Python (numpy) reference of the BARC plant, the same equations and integrator as `fmus/barc`.
 
 Used by the tests as an independent check of the FMU, by the LTV-MPC as its physics model, and for
-physics baselines. State s = [vx, vy, omega, X, Y, psi], input u = [delta, a] (SPEC.md section 1).
+physics baselines. State s = [vx, vy, omega, X, Y, psi], input u = [delta, a] (docs/model.md).
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ STATE = ("vx", "vy", "omega", "X", "Y", "psi")
 
 @dataclass(frozen=True)
 class BarcParameters:
-    """Physical parameters of the BARC car (SPEC.md Table 1) and the integrator settings of the plant."""
+    """Physical parameters of the BARC car (docs/model.md) and the integrator settings of the plant."""
 
     m: float = 1.98
     I: float = 0.03

@@ -14,7 +14,7 @@ import numpy as np
 
 @dataclass(frozen=True)
 class HifiParameters:
-    """Parameters of BARC_HiFi with its start values (SPEC.md Table 1 plus actuators, load transfer, ellipse)."""
+    """Parameters of BARC_HiFi with its start values (docs/model.md plus actuators, load transfer, ellipse)."""
 
     mass: float = 1.98
     yaw_inertia: float = 0.03

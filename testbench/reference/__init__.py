@@ -1,3 +1,2 @@
-"""Reference sources: manoeuvres built from time signals (`signals`) and the racing planner (`racing`)."""
-from testbench.planner import racing  # noqa: F401
-from testbench.reference import signals  # noqa: F401
+"""Reference sources: manoeuvres from time signals (`signals`) and the racing planner on a track (`racing`,
+with `track`, the velocity `profile` and the lap `laps` metrics)."""

@@ -12,7 +12,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from testbench.blocks import BlockContext, register
+from testbench.blocks import BlockContext
 from testbench.errors import InputError
 
 Signal = Callable[[np.ndarray], np.ndarray]
@@ -185,7 +185,6 @@ class SignalReference:
         return np.column_stack([self.channels[0](times), self.channels[1](times)])
 
 
-@register("reference", "signals")
 def signals_reference(settings: Mapping[str, Any], context: BlockContext) -> SignalReference:
     """`reference: {type: signals, delta: ..., a: ...}` (open loop) or `{vx: ..., omega: ...}` (closed loop)."""
     keys = set(settings) - {"type"}

@@ -1,14 +1,16 @@
 """The numbers behind the report's aggregate views: key metrics, their distribution over a sweep, worst and best.
 
-Pure functions over metrics.json records (CONTRACTS.md, "Results"); the HTML is built in `suite`.
+Pure functions over run records (`testbench.results.RunRecord`); the HTML is built in `suite`.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
+
+from testbench.results import Check, RunRecord
 
 BASELINE_PREFIX = "baseline"
 """Checks added by `testbench.baseline` are named `baseline` (no accepted trace), `baseline_length` and
@@ -63,26 +65,24 @@ def _float(value: Any) -> float:
         return math.nan
 
 
-def baseline_checks(record: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+def baseline_checks(record: RunRecord) -> list[Check]:
     """The checks of a record that compare its trace with the accepted baseline."""
-    return [c for c in record.get("checks") or []
-            if isinstance(c, Mapping) and str(c.get("metric", "")).startswith(BASELINE_PREFIX)]
+    return [c for c in record.checks if c.metric.startswith(BASELINE_PREFIX)]
 
 
-def metric_value(record: Mapping[str, Any], name: str) -> float:
-    """A metric of a metrics.json record as float (NaN when absent or not a number).
+def metric_value(record: RunRecord, name: str) -> float:
+    """A metric of a record as float (NaN when absent or not a number).
 
     Derived names: `best_lap_s` is the record's own value or else the shortest finite lap of `lap_times_s`;
     `baseline_worst` is the largest value of its `baseline_<signal>` checks (inf for a missing baseline or a
     length mismatch: the trace cannot be compared at all).
     """
-    metrics = record.get("metrics") or {}
+    metrics = record.metrics
     if name == "baseline_worst":
         checks = baseline_checks(record)
         if not checks:
             return math.nan
-        values = [_float(c.get("value")) if c.get("metric") not in ("baseline", "baseline_length") else math.inf
-                  for c in checks]
+        values = [_float(c.value) if c.metric not in ("baseline", "baseline_length") else math.inf for c in checks]
         return worst_value(values, _LOWER)
     value = _float(metrics.get(name))
     if name == "best_lap_s" and math.isnan(value):
@@ -91,7 +91,7 @@ def metric_value(record: Mapping[str, Any], name: str) -> float:
     return value
 
 
-def present(records: Iterable[Mapping[str, Any]], metrics: Sequence[KeyMetric] = KEY_METRICS) -> list[KeyMetric]:
+def present(records: Iterable[RunRecord], metrics: Sequence[KeyMetric] = KEY_METRICS) -> list[KeyMetric]:
     """The key metrics with a value (not NaN) in at least one record (columns worth showing)."""
     records = list(records)
     return [m for m in metrics if any(not math.isnan(metric_value(r, m.name)) for r in records)]

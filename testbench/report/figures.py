@@ -1,6 +1,6 @@
 """The figures of one run (the paper's plots plus track, fallback and baseline views) and of a comparison group.
 
-Inputs are trace columns by name (`read_trace`): the trace.csv columns of CONTRACTS.md plus the optional
+Inputs are trace columns by name (`read_trace`): the trace.csv columns of docs/results.md plus the optional
 columns of blocks (`ey`, `s`, `mode` of the racing planner; `mpc_failed`, `mhe_failed`, `kf_failed` of the
 MPC, MHE and Kalman filters), a track.csv (`X, Y` centre line, `X_left, Y_left, X_right, Y_right` borders) and
 the accepted baseline trace (baseline.csv, same columns as trace.csv).
@@ -26,7 +26,7 @@ STATE_LABELS = {"vx": ("vx", "m/s"), "vy": ("vy", "m/s"), "omega": ("ω", "rad/s
 INPUT_LABELS = {"delta": ("δ", "rad"), "a": ("a", "m/s²")}
 FAILURE_FLAGS = (("mpc_failed", "MPC", "#cf222e"), ("mhe_failed", "MHE", "#8250df"), ("kf_failed", "KF", "#bc4c00"))
 DEFAULT_HALF_WIDTH = 0.4
-"""Track half width [m] used for the e_y bounds when metrics has no `track_half_width` (SPEC.md section 7)."""
+"""Track half width [m] used for the e_y bounds when metrics has no `track_half_width` (docs/model.md)."""
 
 
 def read_trace(path: Path) -> dict[str, np.ndarray]:

@@ -1,4 +1,4 @@
-"""The suite report: `DIR/index.html` for a results folder of `testbench run` (CONTRACTS.md, "Results").
+"""The suite report: `DIR/index.html` for a results folder of `testbench run` (docs/results.md).
 
 Reads `DIR/summary.json` and each `DIR/<scenario>/trace.csv`, and writes one offline page:
 - a sticky header with the counts (and regressions against baselines);
@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
@@ -28,6 +29,7 @@ import numpy as np
 
 from testbench.atomic import write_text
 from testbench.errors import InputError
+from testbench.results import Check, RunRecord
 from testbench.report.aggregate import (
     KEY_METRICS,
     KeyMetric,
@@ -81,8 +83,7 @@ def write_report(results_dir: Path) -> Path:
 
     scrub = _scrubber([results_dir.resolve(), Path.cwd().resolve()])
     folders = _folders(results_dir)
-    records = [_Record(i, rec, folders, results_dir, scrub)
-               for i, rec in enumerate(summary) if isinstance(rec, Mapping)]
+    records = [_Record(i, rec, folders, results_dir, scrub) for i, rec in enumerate(_records(summary))]
     items = list(_items(records))
     groups = _groups(records)
     finished = datetime.fromtimestamp(summary_path.stat().st_mtime).astimezone().strftime("%Y-%m-%d %H:%M %Z")
@@ -91,6 +92,15 @@ def write_report(results_dir: Path) -> Path:
     out = results_dir / "index.html"
     write_text(out, page)
     return out
+
+
+def _records(summary: Sequence[Any]) -> Iterator[RunRecord]:
+    """The run records of summary.json (an entry that is not one is left out)."""
+    for entry in summary:
+        try:
+            yield RunRecord.from_json(entry)
+        except ValueError:
+            continue
 
 
 def _folders(results_dir: Path) -> dict[str, Path]:
@@ -148,24 +158,25 @@ def _worst_status(statuses: Sequence[str]) -> str:
 # ------------------------------------------------------------------------------------------- one scenario
 
 class _Record:
-    """One scenario's metrics.json plus what the report derives from it."""
+    """One run's record plus what the report derives from it."""
 
-    def __init__(self, index: int, rec: Mapping[str, Any], folders: Mapping[str, Path], results_dir: Path,
+    def __init__(self, index: int, rec: RunRecord, folders: Mapping[str, Path], results_dir: Path,
                  scrub: Callable[[Any], str]) -> None:
         self.rec, self.scrub, self.index = rec, scrub, index
-        self.name = str(rec.get("scenario", f"scenario {index + 1}"))
-        self.status = str(rec.get("status", "unknown"))
-        self.metrics: Mapping[str, Any] = rec.get("metrics") or {}
-        self.checks: list[Mapping[str, Any]] = [c for c in rec.get("checks") or [] if isinstance(c, Mapping)]
+        self.meta = rec.meta
+        self.name = rec.scenario
+        self.status = str(rec.status)
+        self.metrics: Mapping[str, Any] = rec.metrics
+        self.checks: list[Check] = rec.checks
         self.anchor = f"s{index + 1}-" + slug(self.name)
         self.dir = folders.get(self.name, results_dir / self.name)
         self.href = quote(self.dir.name, safe="")
-        sweep = rec.get("sweep")
+        sweep = self.meta.get("sweep")
         self.sweep: Mapping[str, Any] | None = sweep if isinstance(sweep, Mapping) and "base" in sweep else None
-        group = rec.get("group")
+        group = self.meta.get("group")
         self.group = str(group) if group not in (None, "") and self.sweep is None else None
         self.baseline = baseline_checks(rec)
-        self.regressions = [c for c in self.baseline if not c.get("passed")]
+        self.regressions = [c for c in self.baseline if not c.passed]
         self.full = self.sweep is None
         """Shown with a full section (every scenario outside a sweep, and a sweep's worst runs)."""
         self.note: Html | str = ""
@@ -196,10 +207,8 @@ class _Record:
         return Html(f"{self.link('trace.csv')} · {self.link('metrics.json')}")
 
     def failing(self) -> list[str]:
-        return [
-            f"{c.get('metric')} = {format_number(c.get('value'))} (needs {c.get('op')} {format_number(c.get('limit'))})"
-            for c in self.checks if not c.get("passed")
-        ]
+        return [f"{c.metric} = {format_number(c.value)} (needs {c.op} {format_number(c.limit)})"
+                for c in self.checks if not c.passed]
 
     def status_cell(self) -> Html:
         regression = " " + badge("failed", "regression") if self.regressions else ""
@@ -208,31 +217,32 @@ class _Record:
     def checks_cell(self) -> Html:
         if not self.checks:
             return _NONE
-        return Html(f"{sum(1 for c in self.checks if c.get('passed'))}/{len(self.checks)}" + "".join(
+        return Html(f"{sum(1 for c in self.checks if c.passed)}/{len(self.checks)}" + "".join(
             f'<div class="fails">✗ {escape(f)}</div>' for f in self.failing()))
 
-    def summary_row(self) -> list[Any]:
-        return [
-            _link(f"#{self.anchor}", self.name),
-            self.status_cell(),
-            self.value("rmse_vx"), self.value("rmse_omega"), self.value("rmse_vy_hat"),
-            _violations([self]),
-            self.value("ctrl_time_ms_median"), self.value("est_time_ms_median"), self.value("best_lap_s"),
-            self.checks_cell(),
-            _num(self.metrics.get("wall_time_s")),
-            self.files(),
-        ]
+    # the summary table's cells (see SUMMARY_COLUMNS)
+    def title_cell(self) -> Html:
+        return _link(f"#{self.anchor}", self.name)
+
+    def metric_cell(self, name: str) -> float:
+        return self.value(name)
+
+    def violations_cell(self) -> Html:
+        return _violations([self])
+
+    def wall_cell(self) -> float:
+        return _num(self.metrics.get("wall_time_s"))
 
     def views(self) -> RunViews:
         hw = _num(self.metrics.get("track_half_width"))
-        regressions = {str(c["metric"]).removeprefix("baseline_"): _num(c.get("at_time")) for c in self.regressions
-                       if str(c.get("metric", "")).startswith("baseline_") and math.isfinite(_num(c.get("at_time")))}
+        regressions = {c.metric.removeprefix("baseline_"): _num(c.at_time) for c in self.regressions
+                       if c.metric.startswith("baseline_") and math.isfinite(_num(c.at_time))}
         return RunViews(track=read_trace(self.dir / "track.csv"), baseline=read_trace(self.dir / "baseline.csv"),
                         regressions=regressions, half_width=hw if math.isfinite(hw) and hw > 0 else DEFAULT_HALF_WIDTH)
 
     def meta_line(self, files: bool = True) -> str:
         """Blocks, duration and step (and links to the run's files)."""
-        rec, scrub = self.rec, self.scrub
+        rec, scrub = self.meta, self.scrub
         blocks = " · ".join(
             f"{label} <b>{escape(scrub(rec.get(key)))}</b>"
             for key, label in (("plant", "plant"), ("estimator", "estimator"), ("controller", "controller"),
@@ -244,7 +254,7 @@ class _Record:
         return " · ".join(p for p in (blocks, escape(" · ".join(timing)), self.files() if files else "") if p)
 
     def section(self) -> str:
-        rec, scrub = self.rec, self.scrub
+        rec, scrub = self.meta, self.scrub
         parts = [
             f'<section class="card" id="{escape(self.anchor)}" data-scenario="{escape(self.name)}">',
             f'<h2>{escape(self.name)} {self.status_cell()}<a class="top" href="#summary">↑ summary</a></h2>',
@@ -256,12 +266,12 @@ class _Record:
             parts.append(f'<p class="desc">{escape(scrub(rec["description"]))}</p>')
         if rec.get("tags"):
             parts.append("<div>" + "".join(f'<span class="tag">{escape(t)}</span>' for t in rec["tags"]) + "</div>")
-        if rec.get("error"):
-            parts.append(f'<pre class="error">{escape(scrub(rec["error"]))}</pre>')
+        if self.rec.error:
+            parts.append(f'<pre class="error">{escape(scrub(self.rec.error))}</pre>')
         criteria = [c for c in self.checks if c not in self.baseline]
         if criteria:
-            rows = [[c.get("metric"), c.get("op"), _num(c.get("limit")), _num(c.get("value")),
-                     badge("passed" if c.get("passed") else "failed")] for c in criteria]
+            rows = [[c.metric, c.op, _num(c.limit), _num(c.value), badge("passed" if c.passed else "failed")]
+                    for c in criteria]
             parts += ["<h3>Checks</h3>", table(["metric", "op", "limit", "value", "result"], rows,
                                                table_class="compact")]
         if self.baseline:
@@ -296,19 +306,18 @@ def _violations(records: Sequence[_Record]) -> Html:
     return Html(f'<span class="{"fails" if any(v > 0 for v in counts) else ""}">{escape(text)}</span>')
 
 
-def _baseline_table(checks: Sequence[Mapping[str, Any]]) -> Html:
+def _baseline_table(checks: Sequence[Check]) -> Html:
     """The baseline checks, regressions first and largest deviation first."""
-    order = sorted(checks, key=lambda c: (bool(c.get("passed")), -np.nan_to_num(_num(c.get("value")), nan=-np.inf)))
+    order = sorted(checks, key=lambda c: (c.passed, -np.nan_to_num(_num(c.value), nan=-np.inf)))
     rows = []
     for c in order:
-        metric = str(c.get("metric"))
-        value: Any = _num(c.get("value"))
-        if metric == "baseline":
+        value: Any = _num(c.value)
+        if c.metric == "baseline":
             value = "no accepted trace"
-        elif metric == "baseline_length":
-            value = f"{format_number(c.get('value'))} rows, accepted {format_number(c.get('limit'))}"
-        rows.append([metric.removeprefix("baseline_"), value, _num(c.get("at_time")),
-                     badge("passed" if c.get("passed") else "failed")])
+        elif c.metric == "baseline_length":
+            value = f"{format_number(c.value)} rows, accepted {format_number(c.limit)}"
+        rows.append([c.metric.removeprefix("baseline_"), value, _num(c.at_time),
+                     badge("passed" if c.passed else "failed")])
     return table(["signal", Html("worst deviation<br><small>× tolerance (passes ≤ 1)</small>"),
                   Html("at time<br><small>s</small>"), "result"], rows, table_class="compact")
 
@@ -335,7 +344,7 @@ class _Sweep:
         self.repeated = any(_num(r.sweep.get("repetition")) > 0 for r in self.runs)
         self.metrics = present(r.rec for r in self.runs)
         self.worst = {m.name: worst_index([r.value(m.name) for r in self.runs], m) for m in self.metrics}
-        checked = {str(c.get("metric")) for r in self.runs for c in r.checks}
+        checked = {c.metric for r in self.runs for c in r.checks}
         chosen: dict[int, list[str]] = {}
         for m in sorted(self.metrics, key=lambda m: m.name not in checked):  # criteria first, then display order
             i = self.worst[m.name]
@@ -350,33 +359,42 @@ class _Sweep:
     def statuses(self) -> list[str]:
         return [r.status for r in self.runs]
 
-    def summary_row(self) -> list[Any]:
+    # the summary table's cells (see SUMMARY_COLUMNS): the worst values over the runs
+    def title_cell(self) -> Html:
+        return Html(f'{_link("#" + self.anchor, self.base)}'
+                    f'<div class="hint">sweep · {len(self.runs)} runs · worst values</div>')
+
+    def status_cell(self) -> Html:
         runs, n = self.runs, len(self.runs)
         passed = sum(s == "passed" for s in self.statuses())
         regressed = sum(bool(r.regressions) for r in runs)
         status = badge(_worst_status(self.statuses()), f"{passed}/{n} passed")
         if regressed:
             status = Html(status + " " + badge("failed", f"{regressed} regression{'s' if regressed > 1 else ''}"))
+        return status
+
+    def metric_cell(self, name: str) -> float:
+        return worst_value([r.value(name) for r in self.runs], _KEY.get(name, LAP))
+
+    def violations_cell(self) -> Html:
+        return _violations(self.runs)
+
+    def checks_cell(self) -> Html:
         fails: dict[str, int] = {}
-        for r in runs:
+        for r in self.runs:
             for c in r.checks:
-                if not c.get("passed"):
-                    fails[str(c.get("metric"))] = fails.get(str(c.get("metric")), 0) + 1
-        ok_runs = sum(all(c.get("passed") for c in r.checks) for r in runs)
-        checks = Html(f"{ok_runs}/{n} runs" + "".join(
+                if not c.passed:
+                    fails[c.metric] = fails.get(c.metric, 0) + 1
+        ok_runs = sum(all(c.passed for c in r.checks) for r in self.runs)
+        return Html(f"{ok_runs}/{len(self.runs)} runs" + "".join(
             f'<div class="fails">✗ {escape(m)} fails in {k} run{"s" if k > 1 else ""}</div>' for m, k in fails.items()))
-        worst = {m.name: worst_value([r.value(m.name) for r in runs], m) for m in self.metrics}
-        wall = [v for r in runs if math.isfinite(v := _num(r.metrics.get("wall_time_s")))]
-        return [
-            Html(f'{_link("#" + self.anchor, self.base)}<div class="hint">sweep · {n} runs · worst values</div>'),
-            status,
-            *(worst.get(k, math.nan) for k in ("rmse_vx", "rmse_omega", "rmse_vy_hat")),
-            _violations(runs),
-            *(worst.get(k, math.nan) for k in ("ctrl_time_ms_median", "est_time_ms_median", "best_lap_s")),
-            checks,
-            sum(wall) if wall else math.nan,
-            _link(f"#{self.anchor}-runs", "runs"),
-        ]
+
+    def wall_cell(self) -> float:
+        wall = [v for r in self.runs if math.isfinite(v := _num(r.metrics.get("wall_time_s")))]
+        return sum(wall) if wall else math.nan
+
+    def files(self) -> Html:
+        return _link(f"#{self.anchor}-runs", "runs")
 
     def section(self) -> str:
         first = self.runs[0]
@@ -391,8 +409,8 @@ class _Sweep:
             f'<div class="meta">{meta}</div>',
             f'<div class="meta">{first.meta_line(files=False)}</div>',
         ]
-        if first.rec.get("description"):
-            parts.append(f'<p class="desc">{escape(first.scrub(first.rec["description"]))}</p>')
+        if first.meta.get("description"):
+            parts.append(f'<p class="desc">{escape(first.scrub(first.meta["description"]))}</p>')
         if self.metrics:
             parts += ["<h3>Distribution over the runs (worst run linked)</h3>", '<div class="scroll">',
                       self._distribution_table(), "</div>"]
@@ -434,9 +452,8 @@ class _Sweep:
                 continue
             series = {s: Line(np.where(statuses == s, v, np.nan), color=c, style="points")
                       for s, c in colours.items() if np.isfinite(v[statuses == s]).any()}
-            bounds = {f"{c.get('op')} {format_number(c.get('limit'))}": _num(c.get("limit"))  # the criteria
-                      for r in self.runs for c in r.checks
-                      if c.get("metric") == m.name and math.isfinite(_num(c.get("limit")))}
+            bounds = {f"{c.op} {format_number(c.limit)}": _num(c.limit)  # the criteria
+                      for r in self.runs for c in r.checks if c.metric == m.name and math.isfinite(_num(c.limit))}
             plots.append(line_plot(f"{m.label} per run", x, series, xlabel="run index", ylabel=m.unit, height=150,
                                    bounds=bounds))
         return plots
@@ -449,7 +466,7 @@ class _Sweep:
         for r in self.runs:
             name = Html(f'<span id="{escape(r.anchor)}-row" data-run="{escape(r.name)}"></span>'
                         + (_link("#" + r.anchor, r.name) if r.full else escape(r.name)))
-            fails = [*r.failing(), *([r.scrub(r.rec["error"]).splitlines()[0][:200]] if r.rec.get("error") else [])]
+            fails = [*r.failing(), *([r.scrub(r.rec.error).splitlines()[0][:200]] if r.rec.error else [])]
             row: list[Any] = [name] + ([_num(r.sweep.get("repetition"))] if self.repeated else [])
             row += [_value_text(r.point()[k]) if k in r.point() else _NONE for k in self.keys]
             row += [r.status_cell(), *(r.value(m.name) for m in self.metrics)]
@@ -496,7 +513,7 @@ class _Group:
         rows = []
         for i, r in enumerate(self.members):
             row: list[Any] = [_link("#" + r.anchor, r.name), r.status_cell()]
-            row += [r.scrub(r.rec.get(k)) if r.rec.get(k) else _NONE for k in COMPARE_BLOCKS]
+            row += [r.scrub(r.meta.get(k)) if r.meta.get(k) else _NONE for k in COMPARE_BLOCKS]
             row += [Cell(r.value(m.name), "best" if best[m.name][i] else "") for m in metrics]
             rows.append(row)
         headers = ["scenario", "status", *COMPARE_BLOCKS]
@@ -543,19 +560,42 @@ def _header(records: Sequence[_Record], items: Sequence[_Record | _Sweep], finis
     )
 
 
-SUMMARY_HEADERS = (
-    ("scenario", ""), ("status", ""),
-    ("RMSE v<sub>x</sub>", "m/s"), ("RMSE ω", "rad/s"), ("RMSE v̂<sub>y</sub>", "m/s"),
-    ("violations", "u / Δu / track"), ("controller", "median ms"), ("estimator", "median ms"), ("best lap", "s"),
-    ("checks", "passed/total"), ("wall", "s"), ("files", ""),
+@dataclass(frozen=True)
+class _Column:
+    """One column of the summary table: its header, unit, CSS class and the cell of a scenario or a sweep."""
+
+    header: str
+    unit: str
+    cell: Callable[[_Record | _Sweep], Any]
+    cls: str | None = None
+
+
+def _metric_column(header: str, unit: str, name: str) -> _Column:
+    return _Column(header, unit, lambda item: item.metric_cell(name))
+
+
+SUMMARY_COLUMNS = (
+    _Column("scenario", "", lambda item: item.title_cell()),
+    _Column("status", "", lambda item: item.status_cell()),
+    _metric_column("RMSE v<sub>x</sub>", "m/s", "rmse_vx"),
+    _metric_column("RMSE ω", "rad/s", "rmse_omega"),
+    _metric_column("RMSE v̂<sub>y</sub>", "m/s", "rmse_vy_hat"),
+    _Column("violations", "u / Δu / track", lambda item: item.violations_cell()),
+    _metric_column("controller", "median ms", "ctrl_time_ms_median"),
+    _metric_column("estimator", "median ms", "est_time_ms_median"),
+    _metric_column("best lap", "s", "best_lap_s"),
+    _Column("checks", "passed/total", lambda item: item.checks_cell(), "checks"),
+    _Column("wall", "s", lambda item: item.wall_cell()),
+    _Column("files", "", lambda item: item.files(), "nowrap"),
 )
+"""The summary table: one row per scenario outside a sweep, and one per sweep (its worst values)."""
 
 
 def _summary(items: Sequence[_Record | _Sweep]) -> str:
-    headers = [Html(f"{h}<br><small>{escape(unit)}</small>" if unit else h) for h, unit in SUMMARY_HEADERS]
-    classes = [None] * 9 + ["checks", None, "nowrap"]
+    headers = [Html(f"{c.header}<br><small>{escape(c.unit)}</small>" if c.unit else c.header) for c in SUMMARY_COLUMNS]
+    rows = [[c.cell(item) for c in SUMMARY_COLUMNS] for item in items]
     return (
         '<section class="card" id="summary"><h2>Summary</h2><div class="scroll">'
-        + table(headers, [item.summary_row() for item in items], classes=classes)
+        + table(headers, rows, classes=[c.cls for c in SUMMARY_COLUMNS])
         + "</div></section>\n"
     )

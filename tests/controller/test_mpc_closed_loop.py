@@ -69,9 +69,9 @@ def test_ltv_mpc_tracks_step_references_on_the_plant(terminal):
 
 
 def test_ts_mpc_tracks_step_references_with_the_shipped_model():
-    from testbench.model.tsmodel import default_model_path
+    from testbench.resources import shipped_model_path
 
-    if not default_model_path().exists():
+    if not shipped_model_path().exists():
         pytest.skip("models/barc_ts.json is not there yet")
     # `taylor`: the learned model's blended B is far from its own steering sensitivity (see MPCSettings)
     mpc = ts_mpc({"linearization": "taylor"}, BlockContext())

@@ -15,10 +15,10 @@ from testbench.controller.terminal import (
     attach_terminal,
     dare_terminal,
     design_terminal,
-    steady_states,
     vertices_from_model,
 )
 from testbench.envelope import U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.model.linearize import steady_states
 from testbench.model.physics import PhysicsModel
 from testbench.model.tsmodel import TSModel
 
@@ -177,7 +177,7 @@ def test_attach_terminal_stores_ingredients_that_the_mpc_uses(tmp_path, physics)
     model = _affine_ts_model(physics)
     path = tmp_path / "ts.json"
     verts = vertices_from_model(model, n_vx=3, n_delta=3)
-    t = attach_terminal(model, path, vertices=verts)
+    t = attach_terminal(model, Q, R, path, vertices=verts)
     loaded = TSModel.load(path)
     assert loaded.terminal == json.loads(json.dumps(t.to_dict()))
     mpc = MPC(loaded, MPCSettings(terminal="lmi"))

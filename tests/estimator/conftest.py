@@ -54,8 +54,9 @@ def estimates(physics, nominal, noisy, mismatch):
 @pytest.fixture(scope="session")
 def ts_model():
     """The TS model shipped in `models/` (the tests on it skip until it exists)."""
-    from testbench.model.tsmodel import TSModel, default_model_path
+    from testbench.model.tsmodel import TSModel
+    from testbench.resources import shipped_model_path
 
-    if not default_model_path().exists():
-        pytest.skip(f"no TS model at {default_model_path()}")
-    return TSModel.load(default_model_path())
+    if not shipped_model_path().exists():
+        pytest.skip(f"no TS model at {shipped_model_path()}")
+    return TSModel.load(shipped_model_path())

@@ -12,7 +12,7 @@ import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from testbench.plant.fmu import BARC_SOURCES, build_fmu
+from testbench.plant.build import build_fmu, builtin_fmus
 
 FAULTY = Path(__file__).parent / "faulty"
 IDENTIFIER = "BARC_faulty"
@@ -27,7 +27,7 @@ def build_faulty_fmu(tmp_dir: str | Path) -> Path:
     folder = tmp_dir / "barc_faulty"
     (folder / "sources").mkdir(parents=True, exist_ok=True)
     wrapper = FAULTY / "sources" / "barc_faulty.c"
-    shutil.copy(BARC_SOURCES / "sources" / "barc.c", folder / "sources")  # the model; FMI functions: the wrapper
+    shutil.copy(builtin_fmus()["BARC"] / "sources" / "barc.c", folder / "sources")  # the model; FMI functions: the wrapper
     shutil.copy(wrapper, folder / "sources")
     (folder / "modelDescription.xml").write_text(_model_description(_guid(wrapper.read_text())), encoding="utf-8")
     return build_fmu(folder, out=tmp_dir / f"{IDENTIFIER}.fmu")
@@ -44,7 +44,7 @@ def _model_description(guid: str) -> str:
     """BARC's modelDescription.xml with the faulty FMU's name, GUID, source files (BARC's model and the wrapper,
     which compiles fmi2_slave.c in) and the two fault parameters (value references after BARC's last, as the
     wrapper expects)."""
-    root = ET.parse(BARC_SOURCES / "modelDescription.xml").getroot()
+    root = ET.parse(builtin_fmus()["BARC"] / "modelDescription.xml").getroot()
     root.set("modelName", IDENTIFIER)
     root.set("guid", guid)
     root.set("description", "BARC with injectable faults (tests only): " + root.get("description", ""))

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from testbench.model.anfis import Anfis, Grid
-from testbench.model.identify import Dataset, IdentifySettings, generate_dataset
-from testbench.model.tsmodel import TSModel, default_model_path
+from testbench.model.tsmodel import TSModel
 
 ZETA_LO = np.array([0.2, -0.14, -2.0, -0.249, -1.0])
 ZETA_HI = np.array([2.6, 0.14, 2.0, 0.249, 4.0])
@@ -48,14 +47,3 @@ def synthetic_subsystems() -> list[Anfis]:
 @pytest.fixture(scope="session")
 def synthetic_model(synthetic_subsystems) -> TSModel:
     return TSModel.from_anfis(synthetic_subsystems, change=True, provenance={"source": "synthetic"})
-
-
-@pytest.fixture(scope="session")
-def shipped_model() -> TSModel:
-    return TSModel.load(default_model_path())
-
-
-@pytest.fixture(scope="session")
-def fresh_data() -> Dataset:
-    """A plant data set the shipped model never saw (other seed): ARX fits on 'train', scores on 'test'."""
-    return generate_dataset(IdentifySettings(seed=20240607, trajectories=60, split=(0.5, 0.1, 0.4)))

@@ -4,14 +4,10 @@ from __future__ import annotations
 import numpy as np
 
 from testbench.envelope import STATE_NAMES
-from testbench.model.identify import (
-    fit_arx,
-    linearization_errors,
-    one_step_errors,
-    open_loop_rmse,
-)
+from testbench.identify.scoring import fit_arx, linearization_errors, one_step_errors, open_loop_rmse
 from testbench.model.physics import PhysicsModel
-from testbench.model.tsmodel import FORMAT, TSModel, default_model_path
+from testbench.model.tsmodel import FORMAT, TSModel
+from testbench.resources import shipped_model_path
 
 TARGET_ONE_STEP_PCT = {"vx": 1.0, "vy": 2.0, "omega": 2.0}
 
@@ -43,7 +39,7 @@ def test_blended_matrices_are_close_to_the_plant_linearization(shipped_model, fr
 
 
 def test_file_is_complete_and_learned_on_the_fmu(shipped_model):
-    doc_model = TSModel.load(default_model_path())
+    doc_model = TSModel.load(shipped_model_path())
     assert doc_model.to_dict()["format"] == FORMAT
     prov = shipped_model.provenance
     assert prov["plant"]["kind"] == "fmu" and len(prov["plant"]["sha256"]) == 64

@@ -8,7 +8,8 @@ import pytest
 
 from testbench.errors import InputError
 from testbench.model.base import PredictionModel
-from testbench.model.tsmodel import FORMAT, TSModel, default_model_path
+from testbench.model.tsmodel import FORMAT, TSModel
+from testbench.resources import shipped_model_path
 
 
 @pytest.mark.parametrize("change", [True, False])
@@ -134,7 +135,7 @@ def test_bad_model_files_are_input_errors(tmp_path, synthetic_model):
 
 
 def test_default_model_path_is_the_shipped_file():
-    assert default_model_path().parts[-2:] == ("models", "barc_ts.json")
+    assert shipped_model_path().parts[-2:] == ("models", "barc_ts.json")
 
 
 def test_linearize_is_the_first_order_expansion_of_predict(synthetic_model, make_points):

@@ -7,7 +7,7 @@ import numpy as np
 
 from testbench.envelope import STEP, U_MAX, U_MIN
 from testbench.plant.barc import STATE
-from testbench.plant.fmu import FMUPlant
+from testbench.plant.fmuplant import FMUPlant
 
 
 def random_inputs(fmu: Path, seed: int, seconds: float, h: float = STEP) -> list[np.ndarray]:

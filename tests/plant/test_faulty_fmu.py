@@ -18,8 +18,9 @@ from fmus import FAULT_MODES, build_faulty_fmu
 from testbench.envelope import STEP
 from testbench.errors import InputError, SimulationError
 from testbench.plant.barc import STATE
-from testbench.plant.fmu import FMUPlant, check_fmu
-from testbench.runner import run_scenario
+from testbench.plant.check import check_fmu
+from testbench.plant.fmuplant import FMUPlant
+from testbench.run import run_scenario
 
 FAULT_TIME = 0.5
 FAULT_STEP = 15  # the doStep at t = 15/30 s = FAULT_TIME
@@ -99,7 +100,7 @@ def test_nan_outputs_pass_through_the_plant_and_stop_the_run(faulty) -> None:
 CHILD = textwrap.dedent("""
     import sys
     import numpy as np
-    from testbench.plant.fmu import FMUPlant
+    from testbench.plant.fmuplant import FMUPlant
     with FMUPlant(sys.argv[1], parameters={"fault_time": 0.1, "fault_mode": int(sys.argv[2])}) as plant:
         for k in range(3):
             plant.do_step(k / 30, 1 / 30, np.array([0.0, 1.0]))

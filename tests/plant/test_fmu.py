@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from testbench.envelope import STEP
 from testbench.errors import InputError, SimulationError
 from testbench.plant.barc import STATE, BarcParameters, BarcPlant, derivatives
-from testbench.plant.fmu import FMUPlant
+from testbench.plant.fmuplant import FMUPlant
 
 P = BarcParameters()
 

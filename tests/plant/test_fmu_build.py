@@ -23,8 +23,9 @@ from fmus import build_faulty_fmu  # tests/fmus: tests/ is on sys.path for tests
 from testbench.envelope import STEP
 from testbench.errors import InputError
 from testbench.plant.barc import STATE, BarcPlant
-from testbench.plant.fmu import (BARC_SOURCES, FMI_INCLUDE, FMUS, FMUBuildError, FMUPlant, build_fmu, check_fmu,
-                                 ensure_built)
+from testbench.plant.build import FMUBuildError, build_fmu, builtin_fmus, ensure_built, fmi_include
+from testbench.plant.check import check_fmu
+from testbench.plant.fmuplant import FMUPlant
 
 HOST = Path(__file__).parent / "c_host" / "host.c"
 
@@ -32,7 +33,7 @@ HOST = Path(__file__).parent / "c_host" / "host.c"
 def _variant(tmp: Path, name: str, md: Callable[[str], str] = str, c: Callable[[str], str] = str) -> Path:
     """A copy of fmus/barc with its model description and C source edited."""
     folder = tmp / name
-    shutil.copytree(BARC_SOURCES, folder)
+    shutil.copytree(builtin_fmus()["BARC"], folder)
     for path, edit in ((folder / "modelDescription.xml", md), (folder / "sources" / "barc.c", c)):
         path.write_text(edit(path.read_text()))
     return folder
@@ -95,7 +96,7 @@ def _rebuild(fmu: Path, tmp: Path) -> Path:
 
 def _host(tmp: Path) -> Path:
     exe = tmp / "host"
-    subprocess.run(["cc", "-O2", "-I", str(FMI_INCLUDE), str(HOST), "-o", str(exe), "-ldl"], check=True,
+    subprocess.run(["cc", "-O2", "-I", str(fmi_include()), str(HOST), "-o", str(exe), "-ldl"], check=True,
                    capture_output=True, text=True)
     return exe
 
@@ -131,7 +132,7 @@ def test_fmu_carries_sources_and_hash(barc_fmu: Path) -> None:
 
 def test_every_fmu_rebuilds_warning_free_from_its_sources_alone(tmp_path: Path) -> None:
     """BARC_HiFi and the fault-injection FMU too (the C host test below covers BARC's rebuilt library)."""
-    for fmu in (build_fmu(FMUS / "barc_hifi", tmp_path / "BARC_HiFi.fmu"), build_faulty_fmu(tmp_path)):
+    for fmu in (build_fmu(builtin_fmus()["BARC_HiFi"], tmp_path / "BARC_HiFi.fmu"), build_faulty_fmu(tmp_path)):
         lib = ctypes.CDLL(str(_rebuild(fmu, tmp_path)))
         assert hasattr(lib, "fmi2DoStep") and not hasattr(lib, "MODEL")  # internal, even without -fvisibility
 
@@ -167,7 +168,7 @@ def test_fmpy_simulate_fmu_agrees_with_the_reference(barc_fmu: Path) -> None:
 
 def test_every_fmi2_function_is_exported_and_unsupported_ones_fail_cleanly(barc_fmu: Path, tmp_path: Path,
                                                                             capsys) -> None:
-    header = (FMI_INCLUDE / "fmi2Functions.h").read_text()
+    header = (fmi_include() / "fmi2Functions.h").read_text()
     names = re.findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);", header)
     assert len(names) == 44
     unzipped = fmpy.extract(str(barc_fmu), tmp_path / "fmu")
@@ -195,21 +196,24 @@ def test_every_fmi2_function_is_exported_and_unsupported_ones_fail_cleanly(barc_
 # --------------------------------------------------------------------------------------- building
 
 
-def test_ensure_built_rebuilds_exactly_when_sources_change(tmp_path: Path) -> None:
+def test_ensure_built_rebuilds_exactly_when_sources_change(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("TESTBENCH_CACHE_DIR", str(tmp_path / "cache"))
     src = _variant(tmp_path, "barc")
-    out = ensure_built(src, tmp_path / "out" / "BARC.fmu")
+    out = ensure_built(src)
+    assert out.parent.parent == tmp_path / "cache" / "fmus" and out.name == "BARC.fmu"
     first = out.stat()
-    assert ensure_built(src, out).stat().st_mtime_ns == first.st_mtime_ns  # unchanged: not rebuilt
+    assert ensure_built(src) == out and out.stat().st_mtime_ns == first.st_mtime_ns  # unchanged: not rebuilt
     (src / "sources" / "barc.c").write_text((src / "sources" / "barc.c").read_text() + "/* edited */\n")
-    assert ensure_built(src, out).stat().st_ino != first.st_ino  # replaced by a new file
-    with zipfile.ZipFile(out) as zf:
+    edited = ensure_built(src)
+    assert edited != out  # a new build of the new sources
+    with zipfile.ZipFile(edited) as zf:
         assert zf.read("sources/barc.c").endswith(b"/* edited */\n")
-    assert [p.name for p in out.parent.iterdir()] == ["BARC.fmu"]  # no temporary files left
+    assert [p.name for p in out.parent.iterdir()] == [p.name for p in edited.parent.iterdir()] == ["BARC.fmu"]
 
 
 def test_concurrent_builds_leave_a_valid_fmu(tmp_path: Path) -> None:
     out = tmp_path / "BARC.fmu"
-    code = f"from testbench.plant.fmu import build_fmu; build_fmu({str(BARC_SOURCES)!r}, {str(out)!r})"
+    code = f"from testbench.plant.build import build_fmu; build_fmu({str(builtin_fmus()['BARC'])!r}, {str(out)!r})"
     procs = [subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True) for _ in range(3)]
     for p in procs:
         assert p.wait(timeout=120) == 0, p.stderr.read()
@@ -223,10 +227,11 @@ def test_compiler_errors_are_reported(tmp_path: Path) -> None:
     assert not (tmp_path / "broken.fmu").exists()
 
 
-def test_identifier_comes_from_the_model_description(tmp_path: Path) -> None:
+def test_identifier_comes_from_the_model_description(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("TESTBENCH_CACHE_DIR", str(tmp_path / "cache"))
     src = _variant(tmp_path, "other", md=lambda t: t.replace('modelIdentifier="BARC"', 'modelIdentifier="Other"'))
     out = build_fmu(src)
-    assert out == tmp_path / "Other.fmu"
+    assert out.parent.parent == tmp_path / "cache" / "fmus" and out.name == "Other.fmu"
     assert check_fmu(out) == []
     with FMUPlant(out) as plant:
         plant.do_step(0.0, STEP, np.array([0.0, 1.0]))

@@ -21,12 +21,14 @@ from scipy.integrate import solve_ivp
 from testbench.envelope import STEP
 from testbench.errors import InputError, SimulationError
 from testbench.plant.barc import BarcPlant
-from testbench.plant.fmu import FMI_INCLUDE, FMUS, FMUPlant, build_fmu, check_fmu
+from testbench.plant.build import build_fmu, builtin_fmus, builtin_mapping, fmi_include
+from testbench.plant.check import check_fmu
+from testbench.plant.fmuplant import FMUPlant
 from testbench.plant.hifi import HifiParameters, derivatives, normal_loads
-from testbench.runner import run_scenario
+from testbench.run import run_scenario
 
-SOURCES = FMUS / "barc_hifi"
-MAPPING = yaml.safe_load((SOURCES / "mapping.yaml").read_text())["plant"]["mapping"]
+SOURCES = builtin_fmus()["BARC_HiFi"]
+MAPPING = builtin_mapping("BARC_HiFi")
 IDEAL = {"tau_steer": 0.0, "tau_motor": 0.0, "h_cg": 0.0, "combined_slip": 0.0, "steer_rate_max": 1e9}
 """BARC_HiFi reduced to BARC: no actuator lags, no load transfer, no friction ellipse."""
 P = HifiParameters()
@@ -76,7 +78,7 @@ def test_builds_validates_and_exports_every_fmi2_function(hifi, tmp_path) -> Non
         names = set(zf.namelist())
         zf.extractall(tmp_path)
     assert {"sources/barc_hifi.c", "sources/fmi2Functions.h", "modelDescription.xml"} <= names
-    functions = re.findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);", (FMI_INCLUDE / "fmi2Functions.h").read_text())
+    functions = re.findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);", (fmi_include() / "fmi2Functions.h").read_text())
     lib = ctypes.CDLL(str(tmp_path / "binaries" / fmpy.platform / f"BARC_HiFi{fmpy.sharedLibraryExtension}"))
     assert len(functions) == 44 and [f for f in functions if not hasattr(lib, f)] == []
 
@@ -100,11 +102,13 @@ def test_guid_mismatch_is_refused(hifi, tmp_path) -> None:
         _plant(bad)
 
 
-def test_mapping_file_makes_a_scenario_run_on_the_hifi_plant(hifi, tmp_path) -> None:
+@pytest.mark.parametrize("by", ["builtin name", "path with mapping"])
+def test_mapping_makes_a_scenario_run_on_the_hifi_plant(hifi, tmp_path, by) -> None:
     scenario = tmp_path / "hifi_pi.yaml"
+    plant = {"fmu": "BARC_HiFi"} if by == "builtin name" else {"fmu": str(hifi), "mapping": MAPPING}
     scenario.write_text(yaml.safe_dump({
-        "extends": str(SOURCES / "mapping.yaml"), "duration": 6.0, "noise": "none", "evaluate_from": 2.0,
-        "plant": {"fmu": str(hifi), "initial": {"vx": 1.0}, "parameters": {"tau_steer": 0.08}},
+        "duration": 6.0, "noise": "none", "evaluate_from": 2.0,
+        "plant": {**plant, "initial": {"vx": 1.0}, "parameters": {"tau_steer": 0.08}},
         "reference": {"type": "signals", "vx": 1.4, "omega": 0.5},
         "estimator": {"type": "measured"}, "controller": {"type": "pi"}}))
     result = run_scenario(scenario)

@@ -92,7 +92,7 @@ def test_signals_reference_preview_and_checker():
 
 
 def test_inherited_table_file_is_read_relative_to_the_file_that_names_it(tmp_path, barc_fmu):
-    from testbench.runner import run_scenario
+    from testbench.run import run_scenario
 
     (tmp_path / "base").mkdir()
     (tmp_path / "base" / "steer.csv").write_text("time,delta\n0,0\n1,0.05\n")

@@ -13,7 +13,7 @@ import pytest
 from report_fixtures import PARAMS, SWEEP_BASE, build_results
 
 from testbench.model.anfis import AnfisSettings
-from testbench.model.identify import IdentifySettings, identify
+from testbench.identify import IdentifySettings, identify
 from testbench.plant.barc import BarcPlant
 from testbench.report import write_report
 from testbench.report.identification import write_identification_report

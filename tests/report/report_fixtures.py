@@ -2,7 +2,7 @@
 
 Each scenario drives `testbench.plant.barc.BarcPlant` at the 1/30 s step with a simple input law (open-loop
 manoeuvre, PI speed/yaw tracking with a model-based vy observer, path following on a circle that ends in a
-plant error), records the trace columns of CONTRACTS.md and writes metrics.json / summary.json in the runner's
+plant error), records the trace columns of docs/results.md and writes metrics.json / summary.json in the runner's
 format. The plant uses 4 RK4 sub-steps per step (instead of 34) to keep the fixture fast.
 
 Besides single scenarios the folder holds what the report aggregates:
@@ -284,7 +284,8 @@ def _write_csv(path: Path, trace: dict[str, np.ndarray]) -> None:
 
 def _check_baseline(out: Path, rec: dict, trace: dict, accepted: dict) -> None:
     """What the runner's `--baseline` does: real baseline checks, status update, baseline.csv beside the trace."""
-    rec["checks"] += compare(Trace(trace), Trace(accepted), BaselineSettings.from_scenario(None), STEP)
+    rec["checks"] += [c.to_json() for c in compare(Trace(trace), Trace(accepted), BaselineSettings.from_scenario(None),
+                                                     STEP)]
     if rec["status"] == "passed" and not all(c["passed"] for c in rec["checks"]):
         rec["status"] = "failed"
     _write_csv(out / rec["scenario"] / "baseline.csv", accepted)

@@ -18,7 +18,14 @@ from testbench.report.aggregate import (
     worst_value,
 )
 
+from testbench.results import Check, RunRecord, Status
+
 LOW, HIGH = KeyMetric("rmse", "rmse"), KeyMetric("speed", "speed", higher_is_better=True)
+
+
+def rec(metrics=None, checks=()):
+    return RunRecord("r", Status.PASSED, metrics=metrics or {},
+                     checks=[Check(c["metric"], "<=", 1.0, c["value"], True) for c in checks])
 
 
 @settings(max_examples=80, deadline=None)
@@ -47,20 +54,20 @@ def test_worst_and_best_follow_the_direction_of_the_metric():
 
 
 def test_derived_metrics():
-    laps = {"metrics": {"lap_times_s": [7.5, 6.25, None, 7.0]}}
+    laps = rec({"lap_times_s": [7.5, 6.25, None, 7.0]})
     assert metric_value(laps, "best_lap_s") == 6.25
-    assert metric_value({"metrics": {"best_lap_s": 6.0, "lap_times_s": [5.0]}}, "best_lap_s") == 6.0  # its own
-    assert math.isnan(metric_value({"metrics": {"lap_times_s": []}}, "best_lap_s"))
+    assert metric_value(rec({"best_lap_s": 6.0, "lap_times_s": [5.0]}), "best_lap_s") == 6.0  # its own
+    assert math.isnan(metric_value(rec({"lap_times_s": []}), "best_lap_s"))
     checks = [{"metric": "rmse_vx", "value": 9.0}, {"metric": "baseline_vx", "value": 0.2},
               {"metric": "baseline_vy_hat", "value": 3.1}]
-    assert metric_value({"checks": checks}, "baseline_worst") == 3.1
-    assert metric_value({"checks": [{"metric": "baseline", "value": None}]}, "baseline_worst") == math.inf
-    assert math.isnan(metric_value({"checks": checks[:1]}, "baseline_worst"))
-    assert math.isnan(metric_value({"metrics": {"rmse_vx": "n/a", "input_violations": True}}, "rmse_vx"))
-    assert math.isnan(metric_value({"metrics": {"input_violations": True}}, "input_violations"))
+    assert metric_value(rec(checks=checks), "baseline_worst") == 3.1
+    assert metric_value(rec(checks=[{"metric": "baseline", "value": None}]), "baseline_worst") == math.inf
+    assert math.isnan(metric_value(rec(checks=checks[:1]), "baseline_worst"))
+    assert math.isnan(metric_value(rec({"rmse_vx": "n/a", "input_violations": True}), "rmse_vx"))
+    assert math.isnan(metric_value(rec({"input_violations": True}), "input_violations"))
 
 
 def test_present_lists_the_metrics_some_record_has():
-    records = [{"metrics": {"rmse_vx": 0.1, "rmse_omega": None}}, {"metrics": {"mpc_failures": 0}}]
+    records = [rec({"rmse_vx": 0.1, "rmse_omega": None}), rec({"mpc_failures": 0})]
     assert [m.name for m in present(records)] == ["rmse_vx", "mpc_failures"]
     assert [m.name for m in present([])] == []

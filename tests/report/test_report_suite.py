@@ -18,6 +18,7 @@ from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.errors import InputError
 from testbench.report import write_report
 from testbench.report.aggregate import KEY_METRICS, metric_value, worst_index
+from testbench.results import RunRecord
 from testbench.report.html import downsample_minmax, format_number
 from testbench.report.suite import SWEEP_FULL_RUNS, read_trace
 
@@ -193,9 +194,10 @@ def test_comparison_group_table_and_overlays(results, page):
     header = [c.text for c in rows[0]]
     assert header[:6] == ["scenario", "status", "plant", "estimator", "controller", "reference"]
     assert [r[0].text for r in rows[1:]] == [m["scenario"] for m in members]
-    for j, metric in enumerate(m for m in KEY_METRICS if any(not math.isnan(metric_value(r, m.name)) for r in members)):
+    records = [RunRecord.from_json(r) for r in members]
+    for j, metric in enumerate(m for m in KEY_METRICS if any(not math.isnan(metric_value(r, m.name)) for r in records)):
         assert header[6 + j].startswith(metric.label)
-        col = [metric_value(r, metric.name) for r in members]
+        col = [metric_value(r, metric.name) for r in records]
         best = [i for i, r in enumerate(rows[1:]) if "best" in r[6 + j].classes]
         if np.ptp(col) > 0:
             assert best == [int(np.argmin(col))], metric.name
@@ -232,7 +234,7 @@ def test_sweep_distribution_matches_numpy(results, page):
     section = page[1].with_attr("data-sweep")[SWEEP_BASE]
     rows = _distribution_rows(section)
     for metric in KEY_METRICS:
-        v = np.array([metric_value(r, metric.name) for r in runs])
+        v = np.array([metric_value(RunRecord.from_json(r), metric.name) for r in runs])
         if np.isnan(v).all():
             assert metric.label not in rows
             continue
@@ -283,7 +285,8 @@ def test_sweep_strip_plots_show_each_run_by_status(results, page):
         assert np.isnan(v[~mine]).all()
         assert np.allclose(v[mine], vy[mine], atol=1e-4 * np.ptp(vy))
     plotted = {f["_title"].removesuffix(" per run") for f in section.figures}
-    constant = {m.label for m in KEY_METRICS if np.ptp([metric_value(r, m.name) for r in runs] or [0]) == 0}
+    records = [RunRecord.from_json(r) for r in runs]
+    constant = {m.label for m in KEY_METRICS if np.ptp([metric_value(r, m.name) for r in records] or [0]) == 0}
     assert not plotted & constant  # constant metrics (all 0 violations) get no plot
 
 

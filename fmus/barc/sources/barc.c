@@ -1,7 +1,7 @@
 /* BARC 1/10 race car: a hand-written FMI 2.0 co-simulation FMU (model identifier BARC).
  *
  * Dynamic bicycle model with Pacejka-like lateral tyre forces and a rolling-resistance deceleration
- * (SPEC.md section 1), integrated over each communication step by fixed-step RK4 with n equal sub-steps,
+ * (docs/model.md), integrated over each communication step by fixed-step RK4 with n equal sub-steps,
  * n = max(1, ceil(h / max_internal_step - 1e-9)): the same equations, operation order and integrator as
  * testbench/plant/barc.py, so both agree to round-off.
  *

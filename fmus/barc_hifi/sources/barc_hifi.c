@@ -1,6 +1,6 @@
 /* BARC_HiFi: a higher-fidelity BARC 1/10 race car, hand-written FMI 2.0 co-simulation FMU.
  *
- * The BARC dynamic bicycle model (SPEC.md section 1) plus
+ * The BARC dynamic bicycle model (docs/model.md) plus
  *   - a first-order steering servo with a rate limit (tau_steer, steer_rate_max),
  *   - a first-order motor lag on the acceleration command (tau_motor),
  *   - longitudinal load transfer (h_cg): the normal loads follow the longitudinal acceleration and the tyre

@@ -9,17 +9,10 @@ import pytest
 
 from testbench.envelope import DU_MAX, STATE_NAMES, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.errors import InputError
-from testbench.model.identify import (
-    Dataset,
-    IdentifySettings,
-    default_settings_path,
-    fit_arx,
-    generate_dataset,
-    identify,
-    one_step_errors,
-    open_loop_rmse,
-    write_identification_json,
-)
+from testbench.atomic import write_json
+from testbench.identify import Dataset, IdentifySettings, generate_dataset, identify
+from testbench.identify.scoring import fit_arx, one_step_errors, open_loop_rmse
+from testbench.identify.settings import default_settings_path
 from testbench.plant.barc import BarcParameters, BarcPlant
 from testbench.report.identification import write_identification_report
 
@@ -104,7 +97,8 @@ def test_smaller_model_learned_from_scratch_is_comparable(fresh_data, shipped_mo
     assert len(curves["mf"]) == 2 and len(curves["mf"][0]) == len(curves["z"])
     html = write_identification_report(report, tmp_path / "id.html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "omega" in html
-    assert json.loads(write_identification_json(report, tmp_path / "id.json").read_text())["settings"]["seed"] == 1
+    write_json(tmp_path / "id.json", report)
+    assert json.loads((tmp_path / "id.json").read_text())["settings"]["seed"] == 1
     assert model.provenance["plant"]["kind"] == "fmu" and "accuracy" in model.provenance
 
 

@@ -1,4 +1,4 @@
-"""The racing planner: the reference source `racing` that drives the car around a track (SPEC.md section 6).
+"""The racing planner: the reference source `racing` that drives the car around a track (docs/model.md).
 
 At every step it projects the pose it sees (the true pose plus optional noise) onto the track, with the previous
 progress as the guess, and returns the preview rows [vx_ref, omega_ref] for t_k, t_k + h, ...:
@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from testbench.blocks import BlockContext, register, settings_from
+from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import X_MAX, X_MIN
 from testbench.errors import InputError, SimulationError
-from testbench.planner.laps import track_metrics
-from testbench.planner.profile import BRAKE_LIMIT, DRIVE_LIMIT, Profile, VelocityProfile
-from testbench.planner.track import PROJECT_WINDOW, Track
+from testbench.reference.laps import track_metrics
+from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, Profile, VelocityProfile
+from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.plant.barc import BarcParameters
 
 _CAR = BarcParameters()
@@ -203,7 +203,6 @@ def load_track(spec: Any, context: BlockContext, where: str = "reference.track")
     raise InputError(f"track must be a name, a file or a mapping of segments, got {spec!r}", key=where)
 
 
-@register("reference", "racing")
 def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> RacingPlanner:
     """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
     cfg = settings_from(RacingSettings, settings, "reference")

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import testbench.planner  # noqa: F401  (registers `racing`)
 from testbench.envelope import STEP
-from testbench.planner import Track, track_metrics
-from testbench.runner import run_scenario
+from testbench.reference.laps import track_metrics
+from testbench.reference.track import Track
+from testbench.run import run_scenario
 
 
 def run(track: str, duration: float = 40.0, switch_time: float = 20.0, **reference):

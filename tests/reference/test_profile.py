@@ -8,8 +8,8 @@ import pytest
 
 from testbench.blocks import settings_from
 from testbench.errors import InputError
-from testbench.planner.profile import PEAK_LATERAL_ACCEL, VelocityProfile
-from testbench.planner.track import Track
+from testbench.reference.profile import PEAK_LATERAL_ACCEL, VelocityProfile
+from testbench.reference.track import Track
 
 TOL = 1e-9
 

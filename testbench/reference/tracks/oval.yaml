@@ -1,4 +1,4 @@
-# An oval (SPEC.md section 7): two half circles of radius 4.5/pi m joined by straights.
+# An oval (docs/model.md): two half circles of radius 4.5/pi m joined by straights.
 # Segments from the start line (origin, heading +X): [length m, curvature 1/m]. Total 13 m.
 name: oval
 half_width: 0.4

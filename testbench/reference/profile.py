@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from testbench.envelope import U_MAX, U_MIN, X_MAX
-from testbench.planner.track import Track
+from testbench.reference.track import Track
 from testbench.plant.barc import BarcParameters
 
 _CAR = BarcParameters()

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from testbench.metrics import rms
-from testbench.planner.track import Track
+from testbench.reference.track import Track
 
 
 def track_metrics(trace: Mapping[str, np.ndarray] | Any, track: Track, half_width: float | None = None,

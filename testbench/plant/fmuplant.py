@@ -1,35 +1,25 @@
-"""FMU plants: build an FMI 2.0 co-simulation FMU from its C sources, check an FMU for use as a plant, run one.
+"""`FMUPlant`: an FMI 2.0 co-simulation FMU as the bench's plant, over fmpy's low-level `FMU2Slave`.
 
-- `build_fmu` / `ensure_built` / `default_fmu_path`: compile a folder in the layout of the Modelica Reference-FMUs
-  (`modelDescription.xml`, `sources/*.c`; FMI headers from `fmus/include/`, the shared FMI plumbing
-  `fmi2_slave.c/.h` from `fmus/common/`) with the system C compiler and zip it, atomically, into an `.fmu` that
-  keeps all its sources (any FMI tool can rebuild it from `sources/` alone) and the content hash of what it was
-  built from (`resources/source_hash.txt`), so `ensure_built` rebuilds exactly when the sources change.
-- `check_fmu`: the problems that keep an FMU from being used as the bench's plant (empty list = usable).
-- `FMUPlant`: the plant over fmpy's low-level `FMU2Slave`, with the interface of `testbench.plant.barc.BarcPlant`
-  (`reset`, `do_step`, `outputs`) plus FMU state save/restore. A step costs one fmi2SetReal, one fmi2DoStep and
-  one fmi2GetReal through ctypes; any FMU error raises `SimulationError` with the FMU's logged messages.
+Same interface as `testbench.plant.barc.BarcPlant` (`reset`, `do_step`, `outputs`) plus FMU state
+save/restore. A step costs one fmi2SetReal, one fmi2DoStep and one fmi2GetReal through ctypes; any FMU error
+raises `SimulationError` with the FMU's logged messages. Names follow the mapping convention of
+`testbench.plant.check`.
 
-Mapping convention (`FMUPlant(mapping=...)`, `check_fmu(mapping=...)`): keys are the bench's names, values the
-FMU's variable names (identity by default) -- the signals `delta, a, vx, vy, omega, X, Y, psi`, the start values
-of the initial state `vx0, vy0, omega0, X0, Y0, psi0` (what `initial={"vx": ...}` sets) and the parameter names
-used in `parameters`. The pose (X, Y, psi) is optional: an FMU without it reads NaN there.
+FMU log messages: fmpy's native logger proxy formats each message and forwards it to one ctypes callback;
+ours routes it, by the instance's componentEnvironment, to the deque of the plant that made it (`_LOGS`).
 """
 from __future__ import annotations
 
 import contextlib
 import ctypes
-import hashlib
 import itertools
 import logging
-import os
 import shutil
-import subprocess
 import tempfile
 import weakref
 import zipfile
 from collections import deque
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path, PurePosixPath
 from typing import Self
 
@@ -41,250 +31,18 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2Ca
                        free)
 from fmpy.logging import addLoggerProxy
 from fmpy.model_description import ModelDescription
-from fmpy.validation import validate_fmu
 
-from testbench.envelope import INPUT_NAMES, POSE_NAMES, STATE_NAMES
+from testbench.envelope import INPUT_NAMES, POSE_NAMES
 from testbench.errors import InputError, SimulationError
 from testbench.plant.barc import STATE
+from testbench.plant.check import SIGNALS, inspect_fmu
 
-FMUS = Path(__file__).resolve().parents[2] / "fmus"
-"""The repository's FMU source folders (one per FMU) and their build output `<modelIdentifier>.fmu`."""
-FMI_INCLUDE = FMUS / "include"
-"""The vendored FMI 2.0 headers (BSD-2-Clause, Modelica Association); packed into every built FMU's sources/."""
-FMI_COMMON = FMUS / "common"
-"""The FMI 2.0 co-simulation functions shared by our models (`fmi2_slave.c/.h`: a model defines `MODEL`, its
-variable table and hooks); packed into every built FMU's sources/, a model lists `fmi2_slave.c` in SourceFiles."""
-BARC_SOURCES = FMUS / "barc"
-
-REQUIRED_SIGNALS = INPUT_NAMES + STATE_NAMES
-"""Signals every plant FMU must have: inputs delta, a; outputs vx, vy, omega."""
-SIGNALS = REQUIRED_SIGNALS + POSE_NAMES
-"""All bench signals; the pose X, Y, psi is optional (NaN when the FMU lacks it)."""
 INITIAL_KEYS = STATE
 """Names in `initial` (the plant outputs); the FMU start variable of `s` is `mapping.get(s + "0", s + "0")`."""
-
-CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
-LIBS = ("-lm",)
-HASH_ENTRY = "resources/source_hash.txt"
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _FMI_WARNING = 1
 _log = logging.getLogger(__name__)
-
-
-class FMUBuildError(RuntimeError):
-    """An FMU source folder could not be compiled or packed (the message holds the compiler's output)."""
-
-
-# ------------------------------------------------------------------------------------------------- building
-
-
-def build_fmu(source_dir: Path = BARC_SOURCES, out: Path | None = None) -> Path:
-    """Compile `source_dir` into `out` (default `<source_dir>/../<modelIdentifier>.fmu`) and return its path.
-
-    The model identifier and the C files come from `modelDescription.xml` (its `SourceFiles`, each in the
-    folder's `sources/` or in `fmus/common/`; else every `sources/*.c`); the library is built with `cc` (or `$CC`)
-    `-shared -fPIC -O2 ... -lm`."""
-    source_dir = Path(source_dir)
-    identifier, c_files = _build_inputs(source_dir)
-    out = _out_path(source_dir, identifier, out)
-    files = _packed_files(source_dir)
-    digest = _digest(files)
-    with tempfile.TemporaryDirectory(prefix="fmubuild-") as tmp:
-        library = Path(tmp) / f"{identifier}{fmpy.sharedLibraryExtension}"
-        _compile(source_dir, c_files, library)
-        members = dict(files)
-        members[f"binaries/{fmpy.platform}/{library.name}"] = library
-        _write_zip_atomically(out, members, {HASH_ENTRY: digest + "\n"})
-    return out
-
-
-def ensure_built(source_dir: Path = BARC_SOURCES, out: Path | None = None) -> Path:
-    """The FMU of `source_dir`, built on first use and rebuilt when its sources (or build flags) change.
-
-    Safe with concurrent processes: each build writes a private temporary file and renames it over `out`."""
-    source_dir = Path(source_dir)
-    identifier, _ = _build_inputs(source_dir)
-    out = _out_path(source_dir, identifier, out)
-    if _stored_hash(out) == _digest(_packed_files(source_dir)):
-        return out
-    return build_fmu(source_dir, out)
-
-
-def default_fmu_path() -> Path:
-    """The BARC plant FMU `fmus/BARC.fmu`, built from `fmus/barc/` if missing or stale."""
-    return ensure_built(BARC_SOURCES)
-
-
-def plant_fmu(path: Path) -> Path:
-    """`path`, rebuilt first if it is the build output of an FMU source folder beside it (e.g. the
-    `fmus/BARC_HiFi.fmu` of `fmus/barc_hifi/`), so scenarios can name our FMUs before they are built."""
-    path = Path(path)
-    if path.parent.is_dir():
-        for folder in sorted(path.parent.iterdir()):
-            if (folder / "modelDescription.xml").is_file():
-                try:
-                    identifier, _ = _build_inputs(folder)
-                except FMUBuildError:
-                    continue
-                if f"{identifier}.fmu" == path.name:
-                    return ensure_built(folder, path)
-    return path
-
-
-def _build_inputs(source_dir: Path) -> tuple[str, list[Path]]:
-    """Model identifier and C files of an FMU source folder."""
-    xml = source_dir / "modelDescription.xml"
-    if not xml.is_file():
-        raise FMUBuildError(f"{source_dir}: no modelDescription.xml (not an FMU source folder)")
-    try:
-        md = fmpy.read_model_description(str(xml), validate=False)
-    except Exception as exc:  # noqa: BLE001 (fmpy raises plain Exception)
-        raise FMUBuildError(f"{xml}: cannot read the model description: {exc}") from None
-    identifiers = {i.modelIdentifier for i in (md.coSimulation, md.modelExchange) if i is not None}
-    if len(identifiers) != 1:
-        raise FMUBuildError(f"{xml}: need exactly one model identifier for the shared library, got {identifiers}")
-    identifier = identifiers.pop()
-    names = [f for bc in md.buildConfigurations if bc.modelIdentifier == identifier
-             for fs in bc.sourceFileSets for f in fs.sourceFiles]
-    packed = _packed_files(source_dir)
-    c_files = ([packed.get(f"sources/{n}", source_dir / "sources" / n) for n in names]
-               or sorted((source_dir / "sources").glob("*.c")))
-    missing = [str(f) for f in c_files if not f.is_file()]
-    if not c_files or missing:
-        raise FMUBuildError(f"{source_dir}: missing C sources {missing or ['sources/*.c']}")
-    return identifier, c_files
-
-
-def _out_path(source_dir: Path, identifier: str, out: Path | None) -> Path:
-    return Path(out) if out is not None else source_dir.parent / f"{identifier}.fmu"
-
-
-def _packed_files(source_dir: Path) -> dict[str, Path]:
-    """Archive name -> file for everything an FMU carries besides its binary (sorted, so hashes are stable)."""
-    files = {"modelDescription.xml": source_dir / "modelDescription.xml"}
-    files.update({f"sources/{h.name}": h for h in sorted(FMI_INCLUDE.glob("*.h"))})
-    files.update({f"sources/{f.name}": f for f in sorted(FMI_COMMON.glob("*.[ch]"))})
-    for folder in ("sources", "resources"):
-        for f in sorted((source_dir / folder).rglob("*")):
-            if f.is_file() and "__pycache__" not in f.parts:
-                files[f"{folder}/{f.relative_to(source_dir / folder).as_posix()}"] = f
-    files.pop(HASH_ENTRY, None)
-    return dict(sorted(files.items()))
-
-
-def _digest(files: Mapping[str, Path]) -> str:
-    """Content hash of the packed files, the build flags and the platform."""
-    h = hashlib.sha256(repr((CFLAGS, LIBS, fmpy.platform)).encode())
-    for name, path in files.items():
-        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
-
-
-def _stored_hash(fmu: Path) -> str | None:
-    try:
-        with zipfile.ZipFile(fmu) as zf:
-            return zf.read(HASH_ENTRY).decode().strip()
-    except (OSError, KeyError, zipfile.BadZipFile):
-        return None
-
-
-def _compile(source_dir: Path, c_files: list[Path], library: Path) -> None:
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise FMUBuildError(f"no C compiler {cc!r} on PATH (install one or set CC) to build {source_dir}")
-    cmd = [cc, *CFLAGS, "-I", str(source_dir / "sources"), "-I", str(FMI_COMMON), "-I", str(FMI_INCLUDE),
-           *map(str, c_files), "-o", str(library), *LIBS]
-    result = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
-    if result.returncode != 0:
-        raise FMUBuildError(f"compiling {source_dir} failed (exit {result.returncode}): {' '.join(cmd)}\n"
-                            f"{result.stderr.strip() or result.stdout.strip()}")
-
-
-def _write_zip_atomically(out: Path, files: Mapping[str, Path], texts: Mapping[str, str]) -> None:
-    """Zip into a temporary file beside `out`, then rename it over `out` (readers never see a partial FMU)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
-                # fixed member times and order: the same sources give the same FMU bytes (reproducible builds)
-                members = {**{n: p.read_bytes() for n, p in files.items()}, **{n: t.encode() for n, t in texts.items()}}
-                for name in sorted(members):
-                    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    info.external_attr = 0o644 << 16
-                    zf.writestr(info, members[name])
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
-# ------------------------------------------------------------------------------------------------- checking
-
-
-def check_fmu(path: Path, required: Iterable[str] = REQUIRED_SIGNALS,
-              mapping: Mapping[str, str] | None = None) -> list[str]:
-    """Problems of the FMU at `path` for use as a plant; an empty list means it is usable.
-
-    Checks: a zip with a modelDescription.xml, FMI 2.0, co-simulation, fmpy's validation (schema, variable names,
-    ModelStructure, start values, units), a binary for this platform, the `required` signals present (through
-    `mapping`) with inputs of causality input and outputs of causality output; the pose X, Y, psi if present."""
-    path = Path(path)
-    problems, md = _inspect(path)
-    if md is None or md.fmiVersion != "2.0":
-        return problems
-    problems += [f"modelDescription.xml: {p}" for p in validate_fmu(str(path))]
-    variables = {v.name: v for v in md.modelVariables}
-    mapping = dict(mapping or {})
-    for sig in dict.fromkeys([*required, *POSE_NAMES]):
-        name = mapping.get(sig, sig)
-        var = variables.get(name)
-        if var is None:
-            if sig in required:
-                problems.append(f"required variable {name!r} (bench signal {sig!r}) is missing")
-            continue
-        want = "input" if sig in INPUT_NAMES else "output"
-        if var.causality != want:
-            problems.append(f"variable {name!r} (bench signal {sig!r}) has causality {var.causality!r}, "
-                            f"expected {want!r}")
-        if var.type != "Real":
-            problems.append(f"variable {name!r} (bench signal {sig!r}) is {var.type}, expected Real")
-    return problems
-
-
-def _inspect(path: Path) -> tuple[list[str], ModelDescription | None]:
-    """Structural problems (file, zip, model description, FMI version, interface, binary) and the description."""
-    if not path.is_file():
-        return ["no such file"], None
-    if not zipfile.is_zipfile(path):
-        return ["not an FMU: not a zip file"], None
-    with zipfile.ZipFile(path) as zf:
-        names = set(zf.namelist())
-    if "modelDescription.xml" not in names:
-        return ["not an FMU: no modelDescription.xml in the zip"], None
-    try:
-        md = fmpy.read_model_description(str(path), validate=False)
-    except Exception as exc:  # noqa: BLE001 (fmpy raises plain Exception)
-        return [f"cannot read modelDescription.xml: {exc}"], None
-    if md.fmiVersion != "2.0":
-        note = " (FMI 3 FMUs are not supported yet)" if md.fmiVersion.startswith("3") else ""
-        return [f"FMI version {md.fmiVersion}: the bench runs FMI 2.0 co-simulation FMUs{note}"], md
-    if md.coSimulation is None:
-        return ["no co-simulation interface (model exchange only): the bench needs FMI 2.0 co-simulation"], md
-    library = f"binaries/{fmpy.platform}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
-    if library not in names:
-        found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
-        return [f"no binary for this platform: {library} is missing (binaries for: {found or 'none'})"], md
-    return [], md
-
-
-# ------------------------------------------------------------------------------------------------- running
 
 _LOGS: dict[int, deque[str]] = {}
 """Messages with status >= warning of each live FMUPlant, keyed by its componentEnvironment."""
@@ -327,7 +85,7 @@ class FMUPlant:
     def __init__(self, path: str | Path, mapping: Mapping[str, str] | None = None,
                  parameters: Mapping[str, float] | None = None, initial: Mapping[str, float] | None = None):
         self.path = Path(path)
-        problems, md = _inspect(self.path)
+        problems, md = inspect_fmu(self.path)
         if problems:
             raise InputError("; ".join(problems), file=str(self.path))
         self.model_description: ModelDescription = md

@@ -26,9 +26,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from testbench.errors import InputError
+from testbench.resources import package_path
 
-TRACKS = Path(__file__).with_name("tracks")
-"""The shipped tracks: `<name>.yaml` (`l_shape`, `oval`)."""
 CLOSE_TOL = 1e-3
 """A track is closed when its end meets its start within this distance [m] and heading [rad]."""
 PROJECT_WINDOW = 1.0
@@ -40,6 +39,11 @@ _HALF_PI = 0.5 * math.pi
 
 _SCALAR = (float, int)
 """Types that take the plain-float paths (numpy's float64 is a float)."""
+
+
+def shipped_tracks() -> Path:
+    """The folder of the shipped tracks: `<name>.yaml` (`l_shape`, `oval`)."""
+    return package_path("testbench.reference", "tracks")
 
 
 def _wrap_angle1(a: float) -> float:
@@ -132,9 +136,9 @@ class Track:
     @classmethod
     def load(cls, name_or_path: str | Path, base_dir: Path | None = None) -> Track:
         """A shipped track by name (`l_shape`, `oval`) or a YAML track file (relative to `base_dir`)."""
-        from testbench.scenario.yamlio import load_yaml
+        from testbench.yamlio import load_yaml
 
-        shipped = TRACKS / f"{name_or_path}.yaml"
+        shipped = shipped_tracks() / f"{name_or_path}.yaml"
         if isinstance(name_or_path, str) and "/" not in name_or_path and shipped.is_file():
             path = shipped
         else:
@@ -142,7 +146,7 @@ class Track:
             if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
             if not path.is_file():
-                known = ", ".join(sorted(p.stem for p in TRACKS.glob("*.yaml")))
+                known = ", ".join(sorted(p.stem for p in shipped_tracks().glob("*.yaml")))
                 raise InputError(f"track not found: {name_or_path!s} (shipped tracks: {known})", file=str(path))
         data, _ = load_yaml(path)
         if isinstance(data, Mapping) and "name" not in data:

@@ -9,9 +9,9 @@ import pytest
 from scipy.integrate import cumulative_trapezoid
 
 from testbench.errors import InputError
-from testbench.planner.track import Track
+from testbench.reference.track import Track
 
-L_SHAPE_LENGTH = 19.2296  # SPEC.md section 7
+L_SHAPE_LENGTH = 19.2296  # docs/model.md
 KAPPA = math.pi / 4.5
 
 

@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 
-import testbench.planner  # noqa: F401  (registers `racing`)
 from testbench.blocks import BlockContext, check_block, resolve
 from testbench.envelope import STEP, X_MAX
 from testbench.errors import InputError, SimulationError
-from testbench.planner import RacingPlanner, Track, track_metrics
-from testbench.planner.profile import BRAKE_LIMIT, DRIVE_LIMIT
-from testbench.planner.racing import steady_sideslip
+from testbench.reference.laps import track_metrics
+from testbench.reference.racing import RacingPlanner
+from testbench.reference.track import Track
+from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT
+from testbench.reference.racing import steady_sideslip
 
 KAPPA = math.pi / 4.5
 
@@ -258,7 +259,7 @@ def test_steady_sideslip_matches_the_reference_plant():
 
 
 def test_scenario_errors_name_the_scenario_key_and_line(tmp_path, barc_fmu):
-    from testbench.runner import validate
+    from testbench.run import validate
 
     scenario = tmp_path / "race.yaml"
     scenario.write_text("duration: 1.0\nreference:\n  type: racing\n  track: nowhere\ncontroller: {type: pi}\n")

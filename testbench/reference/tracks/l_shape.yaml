@@ -1,4 +1,4 @@
-# The L-shaped track of the public BARC racing code (SPEC.md section 7).
+# The L-shaped track of the public BARC racing code (docs/model.md).
 # Segments from the start line (origin, heading +X): [length m, curvature 1/m]; curvature 0 is a straight.
 # kappa = pi/4.5 (radius 4.5/pi = 1.4324 m); the closing straights are 9/pi and 9/pi - 1 m. Total 13.5 + 18/pi m.
 name: l_shape

@@ -1,0 +1,102 @@
+"""Identification of the TS model: excitation runs on the plant, ANFIS training, accuracy report.
+
+Pipeline (`identify`): `generate_dataset` drives the plant (default: the BARC FMU) with smooth random steering
+and a speed-keeping acceleration law, samples it at the loop step and adds measurement noise; the trajectories
+are split into train / check / test sets; one ANFIS per state is trained on the train set (early stopping on
+the check set); the TS model is exported and scored on the test set against an ARX baseline and persistence.
+
+Reading of the paper's data (docs/model.md): identification data come from simulation, so ANFIS learns
+from all three states, vy included (the car does not measure vy, the simulation has it). All three states get
+Gaussian noise at the paper's level: std 1e-3 m/s on vx, 2e-4 rad/s on omega, and vx's 1e-3 m/s on vy (the
+paper gives no vy level; a velocity gets a velocity sensor's noise). Training uses the noisy states; the
+one-step and open-loop figures are scored against the true (noise-free) states, so they measure the model and
+not the sensor (the noisy-data figures are reported too).
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import time
+from typing import Any
+
+import numpy as np
+
+from testbench.envelope import STATE_NAMES
+from testbench.identify.dataset import Dataset, PlantFactory, generate_dataset
+from testbench.identify.scoring import mf_curves, one_step_errors, open_loop_rmse, score
+from testbench.identify.settings import IdentifySettings
+from testbench.model import anfis
+from testbench.model.anfis import AnfisSettings
+from testbench.model.tsmodel import TSModel
+from testbench.version import VERSION
+
+
+def _train(data: Dataset, settings: IdentifySettings, anfis_settings: AnfisSettings) -> tuple[list, dict]:
+    """One ANFIS per state on the train set, early-stopped on the check set; their histories and times."""
+    z_train, next_train = data.pairs("train")
+    z_check, next_check = data.pairs("check")
+    y_train = next_train - z_train[:, :3] if settings.predict_change else next_train
+    y_check = next_check - z_check[:, :3] if settings.predict_change else next_check
+    subs, info = [], {}
+    for j, state in enumerate(STATE_NAMES):
+        t0 = time.perf_counter()
+        subs.append(anfis.fit(z_train, y_train[:, j], z_check, y_check[:, j], anfis_settings))
+        info[state] = {"train_s": time.perf_counter() - t0, **subs[-1].history}
+    return subs, info
+
+
+def identify(settings: IdentifySettings | None = None, plant: PlantFactory | None = None,
+             plant_info: dict | None = None, dataset: Dataset | None = None) -> tuple[TSModel, dict]:
+    """Generate data (unless `dataset` is given), learn the TS model, score it. Returns (model, report)."""
+    settings = settings or IdentifySettings()
+    t0 = time.perf_counter()
+    data = dataset if dataset is not None else generate_dataset(settings, plant, plant_info)
+    t_data = time.perf_counter() - t0
+    subs, training = _train(data, settings, settings.anfis)
+    t_train = time.perf_counter() - t0 - t_data
+    provenance = {
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "testbench": VERSION,
+        "plant": data.meta.get("plant", {}),
+        "data": {k: data.meta.get(k) for k in ("seed", "trajectories", "steps", "samples", "noise_std")},
+        "settings": settings.to_mapping(),
+        "training": {"method": settings.anfis.method, "target": "change" if settings.predict_change else "state",
+                     "epochs": {s: training[s]["epochs"] for s in STATE_NAMES},
+                     "best_epoch": {s: training[s]["best_epoch"] for s in STATE_NAMES}},
+    }
+    model = TSModel.from_anfis(subs, change=settings.predict_change, step=data.step, provenance=provenance)
+    figures = score(model, data, settings.horizon)
+    report: dict[str, Any] = {
+        "settings": settings.to_mapping(), "dataset": data.meta, **figures,
+        "timing": {"data_s": t_data, "train_s": t_train, "total_s": time.perf_counter() - t0,
+                   "per_subsystem_s": {s: training[s]["train_s"] for s in STATE_NAMES}},
+        "training": training, "membership": mf_curves(model),
+        "export_check": _export_error(subs, model, data, settings.predict_change),
+    }
+    if settings.compare_methods:
+        other = "hybrid" if settings.anfis.method == "lm" else "lm"
+        t1 = time.perf_counter()
+        other_subs, _ = _train(data, settings, dataclasses.replace(settings.anfis, method=other,
+                                                                   epochs=settings.compare_epochs))
+        other_s = time.perf_counter() - t1
+        other_model = TSModel.from_anfis(other_subs, change=settings.predict_change, step=data.step)
+        methods = {settings.anfis.method: {"one_step_pct": figures["one_step_pct"]["ts"],
+                                           "open_loop_rmse": figures["open_loop_rmse"]["ts"], "train_s": t_train},
+                   other: {"one_step_pct": one_step_errors(other_model.predict, data),
+                           "open_loop_rmse": open_loop_rmse(other_model.predict, data, settings.horizon),
+                           "train_s": other_s}}
+        methods["hybrid_over_lm"] = {s: methods["hybrid"]["one_step_pct"][s] / methods["lm"]["one_step_pct"][s]
+                                     for s in STATE_NAMES}
+        report["methods"] = methods
+    model.provenance["accuracy"] = {
+        "test_set": "noise-free test runs; one-step RMSE in % of the std of the one-step change",
+        "one_step_pct": figures["one_step_pct"], "open_loop_rmse": figures["open_loop_rmse"],
+        "linearization_error_pct": figures["linearization_error_pct"], "spectral_radius": figures["spectral_radius"]}
+    return model, report
+
+
+def _export_error(subs: list, model: TSModel, data: Dataset, change: bool) -> float:
+    """Largest difference between the TS model and the ANFIS models it came from, on the test inputs."""
+    zeta, _ = data.pairs("test")
+    direct = np.stack([s.predict(zeta) for s in subs], axis=1) + (zeta[:, :3] if change else 0.0)
+    return float(np.max(np.abs(model.predict(zeta[:, :3], zeta[:, 3:]) - direct)))

@@ -1,0 +1,99 @@
+"""Settings of `testbench identify`: everything that determines the learned model (`identify.yaml`)."""
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from testbench.blocks import settings_from
+from testbench.envelope import PAPER_NOISE_VARIANCE
+from testbench.errors import InputError
+from testbench.model.anfis import AnfisSettings
+from testbench.resources import package_path
+from testbench.yamlio import load_yaml, locate
+
+_VX_STD = math.sqrt(PAPER_NOISE_VARIANCE["vx"])
+_OMEGA_STD = math.sqrt(PAPER_NOISE_VARIANCE["omega"])
+
+
+def default_settings_path() -> Path:
+    """The identification settings of the shipped model: `identify.yaml` beside it."""
+    return package_path("testbench.model.shipped", "identify.yaml")
+
+
+@dataclass(frozen=True)
+class IdentifySettings:
+    """Everything that determines the learned model; the defaults are `models/identify.yaml`."""
+
+    seed: int = 1
+    """Seed of the excitation signals and the noise (trajectory k uses the stream (seed, k))."""
+    trajectories: int = 300
+    """Number of excitation runs (about 135k samples: enough that the 1e-3 m/s noise on vy no longer
+    limits the consequents' accuracy)."""
+    steps: int = 450
+    """Steps per run (at the 1/30 s loop step: 15 s)."""
+    split: tuple[float, float, float] = (0.6, 0.2, 0.2)
+    """Fractions of the runs for train / check / test (split by run, never inside a run)."""
+    noise_std: tuple[float, float, float] = (_VX_STD, _VX_STD, _OMEGA_STD)
+    """Measurement noise std on [vx, vy, omega] (the paper's vx and omega levels; vy takes vx's)."""
+    speed_range: tuple[float, float] = (0.3, 2.6)
+    """Range of the random speed target [m/s] (keeps vx inside the envelope [0.1, 2.7])."""
+    speed_hold: tuple[float, float] = (1.0, 4.0)
+    """Range of the hold time of each speed target [s] (the target itself is then low-pass filtered)."""
+    speed_gain: float = 2.0
+    """Gain of the speed-keeping P-law a = mu g + gain (v_target - vx) + dither [1/s]."""
+    accel_dither: float = 2.0
+    """Amplitude of the random acceleration dither [m/s^2] (fades out near the speed limits)."""
+    steer_hold: tuple[float, float] = (0.1, 1.0)
+    """Range of the hold time of each random steering target [s] (and of each acceleration dither value)."""
+    steer_gain: tuple[float, float] = (0.05, 1.0)
+    """Range of the per-step gain with which the steering approaches its target (1: rate-limited step)."""
+    steer_rate: tuple[float, float] = (0.5, 1.0)
+    """Range of the steering rate limit of each target, as a fraction of DU_MAX[0] = 0.05 rad/step."""
+    yaw_rate_limit: float = 2.0
+    """Steering targets are scaled to |delta| <= yaw_rate_limit (lf + lr) / vx, so the kinematic yaw rate
+    stays near the envelope |omega| <= 1.96 rad/s where the controller works [rad/s]."""
+    predict_change: bool = True
+    """ANFIS predicts the change x_j+ - x_j (the exported TS form still is x+ = A x + B u + C)."""
+    horizon: int = 30
+    """Open-loop evaluation horizon [steps]."""
+    anfis: AnfisSettings = field(default_factory=AnfisSettings)
+    """Structure and training of each sub-system (MFs per input, method, epochs, regularization)."""
+    compare_methods: bool = False
+    """Also train the other method (hybrid <-> lm) and report both methods' figures."""
+    compare_epochs: int = 300
+    """Epochs of the other method in the comparison (the hybrid method needs many more than lm)."""
+
+    def __post_init__(self) -> None:
+        if self.trajectories < 3 or self.steps < self.horizon + 2:
+            raise ValueError("need trajectories >= 3 and steps >= horizon + 2")
+        if len(self.split) != 3 or min(self.split) <= 0 or abs(sum(self.split) - 1.0) > 1e-9:
+            raise ValueError("split must be three positive fractions summing to 1")
+        if len(self.noise_std) != 3 or min(self.noise_std) < 0:
+            raise ValueError("noise_std must be three non-negative numbers")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], where: str = "") -> IdentifySettings:
+        """Settings from a (YAML) mapping, type-checked like every block's (`settings_from`)."""
+        return settings_from(cls, values, where)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> IdentifySettings:
+        """Settings from a YAML file (default: the shipped `identify.yaml`); errors name the file, key and line."""
+        path = Path(path) if path is not None else default_settings_path()
+        values, origins = load_yaml(path)
+        if not isinstance(values, dict):
+            raise InputError("settings must be a mapping of keys to values", file=str(path), line=1)
+        try:
+            return settings_from(cls, values)
+        except InputError as exc:
+            key = tuple(int(p) if p.isdigit() else p for p in (exc.key or "").split(".") if p)
+            _, line = locate(origins, key)
+            raise InputError(exc.message, file=str(path), key=exc.key, line=line) from None
+
+    def to_mapping(self) -> dict[str, Any]:
+        """Plain-data form (YAML/JSON): tuples become lists."""
+        return json.loads(json.dumps(asdict(self)))

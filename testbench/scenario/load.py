@@ -1,0 +1,214 @@
+"""Scenario files: YAML -> a validated `Scenario` (schema, `extends:`, errors with file, key path and line)."""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Mapping
+
+import jsonschema
+
+from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
+from testbench.errors import InputError
+from testbench.resources import package_path
+from testbench.yamlio import KeyPath, Origins, format_path, load_yaml, locate
+
+MEASURED = ("vx", "omega")
+
+
+@lru_cache(maxsize=1)
+def schema() -> dict[str, Any]:
+    """The scenario JSON Schema (also for editors: `testbench validate --schema`)."""
+    return json.loads(package_path("testbench.scenario", "scenario.schema.json").read_text(encoding="utf-8"))
+
+
+@lru_cache(maxsize=1)
+def _validator() -> jsonschema.Draft202012Validator:
+    return jsonschema.Draft202012Validator(schema())
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. Block specs keep their settings as mappings; the runner builds the blocks."""
+
+    name: str
+    duration: float
+    step: float
+    seed: int
+    description: str = ""
+    tags: tuple[str, ...] = ()
+    group: str | None = None
+    time_limit: float | None = None
+    evaluate_from: float = 0.0
+    fmu: str | None = None
+    """The plant: a builtin FMU's name (`BARC_HiFi`) or an absolute path (an .fmu or an FMU source folder);
+    None: the default plant BARC."""
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    initial: Mapping[str, float] = field(default_factory=dict)
+    mapping: Mapping[str, str] = field(default_factory=dict)
+    noise_std: Mapping[str, float] = field(default_factory=dict)
+    reference: Mapping[str, Any] = field(default_factory=dict)
+    estimator: Mapping[str, Any] = field(default_factory=lambda: {"type": "measured"})
+    controller: Mapping[str, Any] = field(default_factory=lambda: {"type": "open-loop"})
+    criteria: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    model: Path | None = None
+    abstract: bool = False
+    source: str = "<mapping>"
+    data: Mapping[str, Any] = field(default_factory=dict, repr=False)
+    """The merged scenario as plain data (after `extends:`), e.g. for hashing a run's inputs."""
+    origins: Origins = field(default_factory=dict, repr=False, compare=False)
+    sweep_point: Mapping[str, Any] | None = None
+    """For a run expanded from a sweep: the base scenario's name, the run index and the values it set."""
+
+    @property
+    def steps(self) -> int:
+        return round(self.duration / self.step)
+
+    def error(self, message: str, path: KeyPath | str = ()) -> InputError:
+        """An input error located at `path` ('controller.horizon' or a tuple) in the file that set it."""
+        path = _key_path(path)
+        file, line = locate(self.origins, path)
+        return InputError(message, file=file or self.source, key=format_path(path) or None, line=line)
+
+    def folder_of(self, path: KeyPath | str) -> Path:
+        """The folder of the file that wrote the key at `path` (the working folder for a mapping)."""
+        file, _ = locate(self.origins, _key_path(path))
+        return Path(file).parent if file and not file.startswith("<") else Path.cwd()
+
+    def resolve_path(self, path: KeyPath, value: str) -> Path:
+        """A path written in the scenario, relative to the file that wrote it."""
+        return (self.folder_of(path) / value).resolve()
+
+
+def _key_path(path: KeyPath | str) -> KeyPath:
+    """'reference.vx.of[1].file' -> ('reference', 'vx', 'of', 1, 'file')."""
+    if not isinstance(path, str):
+        return path
+    return tuple(int(p) if p.isdigit() else p for p in path.replace("[", ".").replace("]", "").split(".") if p)
+
+
+def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
+    """Read and validate a scenario file (or a mapping of the same shape)."""
+    if isinstance(source, Mapping):
+        data = dict(source)
+        if "extends" in data:
+            raise InputError("`extends` needs a scenario file, not a mapping", key="extends")
+        return build(data, {}, "<mapping>", str(data.get("name", "scenario")))
+    path = Path(source)
+    data, origins = _load_merged(path, ())
+    return build(data, origins, str(path), path.stem)
+
+
+def _load_merged(path: Path, stack: tuple[Path, ...]) -> tuple[dict[str, Any], Origins]:
+    data, origins = load_yaml(path)
+    if not isinstance(data, dict):
+        raise InputError("a scenario must be a mapping of keys to values", file=str(path), line=1)
+    if "extends" not in data:
+        return data, origins
+    parent = data.pop("extends")
+    if not isinstance(parent, str):
+        raise InputError("`extends` must be a file name", file=str(path), key="extends", line=origins[("extends",)][1])
+    parent_path = (path.parent / parent).resolve()
+    if parent_path in stack or parent_path == path.resolve():
+        raise InputError(f"`extends` forms a cycle through {parent}", file=str(path), key="extends",
+                         line=origins[("extends",)][1])
+    if not parent_path.is_file():
+        raise InputError(f"extended file not found: {parent}", file=str(path), key="extends",
+                         line=origins[("extends",)][1])
+    base, base_origins = _load_merged(parent_path, stack + (path.resolve(),))
+    base.pop("abstract", None)
+    return _merge(base, data), {**base_origins, **origins}
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        if value is None:  # `key: null` removes an inherited key (e.g. a criterion that does not apply)
+            out.pop(key, None)
+        elif isinstance(value, dict) and isinstance(out.get(key), dict) and value.get("type", out[key].get("type")) \
+                == out[key].get("type"):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value  # a block with a new `type` replaces the inherited block whole
+    return out
+
+
+def build(data: dict[str, Any], origins: Origins, source: str, default_name: str) -> Scenario:
+    errors = sorted(_validator().iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    probe = Scenario(name=default_name, duration=1.0, step=STEP, seed=0, source=source, origins=origins)
+    if errors:
+        err = errors[0]
+        raise probe.error(_schema_message(err), tuple(err.absolute_path))
+    step = float(data.get("step", STEP))
+    duration = float(data["duration"])
+    n = duration / step
+    if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
+        raise probe.error(f"duration {duration} s is not a whole number of steps of {step} s", ("duration",))
+    plant = data.get("plant", {})
+    sc = Scenario(
+        name=str(data.get("name", default_name)),
+        description=str(data.get("description", "")),
+        tags=tuple(data.get("tags", ())),
+        group=data.get("group"),
+        duration=duration,
+        step=step,
+        seed=int(data.get("seed", 0)),
+        time_limit=data.get("time_limit"),
+        evaluate_from=float(data.get("evaluate_from", 0.0)),
+        parameters=dict(plant.get("parameters", {})),
+        initial=dict(plant.get("initial", {})),
+        mapping=dict(plant.get("mapping", {})),
+        noise_std=_noise(data.get("noise", "paper")),
+        reference=dict(data.get("reference", {"type": "signals"})),
+        estimator=dict(data.get("estimator", {"type": "measured"})),
+        controller=dict(data.get("controller", {"type": "open-loop"})),
+        criteria={k: dict(v) for k, v in data.get("criteria", {}).items()},
+        abstract=bool(data.get("abstract", False)),
+        source=source,
+        data=data,
+        origins=origins,
+    )
+    if "fmu" in plant:
+        from testbench.plant.build import is_builtin
+
+        fmu = plant["fmu"] if is_builtin(plant["fmu"]) else str(sc.resolve_path(("plant", "fmu"), plant["fmu"]))
+        object.__setattr__(sc, "fmu", fmu)
+    object.__setattr__(sc, "model", sc.resolve_path(("model",), data["model"]) if "model" in data else None)
+    if sc.evaluate_from >= sc.duration:
+        raise sc.error("evaluate_from must be earlier than the end of the run", ("evaluate_from",))
+    from testbench.metrics import KNOWN_METRICS
+
+    for metric in sc.criteria:
+        if metric not in KNOWN_METRICS:
+            raise sc.error(f"unknown metric {metric!r}; known: {', '.join(sorted(KNOWN_METRICS))}", ("criteria", metric))
+    return sc
+
+
+def _schema_message(err: jsonschema.ValidationError) -> str:
+    if err.validator == "additionalProperties":
+        allowed = sorted(err.schema.get("properties", {}))
+        extra = sorted(set(err.instance) - set(allowed)) if isinstance(err.instance, dict) else []
+        hint = f"; allowed: {', '.join(allowed)}" if allowed else ""
+        return f"unknown key(s) {', '.join(map(repr, extra))}{hint}"
+    bounds = {"exclusiveMinimum": "greater than", "minimum": "at least", "exclusiveMaximum": "less than",
+              "maximum": "at most"}
+    if err.validator in bounds:
+        return f"must be {bounds[err.validator]} {err.validator_value}, got {err.instance!r}"
+    if err.validator == "oneOf" and isinstance(err.instance, str):
+        return f"{err.instance!r} is not one of the allowed values"
+    return err.message
+
+
+def _noise(spec: str | Mapping[str, Any]) -> dict[str, float]:
+    """Noise std per measured signal from 'paper' | 'none' | {preset, scale, vx: {std|variance}, omega: ...}."""
+    if isinstance(spec, str):
+        spec = {"preset": spec}
+    preset = spec.get("preset", "paper")
+    variance = {k: (PAPER_NOISE_VARIANCE[k] if preset == "paper" else 0.0) for k in MEASURED}
+    for k in MEASURED:
+        if k in spec:
+            level = spec[k]
+            variance[k] = level["variance"] if "variance" in level else level["std"] ** 2
+    scale = float(spec.get("scale", 1.0))
+    return {k: (v * scale) ** 0.5 for k, v in variance.items()}

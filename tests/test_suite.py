@@ -1,0 +1,48 @@
+"""Suites on the real BARC FMU: result files, output folders, duplicate names."""
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import pytest
+from scenarios_data import PI
+
+from testbench.errors import InputError
+from testbench.suite import load_suite, prepare_out_dir, run_suite
+
+
+def test_suite_files(barc_fmu, tmp_path):
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "a.yaml").write_text(json.dumps(PI))
+    (tmp_path / "s" / "b.yaml").write_text(json.dumps({**PI, "name": "fails", "criteria": {"rmse_vx": {"max": 1e-9}}}))
+    (tmp_path / "s" / "base.yaml").write_text(json.dumps({**PI, "name": "base", "abstract": True}))
+    scenarios = load_suite([tmp_path / "s"])
+    assert [s.name for s in scenarios] == ["pi_short", "fails"]  # abstract files are skipped
+    out = prepare_out_dir(tmp_path / "out", overwrite=False)
+    results = run_suite(scenarios, out)
+    assert [r.status for r in results] == ["passed", "failed"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert [s["scenario"] for s in summary] == ["pi_short", "fails"]
+    assert summary[1]["checks"][0] == {"metric": "rmse_vx", "op": "<=", "limit": 1e-9,
+                                       "value": results[1].metrics["rmse_vx"], "passed": False}
+    suite = ET.parse(out / "junit.xml").getroot()
+    assert suite.get("tests") == "2" and suite.get("failures") == "1"
+    assert suite.find("testcase[@name='fails']/failure") is not None
+    assert (out / "index.html").stat().st_size > 1000
+    with pytest.raises(InputError, match="already holds results"):
+        prepare_out_dir(out, overwrite=False)
+    assert prepare_out_dir(out, overwrite=True) == out and not (out / "summary.json").exists()
+
+
+def test_default_out_dir_is_new_and_latest_points_to_it(tmp_path):
+    first = prepare_out_dir(None, False, reports=tmp_path)
+    second = prepare_out_dir(None, False, reports=tmp_path)
+    assert first != second and first.is_dir() and second.is_dir()
+    assert (tmp_path / "latest").resolve() == second.resolve()
+
+
+def test_duplicate_names_are_refused(barc_fmu, tmp_path):
+    for n in ("a", "b"):
+        (tmp_path / f"{n}.yaml").write_text(json.dumps(PI))
+    with pytest.raises(InputError, match="also used by"):
+        load_suite([tmp_path])
