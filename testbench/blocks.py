@@ -90,11 +90,27 @@ class BlockContext:
     folder_of: Callable[[str], Path] | None = field(default=None, repr=False)
     """The folder of the scenario file that wrote a key ('reference.vx.file'): with `extends:`, a path a block
     reads is relative to the file that wrote it."""
+    files: list[Path] = field(default_factory=list, repr=False)
+    """Every file the blocks read (table CSVs, track files, the model), in the order first read: part of the
+    run's input hash (`--resume`) and of its provenance. A block that reads a file declares it with `read_file`."""
+    settings: dict[str, Any] = field(default_factory=dict, repr=False)
+    """Every block's effective settings (after defaults) by kind, once the loop is built (provenance)."""
     _model: Any = field(default=None, repr=False)
 
     def folder(self, key: str) -> Path:
         """The folder relative to which the path at `key` is read."""
         return self.folder_of(key) if self.folder_of is not None else self.base_dir
+
+    def read_file(self, path: str | Path, key: str | None = None) -> Path:
+        """Declare a file a block reads (relative paths: to the folder of the scenario file that wrote `key`);
+        returns its absolute path. Its content then counts in the run's input hash."""
+        path = Path(path)
+        if not path.is_absolute():
+            path = self.folder(key) / path if key is not None else self.base_dir / path
+        path = path.resolve()
+        if path not in self.files:
+            self.files.append(path)
+        return path
 
     def rng(self, purpose: str) -> np.random.Generator:
         """A generator for one purpose ('noise', 'reference', ...), derived reproducibly from the run's seed."""
@@ -106,7 +122,7 @@ class BlockContext:
             from testbench.model.tsmodel import TSModel
             from testbench.resources import shipped_model_path
 
-            self._model = TSModel.load(self.model_path or shipped_model_path())
+            self._model = TSModel.load(self.read_file(self.model_path or shipped_model_path()))
         return self._model
 
 

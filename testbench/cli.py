@@ -11,11 +11,14 @@ from testbench.errors import InputError
 from testbench.executor import EXECUTORS
 
 DEFAULT_SCENARIOS = Path("scenarios")
+HISTORY_FILE = "history.sqlite"
+"""The history database of a results root (the parent of each run's folder: `reports/history.sqlite`)."""
 
 
 def _run(args: argparse.Namespace) -> int:
     from testbench.results import Status, counts
-    from testbench.suite import load_suite, prepare_out_dir, run_suite
+    from testbench.selection import select
+    from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
 
     if args.jobs < 1:
         raise InputError("--jobs must be at least 1")
@@ -24,35 +27,90 @@ def _run(args: argparse.Namespace) -> int:
     if args.resume and not args.out:
         raise InputError("--resume needs --out DIR (the folder of the run to resume)")
     scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS])
+    if args.keyword is not None or args.tag:
+        scenarios = select(scenarios, args.keyword, args.tag or ())
     out = Path(args.out) if args.resume else prepare_out_dir(args.out, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
-    results = run_suite(scenarios, out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
-                        timeout=args.timeout, resume=args.resume,
-                        baseline=Path(args.baseline) if args.baseline else None, update_baseline=args.update_baseline)
+    try:
+        results = run_suite(scenarios, out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
+                            timeout=args.timeout, resume=args.resume,
+                            baseline=Path(args.baseline) if args.baseline else None,
+                            update_baseline=args.update_baseline, history=out.parent / HISTORY_FILE)
+    except Interrupted as stopped:
+        print(_interrupted(stopped, args, out), file=sys.stderr)
+        return 130
     n = counts(results)
     print(f"{n[Status.PASSED]} passed, {n[Status.FAILED]} failed, {n[Status.ERROR]} error; "
           f"report: {out / 'index.html'}")
     return 0 if n[Status.PASSED] == len(results) else 1
 
 
+KEPT_NAMES_SHOWN = 20
+"""An interrupt message names the kept runs up to this many (all are in summary.json)."""
+
+
+def _interrupted(stopped: "Interrupted", args: argparse.Namespace, out: Path) -> str:  # noqa: F821
+    """What was kept, what was not, and the exact command that finishes the run."""
+    from testbench.results import counts
+
+    kept, n = stopped.records, counts(stopped.records)
+    files = "summary.json, junit.xml" + (", index.html" if stopped.report else "")
+    names = ", ".join(r.scenario for r in kept[:KEPT_NAMES_SHOWN]) + (", ..." if len(kept) > KEPT_NAMES_SHOWN else "")
+    lines = [f"interrupted ({stopped.signal_name}): kept {len(kept)} finished run{'s' if len(kept) != 1 else ''} "
+             f"({', '.join(f'{v} {k}' for k, v in n.items())}) in {out} ({files})" + (f": {names}" if kept else ""),
+             f"not finished: {len(stopped.stopped)} run{'s' if len(stopped.stopped) != 1 else ''} (stopped or "
+             "never started)",
+             f"resume with: {resume_command(args, out)}"]
+    return "\n".join(lines)
+
+
+def resume_command(args: argparse.Namespace, out: Path) -> str:
+    """The `testbench run` command that finishes an interrupted run in `out` (same paths and options)."""
+    import shlex
+
+    words = ["testbench", "run", *(args.paths or []), "--out", str(out), "--resume"]
+    for flag, value in (("--jobs", args.jobs if args.jobs != 1 else None),
+                        ("--executor", args.executor if args.executor != "process" else None),
+                        ("--scheduler", args.scheduler), ("--timeout", args.timeout), ("--baseline", args.baseline),
+                        ("-k", args.keyword)):
+        if value is not None:
+            words += [flag, str(value)]
+    for tag in args.tag or ():
+        words += ["--tag", tag]
+    if args.update_baseline:
+        words.append("--update-baseline")
+    return shlex.join(words)
+
+
 def _validate(args: argparse.Namespace) -> int:
-    from testbench.run import validate
+    """Each file validated as `run` would (sweeps expanded, every variant built): `FILE: ok (N runs)`."""
     from testbench.scenario import schema
-    from testbench.suite import collect
+    from testbench.suite import check_names, collect, load_file
 
     if args.schema:
         print(json.dumps(schema(), indent=2))
         return 0
     if not args.paths:
         raise InputError("give scenario files or folders to validate (or --schema)")
-    errors = 0
-    for file in collect(args.paths):
+    errors, runs = 0, []
+    explicit = {Path(p).resolve() for p in args.paths if Path(p).is_file()}
+    files = collect(args.paths)
+    for file in files:
         try:
-            validate(file)
-            print(f"{file}: ok")
+            made = load_file(file, skip_abstract=file.resolve() not in explicit)
         except InputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             errors += 1
+            continue
+        runs.extend(made)
+        print(f"{file}: ok ({len(made)} run{'s' if len(made) != 1 else ''})" if made else
+              f"{file}: ok (abstract: a base for extends, no runs)")
+    try:
+        check_names(runs)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        errors += 1
+    print(f"{len(files)} file{'s' if len(files) != 1 else ''}, {errors} invalid, {len(runs)} runs")
     return 2 if errors else 0
 
 
@@ -174,6 +232,10 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--baseline", help="folder of accepted results: compare each trace with its baseline")
     run.add_argument("--update-baseline", action="store_true",
                      help="accept this run's results as the new baselines in --baseline DIR")
+    run.add_argument("-k", dest="keyword", metavar="EXPR",
+                     help="only runs whose name (or swept values) matches: a substring, or words with and / or / "
+                          "not, e.g. -k 'racing and not ekf'")
+    run.add_argument("--tag", action="append", metavar="T", help="only runs with this tag (repeat: any of them)")
     run.set_defaults(func=_run)
     val = sub.add_parser("validate", help="check scenario files without running them")
     val.add_argument("paths", nargs="*")

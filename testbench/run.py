@@ -5,12 +5,15 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
+import platform
+import subprocess
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -40,8 +43,19 @@ def plant_mapping(sc: Scenario) -> dict[str, str]:
     return {**base, **sc.mapping}
 
 
+def build_spec(sc: Scenario) -> str:
+    """What building a scenario's loop depends on (runs with the same spec build the same blocks and plant)."""
+    return json.dumps([sc.reference, sc.estimator, sc.controller, str(sc.fmu), sc.parameters, sc.initial,
+                       sc.mapping, str(sc.model), sc.step, sc.duration], sort_keys=True, default=str)
+
+
+_FILES_READ: dict[str, tuple[Path, ...]] = {}
+"""The files the blocks read, by build spec (filled by `build_loop`): `input_hash` needs them before a run."""
+
+
 def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
-    """The plant and blocks of a scenario; input errors name the scenario file, key and line."""
+    """The plant and blocks of a scenario; input errors name the scenario file, key and line. The context
+    holds the files the blocks read and, in `settings`, every block's effective settings."""
     from testbench.plant.build import FMUBuildError, plant_fmu
     from testbench.plant.fmuplant import FMUPlant
 
@@ -62,8 +76,29 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
                          initial=sc.initial)
     except (InputError, FMUBuildError) as exc:
         raise sc.error(str(exc), key) from None
+    _FILES_READ[build_spec(sc)] = tuple(context.files)
+    context.settings = {kind: effective_settings(block, spec) for kind, block, spec in
+                        (("estimator", estimator, sc.estimator), ("controller", controller, sc.controller),
+                         ("reference", reference, sc.reference))}
     return Loop(plant=plant, reference=reference, estimator=estimator, controller=controller,
                 noise_std=sc.noise_std, open_loop=open_loop), context
+
+
+def effective_settings(block: Any, spec: Mapping[str, Any]) -> dict[str, Any]:
+    """A block's settings after defaults: its `settings` dataclass when it keeps one, else the scenario's keys."""
+    settings = getattr(block, "settings", None)
+    values = dataclasses.asdict(settings) if dataclasses.is_dataclass(settings) and not isinstance(settings, type) \
+        else {k: v for k, v in spec.items() if k != "type"}
+    return {"type": str(spec.get("type")), **json.loads(json.dumps(values, default=_plain))}
+
+
+def _plain(value: Any) -> Any:
+    """JSON for what settings hold besides plain data (arrays, paths, enums)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
 
 
 def close(loop: Loop) -> None:
@@ -80,13 +115,15 @@ def validate(source: str | Path | Mapping[str, Any] | Scenario) -> Scenario:
     return sc
 
 
-def meta(sc: Scenario) -> dict[str, Any]:
-    """What metrics.json records about the scenario besides the outcome."""
+def meta(sc: Scenario, context: BlockContext | None = None, files: Sequence[Path] | None = None) -> dict[str, Any]:
+    """What metrics.json records about the scenario besides the outcome (`context`: of the run's built loop)."""
+    files = tuple(context.files) if context is not None else files_read(sc) if files is None else files
     return {"description": sc.description, "tags": list(sc.tags), "group": sc.group,
             "plant": Path(sc.fmu).name if sc.fmu else "BARC", "reference": str(sc.reference.get("type")),
             "estimator": str(sc.estimator.get("type")), "controller": str(sc.controller.get("type")),
             "duration": sc.duration, "step": sc.step, "seed": sc.seed, "criteria": sc.criteria,
-            "sweep": sc.sweep_point, "input_hash": input_hash(sc)}
+            "sweep": sc.sweep_point, "input_hash": input_hash(sc, files),
+            "provenance": provenance(sc, files, context.settings if context is not None else None)}
 
 
 def _file_digest(path: Path | None) -> str | None:
@@ -96,24 +133,89 @@ def _file_digest(path: Path | None) -> str | None:
     return _digest_of(path.resolve(), stat.st_mtime_ns, stat.st_size)
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=256)
 def _digest_of(path: Path, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def input_hash(sc: Scenario) -> str:
-    """What a run's result depends on: the merged scenario data, the plant FMU and the model file."""
+def files_read(sc: Scenario) -> tuple[Path, ...]:
+    """The files a scenario's blocks read (its loop is built once per build spec to find them)."""
+    spec = build_spec(sc)
+    if spec not in _FILES_READ:
+        close(build_loop(sc)[0])
+    return _FILES_READ[spec]
+
+
+def input_hash(sc: Scenario, files: Sequence[Path] | None = None) -> str:
+    """What a run's result depends on: the merged scenario data, the package version, the plant FMU and every
+    file its blocks read (`files`, default: found by building its loop), by content."""
+    from testbench.plant.build import plant_fmu
+
+    read = files_read(sc) if files is None else files
+    parts = {"scenario": sc.data, "name": sc.name, "version": VERSION, "fmu": _file_digest(plant_fmu(sc.fmu)),
+             "files": sorted((p.name, _file_digest(p)) for p in read)}
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def process_provenance() -> dict[str, Any]:
+    """Where this process's results come from: the testbench version, the git commit of the checkout the
+    package runs from (and whether it has uncommitted changes; null when it is not a git checkout), Python
+    and platform."""
+    commit, dirty = _checkout()
+    return {"testbench_version": VERSION, "git_commit": commit, "git_dirty": dirty,
+            "python": platform.python_version(), "platform": platform.platform()}
+
+
+def _checkout() -> tuple[str | None, bool | None]:
+    """(commit, dirty) of the git work tree whose top folder holds this package, or (None, None)."""
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=20)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout if done.returncode == 0 else None
+
+    top = git("rev-parse", "--show-toplevel", "HEAD")
+    if top is None or len(top.split()) != 2 or Path(top.split()[0]).resolve() != root:
+        return None, None
+    status = git("status", "--porcelain")
+    return top.split()[1], None if status is None else bool(status.strip())
+
+
+@functools.lru_cache(maxsize=16)
+def _fmu_identity(path: Path, digest: str) -> dict[str, Any]:
+    import fmpy
+
+    md = fmpy.read_model_description(str(path), validate=False)
+    kinds = [k for k in (md.coSimulation, md.modelExchange) if k is not None]
+    return {"file": path.name, "sha256": digest, "model_identifier": kinds[0].modelIdentifier if kinds else None,
+            "fmi_version": md.fmiVersion}
+
+
+def provenance(sc: Scenario, files: Sequence[Path], settings: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The `provenance` of a run's metrics.json (docs/results.md): the process's, the seed, the FMU's and the
+    model's identity, every file the blocks read and the blocks' effective settings (null when the run could
+    not build them)."""
     from testbench.plant.build import plant_fmu
     from testbench.resources import shipped_model_path
 
-    parts = {"scenario": sc.data, "name": sc.name, "version": VERSION,
-             "fmu": _file_digest(plant_fmu(sc.fmu)), "model": _file_digest(sc.model or shipped_model_path())}
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
+    fmu_path = plant_fmu(sc.fmu)
+    digest = _file_digest(fmu_path)
+    fmu = _fmu_identity(fmu_path.resolve(), digest) if digest else {"file": fmu_path.name, "sha256": None,
+                                                                      "model_identifier": None, "fmi_version": None}
+    model_path = (sc.model or shipped_model_path()).resolve()
+    model = {"file": model_path.name, "sha256": _file_digest(model_path)} if model_path in files else None
+    return {**process_provenance(), "seed": sc.seed, "fmu": fmu, "model": model,
+            "files": [{"file": p.name, "sha256": _file_digest(p)} for p in files],
+            "settings": dict(settings) if settings is not None else None}
 
 
 def execute(sc: Scenario) -> RunResult:
     """Run a loaded scenario. Never raises for a failure during the run: the result says `error`."""
-    loop, _ = build_loop(sc)
+    loop, context = build_loop(sc)
     start = time.perf_counter()
     error = None
     try:
@@ -134,12 +236,17 @@ def execute(sc: Scenario) -> RunResult:
         metrics["track_half_width"] = track.half_width
         files["track.csv"] = _track_csv(track)
     checks = check_criteria(metrics, sc.criteria)
-    return RunResult(sc.name, Status.of(error, checks), error, metrics, checks, meta(sc), trace=trace, files=files)
+    return RunResult(sc.name, Status.of(error, checks), error, metrics, checks, meta(sc, context), trace=trace,
+                     files=files)
 
 
 def failed(sc: Scenario, reason: str) -> RunResult:
     """The result of a run that could not be executed at all (its worker died, it could not be built, ...)."""
-    return RunResult(sc.name, Status.ERROR, reason, meta=meta(sc))
+    try:
+        files = files_read(sc)
+    except Exception:  # noqa: BLE001 - the loop cannot be built (the reason of this result)
+        files = ()
+    return RunResult(sc.name, Status.ERROR, reason, meta=meta(sc, files=files))
 
 
 def execute_safely(sc: Scenario) -> RunResult:

@@ -77,8 +77,9 @@ def test_default_out_is_a_new_timestamped_folder(tmp_path, barc_fmu):
     (tmp_path / "scenarios" / "good.yaml").write_text(GOOD)
     assert cli("run", cwd=tmp_path).returncode == 0
     assert cli("run", cwd=tmp_path).returncode == 0
-    runs = [p for p in (tmp_path / "reports").iterdir() if p.name != "latest"]
+    runs = [p for p in (tmp_path / "reports").iterdir() if p.is_dir() and p.name != "latest"]
     assert len(runs) == 2 and (tmp_path / "reports" / "latest" / "summary.json").exists()
+    assert (tmp_path / "reports" / "history.sqlite").is_file()  # the results root's history
 
 
 def test_usage_errors_exit_2():

@@ -195,7 +195,7 @@ def load_track(spec: Any, context: BlockContext, where: str = "reference.track")
         if isinstance(spec, Mapping):
             return Track.from_mapping(spec, where=where)
         if isinstance(spec, str):
-            return Track.load(spec, base_dir=context.folder(where))
+            return Track.load(context.read_file(Track.find(spec, base_dir=context.folder(where))))
     except InputError as exc:
         # the runner reports errors at a key of the scenario: keep the track file's location in the message
         in_file = exc.file and exc.file != "<mapping>"

@@ -75,7 +75,7 @@ def _table(spec: Mapping[str, Any], context: BlockContext, where: str) -> Signal
     if "points" in spec:
         pts = np.asarray(spec["points"], dtype=float)
     elif "file" in spec:
-        path = (context.folder(f"{where}.file") / str(spec["file"])).resolve()
+        path = context.read_file(str(spec["file"]), f"{where}.file")
         try:
             with path.open(newline="") as fh:
                 rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]

@@ -133,21 +133,26 @@ class Track:
         except (TypeError, ValueError) as exc:
             raise InputError(f"bad track: {exc}", file=source, key=where) from None
 
+    @staticmethod
+    def find(name_or_path: str | Path, base_dir: Path | None = None) -> Path:
+        """The file of a shipped track's name or of a track file path (relative to `base_dir`)."""
+        shipped = shipped_tracks() / f"{name_or_path}.yaml"
+        if isinstance(name_or_path, str) and "/" not in name_or_path and shipped.is_file():
+            return shipped
+        path = Path(name_or_path)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        if not path.is_file():
+            known = ", ".join(sorted(p.stem for p in shipped_tracks().glob("*.yaml")))
+            raise InputError(f"track not found: {name_or_path!s} (shipped tracks: {known})", file=str(path))
+        return path
+
     @classmethod
     def load(cls, name_or_path: str | Path, base_dir: Path | None = None) -> Track:
         """A shipped track by name (`l_shape`, `oval`) or a YAML track file (relative to `base_dir`)."""
         from testbench.yamlio import load_yaml
 
-        shipped = shipped_tracks() / f"{name_or_path}.yaml"
-        if isinstance(name_or_path, str) and "/" not in name_or_path and shipped.is_file():
-            path = shipped
-        else:
-            path = Path(name_or_path)
-            if not path.is_absolute() and base_dir is not None:
-                path = base_dir / path
-            if not path.is_file():
-                known = ", ".join(sorted(p.stem for p in shipped_tracks().glob("*.yaml")))
-                raise InputError(f"track not found: {name_or_path!s} (shipped tracks: {known})", file=str(path))
+        path = cls.find(name_or_path, base_dir)
         data, _ = load_yaml(path)
         if isinstance(data, Mapping) and "name" not in data:
             data = {**data, "name": path.stem}
