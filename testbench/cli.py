@@ -1,14 +1,18 @@
-"""The `testbench` command line (docs/results.md): run, validate, init, fmu build|check, identify, bench."""
+"""The `testbench` command line (docs/results.md): run, validate, compare, history, init, fmu build|check, identify,
+bench."""
 from __future__ import annotations
 
 import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from testbench.errors import InputError
 from testbench.executor import EXECUTORS
+
+if TYPE_CHECKING:
+    from testbench.suite import Interrupted
 
 DEFAULT_SCENARIOS = Path("scenarios")
 HISTORY_FILE = "history.sqlite"
@@ -49,7 +53,7 @@ KEPT_NAMES_SHOWN = 20
 """An interrupt message names the kept runs up to this many (all are in summary.json)."""
 
 
-def _interrupted(stopped: "Interrupted", args: argparse.Namespace, out: Path) -> str:  # noqa: F821
+def _interrupted(stopped: Interrupted, args: argparse.Namespace, out: Path) -> str:
     """What was kept, what was not, and the exact command that finishes the run."""
     from testbench.results import counts
 
@@ -112,6 +116,24 @@ def _validate(args: argparse.Namespace) -> int:
         errors += 1
     print(f"{len(files)} file{'s' if len(files) != 1 else ''}, {errors} invalid, {len(runs)} runs")
     return 2 if errors else 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from testbench.compare import compare_main
+
+    text, regressed = compare_main(Path(args.old), Path(args.new), Path(args.out) if args.out else None,
+                                   args.rtol, args.atol)
+    print(text)
+    return 1 if regressed else 0
+
+
+def _history(args: argparse.Namespace) -> int:
+    from testbench.history import history_text
+
+    if args.last < 1:
+        raise InputError("--last must be at least 1")
+    print(history_text(Path(args.root) / HISTORY_FILE, args.scenario, args.metric or (), args.last))
+    return 0
 
 
 def _fmu_build(args: argparse.Namespace) -> int:
@@ -210,6 +232,7 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from testbench.compare import DEFAULT_ATOL, DEFAULT_RTOL
     from testbench.version import VERSION
 
     p = argparse.ArgumentParser(prog="testbench", description="Co-simulation test bench for vehicle controllers "
@@ -241,6 +264,22 @@ def parser() -> argparse.ArgumentParser:
     val.add_argument("paths", nargs="*")
     val.add_argument("--schema", action="store_true", help="print the scenario JSON Schema (for editors)")
     val.set_defaults(func=_validate)
+    cmp = sub.add_parser("compare", help="what changed between two results folders: status, metrics, traces")
+    cmp.add_argument("old", help="the earlier results folder (e.g. the last accepted run)")
+    cmp.add_argument("new", help="the results folder to judge")
+    cmp.add_argument("--out", help="folder for compare.html (default: NEW)")
+    cmp.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
+                     help="relative tolerance: a metric regresses when it gets worse by more than atol + rtol*|old| "
+                          f"(default {DEFAULT_RTOL:g})")
+    cmp.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
+    cmp.set_defaults(func=_compare)
+    hist = sub.add_parser("history", help="the trend of metrics over earlier runs (the results root's history)")
+    hist.add_argument("--scenario", help="one scenario: its status and metrics per run")
+    hist.add_argument("--metric", action="append", help="a metric (repeat for more): with --scenario its column, "
+                      "else its trend for every scenario")
+    hist.add_argument("--root", default="reports", help="the results root holding history.sqlite (default reports)")
+    hist.add_argument("--last", type=int, default=20, help="how many of the latest runs (default 20)")
+    hist.set_defaults(func=_history)
     init = sub.add_parser("init", help="write a starter folder for your own suite (example scenarios, README)")
     init.add_argument("dir", help="the folder to create (must not exist or be empty)")
     init.set_defaults(func=_init)

@@ -128,13 +128,20 @@ def counts(records: Iterable[RunRecord]) -> dict[Status, int]:
 
 
 def junit_xml(records: Sequence[RunRecord]) -> str:
-    """JUnit XML: one testcase per run; failed checks are failures, run errors are errors."""
+    """JUnit XML: one testcase per run; failed checks are failures, run errors are errors. A sweep run's name
+    carries its swept values (`sweep--004 [mu=0.05 seed=1]`) and its properties the values by full key."""
     n = counts(records)
     suite = ET.Element("testsuite", name="testbench", tests=str(len(records)), failures=str(n[Status.FAILED]),
                        errors=str(n[Status.ERROR]), time=f"{sum(r.wall_time_s for r in records):.3f}")
     for r in records:
-        case = ET.SubElement(suite, "testcase", classname="testbench.scenario", name=r.scenario,
-                             time=f"{r.wall_time_s:.3f}")
+        sweep = r.meta.get("sweep") if isinstance(r.meta.get("sweep"), Mapping) else {}
+        label = sweep.get("label")
+        case = ET.SubElement(suite, "testcase", classname="testbench.scenario",
+                             name=f"{r.scenario} [{label}]" if label else r.scenario, time=f"{r.wall_time_s:.3f}")
+        if sweep.get("point"):  # a sweep run: the values it set, by their full key
+            props = ET.SubElement(case, "properties")
+            for key, value in {**sweep["point"], "repetition": sweep.get("repetition")}.items():
+                ET.SubElement(props, "property", name=str(key), value=str(value))
         if r.status == Status.ERROR:
             ET.SubElement(case, "error", message=r.error or "error").text = r.error
         elif r.failed_checks:
