@@ -15,11 +15,10 @@ if TYPE_CHECKING:
     from testbench.suite import Interrupted
 
 DEFAULT_SCENARIOS = Path("scenarios")
-HISTORY_FILE = "history.sqlite"
-"""The history database of a results root (the parent of each run's folder: `reports/history.sqlite`)."""
 
 
 def _run(args: argparse.Namespace) -> int:
+    from testbench.history import HISTORY_FILE
     from testbench.results import Status, counts
     from testbench.selection import select
     from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
@@ -128,7 +127,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _history(args: argparse.Namespace) -> int:
-    from testbench.history import history_text
+    from testbench.history import HISTORY_FILE, history_text
 
     if args.last < 1:
         raise InputError("--last must be at least 1")

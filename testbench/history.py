@@ -31,6 +31,8 @@ CREATE TABLE IF NOT EXISTS metrics (
     PRIMARY KEY (run_id, scenario, metric));
 CREATE INDEX IF NOT EXISTS metrics_of ON metrics (scenario, metric);
 """
+HISTORY_FILE = "history.sqlite"
+"""The history database of a results root (the parent of each run's folder: `reports/history.sqlite`)."""
 SPARKS = "▁▂▃▄▅▆▇█"
 
 

@@ -387,3 +387,47 @@ def render_page(title: str, body_html: str, *, subtitle: str = "") -> str:
         f"<script>{_static('uPlot.iife.min.js')}</script>\n<script>{_static('report.js')}</script>\n"
         "</body></html>\n"
     )
+
+
+VIRIDIS = ((68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37))
+"""The colour map of the report (the same stops as report.js): low values dark blue, high values yellow."""
+
+
+def colormap(t: float) -> tuple[int, int, int]:
+    """The VIRIDIS colour at t in [0, 1] (clipped), linearly between the stops."""
+    t = min(1.0, max(0.0, t)) * (len(VIRIDIS) - 1)
+    i = min(len(VIRIDIS) - 2, int(t))
+    f = t - i
+    a, b = VIRIDIS[i], VIRIDIS[i + 1]
+    return tuple(round(a[k] + f * (b[k] - a[k])) for k in range(3))  # type: ignore[return-value]
+
+
+def heat_map(title: str, row_label: str, col_label: str, rows: Sequence[Any], cols: Sequence[Any],
+             values: np.ndarray, *, outside: np.ndarray | None = None, limit: str = "", unit: str = "") -> Html:
+    """A table of values[i, j] for rows[i] x cols[j], each cell coloured by its value (VIRIDIS over the finite
+    values); cells where `outside` is True (the pass limit is not met) are marked ✗. NaN cells stay blank."""
+    values = np.asarray(values, dtype=float)
+    finite = values[np.isfinite(values)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    outside = np.zeros(values.shape, dtype=bool) if outside is None else np.asarray(outside, dtype=bool)
+
+    def cell(v: float, bad: bool) -> str:
+        if not math.isfinite(v):
+            return '<td class="num"><span class="none">—</span></td>'
+        r, g, b = colormap((v - lo) / (hi - lo) if hi > lo else 0.5)
+        ink = "#000" if 0.299 * r + 0.587 * g + 0.114 * b > 140 else "#fff"
+        mark = "✗ " if bad else ""
+        return (f'<td class="num{" outside" if bad else ""}" style="background:rgb({r},{g},{b});color:{ink}">'
+                f"{mark}{escape(format_number(v))}</td>")
+
+    head = f"<tr><th>{escape(row_label)} \\ {escape(col_label)}</th>" + "".join(
+        f'<th class="num">{escape(c)}</th>' for c in cols) + "</tr>"
+    body = "".join(f"<tr><th>{escape(r)}</th>" + "".join(cell(values[i, j], outside[i, j]) for j in range(len(cols)))
+                   + "</tr>" for i, r in enumerate(rows))
+    lo_rgb, hi_rgb = colormap(0.0), colormap(1.0)
+    legend = (f'<span style="color:rgb{lo_rgb}">■</span> {escape(format_number(lo))} … '
+              f'<span style="color:rgb{hi_rgb}">■</span> {escape(format_number(hi))} {escape(unit)}'
+              + (f" · pass limit {escape(limit)} (✗: outside)" if limit else ""))
+    return Html(f'<figure class="tb-heat" data-title="{escape(title)}"><figcaption>{escape(title)}</figcaption>'
+                f'<div class="scroll"><table class="tb compact heat"><thead>{head}</thead><tbody>{body}</tbody>'
+                f'</table></div><div class="hint">{legend}</div></figure>')

@@ -29,6 +29,7 @@ import numpy as np
 
 from testbench.atomic import write_text
 from testbench.errors import InputError
+from testbench.history import HISTORY_FILE, scenario_trend, sparkline, suite_trend
 from testbench.results import Check, RunRecord
 from testbench.report.aggregate import (
     KEY_METRICS,
@@ -49,6 +50,7 @@ from testbench.report.html import (
     badge,
     escape,
     format_number,
+    heat_map,
     line_plot,
     render_page,
     slug,
@@ -84,10 +86,15 @@ def write_report(results_dir: Path) -> Path:
     scrub = _scrubber([results_dir.resolve(), Path.cwd().resolve()])
     folders = _folders(results_dir)
     records = [_Record(i, rec, folders, results_dir, scrub) for i, rec in enumerate(_records(summary))]
+    history = results_dir.parent / HISTORY_FILE
+    if history.is_file():
+        for r in records:
+            r.history = history
     items = list(_items(records))
     groups = _groups(records)
     finished = datetime.fromtimestamp(summary_path.stat().st_mtime).astimezone().strftime("%Y-%m-%d %H:%M %Z")
-    body = "\n".join([_summary(items), *(g.section() for g in groups), *(item.sections() for item in items)])
+    body = "\n".join([_summary(items), _suite_provenance(records), _history(history, results_dir),
+                      *(g.section() for g in groups), *(item.sections() for item in items)])
     page = render_page("Test bench report", Html(body), subtitle=_header(records, items, finished))
     out = results_dir / "index.html"
     write_text(out, page)
@@ -278,6 +285,12 @@ class _Record:
             parts += ["<h3>Regression against baseline</h3>", _baseline_table(self.baseline)]
         if self.metrics:
             parts += ["<h3>Metrics</h3>", _metrics_grid(self.metrics)]
+        trends = self.history_lines()
+        if trends:
+            parts += ['<div class="meta">history over the runs of this results root (oldest → newest; ▁ low … █ high): ' + " · ".join(trends) + "</div>"]
+        prov = self.meta.get("provenance")
+        if isinstance(prov, Mapping):
+            parts += ["<details><summary>Provenance</summary>", _provenance_table(prov, scrub=self.scrub), "</details>"]
         laps = [v for v in map(_num, self.metrics.get("lap_times_s") or []) if math.isfinite(v)]
         if laps:
             best = best_mask(laps, LAP)
@@ -294,6 +307,20 @@ class _Record:
 
     def sections(self) -> str:
         return self.section()
+
+    history: Path | None = None
+    """The results root's history database (set by `write_report` when there is one)."""
+
+    def history_lines(self) -> list[str]:
+        """The trend of each criterion metric over the runs in the history, as escaped sparkline text."""
+        if self.history is None:
+            return []
+        out = []
+        for metric in self.meta.get("criteria") or {}:
+            values = scenario_trend(self.history, self.name, metric)
+            if len(values) >= 2:
+                out.append(f"{escape(metric)} <code>{escape(sparkline(values))}</code>")
+        return out
 
 
 def _violations(records: Sequence[_Record]) -> Html:
@@ -414,9 +441,12 @@ class _Sweep:
         if self.metrics:
             parts += ["<h3>Distribution over the runs (worst run linked)</h3>", '<div class="scroll">',
                       self._distribution_table(), "</div>"]
+            trends = self._parameter_plots()
+            if trends:
+                parts += ["<h3>Metrics against the swept values</h3>", '<div class="plots">', *trends, "</div>"]
             plots = self._strip_plots()
             if plots:
-                parts += ['<div class="plots">', *plots, "</div>"]
+                parts += ["<h3>Per run</h3>", '<div class="plots">', *plots, "</div>"]
         label = f"all {n} runs"
         parts += [f'<h3 id="{escape(self.anchor)}-runs">Runs</h3>',
                   f'<details{" open" if n <= SWEEP_OPEN_RUNS else ""}><summary>{escape(label)}</summary>',
@@ -435,6 +465,71 @@ class _Sweep:
             rows.append([m.label, m.unit, d["n"], d["min"], d["median"], d["p90"], d["max"], where])
         return table(["metric", "unit", "runs", "min", "median", "p90", "max", "worst run"], rows,
                      table_class="compact dist")
+
+    def _limits(self, metric: str) -> list[Check]:
+        """The criteria on a metric (distinct limits), from the runs' checks."""
+        found: dict[tuple[str, float], Check] = {}
+        for r in self.runs:
+            for c in r.checks:
+                if c.metric == metric and math.isfinite(_num(c.limit)):
+                    found.setdefault((c.op, _num(c.limit)), c)
+        return list(found.values())
+
+    def _varying(self) -> list[KeyMetric]:
+        out = []
+        for m in self.metrics:
+            v = np.array([r.value(m.name) for r in self.runs])
+            fin = v[np.isfinite(v)]
+            if fin.size >= 2 and np.ptp(fin) > 0:
+                out.append(m)
+        return out
+
+    def _median_at(self, metric: str, where: Mapping[str, Any]) -> float:
+        """The median of a metric over the runs (the repetitions) that set every value in `where`."""
+        v = [r.value(metric) for r in self.runs if all(_same(r.point().get(k), x) for k, x in where.items())]
+        v = [x for x in v if math.isfinite(x)]
+        return float(np.median(v)) if v else math.nan
+
+    def _parameter_plots(self) -> list[Html]:
+        """Each varying key metric against the swept values, with its pass limit: for two swept keys a heat map
+        (cells coloured by the metric, ✗ where the limit is not met); else, per numeric key, the metric over
+        that key's values with one line per combination of the other keys (`MAX_LINES`). Repetitions: their
+        median. Timing metrics are left out (they measure the machine)."""
+        keys = [k for k in self.keys if len({_value_text(r.point().get(k)) for r in self.runs}) > 1]
+        rep = " (median over the seeds)" if self.repeated else ""
+        plots: list[Html] = []
+        for m in self._varying():
+            if "time" in m.name:  # solver time per step measures the machine, not the swept values
+                continue
+            limits = self._limits(m.name)
+            levels = [_levels([r.point().get(k) for r in self.runs]) for k in keys]
+            if len(keys) == 2 and max(map(len, levels)) <= MAX_HEAT:
+                rows, cols = levels
+                values = np.array([[self._median_at(m.name, {keys[0]: a, keys[1]: b}) for b in cols] for a in rows])
+                outside = np.array([[any(not _meets(v, c) for c in limits) for v in row] for row in values])
+                plots.append(heat_map(f"{m.label} over {keys[0]} and {keys[1]}{rep}", keys[0], keys[1],
+                                      [_value_text(a) for a in rows], [_value_text(b) for b in cols], values,
+                                      outside=outside, unit=m.unit,
+                                      limit=", ".join(f"{c.op} {format_number(c.limit)}" for c in limits)))
+                continue
+            for k in keys:
+                xs = _levels([r.point().get(k) for r in self.runs])
+                if not all(_is_real(x) for x in xs):
+                    continue
+                others = [o for o in keys if o != k]
+                combos = _levels([tuple(r.point().get(o) for o in others) for r in self.runs])
+                if len(combos) <= MAX_LINES:
+                    series = {(" ".join(f"{o}={_value_text(v)}" for o, v in zip(others, combo)) or m.label):
+                              [self._median_at(m.name, {k: x, **dict(zip(others, combo))}) for x in xs]
+                              for combo in combos}
+                else:  # too many combinations for a line each: their median and their worst
+                    at = [[r.value(m.name) for r in self.runs if _same(r.point().get(k), x)] for x in xs]
+                    series = {f"median over {', '.join(others)}": [distribution(v)["median"] for v in at],
+                              "worst": [worst_value(v, m) for v in at]}
+                bounds = {f"{c.op} {format_number(c.limit)}": _num(c.limit) for c in limits}
+                plots.append(line_plot(f"{m.label} against {k}{rep}", [float(x) for x in xs], series, xlabel=k,
+                                       ylabel=m.unit, height=170, bounds=bounds))
+        return plots
 
     def _strip_plots(self) -> list[Html]:
         """Per varying key metric, its value per run (x: run index) coloured by the run's status, with the
@@ -477,6 +572,38 @@ class _Sweep:
 
     def sections(self) -> str:
         return "\n".join([self.section(), *(r.section() for r in self.runs if r.full)])
+
+
+MAX_LINES = 8
+"""Lines per plot of a metric against a swept key: one per combination of the other keys up to this many, else
+their median and worst."""
+MAX_HEAT = 30
+"""A heat map for two swept keys with at most this many values each (else line plots)."""
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _same(a: Any, b: Any) -> bool:
+    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
+
+
+def _levels(values: Sequence[Any]) -> list[Any]:
+    """The distinct values in order: sorted when all are numbers, else in order of first appearance."""
+    out: list[Any] = []
+    for v in values:
+        if not any(_same(v, o) for o in out):
+            out.append(v)
+    return sorted(out) if all(_is_real(v) for v in out) else out
+
+
+def _meets(value: float, check: Check) -> bool:
+    """Whether a value meets a criterion (NaN: no verdict, counted as meeting it)."""
+    if not math.isfinite(value):
+        return True
+    limit = _num(check.limit)
+    return value <= limit if check.op == "<=" else value >= limit if check.op == ">=" else True
 
 
 def _items(records: Sequence[_Record]) -> Iterator[_Record | _Sweep]:
@@ -599,3 +726,84 @@ def _summary(items: Sequence[_Record | _Sweep]) -> str:
         + table(headers, rows, classes=[c.cls for c in SUMMARY_COLUMNS])
         + "</div></section>\n"
     )
+
+
+# ---------------------------------------------------------------------------------------- provenance, history
+
+PROVENANCE_ROWS = (("testbench", "testbench_version"), ("git commit", "git_commit"), ("uncommitted changes", "git_dirty"),
+                   ("Python", "python"), ("platform", "platform"))
+
+
+def _identity(entry: Any) -> str:
+    """'BARC.fmu · sha256 f1edbb48… · BARC, FMI 2.0' for an fmu / model / file entry of a provenance."""
+    if not isinstance(entry, Mapping):
+        return "—"
+    sha = str(entry.get("sha256") or "")
+    extra = ", ".join(str(entry[k]) if k == "model_identifier" else f"FMI {entry[k]}"
+                      for k in ("model_identifier", "fmi_version") if entry.get(k))
+    return " · ".join(p for p in (str(entry.get("file", "")), f"sha256 {sha[:12]}…" if sha else "", extra) if p)
+
+
+def _provenance_table(prov: Mapping[str, Any], scrub: Callable[[Any], str]) -> Html:
+    """One run's provenance: where its result came from, and every block's effective settings."""
+    rows: list[list[Any]] = [[label, format_number(prov.get(key))] for label, key in PROVENANCE_ROWS]
+    rows += [["seed", format_number(prov.get("seed"))], ["plant FMU", _identity(prov.get("fmu"))],
+             ["TS model", _identity(prov.get("model")) if prov.get("model") else "not used"]]
+    rows += [["file read", _identity(f)] for f in prov.get("files") or []]
+    settings = prov.get("settings")
+    if isinstance(settings, Mapping):
+        rows += [[f"{kind} settings", Html(f"<pre>{escape(scrub(json.dumps(value, indent=1)))}</pre>")]
+                 for kind, value in settings.items()]
+    return table(["", "value"], rows, table_class="compact prov")
+
+
+def _suite_provenance(records: Sequence[_Record]) -> str:
+    """The whole run's provenance: each field's distinct values over the runs (one value for most runs)."""
+    provs = [r.meta["provenance"] for r in records if isinstance(r.meta.get("provenance"), Mapping)]
+    if not provs:
+        return ""
+
+    def distinct(values: Sequence[str]) -> str:
+        seen = list(dict.fromkeys(values))
+        if len(seen) == 1:
+            return seen[0]
+        return "; ".join(f"{v} ({values.count(v)} runs)" for v in seen)
+
+    rows = [[label, distinct([format_number(p.get(key)) for p in provs])] for label, key in PROVENANCE_ROWS]
+    rows += [["plant FMU", distinct([_identity(p.get("fmu")) for p in provs])],
+             ["TS model", distinct([_identity(p.get("model")) if p.get("model") else "not used" for p in provs])]]
+    files = list(dict.fromkeys(_identity(f) for p in provs for f in p.get("files") or []))
+    if files:
+        rows.append(["files read", "; ".join(files)])
+    return ('<section class="card" id="provenance"><h2>Provenance<a class="top" href="#summary">↑ summary</a></h2>'
+            '<div class="meta">where these results come from (per run: its section, and metrics.json)</div>'
+            + table(["", "value"], rows, table_class="compact prov") + "</section>")
+
+
+HISTORY_RUNS = 30
+"""The report's history plot shows this many of the latest runs of the results root."""
+
+
+def _history(db: Path, results_dir: Path) -> str:
+    """The results root's history: passed / failed / error per run (this one marked) and links to the latest
+    reports; empty when there is no history."""
+    runs = suite_trend(db, HISTORY_RUNS)
+    if not runs:
+        return ""
+    x = np.array([r.id for r in runs], dtype=float)
+    series = {"passed": Line([r.passed for r in runs], color="#1a7f37"),
+              "failed": Line([r.failed for r in runs], color="#cf222e"),
+              "error": Line([r.errors for r in runs], color="#9a6700")}
+    here = [r.id for r in runs if r.folder == results_dir.name]
+    plot = line_plot(f"runs of the last {len(runs)} testbench runs in this results root", x, series,
+                     xlabel="run (history id)", ylabel="runs", height=150,
+                     markers={"this run": float(here[-1])} if here else None)
+    rows = [[r.id, r.finished.replace("T", " ")[:16], r.commit, r.passed, r.failed, r.errors,
+             _link(f"../{quote(r.folder)}/index.html", r.folder) if not Path(r.folder).is_absolute() else "—"]
+            for r in runs[::-1][:10]]
+    return ('<section class="card" id="history"><h2>History<a class="top" href="#summary">↑ summary</a></h2>'
+            f'<div class="meta">{escape(HISTORY_FILE)} of the results root · <code>testbench history --root '
+            f'{escape(results_dir.resolve().parent.name)}</code> prints the trend of any metric</div>'
+            f'<div class="plots">{plot}</div>'
+            + table(["run", "finished", "commit", "passed", "failed", "error", "report"], rows, table_class="compact")
+            + "</section>")
