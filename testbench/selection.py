@@ -52,8 +52,9 @@ def keyword(expr: str) -> Match:
             return lambda text: not inner(text)
         if token == "(":
             inner = either()
-            if take() != ")":
+            if peek() != ")":
                 raise InputError(f"-k {expr!r}: a '(' is not closed")
+            take()
             return inner
         if token in (")", "and", "or"):
             raise InputError(f"-k {expr!r}: unexpected {token!r}")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import time
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -46,3 +47,33 @@ def test_duplicate_names_are_refused(barc_fmu, tmp_path):
         (tmp_path / f"{n}.yaml").write_text(json.dumps(PI))
     with pytest.raises(InputError, match="also used by"):
         load_suite([tmp_path])
+
+
+def test_junit_names_sweep_runs_by_their_values(barc_fmu, tmp_path):
+    from scenarios_data import SWEEP
+
+    from testbench.scenario import expand, load_scenario
+
+    run_suite(expand(load_scenario({**SWEEP, "duration": 1.0}))[:4], tmp_path, executor="inline")
+    cases = ET.parse(tmp_path / "junit.xml").getroot().findall("testcase")
+    assert cases[3].get("name") == "sweep--001-001 [mu=0.08 noise.scale=100 seed=1]"
+    props = {p.get("name"): p.get("value") for p in cases[3].find("properties")}
+    assert props == {"plant.parameters.mu": "0.08", "noise.scale": "100.0", "repetition": "1"}
+
+
+def test_suite_files_are_not_rewritten_after_every_run(barc_fmu, tmp_path, monkeypatch):
+    """Writing summary.json and junit.xml after each of N runs costs O(N^2): at most every few seconds, and
+    always at the end (each run's own files at once)."""
+    import testbench.suite as suite
+    from scenarios_data import SWEEP
+
+    from testbench.scenario import expand, load_scenario
+
+    writes = []
+    real = suite.write_suite_files
+    monkeypatch.setattr(suite, "write_suite_files", lambda records, out: (writes.append(len(records)), real(records, out)))
+    started = time.monotonic()
+    run_suite(expand(load_scenario({**SWEEP, "duration": 1.0})), tmp_path, jobs=2)
+    elapsed = time.monotonic() - started
+    assert writes[-1] == 8 and len(writes) <= 1 + elapsed / suite.SUITE_FILES_EVERY_S
+    assert len(list(tmp_path.glob("*/metrics.json"))) == 8
