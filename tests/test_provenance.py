@@ -31,6 +31,7 @@ def sha256(path: Path) -> str:
 def test_metrics_json_records_the_provenance(barc_fmu, tmp_path):
     spec = {**PI, "name": "mpc", "duration": 1.0, "estimator": {"type": "ts-mhe"},
             "controller": {"type": "ts-mpc", "horizon": 8}}
+    process_provenance.cache_clear()  # once per process: the checkout may have moved since this one started
     run_scenario(spec, tmp_path)
     prov = json.loads((tmp_path / "mpc" / "metrics.json").read_text())["provenance"]
     commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
