@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="BARC" guid="{0a30563a-bbba-4007-9ae6-6d8f85ec59cc}"
-  description="BARC 1/10 race car: dynamic bicycle model with Pacejka-like lateral tyre forces (Alcala et al., TS-MPC for autonomous vehicle using a learning approach), fixed-step RK4"
+  description="BARC 1/10 race car: dynamic bicycle model with Pacejka-like lateral tyre forces (Alcala et al., TS-MPC for autonomous vehicle using a learning approach), fixed-step RK4 (co-simulation) or the host's integrator (model exchange)"
   author="testbench" version="1.0" license="MIT" generationTool="hand-written C (testbench)"
   variableNamingConvention="flat" numberOfEventIndicators="0">
 
@@ -10,13 +10,25 @@
     maxOutputDerivativeOrder="0" providesDirectionalDerivative="false">
     <SourceFiles>
       <File name="barc.c"/>
+      <File name="slave.c"/>
       <File name="fmi2_slave.c"/>
     </SourceFiles>
   </CoSimulation>
 
+  <ModelExchange modelIdentifier="BARC" needsExecutionTool="false" completedIntegratorStepNotNeeded="true"
+    canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="false"
+    canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false">
+    <SourceFiles>
+      <File name="barc.c"/>
+      <File name="slave.c"/>
+      <File name="fmi2_slave.c"/>
+    </SourceFiles>
+  </ModelExchange>
+
   <UnitDefinitions>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
     <Unit name="rad/s"><BaseUnit s="-1" rad="1"/></Unit>
+    <Unit name="rad/s2"><BaseUnit s="-2" rad="1"/></Unit>
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
     <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
@@ -134,6 +146,30 @@
     <ScalarVariable name="psi0" valueReference="24" causality="parameter" variability="fixed" initial="exact" description="Initial heading">
       <Real unit="rad" start="0.0"/>
     </ScalarVariable>
+    <!-- index 26 -->
+    <ScalarVariable name="der(vx)" valueReference="25" causality="local" variability="continuous" initial="calculated" description="Time derivative of vx (model exchange)">
+      <Real unit="m/s2" derivative="3"/>
+    </ScalarVariable>
+    <!-- index 27 -->
+    <ScalarVariable name="der(vy)" valueReference="26" causality="local" variability="continuous" initial="calculated" description="Time derivative of vy (model exchange)">
+      <Real unit="m/s2" derivative="4"/>
+    </ScalarVariable>
+    <!-- index 28 -->
+    <ScalarVariable name="der(omega)" valueReference="27" causality="local" variability="continuous" initial="calculated" description="Time derivative of omega (model exchange)">
+      <Real unit="rad/s2" derivative="5"/>
+    </ScalarVariable>
+    <!-- index 29 -->
+    <ScalarVariable name="der(X)" valueReference="28" causality="local" variability="continuous" initial="calculated" description="Time derivative of X (model exchange)">
+      <Real unit="m/s" derivative="6"/>
+    </ScalarVariable>
+    <!-- index 30 -->
+    <ScalarVariable name="der(Y)" valueReference="29" causality="local" variability="continuous" initial="calculated" description="Time derivative of Y (model exchange)">
+      <Real unit="m/s" derivative="7"/>
+    </ScalarVariable>
+    <!-- index 31 -->
+    <ScalarVariable name="der(psi)" valueReference="30" causality="local" variability="continuous" initial="calculated" description="Time derivative of psi (model exchange)">
+      <Real unit="rad/s" derivative="8"/>
+    </ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -145,6 +181,14 @@
       <Unknown index="7" dependencies=""/>
       <Unknown index="8" dependencies=""/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="26" dependencies="1 2 3 4 5"/>
+      <Unknown index="27" dependencies="1 3 4 5"/>
+      <Unknown index="28" dependencies="1 3 4 5"/>
+      <Unknown index="29" dependencies="3 4 8"/>
+      <Unknown index="30" dependencies="3 4 8"/>
+      <Unknown index="31" dependencies="5"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="3" dependencies="20"/>
       <Unknown index="4" dependencies="21"/>
@@ -152,6 +196,12 @@
       <Unknown index="6" dependencies="23"/>
       <Unknown index="7" dependencies="24"/>
       <Unknown index="8" dependencies="25"/>
+      <Unknown index="26"/>
+      <Unknown index="27"/>
+      <Unknown index="28"/>
+      <Unknown index="29"/>
+      <Unknown index="30"/>
+      <Unknown index="31"/>
     </InitialUnknowns>
   </ModelStructure>
 

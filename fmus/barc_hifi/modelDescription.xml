@@ -10,6 +10,7 @@
     maxOutputDerivativeOrder="0" providesDirectionalDerivative="false">
     <SourceFiles>
       <File name="barc_hifi.c"/>
+      <File name="slave.c"/>
       <File name="fmi2_slave.c"/>
     </SourceFiles>
   </CoSimulation>

@@ -1,8 +1,9 @@
-"""Build FMI 2.0 co-simulation FMUs from their C sources, into the per-user cache.
+"""Build FMI 2.0 and FMI 3.0 FMUs from their C sources, into the per-user cache.
 
-A source folder has the layout of the Modelica Reference-FMUs: `modelDescription.xml`, `sources/*.c` (its
-`SourceFiles`, each in `sources/` or among the shared FMI functions `fmi2_slave.c/.h` of the bench's
-`common/`), optionally `resources/`. `build_fmu` compiles it with the system C compiler and zips it,
+A source folder has the layout of the Modelica Reference-FMUs: `modelDescription.xml`, `sources/*.c` (the
+`SourceFiles` of an FMI 2.0 description, or the `SourceFileSet` of an FMI 3.0 `sources/buildDescription.xml`,
+each in `sources/` or among the shared FMI front ends of the bench's `common/`: `slave.c`, `fmi2_slave.c`,
+`fmi3_slave.c`), optionally `resources/`. `build_fmu` compiles it with the system C compiler and zips it,
 atomically, into an `.fmu` that keeps all its sources (any FMI tool can rebuild it from `sources/` alone) and
 the content hash of what it was built from (`resources/source_hash.txt`).
 
@@ -11,8 +12,10 @@ one build of one
 set of sources: a changed source gives a new file, concurrent builds of the same sources write the same bytes
 (the zip is reproducible) and rename over each other harmlessly.
 
-The bench's own FMUs (`builtin_fmus()`: BARC, BARC_HiFi) are package data; a scenario names them by model
-identifier (`plant: {fmu: BARC_HiFi}`), and a builtin may carry a bench mapping (`mapping.yaml` in its folder).
+The bench's own FMUs (`builtin_fmus()`: BARC, BARC_FMI3, BARC_HiFi, PI_Controller) are package data; a scenario
+names them by model identifier (`plant: {fmu: BARC_HiFi}`), and a builtin may carry a bench mapping
+(`mapping.yaml` in its folder). A folder that is not an FMU source folder is an `InputError`; a compiler that
+fails is an `FMUBuildError`.
 """
 from __future__ import annotations
 
@@ -27,9 +30,13 @@ import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 
+from dataclasses import dataclass
+
 import fmpy
 import yaml
+from fmpy.model_description import read_build_description
 
+from testbench.errors import InputError
 from testbench.resources import cache_dir, fmu_sources
 
 CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
@@ -45,14 +52,29 @@ class FMUBuildError(RuntimeError):
 
 
 def fmi_include() -> Path:
-    """The vendored FMI 2.0 headers (BSD-2-Clause, Modelica Association); packed into every built FMU."""
+    """The vendored FMI 2.0 and 3.0 headers (BSD-2-Clause, Modelica Association); packed into every built FMU."""
     return fmu_sources() / "include"
 
 
 def fmi_common() -> Path:
-    """The FMI 2.0 co-simulation functions shared by our models (`fmi2_slave.c/.h`: a model defines `MODEL`,
-    its variable table and hooks, and lists `fmi2_slave.c` in its SourceFiles)."""
+    """The FMI front ends shared by our models (`model.h`: a model defines `MODEL`, its variable table and
+    hooks; `slave.c` the version-independent half; `fmi2_slave.c`, `fmi3_slave.c` the standards' functions).
+    A model lists `slave.c` and one front end among its source files."""
     return fmu_sources() / "common"
+
+
+@dataclass(frozen=True)
+class Sources:
+    """What building a source folder needs from its descriptions."""
+
+    identifier: str
+    fmi_version: str
+    c_files: tuple[Path, ...]
+
+    @property
+    def binary_dir(self) -> str:
+        """`binaries/<platform>`: FMI 2.0 names platforms `linux64`, FMI 3.0 `x86_64-linux`."""
+        return f"binaries/{fmpy.platform if self.fmi_version == '2.0' else fmpy.platform_tuple}"
 
 
 @functools.lru_cache(maxsize=1)
@@ -61,7 +83,7 @@ def builtin_fmus() -> dict[str, Path]:
     found = {}
     for folder in sorted(fmu_sources().iterdir()):
         if (folder / "modelDescription.xml").is_file():
-            found[_build_inputs(folder)[0]] = folder
+            found[_build_inputs(folder).identifier] = folder
     return found
 
 
@@ -99,15 +121,15 @@ def build_fmu(source_dir: str | os.PathLike, out: str | os.PathLike | None = Non
     The model identifier and the C files come from `modelDescription.xml` (its `SourceFiles`; else every
     `sources/*.c`); the library is built with `cc` (or `$CC`) `-shared -fPIC -O2 ... -lm`."""
     source_dir = Path(source_dir)
-    identifier, c_files = _build_inputs(source_dir)
+    sources = _build_inputs(source_dir)
     files = _packed_files(source_dir)
     digest = _digest(files)
-    out = Path(out) if out is not None else cached_path(identifier, digest)
+    out = Path(out) if out is not None else cached_path(sources.identifier, digest)
     with tempfile.TemporaryDirectory(prefix="fmubuild-") as tmp:
-        library = Path(tmp) / f"{identifier}{fmpy.sharedLibraryExtension}"
-        _compile(source_dir, c_files, library)
+        library = Path(tmp) / f"{sources.identifier}{fmpy.sharedLibraryExtension}"
+        _compile(source_dir, list(sources.c_files), library)
         members = dict(files)
-        members[f"binaries/{fmpy.platform}/{library.name}"] = library
+        members[f"{sources.binary_dir}/{library.name}"] = library
         _write_zip_atomically(out, members, {HASH_ENTRY: digest + "\n"})
     return out
 
@@ -115,8 +137,7 @@ def build_fmu(source_dir: str | os.PathLike, out: str | os.PathLike | None = Non
 def ensure_built(source_dir: str | os.PathLike) -> Path:
     """The FMU of `source_dir` in the cache, built on first use and again whenever its sources change."""
     source_dir = Path(source_dir)
-    identifier, _ = _build_inputs(source_dir)
-    out = cached_path(identifier, _digest(_packed_files(source_dir)))
+    out = cached_path(_build_inputs(source_dir).identifier, _digest(_packed_files(source_dir)))
     return out if out.is_file() else build_fmu(source_dir, out)
 
 
@@ -134,28 +155,36 @@ def stored_hash(fmu: str | os.PathLike) -> str | None:
         return None
 
 
-def _build_inputs(source_dir: Path) -> tuple[str, list[Path]]:
-    """Model identifier and C files of an FMU source folder."""
+def _build_inputs(source_dir: Path) -> Sources:
+    """Model identifier, FMI version and C files of an FMU source folder (InputError if it is not one)."""
     xml = source_dir / "modelDescription.xml"
     if not xml.is_file():
-        raise FMUBuildError(f"{source_dir}: no modelDescription.xml (not an FMU source folder)")
+        raise InputError("no modelDescription.xml: not an FMU source folder", file=str(source_dir))
     try:
         md = fmpy.read_model_description(str(xml), validate=False)
     except Exception as exc:  # noqa: BLE001 (fmpy raises plain Exception)
-        raise FMUBuildError(f"{xml}: cannot read the model description: {exc}") from None
+        raise InputError(f"cannot read the model description: {exc}", file=str(xml)) from None
     identifiers = {i.modelIdentifier for i in (md.coSimulation, md.modelExchange) if i is not None}
     if len(identifiers) != 1:
-        raise FMUBuildError(f"{xml}: need exactly one model identifier for the shared library, got {identifiers}")
+        raise InputError(f"need exactly one model identifier for the shared library, got {identifiers or 'none'}",
+                         file=str(xml))
     identifier = identifiers.pop()
-    names = [f for bc in md.buildConfigurations if bc.modelIdentifier == identifier
+    configurations = md.buildConfigurations
+    build_description = source_dir / "sources" / "buildDescription.xml"
+    if md.fmiVersion.startswith("3") and build_description.is_file():
+        try:
+            configurations = read_build_description(str(build_description), validate=False)
+        except Exception as exc:  # noqa: BLE001
+            raise InputError(f"cannot read the build description: {exc}", file=str(build_description)) from None
+    names = [f for bc in configurations if bc.modelIdentifier == identifier
              for fs in bc.sourceFileSets for f in fs.sourceFiles]
     packed = _packed_files(source_dir)
     c_files = ([packed.get(f"sources/{n}", source_dir / "sources" / n) for n in names]
                or sorted((source_dir / "sources").glob("*.c")))
     missing = [str(f) for f in c_files if not f.is_file()]
     if not c_files or missing:
-        raise FMUBuildError(f"{source_dir}: missing C sources {missing or ['sources/*.c']}")
-    return identifier, c_files
+        raise InputError(f"missing C sources {missing or ['sources/*.c']}", file=str(source_dir))
+    return Sources(identifier, "3.0" if md.fmiVersion.startswith("3") else md.fmiVersion, tuple(c_files))
 
 
 def _packed_files(source_dir: Path) -> dict[str, Path]:

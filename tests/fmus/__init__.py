@@ -41,21 +41,30 @@ def _guid(source: str) -> str:
 
 
 def _model_description(guid: str) -> str:
-    """BARC's modelDescription.xml with the faulty FMU's name, GUID, source files (BARC's model and the wrapper,
-    which compiles fmi2_slave.c in) and the two fault parameters (value references after BARC's last, as the
-    wrapper expects)."""
+    """BARC's modelDescription.xml, co-simulation only, with the faulty FMU's name, GUID, source files (BARC's
+    model, slave.c and the wrapper, which compiles fmi2_slave.c in) and the two fault parameters (value references
+    after BARC's last variable, as the wrapper expects)."""
     root = ET.parse(builtin_fmus()["BARC"] / "modelDescription.xml").getroot()
     root.set("modelName", IDENTIFIER)
     root.set("guid", guid)
     root.set("description", "BARC with injectable faults (tests only): " + root.get("description", ""))
+    root.remove(root.find("ModelExchange"))
     cs = root.find("CoSimulation")
     cs.set("modelIdentifier", IDENTIFIER)
     files = cs.find("SourceFiles")
     for f in list(files):
         files.remove(f)
-    for name in ("barc.c", "barc_faulty.c"):
+    for name in ("barc.c", "slave.c", "barc_faulty.c"):
         ET.SubElement(files, "File", name=name)
     variables = root.find("ModelVariables")
+    derivatives = {str(i + 1) for i, v in enumerate(variables) if v.get("name").startswith("der(")}
+    for v in [v for v in variables if v.get("name").startswith("der(")]:  # model exchange only
+        variables.remove(v)
+    structure = root.find("ModelStructure")
+    structure.remove(structure.find("Derivatives"))
+    initial = structure.find("InitialUnknowns")
+    for u in [u for u in initial if u.get("index") in derivatives]:
+        initial.remove(u)
     vr = max(int(v.get("valueReference")) for v in variables) + 1
     for offset, (name, unit, text) in enumerate((
             ("fault_time", "s", "The first fmi2DoStep at a communication point >= fault_time is faulty"),

@@ -123,11 +123,11 @@ def test_independent_checker_agrees(barc_fmu: Path, tmp_path: Path) -> None:
 def test_fmu_carries_sources_and_hash(barc_fmu: Path) -> None:
     with zipfile.ZipFile(barc_fmu) as zf:
         names = set(zf.namelist())
-    assert {"modelDescription.xml", "sources/barc.c", "sources/fmi2_slave.c", "sources/fmi2_slave.h",
-            "sources/fmi2Functions.h", "sources/fmi2FunctionTypes.h", "sources/fmi2TypesPlatform.h",
+    assert {"modelDescription.xml", "sources/barc.c", "sources/model.h", "sources/slave.c", "sources/slave.h",
+            "sources/fmi2_slave.c", "sources/fmi3_slave.c", "sources/fmi2Functions.h", "sources/fmi3Functions.h", "sources/fmi2FunctionTypes.h", "sources/fmi2TypesPlatform.h",
             f"binaries/{fmpy.platform}/BARC{fmpy.sharedLibraryExtension}", "resources/source_hash.txt"} <= names
     sources = fmpy.read_model_description(str(barc_fmu), validate=False).buildConfigurations[0].sourceFileSets
-    assert sources[0].sourceFiles == ["barc.c", "fmi2_slave.c"]
+    assert sources[0].sourceFiles == ["barc.c", "slave.c", "fmi2_slave.c"]
 
 
 def test_every_fmu_rebuilds_warning_free_from_its_sources_alone(tmp_path: Path) -> None:
@@ -190,7 +190,8 @@ def test_every_fmi2_function_is_exported_and_unsupported_ones_fail_cleanly(barc_
     finally:
         del slave
     log = capsys.readouterr().out
-    assert "fmi2GetDerivatives is not supported" in log and "no Integer variables" in log and "vx is an output" in log
+    assert "fmi2GetDerivatives is not allowed: this is a co-simulation instance" in log
+    assert "no Integer variables" in log and "vx is an output" in log
 
 
 # --------------------------------------------------------------------------------------- building

@@ -8,12 +8,14 @@
  * Safe region: every sub-step must keep the state finite and vx >= vx_min (the tyre slip angles divide by
  * vx). Otherwise fmi2DoStep logs the reason, returns fmi2Error and leaves the state where it was; the
  * instance is then in the error state (getters, fmi2Reset, fmi2SetFMUstate, fmi2Terminate still work).
- * This file is the model only; the FMI functions are fmi2_slave.c (fmus/common), driven by MODEL below.
+ * This file is the model only, for co-simulation (do_step) and model exchange (state_derivatives: the same
+ * equations and checks, integrated by the host); the FMI functions are the front ends in fmus/common
+ * (fmi2_slave.c, fmi3_slave.c over slave.c), driven by MODEL below.
  */
 #include <math.h>
 #include <string.h>
 
-#include "fmi2_slave.h"
+#include "model.h"
 
 #define MODEL_GUID "{0a30563a-bbba-4007-9ae6-6d8f85ec59cc}" /* = modelDescription.xml */
 
@@ -129,8 +131,19 @@ static fmi2Status do_step(Instance *in, fmi2Real t, fmi2Real h) {
     return fmi2OK;
 }
 
+/* Model exchange: the derivatives at the state in in->r, with the checks of a step. */
+static int state_derivatives(Instance *in, fmi2Real ds[]) {
+    if (!isfinite(in->r[VR_DELTA]) || !isfinite(in->r[VR_A])) {
+        fail(in, "non-finite input delta=%g, a=%g at t=%.4f", in->r[VR_DELTA], in->r[VR_A], in->time);
+        return 0;
+    }
+    if (!parameters_ok(in) || !state_ok(in, &in->r[VR_VX], in->time)) return 0;
+    derivatives(in->r, cos(in->r[VR_DELTA]), sin(in->r[VR_DELTA]), &in->r[VR_VX], ds);
+    return 1;
+}
+
 const Model MODEL = {
     .identifier = "BARC", .guid = MODEL_GUID, .state_magic = 0x42415243u /* "BARC" */,
     .n_vars = N_VARS, .names = NAMES, .start = START,
     .first_output = VR_VX, .n_outputs = N_STATES, .first_start = VR_VX0, .n_states = N_STATES,
-    .initial_ok = initial_ok, .do_step = do_step};
+    .initial_ok = initial_ok, .do_step = do_step, .derivatives = state_derivatives};

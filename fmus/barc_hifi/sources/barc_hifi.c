@@ -19,12 +19,12 @@
  * v_long) and both normal loads > 0 (no wheel lift). Otherwise fmi2DoStep logs the reason, returns fmi2Error
  * and leaves the state where it was; the instance is then in the error state (getters, fmi2Reset,
  * fmi2SetFMUstate, fmi2Terminate still work). This file is the model only; the FMI functions are
- * fmi2_slave.c (fmus/common), driven by MODEL below.
+ * the FMI 2.0 front end in fmus/common (fmi2_slave.c over slave.c), driven by MODEL below.
  */
 #include <math.h>
 #include <string.h>
 
-#include "fmi2_slave.h"
+#include "model.h"
 
 #define MODEL_GUID "{47eef3eb-2668-411d-b333-e3d885a62a3f}" /* = modelDescription.xml */
 

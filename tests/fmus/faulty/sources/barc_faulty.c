@@ -1,8 +1,8 @@
 /* BARC_faulty: the BARC plant FMU with injectable faults, for the tests of how the bench handles bad FMUs.
  *
- * Built from fmus/barc/sources/barc.c (the BARC model, copied beside it by tests/fmus/__init__.py) and this
- * file, which compiles the shared FMI functions (fmus/common/fmi2_slave.c) in with five of them renamed and
- * wraps those: the same variables as BARC plus two tunable parameters,
+ * Built from fmus/barc/sources/barc.c (the BARC model, copied beside it by tests/fmus/__init__.py), the shared
+ * fmus/common/slave.c and this file, which compiles the FMI 2.0 front end (fmus/common/fmi2_slave.c) in with five
+ * of its functions renamed and wraps those (co-simulation only): the same variables as BARC plus two tunable parameters,
  *   fault_time [s]  the first fmi2DoStep at a communication point >= fault_time (1e-9 s slack) is faulty;
  *   fault_mode      0 none, 1 fmi2DoStep returns fmi2Error with a logged message, 2 the step runs but every
  *                   output reads NaN from then on (fmi2OK: a silent fault), 3 fmi2DoStep hangs (sleeps for an
@@ -52,10 +52,12 @@ typedef struct {
 
 static int is_fault_vr(fmi2ValueReference v) { return v == VR_FAULT_TIME || v == VR_FAULT_MODE; }
 
+static void log_fatal(Instance *in, const char *fmt, ...) MODEL_PRINTF(2, 3);
+
 static void log_fatal(Instance *in, const char *fmt, ...) {
     va_list ap;
     va_start(ap, fmt);
-    log_to(&in->cb, in->name, fmi2Fatal, "logStatusError", fmt, ap);
+    log_message(in, fmi2Fatal, "logStatusError", fmt, ap);
     va_end(ap);
 }
 

@@ -1,0 +1,1 @@
+../../barc/sources/barc.c
