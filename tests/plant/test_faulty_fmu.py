@@ -46,7 +46,7 @@ def _steps_until_error(plant: FMUPlant, steps: int = 30) -> tuple[int, Simulatio
 
 
 def test_is_a_valid_plant_and_exactly_barc_without_a_fault(faulty, barc_fmu) -> None:
-    assert check_fmu(faulty) == [] and validate_fmu(str(faulty)) == []
+    assert check_fmu(faulty).problems == [] and validate_fmu(str(faulty)) == []
     inputs = [np.array([0.2 * np.sin(0.1 * k), 1.0 + np.cos(0.05 * k)]) for k in range(90)]
     rows = []
     for fmu in (barc_fmu, faulty):

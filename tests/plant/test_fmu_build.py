@@ -106,7 +106,7 @@ def _host(tmp: Path) -> Path:
 
 def test_fmpy_validation_and_check_fmu_pass(barc_fmu: Path) -> None:
     assert validate_fmu(str(barc_fmu)) == []
-    assert check_fmu(barc_fmu) == []
+    assert check_fmu(barc_fmu).problems == []
 
 
 def test_independent_checker_agrees(barc_fmu: Path, tmp_path: Path) -> None:
@@ -117,7 +117,7 @@ def test_independent_checker_agrees(barc_fmu: Path, tmp_path: Path) -> None:
     broken = _rezip(barc_fmu, tmp_path / "broken.fmu", lambda name, data: data.replace(
         b'<Unknown index="3" dependencies=""/>', b"") if name == "modelDescription.xml" else data)
     assert _fmutool_check(broken).returncode != 0
-    assert any("Outputs" in p for p in check_fmu(broken))
+    assert any("Outputs" in p for p in check_fmu(broken).warnings)
 
 
 def test_fmu_carries_sources_and_hash(barc_fmu: Path) -> None:
@@ -218,7 +218,7 @@ def test_concurrent_builds_leave_a_valid_fmu(tmp_path: Path) -> None:
     procs = [subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True) for _ in range(3)]
     for p in procs:
         assert p.wait(timeout=120) == 0, p.stderr.read()
-    assert check_fmu(out) == [] and [p.name for p in tmp_path.iterdir()] == ["BARC.fmu"]
+    assert check_fmu(out).problems == [] and [p.name for p in tmp_path.iterdir()] == ["BARC.fmu"]
 
 
 def test_compiler_errors_are_reported(tmp_path: Path) -> None:
@@ -233,7 +233,7 @@ def test_identifier_comes_from_the_model_description(tmp_path: Path, monkeypatch
     src = _variant(tmp_path, "other", md=lambda t: t.replace('modelIdentifier="BARC"', 'modelIdentifier="Other"'))
     out = build_fmu(src)
     assert out.parent.parent == tmp_path / "cache" / "fmus" and out.name == "Other.fmu"
-    assert check_fmu(out) == []
+    assert check_fmu(out).problems == []
     with FMUPlant(out) as plant:
         plant.do_step(0.0, STEP, np.array([0.0, 1.0]))
 
@@ -252,8 +252,8 @@ def test_wrong_guid_is_an_input_error(tmp_path: Path) -> None:
 
 def test_other_interface_through_mapping(tmp_path: Path) -> None:
     fmu = build_fmu(_variant(tmp_path, "nopose", md=_drop_pose_rename_vx), tmp_path / "nopose.fmu")
-    assert check_fmu(fmu) == ["required variable 'vx' (bench signal 'vx') is missing"]
-    assert check_fmu(fmu, mapping={"vx": "v_long"}) == []
+    assert check_fmu(fmu).problems == ["required variable 'vx' (bench signal 'vx') is missing"]
+    assert check_fmu(fmu, mapping={"vx": "v_long"}).problems == []
     with pytest.raises(InputError, match="no variable 'vx'"):
         FMUPlant(fmu)
     with FMUPlant(fmu, mapping={"vx": "v_long", "vx0": "v_long0"}, initial={"vx": 1.5, "X": 3.0}) as plant:
@@ -270,17 +270,22 @@ def test_check_fmu_and_fmu_plant_report_broken_files(barc_fmu: Path, tmp_path: P
     text = tmp_path / "notes.fmu"
     text.write_text("not a zip")
     no_binary = _rezip(barc_fmu, tmp_path / "nobinary.fmu", lambda n, d: None if n.startswith("binaries/") else d)
-    me_only = _rezip(barc_fmu, tmp_path / "me.fmu", lambda n, d: d.replace(b"CoSimulation", b"ModelExchange")
-                     if n == "modelDescription.xml" else d)
+    fmi1 = _rezip(barc_fmu, tmp_path / "fmi1.fmu", lambda n, d: d.replace(b'fmiVersion="2.0"', b'fmiVersion="1.0"')
+                  if n == "modelDescription.xml" else d)
     no_md = _rezip(barc_fmu, tmp_path / "nomd.fmu", lambda n, d: None if n == "modelDescription.xml" else d)
-    cases = {text: "not a zip file", no_binary: "no binary for this platform", me_only: "model exchange only",
+    cases = {text: "not a zip file", no_binary: "no binary for this platform", fmi1: "FMI version 1.0",
              no_md: "no modelDescription.xml", tmp_path / "missing.fmu": "no such file"}
     for fmu, problem in cases.items():
-        problems = check_fmu(fmu)
+        problems = check_fmu(fmu).problems
         assert problems and problem in problems[0], (fmu.name, problems)
         with pytest.raises(InputError, match=problem) as err:
             FMUPlant(fmu)
         assert err.value.file == str(fmu)
+    cs_only = build_fmu(builtin_fmus()["BARC_HiFi"], tmp_path / "BARC_HiFi.fmu")
+    assert check_fmu(cs_only, interface="model-exchange").problems == [
+        "no model-exchange interface (the FMU has: co-simulation)"]
+    with pytest.raises(InputError, match="no model-exchange interface"):
+        FMUPlant(cs_only, interface="model-exchange")
 
 
 def test_unsafe_zip_paths_are_refused(barc_fmu: Path, tmp_path: Path) -> None:

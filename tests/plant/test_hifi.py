@@ -84,8 +84,8 @@ def test_builds_validates_and_exports_every_fmi2_function(hifi, tmp_path) -> Non
 
 
 def test_check_fmu_needs_the_mapping(hifi) -> None:
-    assert check_fmu(hifi, mapping=MAPPING) == []
-    missing = check_fmu(hifi)
+    assert check_fmu(hifi, mapping=MAPPING).problems == []
+    missing = check_fmu(hifi).problems
     assert [re.search(r"bench signal '(\w+)'", p).group(1) for p in missing] == ["delta", "a", "vx", "vy", "omega"]
     assert all("is missing" in p for p in missing)
 
