@@ -134,12 +134,14 @@ BUILTINS: dict[str, dict[str, str]] = {
         "ts-mhe": "testbench.estimator.mhe:make_ts_mhe",
         "ekf": "testbench.estimator.kalman:make_ekf",
         "ukf": "testbench.estimator.kalman:make_ukf",
+        "fmu": "testbench.estimator.fmu:fmu_estimator",
     },
     "controller": {
         "open-loop": "testbench.controller.openloop:open_loop",
         "pi": "testbench.controller.pi:pi_controller",
         "ts-mpc": "testbench.controller.mpc:ts_mpc",
         "ltv-mpc": "testbench.controller.mpc:ltv_mpc",
+        "fmu": "testbench.controller.fmu:fmu_controller",
     },
     "reference": {
         "signals": "testbench.reference.signals:signals_reference",

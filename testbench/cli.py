@@ -140,7 +140,7 @@ def _fmu_build(args: argparse.Namespace) -> int:
 
     source = args.source or DEFAULT_PLANT
     folder = builtin_fmus()[source] if is_builtin(source) else Path(source)
-    try:
+    try:  # a folder that is not an FMU source folder is an InputError: exit 2
         print(build_fmu(folder, out=Path(args.out) if args.out else None))
     except FMUBuildError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -148,31 +148,87 @@ def _fmu_build(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fmu_check(args: argparse.Namespace) -> int:
-    from testbench.plant.build import builtin_mapping, is_builtin, plant_fmu
-    from testbench.plant.check import check_fmu
-    from testbench.plant.fmuplant import FMUPlant
+_NOT_AN_FMU = ("no such file", "not an FMU", "cannot read modelDescription.xml", "not an SSP")
 
-    path = plant_fmu(args.file)
-    if not args.scenario:
-        problems = check_fmu(path, mapping=builtin_mapping(args.file) if is_builtin(args.file) else None)
-    else:  # what this scenario needs of the FMU: its mapping, parameters and initial state
+
+def _fmu_file(spec: str) -> Path:
+    """The FMU file for a `fmu check|info` argument (a builtin name, a source folder, an .ssp or an .fmu); a
+    missing file or one that is no FMU is bad input (exit 2)."""
+    from testbench.plant.build import plant_fmu
+    from testbench.plant.check import inspect_fmu
+
+    path = plant_fmu(spec)
+    problems = inspect_fmu(path).problems
+    if problems and problems[0].startswith(_NOT_AN_FMU):
+        raise InputError(problems[0], file=spec)
+    return path
+
+
+def _mapping_beside(path: Path) -> Path | None:
+    """A bench mapping file next to an FMU (`mapping.yaml` or `<name>.mapping.yaml` in its folder)."""
+    for candidate in (path.parent / "mapping.yaml", path.with_suffix(".mapping.yaml")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _fmu_check(args: argparse.Namespace) -> int:
+    from testbench.plant.build import builtin_mapping, is_builtin
+    from testbench.plant.check import check_fmu
+
+    path = _fmu_file(args.file)
+    mapping = builtin_mapping(args.file) if is_builtin(args.file) else {}
+    interface, sc = args.interface, None
+    if args.scenario:  # what this scenario needs of the FMU: its mapping, interface, parameters, initial state
         from testbench.run import plant_mapping
         from testbench.scenario import load_scenario
 
         sc = load_scenario(args.scenario)
-        mapping = {**(builtin_mapping(args.file) if is_builtin(args.file) else {}), **plant_mapping(sc)}
-        problems = check_fmu(path, mapping=mapping)
-        if not problems:
-            try:
-                FMUPlant(path, mapping=mapping, parameters=sc.parameters, initial=sc.initial).close()
-            except InputError as exc:
-                problems.append(f"for {args.scenario}: {exc.message}")
-    for p in problems:
-        print(f"{args.file}: {p}")
-    if not problems:
-        print(f"{args.file}: ok")
-    return 1 if problems else 0
+        mapping = {**mapping, **plant_mapping(sc)}
+        interface = interface or sc.interface
+    check = check_fmu(path, mapping=mapping, interface=interface)
+    if sc is not None and not check.problems:
+        from dataclasses import replace
+
+        from testbench.run import build_plant
+
+        try:
+            build_plant(replace(sc, fmu=str(path), interface=check.interface)).close()
+        except InputError as exc:
+            check.problems.append(f"for {args.scenario}: {exc.message}")
+    for p in check.problems:
+        print(f"{args.file}: rejected: {p}")
+    for w in check.warnings:
+        print(f"{args.file}: warning: {w}")
+    missing = any("is missing" in p for p in check.problems)
+    if missing and not args.scenario:
+        beside = _mapping_beside(path)
+        found = f" ({beside} beside the FMU looks like one: put its entries under plant.mapping)" if beside else ""
+        print(f"{args.file}: hint: map the bench's signals to the FMU's names in a scenario's plant.mapping{found} "
+              f"and check again with --scenario SCENARIO")
+    kind = f"{check.model_description.fmiVersion} {check.interface}" if check.interface else ""
+    if check.problems:
+        print(f"{args.file}: cannot be used as a plant ({len(check.problems)} problem(s))")
+        return 1
+    print(f"{args.file}: ok (FMI {kind}" + (f", {len(check.warnings)} warning(s)" if check.warnings else "") + ")")
+    return 0
+
+
+def _fmu_info(args: argparse.Namespace) -> int:
+    from testbench.plant.check import inspect_fmu
+    from testbench.plant.info import describe
+
+    path = _fmu_file(args.file)
+    md = inspect_fmu(path).model_description
+    if md is None:
+        raise InputError("cannot read the model description", file=args.file)
+    print(describe(path, md), end="")
+    if args.ssv:
+        from testbench.plant.ssp import write_ssv
+
+        n = write_ssv(md, Path(args.ssv))
+        print(f"wrote {n} parameter(s) to {args.ssv}")
+    return 0
 
 
 def _identify(args: argparse.Namespace) -> int:
@@ -282,15 +338,27 @@ def parser() -> argparse.ArgumentParser:
     init = sub.add_parser("init", help="write a starter folder for your own suite (example scenarios, README)")
     init.add_argument("dir", help="the folder to create (must not exist or be empty)")
     init.set_defaults(func=_init)
-    fmu = sub.add_parser("fmu", help="build or check plant FMUs").add_subparsers(dest="fmu_command", required=True)
-    build = fmu.add_parser("build", help="build an FMU from its source folder (default: the BARC plant)")
-    build.add_argument("source", nargs="?", help="FMU source folder, or a builtin FMU's name (BARC, BARC_HiFi)")
+    fmu = sub.add_parser("fmu", help="build, check or describe FMUs").add_subparsers(dest="fmu_command",
+                                                                                      required=True)
+    build = fmu.add_parser("build", help="build an FMU from its source folder (default: the BARC plant); exit 1 if "
+                           "it does not compile, 2 if it is not an FMU source folder")
+    build.add_argument("source", nargs="?", help="FMU source folder, or a builtin FMU's name (BARC, BARC_FMI3, "
+                       "BARC_HiFi, PI_Controller)")
     build.add_argument("--out", help="FMU file (default: the per-user cache, printed)")
     build.set_defaults(func=_fmu_build)
-    check = fmu.add_parser("check", help="validate an FMU for use as a plant")
-    check.add_argument("file", help="an .fmu file, an FMU source folder or a builtin FMU's name")
-    check.add_argument("--scenario", help="also check what this scenario needs (mapping, parameters, initial state)")
+    check = fmu.add_parser("check", help="check an FMU for use as a plant: rejections (exit 1) and warnings (the "
+                           "FMU breaks a rule of the standard but runs); exit 2 if it is not an FMU")
+    check.add_argument("file", help="an .fmu (FMI 2.0 or 3.0) or .ssp file, an FMU source folder or a builtin name")
+    check.add_argument("--scenario", help="also check what this scenario needs (mapping, interface, parameters, "
+                       "initial state)")
+    check.add_argument("--interface", choices=("co-simulation", "model-exchange"),
+                       help="the interface to check (default: the scenario's, else co-simulation where the FMU has it)")
     check.set_defaults(func=_fmu_check)
+    info = fmu.add_parser("info", help="FMI version, interfaces, variables (causality, start, unit, description) "
+                          "and parameters of an FMU")
+    info.add_argument("file", help="an .fmu or .ssp file, an FMU source folder or a builtin FMU's name")
+    info.add_argument("--ssv", metavar="OUT", help="also write the FMU's parameters as an SSP parameter set (.ssv)")
+    info.set_defaults(func=_fmu_info)
     ident = sub.add_parser("identify", help="generate identification data on the plant FMU and learn the TS model")
     ident.add_argument("--out", default="models/barc_ts.json", help="model file (default models/barc_ts.json)")
     ident.add_argument("--settings", help="identification settings YAML (default: those of the shipped model)")

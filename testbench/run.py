@@ -46,18 +46,64 @@ def plant_mapping(sc: Scenario) -> dict[str, str]:
 def build_spec(sc: Scenario) -> str:
     """What building a scenario's loop depends on (runs with the same spec build the same blocks and plant)."""
     return json.dumps([sc.reference, sc.estimator, sc.controller, str(sc.fmu), sc.parameters, sc.initial,
-                       sc.mapping, str(sc.model), sc.step, sc.duration], sort_keys=True, default=str)
+                       sc.mapping, str(sc.model), sc.step, sc.duration, sc.interface, sc.solver,
+                       str(sc.parameter_file), str(sc.parameter_mapping)], sort_keys=True, default=str)
 
 
 _FILES_READ: dict[str, tuple[Path, ...]] = {}
 """The files the blocks read, by build spec (filled by `build_loop`): `input_hash` needs them before a run."""
 
 
+def plant_parameters(sc: Scenario) -> dict[str, float]:
+    """The plant's parameter values: an .ssp's own set, then an .ssv named by `plant.parameters` (through its
+    .ssm), then the values written in the scenario."""
+    from testbench.plant.ssp import read_parameter_set, read_ssp
+
+    values: dict[str, float] = {}
+    try:
+        if sc.fmu is not None and sc.fmu.lower().endswith(".ssp"):
+            values.update(read_ssp(sc.fmu).parameters)
+        if sc.parameter_file is not None:
+            values.update(read_parameter_set(sc.parameter_file, sc.parameter_mapping))
+    except InputError as exc:
+        raise sc.error(str(exc), "plant.parameters" if sc.parameter_file else "plant.fmu") from None
+    return {**values, **sc.parameters}
+
+
+def plant_files(sc: Scenario) -> list[Path]:
+    """The files the plant's parameters come from (an .ssp, an .ssv and its .ssm): part of the input hash."""
+    ssp = [Path(sc.fmu)] if sc.fmu is not None and sc.fmu.lower().endswith(".ssp") else []
+    return ssp + [p for p in (sc.parameter_file, sc.parameter_mapping) if p is not None]
+
+
+def build_plant(sc: Scenario) -> Any:
+    """The scenario's plant FMU, opened (input errors name the scenario file, key and line)."""
+    from testbench.blocks import settings_from
+    from testbench.plant.build import FMUBuildError, plant_fmu
+    from testbench.plant.fmuplant import FMUPlant
+    from testbench.plant.solver import SolverSettings
+
+    key = "plant.fmu" if sc.fmu else "plant"
+    solver = None
+    if sc.solver is not None:
+        if sc.interface != "model-exchange":
+            raise sc.error("plant.solver applies to model exchange: set plant.interface: model-exchange",
+                           "plant.solver")
+        try:
+            solver = settings_from(SolverSettings, sc.solver, "plant.solver")
+        except InputError as exc:
+            raise sc.error(exc.message, exc.key or "plant.solver") from None
+    parameters = plant_parameters(sc)
+    try:
+        return FMUPlant(plant_fmu(sc.fmu), mapping=plant_mapping(sc), parameters=parameters, initial=sc.initial,
+                        interface=sc.interface, solver=solver)
+    except (InputError, FMUBuildError) as exc:
+        raise sc.error(str(exc), key) from None
+
+
 def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
     """The plant and blocks of a scenario; input errors name the scenario file, key and line. The context
     holds the files the blocks read and, in `settings`, every block's effective settings."""
-    from testbench.plant.build import FMUBuildError, plant_fmu
-    from testbench.plant.fmuplant import FMUPlant
 
     context = BlockContext(step=sc.step, base_dir=Path(sc.source).parent if sc.source != "<mapping>" else Path.cwd(),
                            model_path=sc.model, seed=sc.seed, duration=sc.duration, folder_of=sc.folder_of)
@@ -70,12 +116,9 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
         want = "delta and a (the plant inputs)" if open_loop else "vx and omega (references)"
         raise sc.error(f"with controller {sc.controller['type']!r} the reference channels must be {want}",
                        "reference")
-    key = "plant.fmu" if sc.fmu else "plant"
-    try:
-        plant = FMUPlant(plant_fmu(sc.fmu), mapping=plant_mapping(sc), parameters=sc.parameters,
-                         initial=sc.initial)
-    except (InputError, FMUBuildError) as exc:
-        raise sc.error(str(exc), key) from None
+    plant = build_plant(sc)
+    for path in plant_files(sc):
+        context.read_file(path)
     _FILES_READ[build_spec(sc)] = tuple(context.files)
     context.settings = {kind: effective_settings(block, spec) for kind, block, spec in
                         (("estimator", estimator, sc.estimator), ("controller", controller, sc.controller),
@@ -102,9 +145,11 @@ def _plain(value: Any) -> Any:
 
 
 def close(loop: Loop) -> None:
-    closer = getattr(loop.plant, "close", None)
-    if closer is not None:
-        closer()
+    """Release what the plant and blocks hold (FMU instances, their extracted files)."""
+    for part in (loop.plant, loop.estimator, loop.controller, loop.reference):
+        closer = getattr(part, "close", None)
+        if closer is not None:
+            closer()
 
 
 def validate(source: str | Path | Mapping[str, Any] | Scenario) -> Scenario:

@@ -100,13 +100,18 @@ def is_builtin(spec: str | os.PathLike) -> bool:
 
 def plant_fmu(spec: str | os.PathLike | None = None) -> Path:
     """The FMU file for a `plant.fmu` value: a builtin name (built on first use), an FMU source folder (built
-    into the cache) or an `.fmu` file (as it is). None: the default plant, BARC."""
+    into the cache), an `.ssp` (its one FMU, extracted into the cache) or an `.fmu` file (as it is). None: the
+    default plant, BARC."""
     spec = DEFAULT_PLANT if spec is None else spec
     if is_builtin(spec):
         return ensure_built(builtin_fmus()[str(spec)])
     path = Path(spec)
     if path.is_dir() and (path / "modelDescription.xml").is_file():
         return ensure_built(path)
+    if path.suffix.lower() == ".ssp":
+        from testbench.plant.ssp import read_ssp
+
+        return read_ssp(path).fmu
     return path
 
 

@@ -45,6 +45,13 @@ class Scenario:
     """The plant: a builtin FMU's name (`BARC_HiFi`) or an absolute path (an .fmu or an FMU source folder);
     None: the default plant BARC."""
     parameters: Mapping[str, float] = field(default_factory=dict)
+    parameter_file: Path | None = None
+    """An SSP parameter set (.ssv) named by `plant.parameters`, and its optional mapping (.ssm)."""
+    parameter_mapping: Path | None = None
+    interface: str | None = None
+    """`co-simulation` or `model-exchange`; None: the FMU's co-simulation interface where it has one."""
+    solver: Mapping[str, Any] | None = None
+    """Model exchange: the master's integrator settings (`testbench.plant.solver.SolverSettings`)."""
     initial: Mapping[str, float] = field(default_factory=dict)
     mapping: Mapping[str, str] = field(default_factory=dict)
     noise_std: Mapping[str, float] = field(default_factory=dict)
@@ -156,7 +163,9 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
         seed=int(data.get("seed", 0)),
         time_limit=data.get("time_limit"),
         evaluate_from=float(data.get("evaluate_from", 0.0)),
-        parameters=dict(plant.get("parameters", {})),
+        parameters=dict(plant["parameters"]) if isinstance(plant.get("parameters"), dict) else {},
+        interface=plant.get("interface"),
+        solver=dict(plant["solver"]) if "solver" in plant else None,
         initial=dict(plant.get("initial", {})),
         mapping=dict(plant.get("mapping", {})),
         noise_std=_noise(data.get("noise", "paper")),
@@ -174,6 +183,14 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
 
         fmu = plant["fmu"] if is_builtin(plant["fmu"]) else str(sc.resolve_path(("plant", "fmu"), plant["fmu"]))
         object.__setattr__(sc, "fmu", fmu)
+    if isinstance(plant.get("parameters"), str):
+        object.__setattr__(sc, "parameter_file", sc.resolve_path(("plant", "parameters"), plant["parameters"]))
+    if "parameter_mapping" in plant:
+        if sc.parameter_file is None:
+            raise sc.error("plant.parameter_mapping maps the names of an .ssv parameter set: plant.parameters must "
+                           "name one", ("plant", "parameter_mapping"))
+        object.__setattr__(sc, "parameter_mapping",
+                           sc.resolve_path(("plant", "parameter_mapping"), plant["parameter_mapping"]))
     object.__setattr__(sc, "model", sc.resolve_path(("model",), data["model"]) if "model" in data else None)
     if sc.evaluate_from >= sc.duration:
         raise sc.error("evaluate_from must be earlier than the end of the run", ("evaluate_from",))
