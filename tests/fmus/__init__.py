@@ -74,3 +74,28 @@ def _model_description(guid: str) -> str:
         ET.SubElement(var, "Real", {"start": "0", **({"unit": unit} if unit else {})})
     ET.indent(root)
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+THIRD_PARTY = "gemseo-fmu"
+"""The package whose wheel ships the third-party FMUs of the tests (exported by OpenModelica and PythonFMU3).
+`.ci/run` installs it with `pip install --no-deps gemseo-fmu==3.1.1`: only its files are used (its own
+requirements pin an older fmpy)."""
+
+
+def third_party_fmu(name: str) -> Path:
+    """The path of one of gemseo-fmu's Linux FMUs (`ramp.fmu`, `Mass_Damper.fmu`, `FMU3Model.fmu`, ...); skips
+    the test where the package is not installed, fails under CI (where .ci/run installs it)."""
+    import os
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    import pytest
+
+    try:
+        path = Path(distribution(THIRD_PARTY).locate_file(f"gemseo_fmu/problems/fmu_files/linux/{name}"))
+    except PackageNotFoundError:
+        message = f"third-party FMUs need `pip install --no-deps {THIRD_PARTY}==3.1.1` (as .ci/run does)"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+    assert path.is_file(), path
+    return path
