@@ -70,11 +70,14 @@ def read_ssp(path: str | os.PathLike) -> SSPPlant:
     path = Path(path)
     if not zipfile.is_zipfile(path):
         raise InputError("not an SSP: not a zip file" if path.is_file() else "no such file", file=str(path))
+    with zipfile.ZipFile(path) as zf:
+        if "SystemStructure.ssd" not in zf.namelist():
+            raise InputError("not an SSP: no SystemStructure.ssd in the zip", file=str(path))
     ssd = _fmpy_ssd()
     try:
         description = ssd.read_ssd(str(path))
-    except KeyError:
-        raise InputError("not an SSP: no SystemStructure.ssd in the zip", file=str(path)) from None
+    except KeyError as exc:  # a parameter set or mapping it names
+        raise InputError(f"the SSP names a file it does not hold: {exc.args[0]}", file=str(path)) from None
     except Exception as exc:  # noqa: BLE001
         raise InputError(f"not a valid SSP: {_first_line(exc)}", file=str(path)) from None
     system = description.system
