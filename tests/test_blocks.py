@@ -63,6 +63,9 @@ def user_package(tmp_path, monkeypatch):
     ("controller", "ltv-mpc", {}), ("controller", "ts-mpc", {}), ("estimator", "ts-mhe", {}),
     ("estimator", "ekf", {}), ("estimator", "ukf", {}),
     ("reference", "signals", {"vx": 1.0, "omega": 0.2}), ("reference", "racing", {}),
+    ("controller", "fmu", {"fmu": "PI_Controller"}),
+    ("estimator", "fmu", {"fmu": "BARC", "inputs": {"delta_prev": "delta", "a_prev": "a"},
+                          "outputs": {"vx_hat": "vx", "vy_hat": "vy", "omega_hat": "omega"}}),
 ])
 def test_builtin_blocks_pass_the_checker(kind, name, settings):
     block = resolve(kind, name)({"type": name, **settings}, BlockContext(duration=10.0))

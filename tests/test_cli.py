@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -97,8 +98,53 @@ def test_fmu_build_and_check(tmp_path, barc_fmu):
     needs = cli("fmu", "check", str(tmp_path / "B.fmu"), "--scenario", str(tmp_path / "s.yaml"))
     assert needs.returncode == 1 and "grip" in needs.stdout
     (tmp_path / "junk.fmu").write_text("not a zip")
-    junk = cli("fmu", "check", str(tmp_path / "junk.fmu"))
-    assert junk.returncode == 1 and "zip" in junk.stdout
+    for command in ("check", "info"):  # not an FMU, or no such file: bad input
+        junk = cli("fmu", command, str(tmp_path / "junk.fmu"))
+        assert junk.returncode == 2 and "not an FMU: not a zip file" in junk.stderr and "Traceback" not in junk.stderr
+        missing = cli("fmu", command, str(tmp_path / "missing.fmu"))
+        assert missing.returncode == 2 and "missing.fmu: no such file" in missing.stderr
+
+
+def test_fmu_build_tells_bad_folders_from_compile_failures(tmp_path):
+    not_a_source = cli("fmu", "build", str(tmp_path))
+    assert not_a_source.returncode == 2 and "not an FMU source folder" in not_a_source.stderr
+    from testbench.plant.build import builtin_fmus
+
+    shutil.copytree(builtin_fmus()["PI_Controller"], tmp_path / "pi")
+    (tmp_path / "pi" / "sources" / "pi_controller.c").write_text("#error broken on purpose\n")
+    broken = cli("fmu", "build", str(tmp_path / "pi"), "--out", str(tmp_path / "pi.fmu"))
+    assert broken.returncode == 1 and "broken on purpose" in broken.stderr and "Traceback" not in broken.stderr
+
+
+def test_fmu_check_and_info_know_each_kind(tmp_path):
+    for name, kind in (("BARC", "FMI 2.0 co-simulation"), ("BARC_FMI3", "FMI 3.0 co-simulation"),
+                       ("PI_Controller", None)):
+        done = cli("fmu", "check", name)
+        if kind:
+            assert done.returncode == 0 and done.stdout.strip() == f"{name}: ok ({kind})", done.stdout
+        else:  # a controller is no plant
+            assert done.returncode == 1 and "rejected: required variable 'vx'" in done.stdout
+    me = cli("fmu", "check", "BARC_FMI3", "--interface", "model-exchange")
+    assert me.returncode == 0 and me.stdout.strip() == "BARC_FMI3: ok (FMI 3.0 model-exchange)"
+    hifi = cli("fmu", "check", "BARC_HiFi", "--interface", "model-exchange")
+    assert hifi.returncode == 1 and "no model-exchange interface (the FMU has: co-simulation)" in hifi.stdout
+    info = cli("fmu", "info", "BARC", "--ssv", str(tmp_path / "barc.ssv"))
+    assert info.returncode == 0 and "FMI version: 2.0" in info.stdout
+    assert "interfaces: co-simulation (BARC), model-exchange (BARC)" in info.stdout
+    assert any(line.split()[:6] == ["mu", "parameter", "tunable", "Real", "0.1", "Rolling-resistance"]
+               for line in info.stdout.splitlines())
+    assert "wrote 17 parameter(s)" in info.stdout and (tmp_path / "barc.ssv").is_file()
+
+
+def test_fmu_check_hints_at_the_mapping_beside_the_fmu(tmp_path):
+    from testbench.plant.build import build_fmu, builtin_fmus
+
+    fmu = build_fmu(builtin_fmus()["BARC_HiFi"], tmp_path / "BARC_HiFi.fmu")
+    shutil.copy(builtin_fmus()["BARC_HiFi"] / "mapping.yaml", tmp_path / "BARC_HiFi.mapping.yaml")
+    done = cli("fmu", "check", str(fmu))
+    assert done.returncode == 1 and done.stdout.count("rejected: required variable") == 5
+    assert "hint: map the bench's signals to the FMU's names in a scenario's plant.mapping" in done.stdout
+    assert "BARC_HiFi.mapping.yaml beside the FMU" in done.stdout and "--scenario SCENARIO" in done.stdout
 
 
 def test_bench_prints_the_figures_as_json(tmp_path, barc_fmu):
@@ -136,4 +182,4 @@ def test_fmu_build_and_check_by_builtin_name(tmp_path, barc_fmu):
     built = cli("fmu", "build", "BARC_HiFi")
     assert built.returncode == 0 and built.stdout.strip().endswith("BARC_HiFi.fmu")
     checked = cli("fmu", "check", "BARC_HiFi")  # its own mapping comes with the name
-    assert checked.returncode == 0 and checked.stdout.strip().endswith(": ok"), checked.stdout
+    assert checked.returncode == 0 and checked.stdout.strip() == "BARC_HiFi: ok (FMI 2.0 co-simulation)"
