@@ -46,6 +46,49 @@ def fmu_step_us(steps: int = 20000) -> dict[str, float]:
     return _stats(samples, 1e6)
 
 
+FMU_KINDS = {
+    "fmi2_cs": ("BARC", {}),
+    "fmi3_cs": ("BARC_FMI3", {}),
+    "me_rk4": ("BARC", {"interface": "model-exchange", "solver": {"method": "rk4"}}),
+    "me_cvode": ("BARC", {"interface": "model-exchange", "solver": {"method": "cvode"}}),
+}
+"""The FMU kinds `fmu_kinds_step_us` compares: our BARC model behind each front end and master integration
+(model exchange with the default solver settings: RK4 with 10 sub-steps, CVode at rtol 1e-6)."""
+
+
+def fmu_kinds_step_us(steps: int = 6000, block: int = 100) -> dict[str, dict[str, float]]:
+    """Per-step cost of each FMU kind (FMI 2.0 and 3.0 co-simulation, model exchange with RK4 and CVode),
+    measured side by side: the kinds take turns in blocks of `block` steps, so load changes hit them alike.
+    Each entry: median and p99 in microseconds and the median's ratio to FMI 2.0 co-simulation."""
+    from testbench.plant.build import plant_fmu
+    from testbench.plant.fmuplant import FMUPlant
+    from testbench.plant.solver import SolverSettings
+
+    plants = {name: FMUPlant(plant_fmu(fmu), interface=kw.get("interface"),
+                             solver=SolverSettings(**kw["solver"]) if "solver" in kw else None)
+              for name, (fmu, kw) in FMU_KINDS.items()}
+    samples = {name: np.empty(steps) for name in plants}
+    u, h, perf = np.array([0.05, 1.0]), 1 / 30, time.perf_counter
+    try:
+        for start in range(0, steps, block):
+            for name, plant in plants.items():
+                out = samples[name]
+                for k in range(start, min(start + block, steps)):
+                    if k % 600 == 0:
+                        plant.reset()
+                    t0 = perf()
+                    plant.do_step((k % 600) * h, h, u)
+                    plant.outputs()
+                    out[k] = perf() - t0
+    finally:
+        for plant in plants.values():
+            plant.close()
+    stats = {name: _stats(values, 1e6) for name, values in samples.items()}
+    for entry in stats.values():
+        entry["ratio_to_fmi2_cs"] = entry["median"] / stats["fmi2_cs"]["median"]
+    return stats
+
+
 def _timed_command(args: list[str]) -> float:
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "testbench", *args], check=True, stdout=subprocess.DEVNULL)
@@ -83,6 +126,7 @@ def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:
         "mpc_step_ms": lambda: _stats(loop().trace["ctrl_time_s"], 1e3),
         "mhe_step_ms": lambda: _stats(loop().trace["est_time_s"], 1e3),
         "fmu_step_us": fmu_step_us,
+        "fmu_kinds_step_us": fmu_kinds_step_us,
         "closed_loop_realtime_factor": lambda: loop().metrics["realtime_factor"],
         "identify_s": identify_s,
         "suite_s": suite_s,

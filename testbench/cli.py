@@ -164,9 +164,11 @@ def _fmu_file(spec: str) -> Path:
     return path
 
 
-def _mapping_beside(path: Path) -> Path | None:
-    """A bench mapping file next to an FMU (`mapping.yaml` or `<name>.mapping.yaml` in its folder)."""
-    for candidate in (path.parent / "mapping.yaml", path.with_suffix(".mapping.yaml")):
+def _mapping_beside(path: Path, spec: str) -> Path | None:
+    """A bench mapping file next to an FMU (`mapping.yaml` or `<name>.mapping.yaml` in its folder, or in the
+    source folder it was built from)."""
+    folder = [Path(spec) / "mapping.yaml"] if Path(spec).is_dir() else []
+    for candidate in (*folder, path.parent / "mapping.yaml", path.with_suffix(".mapping.yaml")):
         if candidate.is_file():
             return candidate
     return None
@@ -202,7 +204,7 @@ def _fmu_check(args: argparse.Namespace) -> int:
         print(f"{args.file}: warning: {w}")
     missing = any("is missing" in p for p in check.problems)
     if missing and not args.scenario:
-        beside = _mapping_beside(path)
+        beside = _mapping_beside(path, args.file)
         found = f" ({beside} beside the FMU looks like one: put its entries under plant.mapping)" if beside else ""
         print(f"{args.file}: hint: map the bench's signals to the FMU's names in a scenario's plant.mapping{found} "
               f"and check again with --scenario SCENARIO")

@@ -104,7 +104,7 @@ class SteppedFMU:
         for i, (name, _) in enumerate(self.inputs):
             self._in[i] = values[name]
         t = self._k * self.h
-        self._fmu.set_reals(self._in_vr, self._in, len(self._in), f"at t={t:.4f}")
+        self._fmu.set_reals(self._in_vr, self._in, len(self._in), t)
         self._fmu.get_reals(self._out_vr, self._out, len(self._out))
         out = dict(zip((name for name, _ in self.outputs), self._out))
         if not all(math.isfinite(v) for v in out.values()):

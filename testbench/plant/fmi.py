@@ -120,10 +120,12 @@ class FMUInstance:
 
     # --- values and steps (the per-step fast path)
 
-    def set_reals(self, vr: ctypes.Array, values: ctypes.Array, n: int, where: str = "") -> None:
+    def set_reals(self, vr: ctypes.Array, values: ctypes.Array, n: int, t: float | None = None) -> None:
+        """Set n Real values (at time t, for the message should it fail)."""
         status = self._set(self._c, vr, n, values, n) if self.version == 3 else self._set(self._c, vr, n, values)
         if status > _FMI_WARNING:
-            self._raise(self._names[0], status, where)
+            at = "" if t is None else f" at t={t:.4f}"
+            self._raise(self._names[0], status, f"values {list(values)[:n]}{at}")
 
     def get_reals(self, vr: ctypes.Array, out: ctypes.Array, n: int) -> None:
         status = self._get(self._c, vr, n, out, n) if self.version == 3 else self._get(self._c, vr, n, out)
@@ -198,7 +200,7 @@ class FMUInstance:
         first time event (model exchange) or None."""
         fmu = self._fmu
         if n:
-            self.set_reals(vr, values, n, "start values")
+            self.set_reals(vr, values, n)
         if self.version == 2:
             with self._calling("fmi2SetupExperiment"):
                 fmu.setupExperiment(startTime=0.0)

@@ -93,7 +93,7 @@ class FMUPlant:
         model-exchange one; then read the outputs."""
         fmu = self._fmu
         self._u[0], self._u[1] = u[0], u[1]
-        fmu.set_reals(self._in_vr, self._u, 2, f"u={list(self._u)} at t={t:.4f}")
+        fmu.set_reals(self._in_vr, self._u, 2, t)
         if self._me is None:
             fmu.do_step(t, h)
         else:
