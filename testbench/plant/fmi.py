@@ -211,7 +211,7 @@ class FMUInstance:
                 fmu.enterInitializationMode(startTime=0.0)
         with self._calling(f"fmi{self.version}ExitInitializationMode"):
             fmu.exitInitializationMode()
-        return self._event_iteration(enter_continuous=True) if self.interface == MODEL_EXCHANGE else None
+        return self._event_iteration() if self.interface == MODEL_EXCHANGE else None
 
     def reset(self) -> None:
         with self._calling(f"fmi{self.version}Reset"):
@@ -323,7 +323,7 @@ class FMUInstance:
     def _log_fmi3(self, env: Any, status: int, category: bytes, message: bytes) -> None:
         _record(self._messages, self.path.name, status, category, message)
 
-    def _event_iteration(self, enter_continuous: bool = True) -> float | None:
+    def _event_iteration(self) -> float | None:
         """Update the discrete states until the FMU needs no more; enter continuous-time mode; the next time event."""
         fmu, v = self._fmu, self.version
         update = fmu.newDiscreteStates if v == 2 else fmu.updateDiscreteStates
@@ -338,9 +338,8 @@ class FMUInstance:
                 break
         else:
             raise SimulationError(f"{self.path.name}: the discrete states did not settle after 1000 iterations")
-        if enter_continuous:
-            with self._calling(f"fmi{v}EnterContinuousTimeMode"):
-                fmu.enterContinuousTimeMode()
+        with self._calling(f"fmi{v}EnterContinuousTimeMode"):
+            fmu.enterContinuousTimeMode()
         return float(next_time) if defined else None
 
     def _free_state(self, state: Any) -> None:

@@ -130,3 +130,13 @@ def test_bad_values_and_tokens_are_input_errors(barc3, tmp_path) -> None:
     with pytest.raises(InputError, match="instantiationToken mismatch") as err:
         FMUPlant(wrong)
     assert err.value.file == str(wrong)
+
+
+def test_a_failing_fmi3_plant_ends_its_run_as_error_with_the_partial_trace() -> None:
+    from testbench.run import run_scenario
+
+    result = run_scenario({"name": "stop", "duration": 3.0, "noise": "none",
+                           "plant": {"fmu": "BARC_FMI3", "initial": {"vx": 0.3}},
+                           "reference": {"type": "signals", "delta": 0.0, "a": -1.0}})
+    assert result.status == "error" and "fmi3DoStep failed" in result.error and "below vx_min" in result.error
+    assert 0 < len(result.trace["time"]) < 90 and np.all(result.trace["vx"] >= 0.05)
