@@ -40,13 +40,14 @@ class FMUBlockSettings:
 
 def resolve_fmu(spec: str, context: Any, where: str) -> Path:
     """The FMU file of a block's `fmu` setting: a builtin name, or a path (an .fmu, an FMU source folder, built
-    into the cache) relative to the scenario file that wrote it."""
+    into the cache) relative to the scenario file that wrote it; declared as a file the block reads."""
     from testbench.plant.build import is_builtin, plant_fmu
 
     try:
-        return plant_fmu(spec if is_builtin(spec) else (context.folder(f"{where}.fmu") / spec).resolve())
+        path = plant_fmu(spec if is_builtin(spec) else (context.folder(f"{where}.fmu") / spec).resolve())
     except InputError as exc:
         raise InputError(str(exc), key=f"{where}.fmu") from None
+    return context.read_file(path) if path.is_file() else path  # its content counts in the run's input hash
 
 
 class SteppedFMU:
