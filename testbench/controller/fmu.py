@@ -13,8 +13,9 @@ controller: {type: fmu, fmu: my_mpc.fmu, inputs: {vx_hat: v_est, vx_ref[5]: v_ta
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -10,8 +10,9 @@ estimator: {type: fmu, fmu: my_observer.fmu, inputs: {vx_meas: v_meas}, outputs:
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

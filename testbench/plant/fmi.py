@@ -24,7 +24,7 @@ import zipfile
 from collections import deque
 from collections.abc import Iterator
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import Any, Self
 
 import fmpy
 from fmpy.fmi1 import FMICallException, printLogMessage
@@ -264,7 +264,7 @@ class FMUInstance:
         _LOGS.pop(self._key, None)
         self._cleanup()
 
-    def __enter__(self) -> FMUInstance:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -140,3 +140,25 @@ def test_a_failing_fmi3_plant_ends_its_run_as_error_with_the_partial_trace() -> 
                            "reference": {"type": "signals", "delta": 0.0, "a": -1.0}})
     assert result.status == "error" and "fmi3DoStep failed" in result.error and "below vx_min" in result.error
     assert 0 < len(result.trace["time"]) < 90 and np.all(result.trace["vx"] >= 0.05)
+
+
+def test_in_worker_processes_a_failing_fmi3_run_ends_alone(tmp_path) -> None:
+    """Fault isolation as for FMI 2.0: the failing run is an error with the FMU's message, the other passes."""
+    import json
+    import sys
+
+    import yaml
+
+    base = {"duration": 2.0, "noise": "none", "plant": {"fmu": "BARC_FMI3"}}
+    (tmp_path / "stop.yaml").write_text(yaml.safe_dump({**base, "plant": {"fmu": "BARC_FMI3", "initial": {"vx": 0.3}},
+                                                        "reference": {"type": "signals", "delta": 0.0, "a": -1.0}}))
+    (tmp_path / "drive.yaml").write_text(yaml.safe_dump({**base, "reference": {"type": "signals", "vx": 1.2,
+                                                                               "omega": 0.2},
+                                                         "controller": {"type": "pi"}}))
+    done = subprocess.run([sys.executable, "-m", "testbench", "run", str(tmp_path), "--out", str(tmp_path / "out"),
+                           "--jobs", "2"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 1, done.stdout + done.stderr
+    stop = json.loads((tmp_path / "out" / "stop" / "metrics.json").read_text())
+    drive = json.loads((tmp_path / "out" / "drive" / "metrics.json").read_text())
+    assert stop["status"] == "error" and "fmi3DoStep failed" in stop["error"] and "below vx_min" in stop["error"]
+    assert drive["status"] == "passed"

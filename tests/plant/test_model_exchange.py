@@ -8,12 +8,11 @@ import math
 import fmpy
 import numpy as np
 import pytest
-from fmus import third_party_fmu
 from plant_runs import random_inputs, run_outputs
 
+from fmus import third_party_fmu
 from testbench.envelope import STEP
 from testbench.errors import InputError, SimulationError
-from testbench.plant.barc import BarcPlant
 from testbench.plant.build import plant_fmu
 from testbench.plant.fmi import FMUInstance
 from testbench.plant.fmuplant import FMUPlant

@@ -14,8 +14,8 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssv
-from fmus import third_party_fmu
 
+from fmus import third_party_fmu
 from testbench.plant.check import check_fmu
 from testbench.plant.fmi import FMUInstance
 from testbench.plant.solver import ModelExchange, SolverSettings
