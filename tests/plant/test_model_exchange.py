@@ -112,3 +112,23 @@ def test_state_events_of_a_third_party_fmu_are_located(method) -> None:
     expected = [min(max(0.3 * (k + 1) - 0.45, 0.0), 1.0) for k in range(8)]
     np.testing.assert_allclose(values, expected, atol=1e-9)  # after its end the ramp holds: the event switched it
     assert math.isclose(values[-1], 1.0)
+
+
+@pytest.mark.parametrize("fmu", ["BARC", "BARC_FMI3"])
+def test_the_derivative_variables_are_the_equations(fmu) -> None:
+    """der(vx) ... der(psi) of the model description read the model's derivatives (value references n_vars + i
+    in the C model): they equal the reference equations at the FMU's state and inputs."""
+    from testbench.plant.barc import STATE, BarcParameters, derivatives
+
+    path = plant_fmu(fmu)
+    md = fmpy.read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    with FMUPlant(path, initial={"vx": 1.3, "vy": 0.05, "omega": 0.4, "psi": 0.2}) as plant:
+        u = np.array([0.12, 0.8])
+        plant.do_step(0.0, STEP, u)  # the inputs are set and the state has moved
+        fmu_ = plant._fmu
+        names = [f"der({s})" for s in STATE]
+        out = (ctypes.c_double * 6)()
+        fmu_.get_reals((ctypes.c_uint * 6)(*(vr[n] for n in names)), out, 6)
+        state = np.array([plant.outputs()[s] for s in STATE])
+    np.testing.assert_allclose(list(out), derivatives(state, u, BarcParameters()), rtol=1e-14, atol=1e-14)
