@@ -133,3 +133,12 @@ def test_no_file_points_outside_the_repository():
                 elif not resolved.exists():
                     offenders.append(f"{f.relative_to(REPO)}: link {target} does not exist")
     assert offenders == []
+
+
+def test_ci_runs_the_readme_test_command():
+    """`.ci/run` runs exactly the test command the README's quick start shows."""
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    commands = re.findall(r"```\n(pip install -e '\.\[test\]'[^\n]*)\n```", readme)
+    assert len(commands) == 1, commands
+    ci_lines = [line.strip() for line in (REPO / ".ci" / "run").read_text(encoding="utf-8").splitlines()]
+    assert commands[0] in ci_lines
