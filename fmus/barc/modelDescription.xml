@@ -119,11 +119,11 @@
       <Real unit="s" start="0.001"/>
     </ScalarVariable>
     <!-- index 19 -->
-    <ScalarVariable name="vx_min" valueReference="18" causality="parameter" variability="tunable" initial="exact" description="Safe-region bound: doStep fails if vx drops below it">
+    <ScalarVariable name="vx_low" valueReference="18" causality="parameter" variability="tunable" initial="exact" description="Low-speed threshold: below it the slip angles are evaluated at this speed (kinematic limit at standstill)">
       <Real unit="m/s" start="0.05"/>
     </ScalarVariable>
     <!-- index 20 -->
-    <ScalarVariable name="vx0" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="Initial longitudinal velocity">
+    <ScalarVariable name="vx0" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="Initial longitudinal velocity (>= 0: the car drives forward only)">
       <Real unit="m/s" start="1.0"/>
     </ScalarVariable>
     <!-- index 21 -->

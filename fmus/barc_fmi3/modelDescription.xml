@@ -42,18 +42,18 @@
     <Float64 name="X" valueReference="5" causality="output" variability="continuous" initial="calculated" unit="m" description="Position X (world frame)"/>
     <Float64 name="Y" valueReference="6" causality="output" variability="continuous" initial="calculated" unit="m" description="Position Y (world frame)"/>
     <Float64 name="psi" valueReference="7" causality="output" variability="continuous" initial="calculated" unit="rad" description="Heading (world frame)"/>
-    <Float64 name="m" valueReference="8" causality="parameter" variability="tunable" start="1.98" unit="kg" description="Vehicle mass"/>
-    <Float64 name="I" valueReference="9" causality="parameter" variability="tunable" start="0.03" unit="kg.m2" description="Yaw moment of inertia"/>
-    <Float64 name="lf" valueReference="10" causality="parameter" variability="tunable" start="0.125" unit="m" description="Distance centre of gravity - front axle"/>
-    <Float64 name="lr" valueReference="11" causality="parameter" variability="tunable" start="0.125" unit="m" description="Distance centre of gravity - rear axle"/>
-    <Float64 name="b" valueReference="12" causality="parameter" variability="tunable" start="6.0" description="Tyre stiffness factor B"/>
-    <Float64 name="c" valueReference="13" causality="parameter" variability="tunable" start="1.6" description="Tyre shape factor C"/>
-    <Float64 name="d" valueReference="14" causality="parameter" variability="tunable" start="7.76" unit="N" description="Tyre peak lateral force D (per axle)"/>
-    <Float64 name="mu" valueReference="15" causality="parameter" variability="tunable" start="0.1" description="Rolling-resistance coefficient (deceleration mu*g)"/>
-    <Float64 name="g" valueReference="16" causality="parameter" variability="tunable" start="9.81" unit="m/s2" description="Gravitational acceleration"/>
-    <Float64 name="max_internal_step" valueReference="17" causality="parameter" variability="tunable" start="0.001" unit="s" description="Largest RK4 sub-step inside one communication step"/>
-    <Float64 name="vx_min" valueReference="18" causality="parameter" variability="tunable" start="0.05" unit="m/s" description="Safe-region bound: doStep fails if vx drops below it"/>
-    <Float64 name="vx0" valueReference="19" causality="parameter" variability="fixed" start="1.0" unit="m/s" description="Initial longitudinal velocity"/>
+    <Float64 name="m" valueReference="8" causality="parameter" variability="tunable" start="1.98" min="0" unit="kg" description="Vehicle mass"/>
+    <Float64 name="I" valueReference="9" causality="parameter" variability="tunable" start="0.03" min="0" unit="kg.m2" description="Yaw moment of inertia"/>
+    <Float64 name="lf" valueReference="10" causality="parameter" variability="tunable" start="0.125" min="0" unit="m" description="Distance centre of gravity - front axle"/>
+    <Float64 name="lr" valueReference="11" causality="parameter" variability="tunable" start="0.125" min="0" unit="m" description="Distance centre of gravity - rear axle"/>
+    <Float64 name="b" valueReference="12" causality="parameter" variability="tunable" start="6.0" min="0" description="Tyre stiffness factor B"/>
+    <Float64 name="c" valueReference="13" causality="parameter" variability="tunable" start="1.6" min="0" description="Tyre shape factor C"/>
+    <Float64 name="d" valueReference="14" causality="parameter" variability="tunable" start="7.76" min="0" unit="N" description="Tyre peak lateral force D (per axle)"/>
+    <Float64 name="mu" valueReference="15" causality="parameter" variability="tunable" start="0.1" min="0" description="Rolling resistance coefficient (a deceleration mu*g, not tyre-road friction)"/>
+    <Float64 name="g" valueReference="16" causality="parameter" variability="tunable" start="9.81" min="0" unit="m/s2" description="Gravitational acceleration"/>
+    <Float64 name="max_internal_step" valueReference="17" causality="parameter" variability="tunable" start="0.001" min="0" unit="s" description="Largest RK4 sub-step inside one communication step"/>
+    <Float64 name="vx_low" valueReference="18" causality="parameter" variability="tunable" start="0.05" min="0" unit="m/s" description="Low-speed threshold: below it the slip angles are evaluated at this speed (kinematic limit at standstill)"/>
+    <Float64 name="vx0" valueReference="19" causality="parameter" variability="fixed" start="1.0" min="0" unit="m/s" description="Initial longitudinal velocity (&gt;= 0: the car drives forward only)"/>
     <Float64 name="vy0" valueReference="20" causality="parameter" variability="fixed" start="0.0" unit="m/s" description="Initial lateral velocity"/>
     <Float64 name="omega0" valueReference="21" causality="parameter" variability="fixed" start="0.0" unit="rad/s" description="Initial yaw rate"/>
     <Float64 name="X0" valueReference="22" causality="parameter" variability="fixed" start="0.0" unit="m" description="Initial position X"/>

@@ -148,11 +148,11 @@
       <Real unit="s" start="0.001"/>
     </ScalarVariable>
     <!-- index 29 -->
-    <ScalarVariable name="v_long_min" valueReference="28" causality="parameter" variability="tunable" initial="exact" description="Safe-region bound: doStep fails if v_long drops below it">
+    <ScalarVariable name="v_long_low" valueReference="28" causality="parameter" variability="tunable" initial="exact" description="Low-speed threshold: below it the slip angles are evaluated at this speed (kinematic limit at standstill)">
       <Real unit="m/s" start="0.05"/>
     </ScalarVariable>
     <!-- index 30 -->
-    <ScalarVariable name="v_long_0" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Initial longitudinal velocity">
+    <ScalarVariable name="v_long_0" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Initial longitudinal velocity (>= 0: the car drives forward only)">
       <Real unit="m/s" start="1.0"/>
     </ScalarVariable>
     <!-- index 31 -->

@@ -3,13 +3,16 @@
 The FMU integrates the vehicle by RK4 and the actuators in closed form; this module writes the whole plant as
 one first-order ODE (actuators included as states), so an adaptive solver (scipy's DOP853) gives an
 independent check of the FMU. State s = [vx, vy, omega, X, Y, psi, delta_act, a_act], command
-u = [delta_cmd, a_cmd]; the parameter names are the FMU's (see fmus/barc_hifi/README.md).
+u = [delta_cmd, a_cmd]; the parameter names are the FMU's (see fmus/barc_hifi/README.md). The low-speed
+treatment is BARC's (`testbench.plant.barc.slip_angles`, `held_at_rest`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from testbench.plant.barc import held_at_rest, slip_angles
 
 
 @dataclass(frozen=True)
@@ -36,12 +39,16 @@ class HifiParameters:
     """Front share of the drive force."""
     combined_slip: float = 1.0
     """1: friction ellipse (traction limit, lateral force reduced by the drive force); 0: pure slip."""
+    v_long_low: float = 0.05
+    """Low-speed threshold [m/s] of the slip angles (as BARC's vx_low)."""
 
 
-def normal_loads(a_act: np.ndarray, p: HifiParameters) -> tuple[np.ndarray, np.ndarray]:
-    """Front and rear normal loads [N] under the longitudinal specific force a_act - rolling_resistance*gravity."""
+def normal_loads(a_act: np.ndarray, p: HifiParameters, vx: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Front and rear normal loads [N] under the longitudinal specific force a_act - rolling_resistance*gravity
+    (at rest, vx <= 0, a braking specific force is 0: the car held by the brake does not decelerate)."""
     wheelbase = p.l_front + p.l_rear
     ax = a_act - p.rolling_resistance * p.gravity
+    ax = np.where((np.asarray(vx) <= 0.0) & (ax < 0.0), 0.0, ax)
     return (p.mass * (p.gravity * p.l_rear - ax * p.h_cg) / wheelbase,
             p.mass * (p.gravity * p.l_front + ax * p.h_cg) / wheelbase)
 
@@ -49,20 +56,19 @@ def normal_loads(a_act: np.ndarray, p: HifiParameters) -> tuple[np.ndarray, np.n
 def derivatives(s: np.ndarray, u: np.ndarray, p: HifiParameters) -> np.ndarray:
     """Time derivative of the 8-entry state under the command u = [delta_cmd, a_cmd]; broadcasts over (..., 8)."""
     vx, vy, om, psi, delta, a_act = s[..., 0], s[..., 1], s[..., 2], s[..., 5], s[..., 6], s[..., 7]
-    fzf, fzr = normal_loads(a_act, p)
+    fzf, fzr = normal_loads(a_act, p, vx)
     static = p.mass * p.gravity / (p.l_front + p.l_rear)
     peak_f, peak_r = p.tyre_d * fzf / (static * p.l_rear), p.tyre_d * fzr / (static * p.l_front)
     fxf, fxr = p.drive_split * p.mass * a_act, (1.0 - p.drive_split) * p.mass * a_act
     if p.combined_slip:
         fxf, fxr = np.clip(fxf, -peak_f, peak_f), np.clip(fxr, -peak_r, peak_r)
         peak_f, peak_r = np.sqrt(peak_f**2 - fxf**2), np.sqrt(peak_r**2 - fxr**2)
-    alpha_f = delta - np.arctan((vy + p.l_front * om) / vx)
-    alpha_r = -np.arctan((vy - p.l_rear * om) / vx)
+    alpha_f, alpha_r = slip_angles(vx, vy, om, delta, p.l_front, p.l_rear, p.v_long_low)
     fyf = peak_f * np.sin(p.tyre_c * np.arctan(p.tyre_b * alpha_f))
     fyr = peak_r * np.sin(p.tyre_c * np.arctan(p.tyre_b * alpha_r))
     cd, sd, cp, sp = np.cos(delta), np.sin(delta), np.cos(psi), np.sin(psi)
     rates = [
-        (fxf + fxr - fyf * sd) / p.mass - p.rolling_resistance * p.gravity + om * vy,
+        held_at_rest(vx, (fxf + fxr - fyf * sd) / p.mass - p.rolling_resistance * p.gravity + om * vy),
         (fyf * cd + fyr) / p.mass - om * vx,
         (fyf * p.l_front * cd - fyr * p.l_rear) / p.yaw_inertia,
         vx * cp - vy * sp,

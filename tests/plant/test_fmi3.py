@@ -103,11 +103,13 @@ def test_state_round_trip_reproduces_the_trajectory(barc_fmu, barc3) -> None:
         np.testing.assert_array_equal(run_outputs(p, inputs[40:]), first)
 
 
-def test_leaving_the_safe_region_is_a_simulation_error_with_the_fmus_message(barc3) -> None:
+def test_a_failing_step_is_a_simulation_error_with_the_fmus_message(barc3) -> None:
     with FMUPlant(barc3, initial={"vx": 0.3}) as p:
-        with pytest.raises(SimulationError, match=r"fmi3DoStep failed with status Error.*below vx_min"):
-            for k in range(60):
-                p.do_step(k * STEP, STEP, np.array([0.0, -1.0]))
+        for k in range(30):  # braking to a stop is no failure: the car stops and is held
+            p.do_step(k * STEP, STEP, np.array([0.0, -1.0]))
+        assert p.outputs()["vx"] == 0.0
+        with pytest.raises(SimulationError, match=r"fmi3DoStep failed with status Error.*non-finite input"):
+            p.do_step(1.0, STEP, np.array([0.0, np.nan]))
         p.reset()  # the instance recovers
         p.do_step(0.0, STEP, np.array([0.0, 1.0]))
         assert p.outputs()["vx"] > 0.3
@@ -132,14 +134,18 @@ def test_bad_values_and_tokens_are_input_errors(barc3, tmp_path) -> None:
     assert err.value.file == str(wrong)
 
 
+BROKEN = {"type": "steps", "times": [1.0], "values": [-1.0, float("nan")]}
+"""A manoeuvre that brakes to a stop, then gives the plant a NaN input (the FMU refuses it at t = 1 s)."""
+
+
 def test_a_failing_fmi3_plant_ends_its_run_as_error_with_the_partial_trace() -> None:
     from testbench.run import run_scenario
 
     result = run_scenario({"name": "stop", "duration": 3.0, "noise": "none",
                            "plant": {"fmu": "BARC_FMI3", "initial": {"vx": 0.3}},
-                           "reference": {"type": "signals", "delta": 0.0, "a": -1.0}})
-    assert result.status == "error" and "fmi3DoStep failed" in result.error and "below vx_min" in result.error
-    assert 0 < len(result.trace["time"]) < 90 and np.all(result.trace["vx"] >= 0.05)
+                           "reference": {"type": "signals", "delta": 0.0, "a": BROKEN}})
+    assert result.status == "error" and "fmi3DoStep failed" in result.error and "non-finite input" in result.error
+    assert len(result.trace["time"]) == 31 and result.trace["vx"][-1] == 0.0  # stopped, then the NaN input
 
 
 def test_in_worker_processes_a_failing_fmi3_run_ends_alone(tmp_path) -> None:
@@ -151,7 +157,7 @@ def test_in_worker_processes_a_failing_fmi3_run_ends_alone(tmp_path) -> None:
 
     base = {"duration": 2.0, "noise": "none", "plant": {"fmu": "BARC_FMI3"}}
     (tmp_path / "stop.yaml").write_text(yaml.safe_dump({**base, "plant": {"fmu": "BARC_FMI3", "initial": {"vx": 0.3}},
-                                                        "reference": {"type": "signals", "delta": 0.0, "a": -1.0}}))
+                                                        "reference": {"type": "signals", "delta": 0.0, "a": BROKEN}}))
     (tmp_path / "drive.yaml").write_text(yaml.safe_dump({**base, "reference": {"type": "signals", "vx": 1.2,
                                                                                "omega": 0.2},
                                                          "controller": {"type": "pi"}}))
@@ -160,5 +166,5 @@ def test_in_worker_processes_a_failing_fmi3_run_ends_alone(tmp_path) -> None:
     assert done.returncode == 1, done.stdout + done.stderr
     stop = json.loads((tmp_path / "out" / "stop" / "metrics.json").read_text())
     drive = json.loads((tmp_path / "out" / "drive" / "metrics.json").read_text())
-    assert stop["status"] == "error" and "fmi3DoStep failed" in stop["error"] and "below vx_min" in stop["error"]
+    assert stop["status"] == "error" and "fmi3DoStep failed" in stop["error"] and "non-finite input" in stop["error"]
     assert drive["status"] == "passed"

@@ -121,28 +121,49 @@ def test_communication_steps(barc_fmu, h: float) -> None:
     np.testing.assert_allclose(fmu[-1], x, atol=1e-6)
 
 
-def test_braking_below_vx_min_is_a_simulation_error(barc_fmu) -> None:
+def test_braking_stops_the_car_and_holds_it_without_reversing(barc_fmu) -> None:
+    """a = -1 from 0.3 m/s: vx = 0.3 - (1 + mu g) t until it stops at 0.151 s, then exactly 0 (and the FMU
+    state can still be saved, restored and reset)."""
     with FMUPlant(barc_fmu, initial={"vx": 0.3}) as p:
         p.do_step(0.0, STEP, np.array([0.0, -1.0]))
-        before, saved = p.outputs(), p.get_state()
-        with pytest.raises(SimulationError, match=r"vx=.* below vx_min=0.05") as err:
-            for k in range(1, 30):
-                before = p.outputs()
-                p.do_step(k * STEP, STEP, np.array([0.0, -1.0]))
-        assert "BARC.fmu" in str(err.value) and "fmi2DoStep" in str(err.value)
-        assert p.outputs() == before  # the failing step did not advance the state
-        p.set_state(saved)  # roll back out of the error state ...
-        p.do_step(STEP, STEP, np.array([0.0, 1.0]))  # ... and go on
+        saved = p.get_state()
+        rows = run_outputs(p, [np.array([0.0, -1.0])] * 29)
+        t = STEP * np.arange(2, 31)
+        np.testing.assert_allclose(rows[:, 0], np.maximum(0.3 - (1.0 + P.mu * P.g) * t, 0.0), rtol=0, atol=1e-12)
+        assert np.all(rows[5:, 0] == 0.0) and np.all(rows[5:, 3] == rows[5, 3])
+        p.set_state(saved)
+        assert p.outputs()["vx"] == pytest.approx(0.3 - (1.0 + P.mu * P.g) * STEP, abs=1e-12)
         p.reset()
         assert p.outputs()["vx"] == 0.3
 
 
+def test_matches_python_reference_through_stops_and_launches(barc_fmu) -> None:
+    """Stop-and-go with steering from rest (launch, brake to a stop, creep below vx_low, launch again, a
+    braked stop at full lock): the FMU against the numpy reference of the same low-speed treatment."""
+    inputs = ([np.array([0.2, 1.5])] * 40 + [np.array([-0.15, -1.0])] * 40 + [np.array([0.1, 0.5])] * 20
+              + [np.array([0.0, 2.0])] * 30 + [np.array([0.249, -1.0])] * 40)
+    with FMUPlant(barc_fmu, initial={"vx": 0.0}) as p:
+        fmu = run_outputs(p, inputs)
+    assert np.sum(fmu[:, 0] == 0.0) > 50 and np.max(fmu[:, 0]) > 1.0  # it stood still and drove
+    np.testing.assert_allclose(fmu, run_outputs(BarcPlant(initial={"vx": 0.0}), inputs), rtol=0, atol=1e-12)
+
+
+def test_launch_from_rest_matches_solve_ivp(barc_fmu) -> None:
+    u = np.array([0.15, 2.0])
+    with FMUPlant(barc_fmu, initial={"vx": 0.0}) as p:
+        fmu = run_outputs(p, [u] * 45)
+    ref = solve_ivp(lambda _t, s: derivatives(s, u, P), (0.0, 45 * STEP), np.zeros(6), method="DOP853",
+                    rtol=1e-10, atol=1e-12, dense_output=True).sol(STEP * np.arange(1, 46)).T
+    assert fmu[0, 0] < P.vx_low < fmu[-1, 0]
+    np.testing.assert_allclose(fmu, ref, rtol=0, atol=1e-6)
+
+
 def test_non_finite_input_is_a_simulation_error(barc_fmu, plant) -> None:
-    with FMUPlant(barc_fmu, initial={"vx": 0.06}) as other, pytest.raises(SimulationError, match="vx_min"):
-        other.do_step(0.0, STEP, np.array([0.0, -1.0]))  # another instance's failure ...
+    with FMUPlant(barc_fmu) as other, pytest.raises(SimulationError, match="delta=inf"):
+        other.do_step(0.0, STEP, np.array([np.inf, -1.0]))  # another instance's failure ...
     with pytest.raises(SimulationError, match="non-finite input delta=nan") as err:
         plant.do_step(0.0, STEP, np.array([np.nan, 0.0]))
-    assert "vx_min" not in str(err.value)  # ... is not reported here
+    assert "inf" not in str(err.value)  # ... is not reported here
     plant.do_step(0.0, STEP, np.array([0.0, 1.0]))  # the instance and the process are fine
     assert plant.outputs()["vx"] == pytest.approx(1.0 + (1.0 - P.mu * P.g) * STEP, abs=1e-12)
     plant.close()
@@ -151,8 +172,8 @@ def test_non_finite_input_is_a_simulation_error(barc_fmu, plant) -> None:
 
 
 def test_bad_initial_state_and_names_are_input_errors(barc_fmu) -> None:
-    with pytest.raises(InputError, match="vx=0.01 m/s below vx_min") as err:
-        FMUPlant(barc_fmu, initial={"vx": 0.01})
+    with pytest.raises(InputError, match="vx=-0.01 m/s at t=0.0000: the car drives forward only") as err:
+        FMUPlant(barc_fmu, initial={"vx": -0.01})
     assert err.value.file == str(barc_fmu)
     with pytest.raises(InputError, match="no variable 'nope'"):
         FMUPlant(barc_fmu, parameters={"nope": 1.0})

@@ -253,15 +253,37 @@ def test_friction_ellipse_reduces_the_lateral_force_only_under_drive_force(hifi)
 # ------------------------------------------------------------------------------------------ errors, state
 
 
-def test_leaving_the_safe_region_fails_with_a_message_and_keeps_the_state(hifi) -> None:
-    with _plant(hifi, initial={"vx": 0.3}) as plant:
-        with pytest.raises(SimulationError, match=r"v_long=0\.04\d+ m/s below v_long_min=0\.05") as exc:
-            for k in range(60):
-                before = plant.outputs()
-                plant.do_step(k * STEP, STEP, np.array([0.0, -1.0]))
-        assert "state not advanced" in str(exc.value)
-        assert plant.outputs() == before
-        assert math.isfinite(before["vx"]) and before["vx"] >= 0.05
+def test_braking_to_a_stop_holds_the_car_without_load_transfer(hifi) -> None:
+    """Braking from 0.3 m/s (motor lag on): the car stops and stays at v_long = 0; held at rest by the brake it
+    does not decelerate, so the loads are the static ones."""
+    rows = _raw(hifi, ["v_long", "pos_x", "load_front", "load_rear", "accel_actual"], [0.0, -1.0], 30, STEP,
+                {"v_long_0": 0.3})
+    stopped = rows[:, 0] == 0.0
+    assert stopped[-10:].all() and np.all(rows[:, 0] >= 0.0) and np.all(np.diff(rows[:, 1]) >= 0.0)
+    assert np.all(rows[stopped, 1] == rows[-1, 1])
+    static = P.mass * P.gravity * np.array([P.l_rear, P.l_front]) / (P.l_front + P.l_rear)
+    np.testing.assert_allclose(rows[-1, 2:4], static, rtol=1e-14)
+    assert rows[-1, 4] < -0.99 and rows[1, 2] > static[0]  # the brake holds it; braking loaded the front
+
+
+def test_reduces_to_barc_through_stops_and_launches(hifi) -> None:
+    inputs = ([np.array([0.2, 1.5])] * 40 + [np.array([-0.15, -1.0])] * 40 + [np.array([0.1, 0.5])] * 20
+              + [np.array([0.249, -1.0])] * 40)
+    with _plant(hifi, IDEAL, {"vx": 0.0}) as plant:
+        fmu = run_outputs(plant, inputs)
+    ref = run_outputs(BarcPlant(initial={"vx": 0.0}), inputs)
+    assert np.sum(ref[:, 0] == 0.0) > 30
+    np.testing.assert_allclose(fmu, ref, rtol=0, atol=1e-8)
+
+
+def test_launch_from_rest_matches_its_equations_solved_by_dop853(hifi) -> None:
+    u = np.array([0.15, 2.0])
+    with _plant(hifi, initial={"vx": 0.0}) as plant:
+        fmu = run_outputs(plant, [u] * 45)
+    ref = solve_ivp(lambda _t, s: derivatives(s, u, P), (0.0, 45 * STEP), np.zeros(8), method="DOP853",
+                    rtol=1e-10, atol=1e-12, dense_output=True).sol(STEP * np.arange(1, 46)).T
+    assert fmu[0, 0] < P.v_long_low < fmu[-1, 0]
+    np.testing.assert_allclose(fmu, ref[:, :6], rtol=0, atol=1e-6)
 
 
 def test_wheel_lift_and_bad_values_are_errors_not_nan(hifi) -> None:

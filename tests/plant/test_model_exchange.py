@@ -66,13 +66,15 @@ def test_state_round_trip_and_reset(inputs) -> None:
         assert p.outputs()["vx"] == 1.0
 
 
-def test_leaving_the_safe_region_fails_with_the_fmus_message() -> None:
+def test_braking_to_a_stop_holds_and_a_bad_input_fails_with_the_fmus_message() -> None:
     for method in ("rk4", "cvode"):
         with FMUPlant(plant_fmu("BARC"), interface="model-exchange", solver=SolverSettings(method=method),
                       initial={"vx": 0.3}) as p:
-            with pytest.raises(SimulationError, match="below vx_min"):
-                for k in range(60):
-                    p.do_step(k * STEP, STEP, np.array([0.0, -1.0]))
+            rows = run_outputs(p, [np.array([0.0, -1.0])] * 30)
+            assert np.all(rows[:, 0] >= -1e-9) and abs(rows[-1, 0]) < 1e-9  # stopped and held, not reversed
+            assert np.ptp(rows[10:, 3]) < 1e-9
+            with pytest.raises(SimulationError, match="non-finite input delta=0, a=nan"):
+                p.do_step(1.0, STEP, np.array([0.0, np.nan]))
 
 
 def test_solver_settings_and_interfaces_are_checked() -> None:

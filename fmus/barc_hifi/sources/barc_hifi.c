@@ -15,11 +15,15 @@
  * time constant and double. A lag of 0 means none, and a tiny lag is neither stiff nor under-resolved, so
  * with tau -> 0 the plant converges to BARC's instantaneous actuators.
  *
- * Safe region: every sub-step must keep the state finite, v_long >= v_long_min (the slip angles divide by
- * v_long) and both normal loads > 0 (no wheel lift). Otherwise fmi2DoStep logs the reason, returns fmi2Error
- * and leaves the state where it was; the instance is then in the error state (getters, fmi2Reset,
- * fmi2SetFMUstate, fmi2Terminate still work). This file is the model only; the FMI functions are
- * the FMI 2.0 front end in fmus/common (fmi2_slave.c over slave.c), driven by MODEL below.
+ * Low speed and standstill as BARC (../../barc/sources/barc.c): below v_long_low the slip angles are evaluated
+ * at v_long_low with the steering angle atan(v_long tan(delta) / v_long_low) (the kinematic bicycle's state is
+ * the no-slip state, rest at v_long = 0); at rest dv_long/dt >= 0 (rolling resistance and braking hold the car,
+ * never reverse it) and a sub-step that ends below v_long = 0 ends at rest.
+ *
+ * Safe region: every sub-step must keep the state finite and both normal loads > 0 (no wheel lift). Otherwise
+ * fmi2DoStep logs the reason, returns fmi2Error and leaves the state where it was; the instance is then in the
+ * error state (getters, fmi2Reset, fmi2SetFMUstate, fmi2Terminate still work). This file is the model only; the
+ * FMI functions are the FMI 2.0 front end in fmus/common (fmi2_slave.c over slave.c), driven by MODEL below.
  */
 #include <math.h>
 #include <string.h>
@@ -36,7 +40,7 @@ enum {
     VR_LOAD_FRONT, VR_LOAD_REAR,                                                /* outputs computed on read */
     VR_MASS, VR_YAW_INERTIA, VR_L_FRONT, VR_L_REAR, VR_TYRE_B, VR_TYRE_C, VR_TYRE_D, /* tunable parameters */
     VR_ROLLING_RESISTANCE, VR_GRAVITY, VR_H_CG, VR_TAU_STEER, VR_STEER_RATE_MAX, VR_TAU_MOTOR,
-    VR_DRIVE_SPLIT, VR_COMBINED_SLIP, VR_MAX_INTERNAL_STEP, VR_V_LONG_MIN,
+    VR_DRIVE_SPLIT, VR_COMBINED_SLIP, VR_MAX_INTERNAL_STEP, VR_V_LONG_LOW,
     VR_V_LONG_0, VR_V_LAT_0, VR_YAW_RATE_0, VR_POS_X_0, VR_POS_Y_0, VR_HEADING_0, /* fixed: initial state */
     VR_STEERING_ACTUAL_0, VR_ACCEL_ACTUAL_0,
     N_VARS
@@ -50,7 +54,7 @@ static const char *const NAMES[N_VARS] = {
     "steering_cmd", "accel_cmd", "v_long", "v_lat", "yaw_rate", "pos_x", "pos_y", "heading", "steering_actual",
     "accel_actual", "load_front", "load_rear", "mass", "yaw_inertia", "l_front", "l_rear", "tyre_b", "tyre_c",
     "tyre_d", "rolling_resistance", "gravity", "h_cg", "tau_steer", "steer_rate_max", "tau_motor", "drive_split",
-    "combined_slip", "max_internal_step", "v_long_min", "v_long_0", "v_lat_0", "yaw_rate_0", "pos_x_0",
+    "combined_slip", "max_internal_step", "v_long_low", "v_long_0", "v_lat_0", "yaw_rate_0", "pos_x_0",
     "pos_y_0", "heading_0", "steering_actual_0", "accel_actual_0"};
 
 /* Start values; the state outputs start at the initial state (the loads are computed when read). */
@@ -101,10 +105,13 @@ static fmi2Real actuator_substep(const Actuator *a, fmi2Real t, fmi2Real dt) {
     return dt;
 }
 
-/* Normal loads [N] under the longitudinal specific force ax = accel - rolling_resistance*gravity. */
-static void normal_loads(const fmi2Real *r, fmi2Real accel, fmi2Real *fz_front, fmi2Real *fz_rear) {
+/* Normal loads [N] under the longitudinal specific force ax = accel - rolling_resistance*gravity; at rest
+ * (v_long <= 0) the car does not decelerate: ax = max(accel - rolling_resistance*gravity, 0). */
+static void normal_loads(const fmi2Real *r, fmi2Real v_long, fmi2Real accel, fmi2Real *fz_front,
+                         fmi2Real *fz_rear) {
     const fmi2Real wheelbase = r[VR_L_FRONT] + r[VR_L_REAR];
-    const fmi2Real ax = accel - r[VR_ROLLING_RESISTANCE] * r[VR_GRAVITY];
+    const fmi2Real ax_moving = accel - r[VR_ROLLING_RESISTANCE] * r[VR_GRAVITY];
+    const fmi2Real ax = v_long <= 0.0 && ax_moving < 0.0 ? 0.0 : ax_moving;
     *fz_front = r[VR_MASS] * (r[VR_GRAVITY] * r[VR_L_REAR] - ax * r[VR_H_CG]) / wheelbase;
     *fz_rear = r[VR_MASS] * (r[VR_GRAVITY] * r[VR_L_FRONT] + ax * r[VR_H_CG]) / wheelbase;
 }
@@ -119,23 +126,25 @@ static fmi2Real lateral_peak(const fmi2Real *r, fmi2Real peak, fmi2Real *fx) {
 }
 
 /* Time derivative of the vehicle state s = [v_long, v_lat, yaw_rate, pos_x, pos_y, heading] at the actual
- * steering angle delta and acceleration accel. */
+ * steering angle delta and acceleration accel (below v_long_low: the low-speed slip angles, see above). */
 static void derivatives(const fmi2Real *r, fmi2Real delta, fmi2Real accel, const fmi2Real s[N_VEHICLE],
                         fmi2Real ds[N_VEHICLE]) {
-    const fmi2Real vx = s[0], vy = s[1], om = s[2], psi = s[5];
+    const fmi2Real vx = s[0], vy = s[1], om = s[2], psi = s[5], low = r[VR_V_LONG_LOW];
     const fmi2Real m = r[VR_MASS], lf = r[VR_L_FRONT], lr = r[VR_L_REAR], wheelbase = lf + lr;
     const fmi2Real cd = cos(delta), sd = sin(delta), cp = cos(psi), sp = sin(psi);
     fmi2Real fzf, fzr, fxf = r[VR_DRIVE_SPLIT] * m * accel, fxr = (1.0 - r[VR_DRIVE_SPLIT]) * m * accel;
     fmi2Real dyf, dyr, alpha_f, alpha_r, fyf, fyr;
-    normal_loads(r, accel, &fzf, &fzr);
+    normal_loads(r, vx, accel, &fzf, &fzr);
     /* peak force per axle, tyre_d at the static load m g l_{r,f} / L */
     dyf = lateral_peak(r, r[VR_TYRE_D] * fzf * wheelbase / (m * r[VR_GRAVITY] * lr), &fxf);
     dyr = lateral_peak(r, r[VR_TYRE_D] * fzr * wheelbase / (m * r[VR_GRAVITY] * lf), &fxr);
-    alpha_f = delta - atan((vy + lf * om) / vx);
-    alpha_r = -atan((vy - lr * om) / vx);
+    alpha_f = vx < low ? atan(fmax(vx, 0.0) * tan(delta) / low) - atan((vy + lf * om) / low)
+                       : delta - atan((vy + lf * om) / vx);
+    alpha_r = -atan((vy - lr * om) / (vx < low ? low : vx));
     fyf = dyf * sin(r[VR_TYRE_C] * atan(r[VR_TYRE_B] * alpha_f));
     fyr = dyr * sin(r[VR_TYRE_C] * atan(r[VR_TYRE_B] * alpha_r));
     ds[0] = (fxf + fxr - fyf * sd) / m - r[VR_ROLLING_RESISTANCE] * r[VR_GRAVITY] + om * vy;
+    if (vx <= 0.0 && ds[0] < 0.0) ds[0] = 0.0; /* held at rest: resistance and brakes do not reverse the car */
     ds[1] = (fyf * cd + fyr) / m - om * vx;
     ds[2] = (fyf * lf * cd - fyr * lr) / r[VR_YAW_INERTIA];
     ds[3] = vx * cp - vy * sp;
@@ -152,10 +161,10 @@ static int parameters_ok(Instance *in) {
             fail(in, "parameter %s=%g is not finite", NAMES[i], r[i]);
             return 0;
         }
-    for (i = VR_MASS; i <= VR_V_LONG_MIN; i++) {
+    for (i = VR_MASS; i <= VR_V_LONG_LOW; i++) {
         const int positive = i == VR_MASS || i == VR_YAW_INERTIA || i == VR_L_FRONT || i == VR_L_REAR ||
                              i == VR_GRAVITY || i == VR_STEER_RATE_MAX || i == VR_MAX_INTERNAL_STEP ||
-                             i == VR_V_LONG_MIN;
+                             i == VR_V_LONG_LOW;
         const int non_negative = i == VR_H_CG || i == VR_TAU_STEER || i == VR_TAU_MOTOR;
         if ((positive && !(r[i] > 0.0)) || (non_negative && !(r[i] >= 0.0))) {
             fail(in, "parameter %s=%g must be %s", NAMES[i], r[i], positive ? "> 0" : ">= 0");
@@ -173,7 +182,7 @@ static int parameters_ok(Instance *in) {
     return 1;
 }
 
-/* The state s at time t is finite, v_long >= v_long_min and both normal loads > 0; else logs why, returns 0. */
+/* The state s at time t is finite, v_long >= 0 and both normal loads > 0; else logs why, returns 0. */
 static int state_ok(Instance *in, const fmi2Real s[N_STATES], fmi2Real t) {
     fmi2Real fzf, fzr;
     int i;
@@ -182,12 +191,11 @@ static int state_ok(Instance *in, const fmi2Real s[N_STATES], fmi2Real t) {
             fail(in, "non-finite state %s=%g at t=%.4f", NAMES[VR_V_LONG + i], s[i], t);
             return 0;
         }
-    if (s[0] < in->r[VR_V_LONG_MIN]) {
-        fail(in, "v_long=%.4g m/s below v_long_min=%g m/s at t=%.4f (the tyre model is singular at v_long=0)",
-             s[0], in->r[VR_V_LONG_MIN], t);
+    if (s[0] < 0.0) {
+        fail(in, "v_long=%.4g m/s at t=%.4f: the car drives forward only (v_long >= 0)", s[0], t);
         return 0;
     }
-    normal_loads(in->r, s[VR_ACCEL_ACTUAL - VR_V_LONG], &fzf, &fzr);
+    normal_loads(in->r, s[0], s[VR_ACCEL_ACTUAL - VR_V_LONG], &fzf, &fzr);
     if (!(fzf > 0.0 && fzr > 0.0)) {
         fail(in, "wheel lift at t=%.4f: normal loads front %.4g N, rear %.4g N at accel_actual=%g m/s2 "
                  "(h_cg=%g m)", t, fzf, fzr, s[VR_ACCEL_ACTUAL - VR_V_LONG], in->r[VR_H_CG]);
@@ -202,7 +210,7 @@ static int initial_ok(Instance *in) { return parameters_ok(in) && state_ok(in, &
 static void computed(const Instance *in, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     fmi2Real fz[2];
     size_t i;
-    normal_loads(in->r, in->r[VR_ACCEL_ACTUAL], &fz[0], &fz[1]);
+    normal_loads(in->r, in->r[VR_V_LONG], in->r[VR_ACCEL_ACTUAL], &fz[0], &fz[1]);
     for (i = 0; i < nvr; i++)
         if (vr[i] == VR_LOAD_FRONT || vr[i] == VR_LOAD_REAR) value[i] = fz[vr[i] - VR_LOAD_FRONT];
 }
@@ -243,6 +251,7 @@ static fmi2Status do_step(Instance *in, fmi2Real t, fmi2Real h) {
         for (i = 0; i < N_VEHICLE; i++) tmp[i] = s[i] + dt * k3[i];
         derivatives(in->r, d_end, a_end, tmp, k4);
         for (i = 0; i < N_VEHICLE; i++) s[i] = s[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        if (s[0] < 0.0) s[0] = 0.0; /* the car stopped inside this sub-step */
         s[VR_STEERING_ACTUAL - VR_V_LONG] = d_end;
         s[VR_ACCEL_ACTUAL - VR_V_LONG] = a_end;
         tau = dt == h - tau ? h : tau + dt;
