@@ -26,6 +26,9 @@ KNOWN_METRICS = {
     "mpc_failures": "steps on which the MPC fell back (solver failure)",
     "mhe_failures": "steps on which the MHE fell back (solver failure)",
     "kf_failures": "steps on which the EKF/UKF fell back (rejected measurement or numerical failure)",
+    "ctrl_low_speed_steps": "steps the PI law drove below the controller model's envelope (low-speed handover)",
+    "est_low_speed_steps": "steps with the kinematic estimate below the estimator model's envelope",
+    "stop_time_s": "time the run ended on its stop_when condition [s] (NaN: it ran its duration)",
     "lap_times_s": "times of the completed laps [s] (list)",
     "best_lap_s": "shortest completed lap [s]",
     "max_abs_ey": "largest |lateral error| to the track centre line [m]",
@@ -85,11 +88,13 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
         "max_abs_omega": _extreme(np.abs(trace["omega"]), np.max),
     }
     est = np.column_stack([trace["vx_hat"], trace["vy_hat"], trace["omega_hat"]])
+    model_based = ~(trace["est_low_speed"] == 1.0) if "est_low_speed" in trace else True  # not the kinematic steps
     with np.errstate(invalid="ignore"):
         m["estimate_outside_envelope"] = int(np.sum(np.any((est < X_MIN - BOUND_TOL) | (est > X_MAX + BOUND_TOL),
-                                                           axis=1)))
+                                                           axis=1) & model_based))
     m["max_abs_vy_hat_error"] = _extreme(np.abs(trace["vy_hat"] - trace["vy"])[win], np.max)
-    for column, name in (("mpc_failed", "mpc_failures"), ("mhe_failed", "mhe_failures"), ("kf_failed", "kf_failures")):
+    for column, name in (("mpc_failed", "mpc_failures"), ("mhe_failed", "mhe_failures"), ("kf_failed", "kf_failures"),
+                         ("ctrl_low_speed", "ctrl_low_speed_steps"), ("est_low_speed", "est_low_speed_steps")):
         if column in trace:
             m[name] = int(np.nansum(trace[column]))
     if wall_time_s is not None:

@@ -23,7 +23,7 @@ from testbench.errors import InputError
 from testbench.metrics import check_criteria, compute_metrics
 from testbench.results import RunResult, Status
 from testbench.scenario import Scenario, load_scenario
-from testbench.simulator import Loop, RunAborted, simulate
+from testbench.simulator import Loop, RunAborted, StopWhen, simulate
 from testbench.version import VERSION
 
 
@@ -110,6 +110,14 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
     reference = _block(sc, "reference", sc.reference, context)
     estimator = _block(sc, "estimator", sc.estimator, context)
     controller = _block(sc, "controller", sc.controller, context)
+    if getattr(estimator, "min_speed", None) is not None:  # a model with an envelope: kinematic below it
+        from testbench.estimator.kinematic import LowSpeedEstimate
+
+        estimator = LowSpeedEstimate(estimator)
+    if getattr(controller, "min_speed", None) is not None:  # the PI law below the model's envelope
+        from testbench.controller.handover import LowSpeedHandover
+
+        controller = LowSpeedHandover(controller, sc.step)
     open_loop = sc.controller["type"] == "open-loop"
     channels = getattr(reference, "names", None)
     if channels is not None and (tuple(channels) == ("delta", "a")) != open_loop:
@@ -258,20 +266,36 @@ def provenance(sc: Scenario, files: Sequence[Path], settings: Mapping[str, Any] 
             "settings": dict(settings) if settings is not None else None}
 
 
+def stop_condition(sc: Scenario) -> StopWhen | None:
+    """The scenario's `stop_when` for the master (None: the run lasts its duration)."""
+    if sc.stop_when is None:
+        return None
+    inf = float("inf")
+    bounds = {k: (float(v.get("above", -inf)), float(v.get("below", inf))) for k, v in sc.stop_when.items()
+              if k not in ("time_after", "hold")}
+    return StopWhen(bounds, float(sc.stop_when.get("time_after", 0.0)), float(sc.stop_when.get("hold", 0.0)))
+
+
 def execute(sc: Scenario) -> RunResult:
     """Run a loaded scenario. Never raises for a failure during the run: the result says `error`."""
     loop, context = build_loop(sc)
+    stop = stop_condition(sc)
     start = time.perf_counter()
     error = None
     try:
         trace = simulate(loop, sc.steps, sc.step, np.random.default_rng([sc.seed, 0]), seed=sc.seed,
-                         time_limit=sc.time_limit)
+                         time_limit=sc.time_limit, stop=stop)
     except RunAborted as exc:
         trace, error = exc.trace, str(exc)
     finally:
         close(loop)
     wall = time.perf_counter() - start
+    stopped = None
+    if stop is not None and error is None and len(trace) < sc.steps:
+        stopped = {"time": float(trace.time[-1]), "condition": stop.describe()}
     metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, wall_time_s=wall, step=sc.step)
+    if stop is not None:
+        metrics["stop_time_s"] = stopped["time"] if stopped else float("nan")
     files = {}
     block_metrics = getattr(loop.reference, "metrics", None)
     if callable(block_metrics):
@@ -281,8 +305,8 @@ def execute(sc: Scenario) -> RunResult:
         metrics["track_half_width"] = track.half_width
         files["track.csv"] = _track_csv(track)
     checks = check_criteria(metrics, sc.criteria)
-    return RunResult(sc.name, Status.of(error, checks), error, metrics, checks, meta(sc, context), trace=trace,
-                     files=files)
+    return RunResult(sc.name, Status.of(error, checks), error, metrics, checks,
+                     {**meta(sc, context), "stopped": stopped}, trace=trace, files=files)
 
 
 def failed(sc: Scenario, reason: str) -> RunResult:

@@ -8,6 +8,10 @@ Timing contract, at every communication step k (t_k = k*h, k = 0 .. N-1), one tr
 5. the controller gets x_hat_k and the preview and returns u_k = [delta, a] (row k);
 6. u_k is set on the plant and held over [t_k, t_k + h): doStep(t_k, h).
 ctrl_time_s and est_time_s are the wall times of steps 5 and 3. Blocks' `info` keys become extra columns.
+
+A run may end early on a condition (`StopWhen`, the scenario's `stop_when`): it is checked on each recorded row
+and, once it holds, the run ends with that row (the plant is not stepped from it). That is an outcome, not an
+error: the trace is simply shorter than the scenario's duration.
 """
 from __future__ import annotations
 
@@ -24,6 +28,47 @@ from testbench.errors import SimulationError
 from testbench.trace import COLUMNS, Trace
 
 SIGNALS = ("vx", "vy", "omega", "X", "Y", "psi")
+STOP_SIGNALS = COLUMNS[1:16]
+"""The trace columns a stop condition may test (everything of a row but the time and the wall times)."""
+
+
+@dataclass(frozen=True)
+class StopWhen:
+    """End a run once every signal is inside its bounds (strictly: above < value < below; a missing bound is no
+    bound), at a time >= `time_after`, continuously for `hold` seconds (0: at the first such row)."""
+
+    bounds: Mapping[str, tuple[float, float]]
+    """Signal (one of STOP_SIGNALS) -> (above, below): the condition holds while above < value < below."""
+    time_after: float = 0.0
+    hold: float = 0.0
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.bounds) - set(STOP_SIGNALS))
+        if unknown or not self.bounds:
+            raise ValueError(f"stop conditions need signals among {', '.join(STOP_SIGNALS)}, got {sorted(self.bounds)}")
+
+    def describe(self) -> str:
+        """'vx < 0.05 from t = 2 s' (the bounds, then the timing)."""
+        parts = [(f"{above:g} < " if math.isfinite(above) else "") + name + (f" < {below:g}" if math.isfinite(below)
+                                                                            else "")
+                 for name, (above, below) in self.bounds.items()]
+        return " and ".join(parts) + (f" from t = {self.time_after:g} s" if self.time_after > 0 else "") + (
+            f" for {self.hold:g} s" if self.hold > 0 else "")
+
+    def watcher(self, step: float):
+        """A function of (k, row) that says whether the run ends at row k (rows as the master records them)."""
+        tests = [(COLUMNS.index(name), above, below) for name, (above, below) in self.bounds.items()]
+        first = math.ceil(self.time_after / step - 1e-9)
+        needed = max(1, math.ceil(self.hold / step - 1e-9) + 1) if self.hold > 0 else 1
+        held = 0
+
+        def done(k: int, row: tuple[float, ...]) -> bool:
+            nonlocal held
+            ok = k >= first and all(above < row[i] < below for i, above, below in tests)
+            held = held + 1 if ok else 0
+            return held >= needed
+
+        return done
 
 
 class Plant(Protocol):
@@ -58,8 +103,9 @@ class RunAborted(SimulationError):
 
 
 def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, seed: int = 0,
-             u0: np.ndarray | None = None, time_limit: float | None = None) -> Trace:
-    """Run `steps` communication steps of size `step`; raises RunAborted (with the partial trace) on failure.
+             u0: np.ndarray | None = None, time_limit: float | None = None, stop: StopWhen | None = None) -> Trace:
+    """Run `steps` communication steps of size `step` (fewer when `stop` ends the run on its condition); raises
+    RunAborted (with the partial trace) on failure.
 
     The loop itself stays cheap next to the blocks (a few microseconds per step): rows are collected as tuples
     of Python floats and the blocks' info as dict copies, both turned into columns once at the end."""
@@ -81,6 +127,7 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
     preview = int(ctrl.preview)
     deadline = None if time_limit is None else time.perf_counter() + time_limit
     perf = time.perf_counter
+    done = stop.watcher(step) if stop is not None else None
     k = 0
     try:
         for k in range(steps):
@@ -101,8 +148,11 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             u = np.asarray(ctrl.make_step(x_hat, ref), dtype=float)
             t3 = perf()
             r0 = (math.nan, math.nan) if loop.open_loop else ref[0, :2].tolist()
-            rows.append((t, *truth, y0, y1, *x_hat.tolist(), *r0, *u.tolist(), t3 - t2, t1 - t0))
+            row = (t, *truth, y0, y1, *x_hat.tolist(), *r0, *u.tolist(), t3 - t2, t1 - t0)
+            rows.append(row)
             infos.append((dict(est.info), dict(ctrl.info), dict(ref_src.info)))
+            if done is not None and done(k, row):
+                break
             plant.do_step(t, step, u)
             u_prev = u
             if deadline is not None and perf() > deadline:

@@ -56,7 +56,7 @@ MUTATIONS = {
     "mapping to a missing variable": lambda d, draw: _set(d, ("plant", "mapping"), {"vx": "zz" + draw(names)}),
     "missing FMU file": lambda d, draw: _set(d, ("plant", "fmu"), draw(names) + ".fmu"),
     "initial vx out of range": lambda d, draw: _set(d, ("plant", "initial", "vx"),
-                                                    draw(st.floats(-10, 0.04, allow_nan=False))),
+                                                    draw(st.floats(-10, -1e-3, allow_nan=False))),
     "bad seed": lambda d, draw: d.__setitem__("seed", draw(st.one_of(st.integers(max_value=-1), st.text(max_size=3)))),
     "bad name": lambda d, draw: d.__setitem__("name", draw(st.text(alphabet="/\\ .<>", min_size=1, max_size=4))),
 }

@@ -52,10 +52,11 @@ def test_closed_loop_pi_tracks_and_respects_bounds(barc_fmu):
 
 def test_plant_error_ends_the_run_with_a_partial_trace(barc_fmu, tmp_path):
     brake = {**OPEN, "name": "brake", "plant": {"initial": {"vx": 0.3}}, "duration": 3.0,
-             "reference": {"type": "signals", "delta": 0.0, "a": -1.0}}
+             "reference": {"type": "signals", "delta": 0.0, "a": {"type": "steps", "times": [0.1],
+                                                                  "values": [-1.0, float("nan")]}}}
     result = run_scenario(brake, out_dir=tmp_path)
-    assert result.status == "error" and "vx" in result.error
-    # a = -1 - mu*g: vx reaches vx_min = 0.05 after (0.3 - 0.05) / 1.981 s = 0.126 s, in the 4th step
+    assert result.status == "error" and "non-finite input delta=0, a=nan" in result.error
+    # the manoeuvre gives a = NaN from t = 0.1 s, the 4th step: the FMU refuses it, 4 rows are kept
     assert len(result.trace) == 4
     saved = json.loads((tmp_path / "brake" / "metrics.json").read_text())
     assert saved["status"] == "error" and saved["error"] == result.error
@@ -65,3 +66,55 @@ def test_plant_error_ends_the_run_with_a_partial_trace(barc_fmu, tmp_path):
 def test_time_limit(barc_fmu):
     result = run_scenario({**PI, "duration": 600.0, "time_limit": 0.2})
     assert result.status == "error" and "time limit" in result.error and 0 < len(result.trace) < 18000
+
+
+def test_launch_from_rest_through_the_master(barc_fmu):
+    """TS-MHE + TS-MPC from rest: the brake holds the car while the reference is 0, the PI law launches it below
+    the model's envelope, the MPC takes over and settles at 2 m/s; every bound is respected."""
+    result = run_scenario({
+        "name": "launch", "duration": 6.0, "seed": 2, "plant": {"initial": {"vx": 0.0}},
+        "reference": {"type": "signals", "vx": {"type": "step", "final": 2.0, "time": 0.5}, "omega": 0.0},
+        "estimator": {"type": "ts-mhe"}, "controller": {"type": "ts-mpc"}})
+    tr, m = result.trace, result.metrics
+    assert result.status == "passed", result.error
+    held = tr.time < 0.5
+    assert np.all(tr["vx"][held] == 0.0) and np.all(tr["X"][held] == 0.0)  # at rest, exactly
+    low = tr["ctrl_low_speed"] == 1.0
+    assert low[0] and not low[-1] and np.all(np.diff(low.astype(int)) <= 0)  # one hand-over, to the MPC
+    assert np.all(tr["vx"][low] < 0.2) and m["ctrl_low_speed_steps"] == int(low.sum())
+    assert m["est_low_speed_steps"] > 0 and np.all(tr["vx_hat"][tr["est_low_speed"] == 1.0] < 0.15)
+    assert np.max(np.abs(tr["vx"][tr.time >= 3.0] - 2.0)) < 0.01
+    assert m["input_violations"] == m["rate_violations"] == m["mpc_failures"] == m["mhe_failures"] == 0
+    assert np.all(np.isfinite(tr["mpc_failed"][~low])) and np.all(np.isnan(tr["mpc_failed"][low]))
+
+
+def test_braking_to_a_stop_ends_the_run_on_its_condition(barc_fmu, tmp_path):
+    """TS-MHE + TS-MPC brake along a reference ramp to 0; the PI law and then the brake take over below 0.1 m/s;
+    `stop_when` ends the run once the car has stood still for 1 s: recorded, not an error."""
+    result = run_scenario({
+        "name": "stop", "duration": 10.0, "seed": 3, "plant": {"initial": {"vx": 1.5}},
+        "reference": {"type": "signals", "vx": {"type": "ramp", "from": 1.5, "to": 0.0, "start": 1.0, "end": 2.5},
+                      "omega": 0.0},
+        "estimator": {"type": "ts-mhe"}, "controller": {"type": "ts-mpc"},
+        "stop_when": {"vx": {"below": 1e-3}, "time_after": 1.0, "hold": 1.0},
+        "criteria": {"stop_time_s": {"max": 4.0}}}, out_dir=tmp_path)
+    tr = result.trace
+    assert result.status == "passed" and result.error is None
+    stopped = json.loads((tmp_path / "stop" / "metrics.json").read_text())["stopped"]
+    assert stopped == {"time": tr.time[-1], "condition": "vx < 0.001 from t = 1 s for 1 s"}
+    assert 2.5 < stopped["time"] < 4.0 and len(tr) < 300 and result.metrics["stop_time_s"] == stopped["time"]
+    rest = tr.time > tr.time[-1] - 1.0 + 1e-9  # the 30 rows after the first one below 1e-3 m/s
+    assert np.all(tr["vx"][rest] == 0.0) and np.ptp(tr["X"][rest]) == 0.0 and np.all(tr["vx"] >= 0.0)
+    assert np.all(tr["a"][rest][-5:] == -1.0)  # held by the brake
+    assert result.metrics["mpc_failures"] == result.metrics["rate_violations"] == 0
+
+
+def test_coast_down_through_the_master_stops_at_the_coulomb_solution(barc_fmu):
+    """Open loop, a = 0 from 2 m/s: vx = 2 - mu g t; the run ends at the first row with vx < 0.05."""
+    p = BarcParameters()
+    result = run_scenario({"name": "coast", "duration": 5.0, "noise": "none", "plant": {"initial": {"vx": 2.0}},
+                           "reference": {"type": "signals", "delta": 0.0, "a": 0.0},
+                           "stop_when": {"vx": {"below": 0.05}, "time_after": 1.0}})
+    expected = np.ceil((2.0 - 0.05) / (p.mu * p.g) * 30) / 30
+    assert result.status == "passed" and result.metrics["stop_time_s"] == pytest.approx(expected, abs=1e-12)
+    np.testing.assert_allclose(result.trace["vx"], 2.0 - p.mu * p.g * result.trace.time, rtol=0, atol=1e-12)

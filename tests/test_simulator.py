@@ -55,3 +55,55 @@ def test_master_collects_rows_and_info_columns_and_keeps_them_on_failure():
     partial = exc.value.trace
     assert len(partial) == 3 and partial.columns == trace.columns
     np.testing.assert_array_equal(partial["vx"], trace["vx"][:3])
+
+
+class _Coast:
+    """Reference, estimator and controller of a straight coast-down: zero inputs, the estimate is the measurement."""
+
+    preview = 1
+    info: dict[str, float] = {}
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, first, second, n=None):
+        if n is not None:  # reference: (t, plant, n)
+            return np.zeros((n, 2))
+        if np.ndim(second) == 2:  # controller: (x_hat, ref rows)
+            return np.zeros(2)
+        return np.array([first[0], np.nan, first[1]])  # estimator: (y, u_prev)
+
+
+def test_stop_condition_ends_the_run_with_the_row_where_it_holds():
+    """A coast-down on the Python plant: vx = 1 - mu g t; `vx < 0.5` holds first at the first row with vx < 0.5
+    (t = 0.5097 s: row 16, t = 0.5333 s); with `hold: 0.1` three rows later; nothing is stepped after it."""
+    import math
+
+    from testbench.plant.barc import BarcParameters, BarcPlant
+    from testbench.simulator import Loop, StopWhen, simulate
+
+    def run(stop):
+        loop = Loop(plant=BarcPlant(initial={"vx": 1.0}), reference=_Coast(), estimator=_Coast(),
+                    controller=_Coast(), noise_std={}, open_loop=True)
+        return simulate(loop, 60, 1 / 30, np.random.default_rng(0), stop=stop)
+
+    first = math.ceil(0.5 / (BarcParameters().mu * BarcParameters().g) * 30)
+    trace = run(StopWhen({"vx": (-math.inf, 0.5)}, time_after=0.2))
+    assert len(trace) == first + 1 and trace["vx"][-1] < 0.5 <= trace["vx"][-2]
+    assert len(run(StopWhen({"vx": (-math.inf, 0.5)}, hold=0.1))) == first + 4
+    assert len(run(StopWhen({"vx": (-math.inf, 2.0)}, time_after=1.0))) == 31  # armed from t = 1 s: row 30
+    assert len(run(StopWhen({"vx": (0.9, 2.0)}))) == 1  # inside the band at t = 0
+    assert len(run(StopWhen({"vx_hat": (-math.inf, 0.5)}))) == first + 1  # any row signal, here the estimate
+    assert len(run(StopWhen({"omega": (0.1, math.inf)}))) == 60  # never holds: the whole duration
+
+
+def test_stop_condition_describes_itself_and_refuses_unknown_signals():
+    import math
+
+    from testbench.simulator import StopWhen
+
+    assert StopWhen({"vx": (-math.inf, 0.05)}, time_after=2.0).describe() == "vx < 0.05 from t = 2 s"
+    assert StopWhen({"vx": (1.9, 2.1), "omega": (-math.inf, 0.1)}, hold=1.0).describe() == \
+        "1.9 < vx < 2.1 and omega < 0.1 for 1 s"
+    with pytest.raises(ValueError, match="stop conditions need signals among vx, vy"):
+        StopWhen({"speed": (0.0, 1.0)})

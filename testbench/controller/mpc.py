@@ -255,6 +255,9 @@ class _Qpsolvers:
 class MPC:
     """Condensed quasi-LPV MPC on any `PredictionModel` (see the module docstring for the exact problem)."""
 
+    min_speed = float(X_MIN[0])
+    """Lowest speed of the model's envelope [m/s]: below it the loop is handed over (controller/handover.py)."""
+
     def __init__(self, model: PredictionModel, settings: MPCSettings | None = None):
         self.model = model
         self.settings = s = settings or MPCSettings()

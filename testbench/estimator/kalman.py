@@ -94,6 +94,9 @@ class _ModelUKF(UnscentedKalmanFilter):
 class KalmanEstimator:
     """EKF (`unscented=False`) or UKF on a prediction model, as an Estimator block; see the module docstring."""
 
+    min_speed = float(X_MIN[0])
+    """Lowest speed of the model's envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
+
     def __init__(self, model: PredictionModel, settings: KalmanSettings | None = None, unscented: bool = False):
         self.model = model
         self.settings = s = settings or KalmanSettings()

@@ -150,6 +150,9 @@ class TSMHE:
     had to be clipped into X_d), `mhe_qp_us` (wall time of building and solving the QP, microseconds).
     """
 
+    min_speed = float(X_MIN[0])
+    """Lowest speed of the model's envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
+
     def __init__(self, model: PredictionModel, settings: MHESettings | None = None):
         self.model = model
         self.settings = s = settings or MHESettings()

@@ -59,6 +59,8 @@ class Scenario:
     estimator: Mapping[str, Any] = field(default_factory=lambda: {"type": "measured"})
     controller: Mapping[str, Any] = field(default_factory=lambda: {"type": "open-loop"})
     criteria: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    stop_when: Mapping[str, Any] | None = None
+    """`stop_when` as written (signal -> {below, above}, time_after, hold), or None: the run lasts `duration`."""
     model: Path | None = None
     abstract: bool = False
     source: str = "<mapping>"
@@ -173,6 +175,7 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
         estimator=dict(data.get("estimator", {"type": "measured"})),
         controller=dict(data.get("controller", {"type": "open-loop"})),
         criteria={k: dict(v) for k, v in data.get("criteria", {}).items()},
+        stop_when=data.get("stop_when"),
         abstract=bool(data.get("abstract", False)),
         source=source,
         data=data,
@@ -194,12 +197,31 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
     object.__setattr__(sc, "model", sc.resolve_path(("model",), data["model"]) if "model" in data else None)
     if sc.evaluate_from >= sc.duration:
         raise sc.error("evaluate_from must be earlier than the end of the run", ("evaluate_from",))
+    _check_stop_when(sc)
     from testbench.metrics import KNOWN_METRICS
 
     for metric in sc.criteria:
         if metric not in KNOWN_METRICS:
             raise sc.error(f"unknown metric {metric!r}; known: {', '.join(sorted(KNOWN_METRICS))}", ("criteria", metric))
     return sc
+
+
+def _check_stop_when(sc: Scenario) -> None:
+    """What the schema cannot say about `stop_when`: a signal to test, bounds that can hold, a time in the run."""
+    stop = sc.stop_when
+    if stop is None:
+        return
+    signals = [k for k in stop if k not in ("time_after", "hold")]
+    if not signals:
+        raise sc.error("stop_when needs at least one signal condition, e.g. vx: {below: 0.05}", ("stop_when",))
+    for name in signals:
+        bounds = stop[name]
+        if "above" in bounds and "below" in bounds and not bounds["above"] < bounds["below"]:
+            raise sc.error(f"above ({bounds['above']}) must be less than below ({bounds['below']}): the condition "
+                           "could never hold", ("stop_when", name))
+    if stop.get("time_after", 0.0) >= sc.duration:
+        raise sc.error(f"time_after ({stop['time_after']}) must be earlier than the end of the run ({sc.duration})",
+                       ("stop_when", "time_after"))
 
 
 def _schema_message(err: jsonschema.ValidationError) -> str:

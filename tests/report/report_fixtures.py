@@ -83,7 +83,8 @@ class _Pi:
 
 class _Circle:
     """Path following on a circle of radius RADIUS (centre (0, RADIUS)) at 1.2 m/s, 1.5 m/s in racing mode
-    (from `race_at` on), then full braking. Columns like the racing planner's: ey, s (arc length in the lap),
+    (from `race_at` on), then full braking; at rest its steering law divides by zero (NaN: the plant refuses it).
+    Columns like the racing planner's: ey, s (arc length in the lap),
     mode; mpc_failed marks the steps whose command the rate or input bounds clipped."""
 
     def __init__(self, race_at: float, brake_at: float) -> None:
@@ -100,6 +101,8 @@ class _Circle:
         self.integral += err * STEP
         a = PARAMS.mu * PARAMS.g + 2.0 * err + 0.5 * self.integral if t < self.brake_at else U_MIN[1]
         delta = np.arctan((PARAMS.lf + PARAMS.lr) / RADIUS) + 0.8 * ey - 1.0 * epsi
+        if s["vx"] == 0.0:
+            delta = np.nan
         u = np.array([delta, a])
         limited = _limit(u, u_prev)
         return limited, {"vx_ref": vx_ref, "omega_ref": vx_ref / RADIUS, "ey": ey,
@@ -233,7 +236,7 @@ def _specs(duration: float) -> list[_Spec]:
               ["closed-loop", "estimator"], "pi", "profile", group=GROUP),
         _Spec('circle <b>laps & "quotes"', _Circle(race_at=0.4 * duration, brake_at=0.8 * duration), None,
               [("track_violations", "<=", 0)],
-              "Path following on a circle, faster in racing mode, then full braking until the plant stops "
+              "Path following on a circle, faster in racing mode, then full braking until the law fails at rest "
               "<i>with an error</i>.", ["track", "<tag>"], "circle-follow", "circle", track=True),
         _Spec("pi_tracking_exact_observer", _Pi(), OBSERVER, [("rmse_vx", "<=", 0.5)],
               "Same as pi_tracking_observer with the exact model in the observer.", ["closed-loop"], "pi", "profile",
