@@ -38,7 +38,7 @@ import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
 from testbench.envelope import STEP
-from testbench.errors import InputError
+from testbench.errors import InputError, suggestion
 
 KINDS = ("estimator", "controller", "reference")
 _GROUPS = {"estimator": "testbench.estimators", "controller": "testbench.controllers", "reference": "testbench.references"}
@@ -176,7 +176,7 @@ def resolve(kind: str, name: str, where: str = "") -> Factory:
             return ep.load()
     if ":" in name:
         return _load(name, kind, name, where)
-    raise InputError(f"unknown {kind} {name!r}; known: {', '.join(available(kind))}", key=where)
+    raise InputError(f"unknown {kind} {name!r}{suggestion(name, available(kind))}", key=where)
 
 
 @functools.lru_cache(maxsize=None)
@@ -207,9 +207,9 @@ def settings_from(cls: type, values: Mapping[str, Any], where: str = "") -> Any:
 def _check_keys(cls: type, values: Mapping[str, Any], where: str) -> None:
     """Unknown keys are errors at every level of nested settings dataclasses (pydantic would ignore them)."""
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - names)
+    unknown = [k for k in values if k not in names]
     if unknown:
-        raise InputError(f"unknown setting {unknown[0]!r}; allowed: {', '.join(sorted(names))}",
+        raise InputError(f"unknown setting {unknown[0]!r}{suggestion(unknown[0], names)}",
                          key=f"{where}.{unknown[0]}" if where else unknown[0])
     hints = typing.get_type_hints(cls)
     for name, value in values.items():

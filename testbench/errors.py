@@ -1,6 +1,9 @@
 """User-facing errors: bad input names its file, key path and line; the CLI prints them and exits 2."""
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 
 class InputError(Exception):
     """Bad user input (scenario file, path, FMU, option). Printed as one line, exit status 2, no traceback."""
@@ -20,3 +23,12 @@ class InputError(Exception):
 
 class SimulationError(RuntimeError):
     """A run failed while simulating (FMU error, block failure); the run ends as `error`, the suite goes on."""
+
+
+def suggestion(name: str, names: Iterable[str]) -> str:
+    """"; did you mean 'duration'?" for the closest of `names` to a misspelled one, else "; allowed: ..."."""
+    names = sorted(names)
+    close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+    if close:
+        return f"; did you mean {close[0]!r}?"
+    return f"; allowed: {', '.join(names)}" if names else ""

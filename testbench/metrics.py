@@ -1,7 +1,16 @@
-"""Metrics of a trace (the names are part of the result-file contract, docs/results.md) and the pass criteria."""
+"""Metrics of a trace (the names are part of the result-file contract, docs/results.md) and the pass criteria.
+
+- `METRICS`: every metric the bench computes, with its unit and meaning (the report shows the units).
+- `compute_metrics`: the metrics of a trace, step responses included (`step_responses`).
+- Criteria: `metric: {max, min}` on the whole run, or on a window of it (`from`, `to` in s, a planner `mode`):
+  `Criterion` parses them; a windowed criterion's metric is computed on the window's rows and recorded under
+  its `key` (`rmse_vx[5..20 s]`). `check_criteria` gives one check per bound.
+"""
 from __future__ import annotations
 
-from typing import Any, Mapping
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -9,43 +18,77 @@ from testbench.envelope import BOUND_TOL, DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.results import Check
 from testbench.trace import Trace
 
-KNOWN_METRICS = {
-    "rmse_vx": "RMS of vx - vx_ref [m/s] (steps from evaluate_from on)",
-    "rmse_omega": "RMS of omega - omega_ref [rad/s]",
-    "rmse_vx_hat": "RMS of vx_hat - vx [m/s]",
-    "rmse_vy_hat": "RMS of vy_hat - vy [m/s]",
-    "rmse_omega_hat": "RMS of omega_hat - omega [rad/s]",
-    "max_abs_vy_hat_error": "largest |vy_hat - vy| [m/s]",
-    "estimate_outside_envelope": "steps with an estimate (vx_hat, vy_hat, omega_hat) outside the state envelope X_d",
-    "input_violations": "steps with delta or a outside the input bounds",
-    "rate_violations": "steps whose input change from the previous step exceeds the rate bounds",
-    "ctrl_time_ms_median": "median controller wall time per step [ms]",
-    "ctrl_time_ms_p99": "99th percentile of the controller wall time per step [ms]",
-    "est_time_ms_median": "median estimator wall time per step [ms]",
-    "est_time_ms_p99": "99th percentile of the estimator wall time per step [ms]",
-    "mpc_failures": "steps on which the MPC fell back (solver failure)",
-    "mhe_failures": "steps on which the MHE fell back (solver failure)",
-    "kf_failures": "steps on which the EKF/UKF fell back (rejected measurement or numerical failure)",
-    "ctrl_low_speed_steps": "steps the PI law drove below the controller model's envelope (low-speed handover)",
-    "est_low_speed_steps": "steps with the kinematic estimate below the estimator model's envelope",
-    "stop_time_s": "time the run ended on its stop_when condition [s] (NaN: it ran its duration)",
-    "lap_times_s": "times of the completed laps [s] (list)",
-    "best_lap_s": "shortest completed lap [s]",
-    "max_abs_ey": "largest |lateral error| to the track centre line [m]",
-    "track_half_width": "half width of the track [m]",
-    "rmse_vx_racing": "RMS of vx - vx_ref in racing mode [m/s]",
-    "rmse_omega_racing": "RMS of omega - omega_ref in racing mode [rad/s]",
-    "rmse_vx_cruise": "RMS of vx - vx_ref in cruise mode [m/s]",
-    "rmse_omega_cruise": "RMS of omega - omega_ref in cruise mode [rad/s]",
-    "track_violations": "steps with |lateral error| beyond the track half width",
-    "min_vx": "smallest true vx [m/s]",
-    "max_vx": "largest true vx [m/s]",
-    "max_abs_vy": "largest true |vy| [m/s]",
-    "max_abs_omega": "largest true |omega| [rad/s]",
-    "wall_time_s": "wall time of the run [s]",
-    "realtime_factor": "simulated time / wall time",
-    "steps": "communication steps simulated",
+
+@dataclass(frozen=True)
+class MetricInfo:
+    """What a metric means and its unit ('' for a pure number)."""
+
+    unit: str
+    meaning: str
+
+
+STEP_SIGNALS = {"vx": "m/s", "omega": "rad/s"}
+"""Signals with a reference column (`<signal>_ref`) whose steps get step-response metrics."""
+
+METRICS: dict[str, MetricInfo] = {
+    "rmse_vx": MetricInfo("m/s", "RMS of vx - vx_ref (steps from evaluate_from on)"),
+    "rmse_omega": MetricInfo("rad/s", "RMS of omega - omega_ref"),
+    "rmse_vx_hat": MetricInfo("m/s", "RMS of vx_hat - vx"),
+    "rmse_vy_hat": MetricInfo("m/s", "RMS of vy_hat - vy"),
+    "rmse_omega_hat": MetricInfo("rad/s", "RMS of omega_hat - omega"),
+    "max_abs_vy_hat_error": MetricInfo("m/s", "largest |vy_hat - vy|"),
+    "estimate_outside_envelope": MetricInfo("steps", "steps with a model-based estimate outside the state envelope X_d"),
+    "input_violations": MetricInfo("steps", "steps with delta or a outside the input bounds"),
+    "rate_violations": MetricInfo("steps", "steps whose input change from the previous step exceeds the rate bounds"),
+    "ctrl_time_ms_median": MetricInfo("ms", "median controller wall time per step"),
+    "ctrl_time_ms_p99": MetricInfo("ms", "99th percentile of the controller wall time per step"),
+    "est_time_ms_median": MetricInfo("ms", "median estimator wall time per step"),
+    "est_time_ms_p99": MetricInfo("ms", "99th percentile of the estimator wall time per step"),
+    "mpc_failures": MetricInfo("steps", "steps on which the MPC fell back (solver failure)"),
+    "mhe_failures": MetricInfo("steps", "steps on which the MHE fell back (solver failure)"),
+    "kf_failures": MetricInfo("steps", "steps on which the EKF/UKF fell back (rejected measurement or numerical failure)"),
+    "ctrl_low_speed_steps": MetricInfo("steps", "steps the PI law drove below the controller model's envelope"),
+    "est_low_speed_steps": MetricInfo("steps", "steps with the kinematic estimate below the estimator model's envelope"),
+    "lap_times_s": MetricInfo("s", "times of the completed laps (list)"),
+    "best_lap_s": MetricInfo("s", "shortest completed lap"),
+    "max_abs_ey": MetricInfo("m", "largest |lateral error| to the track centre line"),
+    "track_half_width": MetricInfo("m", "half width of the track"),
+    "rmse_vx_racing": MetricInfo("m/s", "RMS of vx - vx_ref in racing mode"),
+    "rmse_omega_racing": MetricInfo("rad/s", "RMS of omega - omega_ref in racing mode"),
+    "rmse_vx_cruise": MetricInfo("m/s", "RMS of vx - vx_ref in cruise mode"),
+    "rmse_omega_cruise": MetricInfo("rad/s", "RMS of omega - omega_ref in cruise mode"),
+    "track_violations": MetricInfo("steps", "steps with |lateral error| beyond the track half width"),
+    "max_lateral_error": MetricInfo("m", "largest |lateral error| to the reference path"),
+    "rmse_lateral_error": MetricInfo("m", "RMS of the lateral error to the reference path"),
+    "cones_hit": MetricInfo("cones", "cones of the ISO 3888-2 course the car's body touched"),
+    "entry_speed": MetricInfo("m/s", "speed at the entry gate of the ISO 3888-2 course"),
+    "exit_speed": MetricInfo("m/s", "speed at the exit gate of the ISO 3888-2 course"),
+    "min_vx": MetricInfo("m/s", "smallest true vx"),
+    "max_vx": MetricInfo("m/s", "largest true vx"),
+    "max_abs_vy": MetricInfo("m/s", "largest true |vy|"),
+    "max_abs_omega": MetricInfo("rad/s", "largest true |omega|"),
+    "distance_m": MetricInfo("m", "distance driven (length of the X, Y path)"),
+    "stop_time_s": MetricInfo("s", "time the run ended on its stop_when condition (NaN: it ran its duration)"),
+    "wall_time_s": MetricInfo("s", "wall time of the run"),
+    "realtime_factor": MetricInfo("", "simulated time / wall time"),
+    "steps": MetricInfo("steps", "communication steps simulated"),
 }
+for _signal, _unit in STEP_SIGNALS.items():
+    METRICS.update({
+        f"{_signal}_steps": MetricInfo("steps", f"steps of {_signal}_ref (a jump, then constant for >= 1 s)"),
+        f"{_signal}_rise_time_s": MetricInfo("s", f"longest 10-90 % rise time of {_signal} over its reference steps"),
+        f"{_signal}_overshoot_pct": MetricInfo("%", f"largest overshoot of {_signal} over its reference steps"),
+        f"{_signal}_settling_time_s": MetricInfo("s", f"longest time for {_signal} to stay within 2 % of a step"),
+        f"{_signal}_steady_state_error": MetricInfo(_unit, f"largest |reference - {_signal}| at the end of a step"),
+    })
+KNOWN_METRICS = {name: info.meaning for name, info in METRICS.items()}
+"""Name -> meaning, the metrics a criterion may name without a block declaring it."""
+
+
+def unit_of(key: str) -> str:
+    """The unit of a metric or a windowed metric key (`rmse_vx[5..20 s]`); '' when unknown."""
+    info = METRICS.get(key.split("[", 1)[0])
+    return info.unit if info else ""
 
 
 def rms(err: np.ndarray) -> float:
@@ -62,6 +105,77 @@ def _extreme(values: np.ndarray, fn) -> float:
     values = values[np.isfinite(values)]
     return float(fn(values)) if values.size else float("nan")
 
+
+# ------------------------------------------------------------------------------------------- step responses
+
+MIN_HOLD = 1.0
+"""A reference step must be followed by at least this long [s] of constant reference to be measured."""
+SETTLING_BAND = 0.02
+"""Settling band: within 2 % of the step size."""
+
+
+def reference_steps(t: np.ndarray, ref: np.ndarray, min_hold: float = MIN_HOLD) -> list[tuple[int, int]]:
+    """The steps of a reference: (k, end) with a jump between rows k - 1 and k and the reference constant on
+    rows k .. end - 1, which span at least `min_hold` seconds (ramps, sines and short blips are not steps)."""
+    ok = np.isfinite(ref)
+    change = np.flatnonzero(np.abs(np.diff(ref)) > 1e-9 * np.maximum(1.0, np.abs(ref[1:]))) + 1
+    bounds = np.append(change, len(ref))
+    return [(int(k), int(end)) for k, end in zip(bounds[:-1], bounds[1:])
+            if ok[k - 1] and ok[k] and t[end - 1] - t[k] >= min_hold - 1e-9]
+
+
+def _first_crossing(t: np.ndarray, z: np.ndarray, level: float) -> float:
+    """The first time z reaches `level` (rising), interpolated between rows; NaN if it never does."""
+    above = np.flatnonzero(z >= level)
+    if not above.size:
+        return math.nan
+    i = int(above[0])
+    if i == 0:
+        return float(t[0])
+    return float(t[i - 1] + (level - z[i - 1]) / (z[i] - z[i - 1]) * (t[i] - t[i - 1]))
+
+
+def step_response(t: np.ndarray, y: np.ndarray, r0: float, r1: float) -> dict[str, float]:
+    """Rise time (10 % to 90 % of the step), overshoot [% of the step], settling time (from the step until the
+    response stays within 2 % of the step size around r1, the crossing interpolated), steady-state error
+    (|r1 - mean of y over the last 10 % of the rows|) of the response y on rows t (t[0]: the step)."""
+    z = (y - r0) / (r1 - r0)
+    outside = np.flatnonzero(~(np.abs(z - 1.0) <= SETTLING_BAND))
+    if not outside.size:
+        settling = 0.0
+    elif outside[-1] == len(z) - 1:
+        settling = math.nan  # not settled by the end of the step
+    else:
+        i = int(outside[-1])
+        edge = 1.0 + math.copysign(SETTLING_BAND, z[i] - 1.0)
+        settling = float(t[i] + (edge - z[i]) / (z[i + 1] - z[i]) * (t[i + 1] - t[i]) - t[0])
+    tail = y[-max(1, len(y) // 10):]
+    return {"rise_time_s": _first_crossing(t, z, 0.9) - _first_crossing(t, z, 0.1),
+            "overshoot_pct": 100.0 * max(0.0, float(np.nanmax(z)) - 1.0),
+            "settling_time_s": settling,
+            "steady_state_error": abs(r1 - float(np.nanmean(tail)))}
+
+
+def step_responses(trace: Trace) -> dict[str, Any]:
+    """Per signal of STEP_SIGNALS with reference steps: their count and the worst of each step measure over
+    them (the longest rise and settling time, NaN if one never rose or settled; the largest overshoot and
+    steady-state error)."""
+    t = trace.time
+    out: dict[str, Any] = {}
+    for signal in STEP_SIGNALS:
+        ref, y = trace[f"{signal}_ref"], trace[signal]
+        found = [step_response(t[k:end], y[k:end], float(ref[k - 1]), float(ref[k]))
+                 for k, end in reference_steps(t, ref)]
+        if not found:
+            continue
+        out[f"{signal}_steps"] = len(found)
+        for name in ("rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error"):
+            values = np.array([s[name] for s in found])
+            out[f"{signal}_{name}"] = float(np.max(values)) if not np.isnan(values).any() else math.nan
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ metrics
 
 def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: float | None = None,
                     step: float | None = None) -> dict[str, Any]:
@@ -87,6 +201,9 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
         "max_abs_vy": _extreme(np.abs(trace["vy"]), np.max),
         "max_abs_omega": _extreme(np.abs(trace["omega"]), np.max),
     }
+    path = np.hypot(np.diff(trace["X"]), np.diff(trace["Y"]))
+    if len(trace) and np.isfinite(path).all():
+        m["distance_m"] = float(np.sum(path))
     est = np.column_stack([trace["vx_hat"], trace["vy_hat"], trace["omega_hat"]])
     model_based = ~(trace["est_low_speed"] == 1.0) if "est_low_speed" in trace else True  # not the kinematic steps
     with np.errstate(invalid="ignore"):
@@ -97,6 +214,7 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
                          ("ctrl_low_speed", "ctrl_low_speed_steps"), ("est_low_speed", "est_low_speed_steps")):
         if column in trace:
             m[name] = int(np.nansum(trace[column]))
+    m.update(step_responses(trace))
     if wall_time_s is not None:
         m["wall_time_s"] = float(wall_time_s)
         if step is not None and wall_time_s > 0:
@@ -104,16 +222,72 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
     return m
 
 
+# ------------------------------------------------------------------------------------------------ criteria
+
+@dataclass(frozen=True)
+class Window:
+    """The rows a windowed criterion looks at: from <= t <= to (s), and the planner mode (by name), if given."""
+
+    start: float | None = None
+    end: float | None = None
+    mode: str | None = None
+
+    def label(self) -> str:
+        """'racing, 5..20 s' (the parts given; an open end as '…')."""
+        span = "" if self.start is None and self.end is None else (
+            f"{'' if self.start is None else f'{self.start:g}'}..{'' if self.end is None else f'{self.end:g}'} s")
+        return ", ".join(p for p in (self.mode, span) if p)
+
+    def rows(self, trace: Trace, modes: Sequence[str] = ()) -> np.ndarray:
+        """The window's rows of `trace`; `modes` names the values of its `mode` column (0, 1, ...)."""
+        t = trace.time
+        keep = np.ones(len(t), dtype=bool)
+        if self.start is not None:
+            keep &= t >= self.start - 1e-9
+        if self.end is not None:
+            keep &= t <= self.end + 1e-9
+        if self.mode is not None:
+            mode = trace["mode"] if "mode" in trace else np.full(len(t), np.nan)
+            keep &= mode == float(list(modes).index(self.mode))
+        return keep
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """`metric` within `bounds` ({"max": x} and/or {"min": x}), on the whole run or on a `window` of it."""
+
+    metric: str
+    bounds: Mapping[str, float]
+    window: Window | None = None
+
+    @property
+    def key(self) -> str:
+        """The name its value is recorded under: the metric, or `metric[window]` (`rmse_vx[racing, 5..20 s]`)."""
+        return self.metric if self.window is None else f"{self.metric}[{self.window.label()}]"
+
+
+def parse_criteria(criteria: Mapping[str, Any]) -> list[Criterion]:
+    """The scenario's `criteria`: metric -> {max, min, from, to, mode} or a list of such (one per window)."""
+    out = []
+    for metric, spec in criteria.items():
+        for item in spec if isinstance(spec, list) else [spec]:
+            bounds = {k: float(item[k]) for k in ("max", "min") if k in item}
+            windowed = any(k in item for k in ("from", "to", "mode"))
+            window = Window(item.get("from"), item.get("to"), item.get("mode")) if windowed else None
+            out.append(Criterion(metric, bounds, window))
+    return out
+
+
 OPS = {"max": ("<=", lambda v, lim: v <= lim), "min": (">=", lambda v, lim: v >= lim)}
 
 
-def check_criteria(metrics: Mapping[str, Any], criteria: Mapping[str, Mapping[str, float]]) -> list[Check]:
-    """One check per bound; a missing or NaN metric fails."""
+def check_criteria(metrics: Mapping[str, Any], criteria: Mapping[str, Any] | Sequence[Criterion]) -> list[Check]:
+    """One check per bound, on the value recorded under each criterion's key; a missing or NaN metric fails."""
     checks = []
-    for metric, bounds in criteria.items():
-        value = metrics.get(metric)
-        for key, limit in bounds.items():
+    for criterion in parse_criteria(criteria) if isinstance(criteria, Mapping) else criteria:
+        value = metrics.get(criterion.key)
+        for key, limit in criterion.bounds.items():
             op, test = OPS[key]
             ok = isinstance(value, (int, float)) and bool(np.isfinite(value)) and bool(test(value, limit))
-            checks.append(Check(metric, op, limit, value, ok))
+            checks.append(Check(criterion.key, op, limit, value, ok))
     return checks

@@ -19,8 +19,8 @@ import numpy as np
 
 from testbench.atomic import write_json, write_text
 from testbench.blocks import BlockContext, resolve
-from testbench.errors import InputError
-from testbench.metrics import check_criteria, compute_metrics
+from testbench.errors import InputError, suggestion
+from testbench.metrics import KNOWN_METRICS, Criterion, check_criteria, compute_metrics, parse_criteria
 from testbench.results import RunResult, Status
 from testbench.scenario import Scenario, load_scenario
 from testbench.simulator import Loop, RunAborted, StopWhen, simulate
@@ -95,7 +95,12 @@ def build_plant(sc: Scenario) -> Any:
             raise sc.error(exc.message, exc.key or "plant.solver") from None
     parameters = plant_parameters(sc)
     try:
-        return FMUPlant(plant_fmu(sc.fmu), mapping=plant_mapping(sc), parameters=parameters, initial=sc.initial,
+        fmu = plant_fmu(sc.fmu)
+    except (InputError, FMUBuildError) as exc:
+        raise sc.error(str(exc), key) from None
+    check_plant_values(sc, fmu, plant_mapping(sc))
+    try:
+        return FMUPlant(fmu, mapping=plant_mapping(sc), parameters=parameters, initial=sc.initial,
                         interface=sc.interface, solver=solver)
     except (InputError, FMUBuildError) as exc:
         raise sc.error(str(exc), key) from None
@@ -110,6 +115,7 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
     reference = _block(sc, "reference", sc.reference, context)
     estimator = _block(sc, "estimator", sc.estimator, context)
     controller = _block(sc, "controller", sc.controller, context)
+    check_criteria_names(sc, (reference, estimator, controller))
     if getattr(estimator, "min_speed", None) is not None:  # a model with an envelope: kinematic below it
         from testbench.estimator.kinematic import LowSpeedEstimate
 
@@ -150,6 +156,42 @@ def _plain(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return str(value)
+
+
+def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str]) -> None:
+    """`plant.parameters` and `plant.initial` inside the ranges the FMU declares (an input error at the key)."""
+    import fmpy
+
+    from testbench.plant.ranges import range_problems
+
+    try:
+        md = fmpy.read_model_description(str(fmu))
+    except Exception:  # noqa: BLE001 - not a readable FMU: FMUPlant reports it with its reason
+        return
+    initial = {f"{k}0": v for k, v in sc.initial.items()}
+    for section, values in (("parameters", sc.parameters), ("initial", initial)):
+        for key, message in range_problems(md, values, {k: mapping.get(k, k) for k in values}):
+            raise sc.error(message, ("plant", section, key.removesuffix("0") if section == "initial" else key))
+
+
+def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:
+    """Every criterion names a metric the bench computes or a block declares (`metric_names`), and every window
+    mode one of the reference source's `modes`. A name nobody declares is accepted only when a block reports
+    metrics without declaring them (`metrics` but no `metric_names`): it is then checked after the run, where a
+    missing metric fails its check."""
+    declared = set(KNOWN_METRICS).union(*(getattr(b, "metric_names", ()) for b in blocks))
+    undeclared = any(callable(getattr(b, "metrics", None)) and getattr(b, "metric_names", None) is None
+                     for b in blocks)
+    modes = tuple(getattr(blocks[0], "modes", ()))
+    for metric, spec in sc.criteria.items():
+        if metric not in declared and not undeclared:
+            raise sc.error(f"unknown metric {metric!r}{suggestion(metric, declared)}", ("criteria", metric))
+        for i, item in enumerate(spec if isinstance(spec, list) else [spec]):
+            mode = item.get("mode")
+            if mode is not None and mode not in modes:
+                path = ("criteria", metric) + ((i,) if isinstance(spec, list) else ()) + ("mode",)
+                known = f"; its modes: {', '.join(modes)}" if modes else " (it has none)"
+                raise sc.error(f"unknown mode {mode!r} of the reference {sc.reference.get('type')!r}{known}", path)
 
 
 def close(loop: Loop) -> None:
@@ -293,20 +335,43 @@ def execute(sc: Scenario) -> RunResult:
     stopped = None
     if stop is not None and error is None and len(trace) < sc.steps:
         stopped = {"time": float(trace.time[-1]), "condition": stop.describe()}
-    metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, wall_time_s=wall, step=sc.step)
+    metrics = run_metrics(trace, sc, loop)
+    metrics.update(wall_time_s=wall, realtime_factor=len(trace) * sc.step / wall if wall > 0 else float("nan"))
     if stop is not None:
         metrics["stop_time_s"] = stopped["time"] if stopped else float("nan")
+    criteria = parse_criteria(sc.criteria)
+    metrics.update(window_metrics(trace, sc, loop, criteria))
     files = {}
-    block_metrics = getattr(loop.reference, "metrics", None)
-    if callable(block_metrics):
-        metrics.update(block_metrics(trace, sc.evaluate_from))
     track = getattr(loop.reference, "track", None)
     if track is not None:
         metrics["track_half_width"] = track.half_width
         files["track.csv"] = _track_csv(track)
-    checks = check_criteria(metrics, sc.criteria)
+    checks = check_criteria(metrics, criteria)
     return RunResult(sc.name, Status.of(error, checks), error, metrics, checks,
                      {**meta(sc, context), "stopped": stopped}, trace=trace, files=files)
+
+
+def run_metrics(trace: Any, sc: Scenario, loop: Loop) -> dict[str, Any]:
+    """The metrics of a trace (or part of one) and those its blocks report (`metrics(trace, evaluate_from)`)."""
+    metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from)
+    for block in (loop.reference, loop.estimator, loop.controller):
+        reported = getattr(block, "metrics", None)
+        if callable(reported):
+            metrics.update(reported(trace, sc.evaluate_from))
+    return metrics
+
+
+def window_metrics(trace: Any, sc: Scenario, loop: Loop, criteria: list[Criterion]) -> dict[str, Any]:
+    """The value of each windowed criterion's metric on its window's rows, under the criterion's key."""
+    out: dict[str, Any] = {}
+    modes = tuple(getattr(loop.reference, "modes", ()))
+    for window in dict.fromkeys(c.window for c in criteria if c.window is not None):
+        rows = window.rows(trace, modes)
+        metrics = run_metrics(trace.select(rows), sc, loop) if rows.any() else {}
+        for c in criteria:
+            if c.window == window:
+                out[c.key] = metrics.get(c.metric, float("nan"))
+    return out
 
 
 def failed(sc: Scenario, reason: str) -> RunResult:

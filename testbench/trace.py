@@ -47,6 +47,10 @@ class Trace:
         """The first `rows` rows (a run that stopped early keeps what it computed)."""
         return Trace({k: v[:rows] for k, v in self._cols.items()})
 
+    def select(self, rows: np.ndarray) -> "Trace":
+        """The rows where the boolean mask `rows` is true (a time window of the run, one planner mode)."""
+        return Trace({k: v[rows] for k, v in self._cols.items()})
+
     def to_csv(self, path: Path) -> None:
         """Write atomically: header row, then one row per step (repr-exact floats, 'nan' where not applicable)."""
         buf = io.StringIO()

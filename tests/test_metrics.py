@@ -67,3 +67,77 @@ def test_trace_csv_round_trip(tmp_path):
 def test_estimate_outside_the_envelope_counts_steps():
     tr = trace(vx_hat=[1.0, 2.8, 1.0, np.nan], vy_hat=[0.0, 0.0, -0.13, 0.0], omega_hat=[0.0, 0.0, 0.0, 0.0])
     assert compute_metrics(tr)["estimate_outside_envelope"] == 2
+
+
+# ------------------------------------------------------------------------------------------- step responses
+
+def _step_trace(response, t_step: float = 1.0, r0: float = 0.5, r1: float = 1.5, seconds: float = 8.0):
+    """vx following `response` (the unit step response as a function of time since the step) from r0 to r1."""
+    t = np.arange(round(seconds * 30)) / 30
+    since = np.maximum(t - t_step, 0.0)
+    vx = np.where(t < t_step, r0, r0 + (r1 - r0) * response(since))
+    return trace(vx=vx, vx_ref=np.where(t < t_step - 1e-9, r0, r1))
+
+
+def test_step_metrics_of_a_first_order_response_are_the_analytic_ones():
+    """y = 1 - exp(-t/tau): rise time tau ln 9, settling time (2 %) tau ln 50, no overshoot; the steady-state
+    error is the mean of exp(-t/tau) over the last 10 % of the rows, times the step."""
+    tau = 0.4
+    m = compute_metrics(_step_trace(lambda s: 1.0 - np.exp(-s / tau)))
+    assert m["vx_steps"] == 1 and m["vx_overshoot_pct"] == 0.0
+    assert m["vx_rise_time_s"] == pytest.approx(tau * np.log(9), abs=2e-3)  # linear interpolation between rows
+    assert m["vx_settling_time_s"] == pytest.approx(tau * np.log(50), abs=2e-3)
+    tail = (np.arange(240) / 30)[-21:] - 1.0  # the last 21 of the 210 rows after the step
+    assert m["vx_steady_state_error"] == pytest.approx(np.mean(np.exp(-tail / tau)), rel=1e-9)
+    assert "omega_steps" not in m  # no reference step in omega
+
+
+def test_step_metrics_of_an_underdamped_second_order_response_are_the_analytic_ones():
+    """zeta = 0.3, wn = 4 rad/s: overshoot 100 exp(-pi zeta / sqrt(1 - zeta^2)) = 37.2 %; rise and settling
+    times from the continuous response (fine grid), the metrics from rows 1/30 s apart."""
+    zeta, wn = 0.3, 4.0
+    wd = wn * np.sqrt(1 - zeta**2)
+
+    def y(s):
+        return 1.0 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * s))
+
+    fine = np.linspace(0.0, 7.0, 700001)
+    yf = y(fine)
+    rise = fine[np.argmax(yf >= 0.9)] - fine[np.argmax(yf >= 0.1)]
+    settle = fine[np.flatnonzero(np.abs(yf - 1.0) > 0.02)[-1] + 1]
+    m = compute_metrics(_step_trace(y, r0=1.0, r1=0.5))  # a downward step: the measures are of its size
+    assert m["vx_overshoot_pct"] == pytest.approx(100 * np.exp(-np.pi * zeta / np.sqrt(1 - zeta**2)), abs=0.5)
+    assert m["vx_rise_time_s"] == pytest.approx(rise, abs=5e-3)
+    assert m["vx_settling_time_s"] == pytest.approx(settle, abs=5e-3)
+    assert m["vx_steady_state_error"] < 0.5 * np.exp(-zeta * wn * 6.3) / np.sqrt(1 - zeta**2)  # the envelope
+
+
+def test_steps_are_jumps_held_for_a_second_and_the_worst_one_counts():
+    t = np.arange(300) / 30
+    ref = np.select([t < 2, t < 5, t < 5.5, t < 6.0], [1.0, 2.0, 1.0, 1.5], 1.5 + 0.1 * (t - 6.0))  # ramp at the end
+    vx = np.where(t < 2, 1.0, np.where(t < 5, 1.0 + 1.0 * (1 - np.exp(-(t - 2) / 0.2)), ref))
+    from testbench.metrics import reference_steps
+
+    assert reference_steps(t, ref) == [(60, 150)]  # 5 s -> 5.5 s and 5.5 s -> 6 s are too short, the ramp no step
+    m = compute_metrics(trace(vx=vx, vx_ref=ref))
+    assert m["vx_steps"] == 1 and m["vx_rise_time_s"] == pytest.approx(0.2 * np.log(9), abs=2e-3)
+    never = compute_metrics(trace(vx=np.where(t < 2, 1.0, 1.5), vx_ref=np.where(t < 2, 1.0, 2.0)))
+    assert np.isnan(never["vx_rise_time_s"]) and np.isnan(never["vx_settling_time_s"])  # it never got there
+    assert never["vx_steady_state_error"] == pytest.approx(0.5)
+
+
+# ------------------------------------------------------------------------------------------------- windows
+
+def test_windowed_criteria_have_their_own_keys_and_rows():
+    from testbench.metrics import Window, parse_criteria
+
+    crit = parse_criteria({"rmse_vx": [{"max": 0.1, "from": 5, "to": 20}, {"max": 0.2, "mode": "racing"}],
+                           "rate_violations": {"max": 0}})
+    assert [c.key for c in crit] == ["rmse_vx[5..20 s]", "rmse_vx[racing]", "rate_violations"]
+    assert Window(start=2.0).label() == "2.. s" and Window(mode="cruise", end=3).label() == "cruise, ..3 s"
+    tr = Trace({**{k: trace(vx=np.zeros(6))[k] for k in COLUMNS}, "mode": np.array([0, 0, 1, 1, 0, 1.0])})
+    np.testing.assert_array_equal(Window(mode="racing").rows(tr, ("cruise", "racing")), [0, 0, 1, 1, 0, 1])
+    np.testing.assert_array_equal(Window(start=1 / 30, end=3 / 30).rows(tr), [0, 1, 1, 1, 0, 0])
+    checks = check_criteria({"rmse_vx[5..20 s]": 0.05, "rmse_vx[racing]": 0.3, "rate_violations": 0}, crit)
+    assert [(c.metric, c.passed) for c in checks] == [("rmse_vx[5..20 s]", True), ("rmse_vx[racing]", False),
+                                                     ("rate_violations", True)]

@@ -118,3 +118,71 @@ def test_coast_down_through_the_master_stops_at_the_coulomb_solution(barc_fmu):
     expected = np.ceil((2.0 - 0.05) / (p.mu * p.g) * 30) / 30
     assert result.status == "passed" and result.metrics["stop_time_s"] == pytest.approx(expected, abs=1e-12)
     np.testing.assert_allclose(result.trace["vx"], 2.0 - p.mu * p.g * result.trace.time, rtol=0, atol=1e-12)
+
+
+def test_windowed_and_per_mode_criteria_are_computed_on_their_rows(barc_fmu, tmp_path):
+    result = run_scenario({
+        "name": "windows", "duration": 8.0, "seed": 1, "evaluate_from": 0.5,
+        "reference": {"type": "racing", "switch_time": 4.0, "cruise_speed": 1.0}, "controller": {"type": "pi"},
+        "criteria": {"rmse_vx": [{"max": 0.2, "from": 2, "to": 3}, {"max": 0.2, "mode": "racing"}],
+                     "rate_violations": {"max": 0, "mode": "cruise", "to": 6}}}, out_dir=tmp_path)
+    tr, m = result.trace, result.metrics
+    rows = (tr.time >= 2 - 1e-9) & (tr.time <= 3 + 1e-9)
+    assert m["rmse_vx[2..3 s]"] == pytest.approx(np.sqrt(np.mean((tr["vx"] - tr["vx_ref"])[rows] ** 2)), rel=1e-12)
+    assert m["rmse_vx[racing]"] == pytest.approx(m["rmse_vx_racing"], rel=1e-12)  # the planner's own per-mode value
+    assert m["rate_violations[cruise, ..6 s]"] == 0
+    saved = json.loads((tmp_path / "windows" / "metrics.json").read_text())
+    assert [c["metric"] for c in saved["checks"]] == ["rmse_vx[2..3 s]", "rmse_vx[racing]",
+                                                      "rate_violations[cruise, ..6 s]"]
+    assert result.status == "passed"
+
+
+USER_REFERENCE = '''
+import numpy as np
+
+
+class Constant:
+    info = {}
+
+    def __init__(self, declared):
+        if declared:
+            self.metric_names = ("laps_of_honour",)
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, t, plant, n):
+        return np.tile([1.0, 0.0], (n, 1))
+
+    def metrics(self, trace, evaluate_from):
+        return {"laps_of_honour": 3.0}
+
+
+def declared(settings, context):
+    return Constant(True)
+
+
+def undeclared(settings, context):
+    return Constant(False)
+'''
+
+
+def test_criteria_on_metrics_a_block_reports(barc_fmu, tmp_path, monkeypatch):
+    """A block's own metric: declared (`metric_names`) it is checked before the run like a built-in one;
+    reported without a declaration it is accepted and checked after the run, where a name it does not report
+    fails its check."""
+    from testbench.errors import InputError
+    from testbench.run import validate
+
+    (tmp_path / "userref.py").write_text(USER_REFERENCE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    base = {"duration": 1.0, "controller": {"type": "pi"}}
+    ok = run_scenario({**base, "reference": {"type": "userref:declared"},
+                       "criteria": {"laps_of_honour": {"min": 3}}})
+    assert ok.status == "passed" and ok.metrics["laps_of_honour"] == 3.0
+    with pytest.raises(InputError, match="unknown metric 'laps_of_honor'; did you mean 'laps_of_honour'"):
+        validate({**base, "reference": {"type": "userref:declared"}, "criteria": {"laps_of_honor": {"min": 3}}})
+    late = run_scenario({**base, "reference": {"type": "userref:undeclared"},
+                         "criteria": {"laps_of_honour": {"min": 3}, "laps_of_honor": {"min": 3}}})
+    assert [(c.metric, c.passed, c.value) for c in late.checks] == [("laps_of_honour", True, 3.0),
+                                                                    ("laps_of_honor", False, None)]

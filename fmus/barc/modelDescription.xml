@@ -80,51 +80,51 @@
     </ScalarVariable>
     <!-- index 9 -->
     <ScalarVariable name="m" valueReference="8" causality="parameter" variability="tunable" initial="exact" description="Vehicle mass">
-      <Real unit="kg" start="1.98"/>
+      <Real min="0" unit="kg" start="1.98"/>
     </ScalarVariable>
     <!-- index 10 -->
     <ScalarVariable name="I" valueReference="9" causality="parameter" variability="tunable" initial="exact" description="Yaw moment of inertia">
-      <Real unit="kg.m2" start="0.03"/>
+      <Real min="0" unit="kg.m2" start="0.03"/>
     </ScalarVariable>
     <!-- index 11 -->
     <ScalarVariable name="lf" valueReference="10" causality="parameter" variability="tunable" initial="exact" description="Distance centre of gravity - front axle">
-      <Real unit="m" start="0.125"/>
+      <Real min="0" unit="m" start="0.125"/>
     </ScalarVariable>
     <!-- index 12 -->
     <ScalarVariable name="lr" valueReference="11" causality="parameter" variability="tunable" initial="exact" description="Distance centre of gravity - rear axle">
-      <Real unit="m" start="0.125"/>
+      <Real min="0" unit="m" start="0.125"/>
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="b" valueReference="12" causality="parameter" variability="tunable" initial="exact" description="Tyre stiffness factor B">
-      <Real start="6.0"/>
+      <Real min="0" start="6.0"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="c" valueReference="13" causality="parameter" variability="tunable" initial="exact" description="Tyre shape factor C">
-      <Real start="1.6"/>
+      <Real min="0" start="1.6"/>
     </ScalarVariable>
     <!-- index 15 -->
     <ScalarVariable name="d" valueReference="14" causality="parameter" variability="tunable" initial="exact" description="Tyre peak lateral force D (per axle)">
-      <Real unit="N" start="7.76"/>
+      <Real min="0" unit="N" start="7.76"/>
     </ScalarVariable>
     <!-- index 16 -->
-    <ScalarVariable name="mu" valueReference="15" causality="parameter" variability="tunable" initial="exact" description="Rolling-resistance coefficient (deceleration mu*g)">
-      <Real start="0.1"/>
+    <ScalarVariable name="mu" valueReference="15" causality="parameter" variability="tunable" initial="exact" description="Rolling resistance coefficient (a deceleration mu*g, not tyre-road friction)">
+      <Real min="0" start="0.1"/>
     </ScalarVariable>
     <!-- index 17 -->
     <ScalarVariable name="g" valueReference="16" causality="parameter" variability="tunable" initial="exact" description="Gravitational acceleration">
-      <Real unit="m/s2" start="9.81"/>
+      <Real min="0" unit="m/s2" start="9.81"/>
     </ScalarVariable>
     <!-- index 18 -->
     <ScalarVariable name="max_internal_step" valueReference="17" causality="parameter" variability="tunable" initial="exact" description="Largest RK4 sub-step inside one communication step">
-      <Real unit="s" start="0.001"/>
+      <Real min="0" unit="s" start="0.001"/>
     </ScalarVariable>
     <!-- index 19 -->
     <ScalarVariable name="vx_low" valueReference="18" causality="parameter" variability="tunable" initial="exact" description="Low-speed threshold: below it the slip angles are evaluated at this speed (kinematic limit at standstill)">
-      <Real unit="m/s" start="0.05"/>
+      <Real min="0" unit="m/s" start="0.05"/>
     </ScalarVariable>
     <!-- index 20 -->
     <ScalarVariable name="vx0" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="Initial longitudinal velocity (>= 0: the car drives forward only)">
-      <Real unit="m/s" start="1.0"/>
+      <Real min="0" unit="m/s" start="1.0"/>
     </ScalarVariable>
     <!-- index 21 -->
     <ScalarVariable name="vy0" valueReference="20" causality="parameter" variability="fixed" initial="exact" description="Initial lateral velocity">

@@ -85,75 +85,75 @@
     </ScalarVariable>
     <!-- index 13 -->
     <ScalarVariable name="mass" valueReference="12" causality="parameter" variability="tunable" initial="exact" description="Vehicle mass">
-      <Real unit="kg" start="1.98"/>
+      <Real min="0" unit="kg" start="1.98"/>
     </ScalarVariable>
     <!-- index 14 -->
     <ScalarVariable name="yaw_inertia" valueReference="13" causality="parameter" variability="tunable" initial="exact" description="Yaw moment of inertia">
-      <Real unit="kg.m2" start="0.03"/>
+      <Real min="0" unit="kg.m2" start="0.03"/>
     </ScalarVariable>
     <!-- index 15 -->
     <ScalarVariable name="l_front" valueReference="14" causality="parameter" variability="tunable" initial="exact" description="Distance centre of gravity - front axle">
-      <Real unit="m" start="0.125"/>
+      <Real min="0" unit="m" start="0.125"/>
     </ScalarVariable>
     <!-- index 16 -->
     <ScalarVariable name="l_rear" valueReference="15" causality="parameter" variability="tunable" initial="exact" description="Distance centre of gravity - rear axle">
-      <Real unit="m" start="0.125"/>
+      <Real min="0" unit="m" start="0.125"/>
     </ScalarVariable>
     <!-- index 17 -->
     <ScalarVariable name="tyre_b" valueReference="16" causality="parameter" variability="tunable" initial="exact" description="Tyre stiffness factor B">
-      <Real start="6.0"/>
+      <Real min="0" start="6.0"/>
     </ScalarVariable>
     <!-- index 18 -->
     <ScalarVariable name="tyre_c" valueReference="17" causality="parameter" variability="tunable" initial="exact" description="Tyre shape factor C">
-      <Real start="1.6"/>
+      <Real min="0" start="1.6"/>
     </ScalarVariable>
     <!-- index 19 -->
     <ScalarVariable name="tyre_d" valueReference="18" causality="parameter" variability="tunable" initial="exact" description="Tyre peak force D per axle at the static normal load">
-      <Real unit="N" start="7.76"/>
+      <Real min="0" unit="N" start="7.76"/>
     </ScalarVariable>
     <!-- index 20 -->
-    <ScalarVariable name="rolling_resistance" valueReference="19" causality="parameter" variability="tunable" initial="exact" description="Rolling-resistance coefficient (deceleration rolling_resistance*gravity)">
-      <Real start="0.1"/>
+    <ScalarVariable name="rolling_resistance" valueReference="19" causality="parameter" variability="tunable" initial="exact" description="Rolling resistance coefficient (a deceleration rolling_resistance*gravity, not tyre-road friction)">
+      <Real min="0" start="0.1"/>
     </ScalarVariable>
     <!-- index 21 -->
     <ScalarVariable name="gravity" valueReference="20" causality="parameter" variability="tunable" initial="exact" description="Gravitational acceleration">
-      <Real unit="m/s2" start="9.81"/>
+      <Real min="0" unit="m/s2" start="9.81"/>
     </ScalarVariable>
     <!-- index 22 -->
     <ScalarVariable name="h_cg" valueReference="21" causality="parameter" variability="tunable" initial="exact" description="Height of the centre of gravity (longitudinal load transfer; 0 = none)">
-      <Real unit="m" start="0.05"/>
+      <Real min="0" unit="m" start="0.05"/>
     </ScalarVariable>
     <!-- index 23 -->
     <ScalarVariable name="tau_steer" valueReference="22" causality="parameter" variability="tunable" initial="exact" description="Steering servo time constant (0 = no lag)">
-      <Real unit="s" start="0.05"/>
+      <Real min="0" unit="s" start="0.05"/>
     </ScalarVariable>
     <!-- index 24 -->
     <ScalarVariable name="steer_rate_max" valueReference="23" causality="parameter" variability="tunable" initial="exact" description="Steering servo rate limit">
-      <Real unit="rad/s" start="3.0"/>
+      <Real min="0" unit="rad/s" start="3.0"/>
     </ScalarVariable>
     <!-- index 25 -->
     <ScalarVariable name="tau_motor" valueReference="24" causality="parameter" variability="tunable" initial="exact" description="Motor time constant on the acceleration command (0 = no lag)">
-      <Real unit="s" start="0.1"/>
+      <Real min="0" unit="s" start="0.1"/>
     </ScalarVariable>
     <!-- index 26 -->
     <ScalarVariable name="drive_split" valueReference="25" causality="parameter" variability="tunable" initial="exact" description="Front share of the drive force (0 = rear drive, 0.5 = 4WD even split, 1 = front drive)">
-      <Real start="0.5"/>
+      <Real min="0" max="1" start="0.5"/>
     </ScalarVariable>
     <!-- index 27 -->
     <ScalarVariable name="combined_slip" valueReference="26" causality="parameter" variability="tunable" initial="exact" description="Friction ellipse: 1 = on (traction limit, lateral force reduced by the drive force), 0 = off">
-      <Real start="1"/>
+      <Real min="0" max="1" start="1"/>
     </ScalarVariable>
     <!-- index 28 -->
     <ScalarVariable name="max_internal_step" valueReference="27" causality="parameter" variability="tunable" initial="exact" description="Largest RK4 sub-step inside one communication step">
-      <Real unit="s" start="0.001"/>
+      <Real min="0" unit="s" start="0.001"/>
     </ScalarVariable>
     <!-- index 29 -->
     <ScalarVariable name="v_long_low" valueReference="28" causality="parameter" variability="tunable" initial="exact" description="Low-speed threshold: below it the slip angles are evaluated at this speed (kinematic limit at standstill)">
-      <Real unit="m/s" start="0.05"/>
+      <Real min="0" unit="m/s" start="0.05"/>
     </ScalarVariable>
     <!-- index 30 -->
     <ScalarVariable name="v_long_0" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Initial longitudinal velocity (>= 0: the car drives forward only)">
-      <Real unit="m/s" start="1.0"/>
+      <Real min="0" unit="m/s" start="1.0"/>
     </ScalarVariable>
     <!-- index 31 -->
     <ScalarVariable name="v_lat_0" valueReference="30" causality="parameter" variability="fixed" initial="exact" description="Initial lateral velocity">

@@ -40,6 +40,12 @@ class LowSpeedHandover:
         self.fallback = PIController(PISettings(), step=step)
         self.info: dict[str, float] = {}
 
+    def __getattr__(self, name: str) -> Any:
+        """Everything else is the wrapped block's (its settings, model, metrics, ...)."""
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         self._seed = seed
         self._u = np.asarray(u0, dtype=float).copy()

@@ -36,6 +36,12 @@ class LowSpeedEstimate:
         self.min_speed = float(inner.min_speed)
         self.info: dict[str, float] = {}
 
+    def __getattr__(self, name: str) -> Any:
+        """Everything else is the wrapped block's (its settings, model, metrics, ...)."""
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         self._seed = seed
         self._low: bool | None = None

@@ -110,6 +110,9 @@ class RacingSettings:
 class RacingPlanner:
     """The `racing` reference source; `track` and `profile` are public for metrics and plots."""
 
+    modes = ("cruise", "racing")
+    """Names of the values of its `mode` column (criteria windows may name them)."""
+
     def __init__(self, settings: RacingSettings, track: Track, step: float,
                  rng: Callable[[], np.random.Generator]):
         self.settings = settings

@@ -13,7 +13,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from testbench.blocks import BlockContext
-from testbench.errors import InputError
+from testbench.errors import InputError, suggestion
 
 Signal = Callable[[np.ndarray], np.ndarray]
 
@@ -110,7 +110,14 @@ def _is_number(text: str) -> bool:
         return False
 
 
-SIGNAL_TYPES = ("constant", "step", "steps", "ramp", "sine", "chirp", "sine-dwell", "table", "random", "sum")
+SIGNAL_SETTINGS = {
+    "constant": ("value",), "step": ("initial", "final", "time", "rise_time"), "steps": ("times", "values"),
+    "ramp": ("from", "to", "start", "end"), "sine": ("amplitude", "frequency", "offset", "phase", "start"),
+    "chirp": ("amplitude", "f0", "f1", "start", "end", "offset"), "sine-dwell": ("amplitude", "frequency", "dwell", "start"),
+    "table": ("points", "file", "column", "interpolation"), "random": ("min", "max", "bandwidth", "rate"), "sum": ("of",),
+}
+"""The settings of each signal type (docs/scenarios.md)."""
+SIGNAL_TYPES = tuple(SIGNAL_SETTINGS)
 
 
 def make_signal(spec: Any, context: BlockContext, rng: np.random.Generator, horizon: float, where: str) -> Signal:
@@ -120,6 +127,10 @@ def make_signal(spec: Any, context: BlockContext, rng: np.random.Generator, hori
     if not isinstance(spec, Mapping) or "type" not in spec:
         raise InputError(f"a signal is a number or a mapping with 'type' (one of {', '.join(SIGNAL_TYPES)})", key=where)
     kind = spec["type"]
+    unknown = [k for k in spec if k != "type" and k not in SIGNAL_SETTINGS.get(kind, spec)]
+    if unknown:
+        raise InputError(f"unknown setting {unknown[0]!r} of a {kind} signal{suggestion(unknown[0], SIGNAL_SETTINGS[kind])}",
+                         key=f"{where}.{unknown[0]}")
     g = lambda key, default=None: _num(spec, key, default, where)  # noqa: E731
     if kind == "constant":
         v = g("value")
@@ -162,7 +173,7 @@ def make_signal(spec: Any, context: BlockContext, rng: np.random.Generator, hori
         if not parts:
             raise InputError("a sum needs a list 'of' signals", key=where)
         return lambda t: np.sum([p(t) for p in parts], axis=0)
-    raise InputError(f"unknown signal type {kind!r}; known: {', '.join(SIGNAL_TYPES)}", key=f"{where}.type")
+    raise InputError(f"unknown signal type {kind!r}{suggestion(str(kind), SIGNAL_TYPES)}", key=f"{where}.type")
 
 
 CHANNELS = (("delta", "a"), ("vx", "omega"))

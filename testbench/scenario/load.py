@@ -12,6 +12,7 @@ import jsonschema
 from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
 from testbench.errors import InputError
 from testbench.resources import package_path
+from testbench.scenario.messages import schema_error
 from testbench.yamlio import KeyPath, Origins, format_path, load_yaml, locate
 
 MEASURED = ("vx", "omega")
@@ -58,7 +59,8 @@ class Scenario:
     reference: Mapping[str, Any] = field(default_factory=dict)
     estimator: Mapping[str, Any] = field(default_factory=lambda: {"type": "measured"})
     controller: Mapping[str, Any] = field(default_factory=lambda: {"type": "open-loop"})
-    criteria: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    criteria: Mapping[str, Any] = field(default_factory=dict)
+    """metric -> {max, min, from, to, mode} or a list of them (`testbench.metrics.parse_criteria`)."""
     stop_when: Mapping[str, Any] | None = None
     """`stop_when` as written (signal -> {below, above}, time_after, hold), or None: the run lasts `duration`."""
     model: Path | None = None
@@ -144,11 +146,10 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 
 def build(data: dict[str, Any], origins: Origins, source: str, default_name: str) -> Scenario:
-    errors = sorted(_validator().iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     probe = Scenario(name=default_name, duration=1.0, step=STEP, seed=0, source=source, origins=origins)
-    if errors:
-        err = errors[0]
-        raise probe.error(_schema_message(err), tuple(err.absolute_path))
+    found = schema_error(list(_validator().iter_errors(data)), schema(), lambda path: locate(origins, path)[1])
+    if found is not None:
+        raise probe.error(*found)
     step = float(data.get("step", STEP))
     duration = float(data["duration"])
     n = duration / step
@@ -174,7 +175,7 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
         reference=dict(data.get("reference", {"type": "signals"})),
         estimator=dict(data.get("estimator", {"type": "measured"})),
         controller=dict(data.get("controller", {"type": "open-loop"})),
-        criteria={k: dict(v) for k, v in data.get("criteria", {}).items()},
+        criteria=dict(data.get("criteria", {})),
         stop_when=data.get("stop_when"),
         abstract=bool(data.get("abstract", False)),
         source=source,
@@ -198,12 +199,23 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
     if sc.evaluate_from >= sc.duration:
         raise sc.error("evaluate_from must be earlier than the end of the run", ("evaluate_from",))
     _check_stop_when(sc)
-    from testbench.metrics import KNOWN_METRICS
-
-    for metric in sc.criteria:
-        if metric not in KNOWN_METRICS:
-            raise sc.error(f"unknown metric {metric!r}; known: {', '.join(sorted(KNOWN_METRICS))}", ("criteria", metric))
+    _check_criteria(sc)
     return sc
+
+
+def _check_criteria(sc: Scenario) -> None:
+    """What the schema cannot say about criteria: a bound to check, a window inside the run. (Metric and mode
+    names are checked with the blocks, which may report metrics of their own: `testbench.run.check_criteria_names`.)"""
+    for metric, spec in sc.criteria.items():
+        for i, item in enumerate(spec if isinstance(spec, list) else [spec]):
+            path = ("criteria", metric) + ((i,) if isinstance(spec, list) else ())
+            if "max" not in item and "min" not in item:
+                raise sc.error("a criterion needs a bound: max and/or min", path)
+            start, end = item.get("from", 0.0), item.get("to", sc.duration)
+            if not start < end:
+                raise sc.error(f"the window is empty: from ({start}) must be earlier than to ({end})", path)
+            if start >= sc.duration:
+                raise sc.error(f"the window starts at or after the end of the run ({sc.duration} s)", path + ("from",))
 
 
 def _check_stop_when(sc: Scenario) -> None:
@@ -222,21 +234,6 @@ def _check_stop_when(sc: Scenario) -> None:
     if stop.get("time_after", 0.0) >= sc.duration:
         raise sc.error(f"time_after ({stop['time_after']}) must be earlier than the end of the run ({sc.duration})",
                        ("stop_when", "time_after"))
-
-
-def _schema_message(err: jsonschema.ValidationError) -> str:
-    if err.validator == "additionalProperties":
-        allowed = sorted(err.schema.get("properties", {}))
-        extra = sorted(set(err.instance) - set(allowed)) if isinstance(err.instance, dict) else []
-        hint = f"; allowed: {', '.join(allowed)}" if allowed else ""
-        return f"unknown key(s) {', '.join(map(repr, extra))}{hint}"
-    bounds = {"exclusiveMinimum": "greater than", "minimum": "at least", "exclusiveMaximum": "less than",
-              "maximum": "at most"}
-    if err.validator in bounds:
-        return f"must be {bounds[err.validator]} {err.validator_value}, got {err.instance!r}"
-    if err.validator == "oneOf" and isinstance(err.instance, str):
-        return f"{err.instance!r} is not one of the allowed values"
-    return err.message
 
 
 def _noise(spec: str | Mapping[str, Any]) -> dict[str, float]:

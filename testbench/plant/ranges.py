@@ -1,0 +1,34 @@
+"""A scenario's plant values against the ranges the FMU declares for them.
+
+FMI variables may declare `min` and `max` (the BARC FMUs do for every physical parameter and the initial speed).
+The runner checks `plant.parameters` and `plant.initial` against them before the FMU is instantiated, so a bad
+value is reported at its own key and line, with what the variable means:
+`plant.parameters.mu: rolling resistance coefficient (a deceleration mu*g, not tyre-road friction), must be >= 0
+(got -0.1)`. Values the FMU does not know are left to the FMU plant, which names the missing variable.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+
+from fmpy.model_description import ModelDescription
+
+
+def _meaning(description: str | None, name: str) -> str:
+    """The variable's description as a phrase ('Vehicle mass' -> 'vehicle mass'; acronyms kept)."""
+    text = (description or name).strip()
+    return text[0].lower() + text[1:] if len(text) > 1 and text[1].islower() else text
+
+
+def range_problems(md: ModelDescription, values: Mapping[str, float],
+                   variables: Mapping[str, str]) -> Iterator[tuple[str, str]]:
+    """(key, message) for each value outside the declared range of its FMU variable `variables[key]`."""
+    by_name = {v.name: v for v in md.modelVariables}
+    for key, value in values.items():
+        var = by_name.get(variables.get(key, key))
+        if var is None or not isinstance(value, (int, float)):
+            continue
+        unit = f" {var.unit}" if var.unit else ""
+        for bound, fails, op in ((var.min, lambda b: value < b, ">="), (var.max, lambda b: value > b, "<=")):
+            if bound is not None and fails(float(bound)):
+                yield key, f"{_meaning(var.description, var.name)}, must be {op} {float(bound):g}{unit} (got {value:g})"
+                break
