@@ -16,6 +16,17 @@ import numpy as np
 
 from testbench.resources import examples
 
+FIGURES = {
+    "mpc_step_ms": "median and p99 of one TS-MPC call inside the closed loop of paper_racing [ms]",
+    "mhe_step_ms": "the same for the TS-MHE [ms]",
+    "fmu_step_us": "median and p99 of one set inputs + doStep + get outputs on the BARC FMU [us]",
+    "closed_loop_realtime_factor": "simulated seconds of paper_racing per wall second, one process",
+    "identify_s": "wall time of `testbench identify` [s]",
+    "suite_s": "wall time of `testbench run` on the example suite with 1 and 2 jobs, and the speed-up [s]",
+}
+"""The figures `testbench bench` measures, with what each is (also its --help)."""
+
+
 def _closed_loop() -> Any:
     from testbench.run import run_scenario
 
@@ -131,6 +142,7 @@ def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:
         "identify_s": identify_s,
         "suite_s": suite_s,
     }
+    assert set(figures) == set(FIGURES)
     wanted = list(names) if names else list(figures)
     unknown = [n for n in wanted if n not in figures]
     if unknown:

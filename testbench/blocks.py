@@ -146,6 +146,8 @@ BUILTINS: dict[str, dict[str, str]] = {
     "reference": {
         "signals": "testbench.reference.signals:signals_reference",
         "racing": "testbench.reference.racing:racing_reference",
+        "path": "testbench.reference.path:path_reference",
+        "iso3888-2": "testbench.reference.iso3888:iso_lane_change",
     },
 }
 """The built-in blocks of each kind: name -> "module:factory"."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
@@ -25,6 +26,10 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise InputError("--jobs must be at least 1")
+    if args.timeout is not None and not args.timeout > 0:
+        raise InputError(f"--timeout must be a number of seconds > 0, got {args.timeout:g}")
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise InputError("--out must be a folder, this is a file", file=args.out)
     if args.update_baseline and not args.baseline:
         raise InputError("--update-baseline needs --baseline DIR (where the accepted results are kept)")
     if args.resume and not args.out:
@@ -367,7 +372,12 @@ def parser() -> argparse.ArgumentParser:
     ident.add_argument("--report", default="reports/identification",
                        help="folder for identification.html and .json (default reports/identification)")
     ident.set_defaults(func=_identify)
-    bench = sub.add_parser("bench", help="measure the performance figures and print them as JSON")
+    from testbench.bench import FIGURES
+
+    width = max(map(len, FIGURES))
+    bench = sub.add_parser("bench", help="measure the performance figures and print them as JSON",
+                           formatter_class=argparse.RawDescriptionHelpFormatter,
+                           epilog="figures:\n" + "\n".join(f"  {k:<{width}}  {v}" for k, v in FIGURES.items()))
     bench.add_argument("figures", nargs="*", help="only these figures (default all)")
     bench.add_argument("--out", help="also write the JSON to this file")
     bench.set_defaults(func=_bench)
@@ -375,9 +385,14 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parser().parse_args(argv)
     try:
-        return args.func(args)
+        args = parser().parse_args(argv)
+        status = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return status
+    except BrokenPipeError:  # `testbench validate --schema | head`: the reader has gone, nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a program killed by the signal
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -121,15 +121,18 @@ def _pebble(scenarios: Sequence[Scenario], jobs: int, timeout: float | None, sto
 
 def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, stop: Stop,
           heartbeat: float | None) -> Iterator[Item]:
+    from testbench.errors import InputError
+
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        from testbench.errors import InputError
-
         raise InputError("--executor dask needs dask.distributed: pip install -e '.[dask]'") from None
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, ValueError) as exc:  # no scheduler there, or not an address
+            raise InputError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}") from None
     else:
         with _sigint_ignored():
             cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,

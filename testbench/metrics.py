@@ -61,6 +61,7 @@ METRICS: dict[str, MetricInfo] = {
     "max_lateral_error": MetricInfo("m", "largest |lateral error| to the reference path"),
     "rmse_lateral_error": MetricInfo("m", "RMS of the lateral error to the reference path"),
     "cones_hit": MetricInfo("cones", "cones of the ISO 3888-2 course the car's body touched"),
+    "lane_violations": MetricInfo("steps", "steps with a corner of the car's body outside the ISO 3888-2 lane"),
     "entry_speed": MetricInfo("m/s", "speed at the entry gate of the ISO 3888-2 course"),
     "exit_speed": MetricInfo("m/s", "speed at the exit gate of the ISO 3888-2 course"),
     "min_vx": MetricInfo("m/s", "smallest true vx"),

@@ -342,6 +342,9 @@ def execute(sc: Scenario) -> RunResult:
     criteria = parse_criteria(sc.criteria)
     metrics.update(window_metrics(trace, sc, loop, criteria))
     files = {}
+    block_files = getattr(loop.reference, "files", None)
+    if callable(block_files):
+        files.update(block_files(trace))
     track = getattr(loop.reference, "track", None)
     if track is not None:
         metrics["track_half_width"] = track.half_width

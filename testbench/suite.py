@@ -99,8 +99,8 @@ def prepare_out_dir(out: str | Path | None, overwrite: bool, reports: Path = Pat
     old = [folder / f for f in RESULT_FILES if (folder / f).exists()]
     old += [p.parent for p in folder.glob("*/metrics.json")]
     if old and not overwrite:
-        raise InputError("already holds results (use --overwrite to replace them, or choose another --out)",
-                         file=str(folder))
+        raise InputError("already holds results: use --resume to finish that run, --overwrite to replace it, or "
+                         "choose another --out", file=str(folder))
     for p in old:
         shutil.rmtree(p) if p.is_dir() else p.unlink()
     folder.mkdir(parents=True, exist_ok=True)

@@ -40,10 +40,16 @@ def test_validate_ok_and_schema(tmp_path, barc_fmu):
 
 
 @pytest.mark.parametrize("edit, where, message", [
-    (lambda t: t.replace("duration: 1.0", "duration: 1.0\nspeed: 3"), ":1", "unknown key(s) 'speed'"),
-    (lambda t: t.replace("{type: pi}", "{type: pid}"), ":8 [controller.type]", "unknown controller 'pid'"),
-    (lambda t: t.replace("{type: pi}", "{type: pi, kp_sped: 1}"), ":8 [controller.kp_sped]", "unknown setting"),
-    (lambda t: t.replace("duration: 1.0", "duration: '1.0'"), ":1 [duration]", "is not of type 'number'"),
+    (lambda t: t.replace("duration: 1.0", "duration: 1.0\nspeed: 3"), ":2 [speed]",
+     "unknown key 'speed'; did you mean 'seed'?"),
+    (lambda t: t.replace("duration: 1.0", "duraton: 1.0"), ":1 [duraton]", "unknown key 'duraton'; did you mean 'duration'?"),
+    (lambda t: t.replace("{type: pi}", "{type: pid}"), ":8 [controller.type]", "unknown controller 'pid'; did you mean 'pi'?"),
+    (lambda t: t.replace("{type: pi}", "{type: pi, kp_sped: 1}"), ":8 [controller.kp_sped]",
+     "unknown setting 'kp_sped'; did you mean 'kp_speed'?"),
+    (lambda t: t.replace("duration: 1.0", "duration: '1.0'"), ":1 [duration]", "'1.0' is not a number"),
+    (lambda t: t.replace("  initial: {vx: 1.0}", "  initial: {vx: 1.0}\n  parameters: {mu: -0.1}"),
+     ":4 [plant.parameters.mu]", "rolling resistance coefficient (a deceleration mu*g, not tyre-road friction), "
+                                 "must be >= 0 (got -0.1)"),
     (lambda t: t.replace("  omega: 0.2", "  omega: 0.2\n  a: 1"), ":4 [reference]", "channels"),
     (lambda t: t + "plant:\n  fmu: missing.fmu\n", ":11 [plant]", ""),
     (lambda t: t.replace("plant:\n", "plant:\n  mapping: {vx: speed}\n"), ":2 [plant]", "speed"),
@@ -56,7 +62,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, barc_fmu, edit, where, messag
         done = cli(*command)
         assert done.returncode == 2, done.stderr
         assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
-        assert f"{path}{where}" in done.stderr and message in done.stderr
+        assert f"{path}{where}" in done.stderr and message in done.stderr, done.stderr
 
 
 def test_run_exit_status_and_out_refusal(tmp_path, barc_fmu):
@@ -67,7 +73,8 @@ def test_run_exit_status_and_out_refusal(tmp_path, barc_fmu):
     assert "1 passed, 0 failed, 0 error" in done.stdout
     assert {p.name for p in out.iterdir()} >= {"summary.json", "junit.xml", "index.html", "good"}
     again = cli("run", str(tmp_path / "good.yaml"), "--out", str(out))
-    assert again.returncode == 2 and "already holds results" in again.stderr
+    assert again.returncode == 2 and again.stderr == (f"error: {out}: already holds results: use --resume to finish "
+                                                      "that run, --overwrite to replace it, or choose another --out\n")
     (tmp_path / "good.yaml").write_text(GOOD.replace("max: 0", "max: -1"))
     failed = cli("run", str(tmp_path / "good.yaml"), "--out", str(out), "--overwrite")
     assert failed.returncode == 1 and "0 passed, 1 failed" in failed.stdout
@@ -83,11 +90,45 @@ def test_default_out_is_a_new_timestamped_folder(tmp_path, barc_fmu):
     assert (tmp_path / "reports" / "history.sqlite").is_file()  # the results root's history
 
 
-def test_usage_errors_exit_2():
+def test_usage_errors_exit_2(tmp_path):
     assert cli("run", "--jobs").returncode == 2
     assert cli("frobnicate").returncode == 2
     missing = cli("run", "no/such/dir")
     assert missing.returncode == 2 and "no such file or folder" in missing.stderr
+    (tmp_path / "good.yaml").write_text(GOOD)
+    (tmp_path / "afile").write_text("x")
+    for args, message in ((["--timeout", "0"], "error: --timeout must be a number of seconds > 0, got 0\n"),
+                          (["--jobs", "0"], "error: --jobs must be at least 1\n"),
+                          (["--out", str(tmp_path / "afile")], f"error: {tmp_path / 'afile'}: --out must be a folder, "
+                                                                "this is a file\n"),
+                          (["--executor", "dask", "--scheduler", "nowhere:port", "--out", str(tmp_path / "o")],
+                           "error: cannot reach the Dask scheduler 'nowhere:port': invalid literal for int() with "
+                           "base 10: 'port'\n")):
+        done = cli("run", str(tmp_path / "good.yaml"), *args)
+        assert done.returncode == 2 and done.stderr.endswith(message) and "Traceback" not in done.stderr
+    for args in (["identify", "--settings", "no/such.yaml"], ["bench", "warp_speed"], ["validate"],
+                 ["init", str(tmp_path / "afile")], ["validate", str(tmp_path / "afile")]):
+        done = cli(*args)
+        assert done.returncode == 2 and done.stderr.startswith("error: ") and "Traceback" not in done.stderr, args
+
+
+@pytest.mark.parametrize("reader, status", [("head -1", (0, 141)), ("true", (141,))])
+def test_a_closed_pipe_ends_quietly(reader, status):
+    """`testbench validate --schema | head -1`: the reader leaves early (`true` before anything is written, so the
+    write always fails; `head` after the first line, the rest may still fit the pipe): no traceback, and the
+    SIGPIPE status when the write failed."""
+    done = subprocess.run(f"{sys.executable} -m testbench validate --schema | {reader}; exit ${{PIPESTATUS[0]}}",
+                          shell=True, executable="/bin/bash", cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert done.stderr == "" and done.returncode in status
+
+
+def test_bench_help_lists_every_figure():
+    from testbench.bench import FIGURES
+
+    done = cli("bench", "--help")
+    figures = done.stdout.split("figures:\n", 1)[1].splitlines()
+    assert done.returncode == 0 and [line.split()[0] for line in figures] == list(FIGURES)
+    assert "mpc_step_ms                  median and p99 of one TS-MPC call" in done.stdout
 
 
 def test_fmu_build_and_check(tmp_path, barc_fmu):

@@ -9,16 +9,11 @@ progress as the guess, and returns the preview rows [vx_ref, omega_ref] for t_k,
   the car's speed at t = 0). The profile itself uses a fraction of these limits, so along it the rate limit
   never binds: it shapes only the start, the switch and changes of the cruise speed;
 - progress along the preview: s_i = s + h * sum of the reference speeds (those of the previous step's plan);
-- yaw rate: omega_ref_i = kappa(s_i) * v_i + omega_corr_i, kappa averaged over the distance driven in
-  `smoothing_time` (a curvature step becomes a ramp the steering can follow), with the path-following law
-  omega_corr = -v * (k_ey * e_y + k_epsi * sin(e_psi + beta)), clipped to the envelope |omega| <= 1.96 rad/s.
-  The car moves along its course psi + beta, not its heading psi: e_y' = v sin(e_psi + beta) (vy = v tan beta),
-  e_psi' = omega - kappa v. beta is not measured; the law uses the steady-state sideslip of the car on the
-  current curvature (`steady_sideslip`, up to 0.08 rad at 1 m/s in the 1.43 m corners: without it the car
-  settles k_epsi / k_ey * beta = 0.16 m inside every corner). Linearized and per metre driven the errors obey
-  e_y'' + k_epsi e_y' + k_ey e_y = 0: a speed-independent spatial response (natural wavenumber sqrt(k_ey) 1/m,
-  damping k_epsi / (2 sqrt(k_ey))). Along the preview the errors are predicted with these kinematics, so the
-  correction decays the way the closed loop would make it decay.
+- yaw rate: the path-following law of `testbench.reference.following` (shared with the `path` and
+  `iso3888-2` references) on the track: omega_ref_i = kappa(s_i) v_i - v_i (k_ey e_y + k_epsi sin(e_psi +
+  beta)), kappa averaged over the distance driven in `smoothing_time`, clipped to |omega| <= 1.96 rad/s (the
+  steady-state sideslip beta is up to 0.08 rad at 1 m/s in the 1.43 m corners: without it the car settles
+  k_epsi / k_ey * beta = 0.16 m inside every corner).
 """
 from __future__ import annotations
 
@@ -30,40 +25,21 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.envelope import X_MAX, X_MIN
+from testbench.envelope import X_MIN
 from testbench.errors import InputError, SimulationError
+from testbench.reference.following import FollowingSettings, follow, steady_sideslip  # noqa: F401 (its API)
 from testbench.reference.laps import track_metrics
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, Profile, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
-from testbench.plant.barc import BarcParameters
 
-_CAR = BarcParameters()
-_OMEGA_MAX = float(X_MAX[2])
 _NOISE_BLOCK = 256
 """Steps of pose noise drawn at once."""
 
 
-def steady_sideslip(v: float, kappa: float, p: BarcParameters = _CAR) -> float:
-    """Steady-state sideslip angle (vy / vx) of the car driving a circle of curvature kappa at speed v.
-
-    Linear single-track model with the tyres' cornering stiffness b*c*d: beta = kappa*(lr - m*lf*v^2/(C*(lf+lr))).
-    On the shipped tracks' 1.43 m radius it is within 0.002 rad of the reference plant's nonlinear steady state
-    up to 2 m/s and 0.011 rad above it at 2.7 m/s (where the sideslip itself is small)."""
-    lr, m_lf, stiffness = _SLIP if p is _CAR else _slip_terms(p)
-    return kappa * (lr - m_lf * v * v / stiffness)
-
-
-def _slip_terms(p: BarcParameters) -> tuple[float, float, float]:
-    """The constant factors of `steady_sideslip`: lr, m*lf, b*c*d*(lf+lr) (the same operations, in order)."""
-    return p.lr, p.m * p.lf, p.b * p.c * p.d * (p.lf + p.lr)
-
-
-_SLIP = _slip_terms(_CAR)
-
-
 @dataclass
-class RacingSettings:
-    """Settings of the `racing` reference source (`reference: {type: racing, ...}` in a scenario)."""
+class RacingSettings(FollowingSettings):
+    """Settings of the `racing` reference source (`reference: {type: racing, ...}` in a scenario); the
+    path-following gains `k_ey`, `k_epsi`, `smoothing_time`, `sideslip` are `FollowingSettings`'."""
 
     track: str | Mapping[str, Any] = "l_shape"
     """A shipped track name (`l_shape`, `oval`), a YAML track file (relative to the scenario), or inline
@@ -76,17 +52,6 @@ class RacingSettings:
     """Duration of the blend from cruising into the racing profile [s]."""
     profile: VelocityProfile | Mapping[str, Any] = field(default_factory=VelocityProfile)
     """Racing velocity profile settings (see `VelocityProfile`)."""
-    k_ey: float = 1.0
-    """Path-following gain on the lateral error [1/m^2]."""
-    k_epsi: float = 2.0
-    """Path-following gain on the heading error [1/m] (2 * sqrt(k_ey): critically damped)."""
-    smoothing_time: float = 0.3
-    """The yaw-rate feed-forward uses the curvature averaged over the distance driven in this time [s], centred:
-    a step in curvature becomes a ramp, as the steering needs time (|delta| 0.17 -> -0.17 rad at 0.05 rad per
-    step takes 0.23 s). 0 uses the exact piecewise constant curvature."""
-    sideslip: bool = True
-    """Path following on the course angle psi + beta with the model's steady-state sideslip beta (see above);
-    false: on the heading alone (the car then drives k_epsi / k_ey * beta inside the corners)."""
     pose_noise: tuple[float, float] = (0.0, 0.0)
     """Std of the noise on the pose the planner sees: [X and Y in m, psi in rad] (paper: none)."""
     start_s: float = 0.0
@@ -94,6 +59,7 @@ class RacingSettings:
     initial pose must be there (`Track.centerline(start_s)`; the default 0 is the plant's default pose)."""
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if isinstance(self.profile, Mapping):
             self.profile = settings_from(VelocityProfile, self.profile, "reference.profile")
         noise = tuple(float(v) for v in self.pose_noise)
@@ -102,9 +68,8 @@ class RacingSettings:
         self.pose_noise = noise  # type: ignore[assignment]
         if not self.cruise_speed >= float(X_MIN[0]):
             raise ValueError(f"cruise_speed must be at least {X_MIN[0]} m/s, got {self.cruise_speed!r}")
-        for name in ("switch_ramp", "smoothing_time", "k_ey", "k_epsi"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not self.switch_ramp >= 0:
+            raise ValueError(f"switch_ramp must be >= 0, got {self.switch_ramp!r}")
 
 
 class RacingPlanner:
@@ -159,15 +124,13 @@ class RacingPlanner:
         self._s = s
         # One pass over the preview rows, in plain floats (n is small: numpy calls would cost more than the math):
         # progress s_i at the previous plan's speeds (shifted by one step, last one held), the racing blend, the
-        # rate limit in time, and the path-following errors predicted along the preview.
+        # rate limit in time and the curvature there; then the path-following law along the preview.
         plan, last = self._plan, len(self._plan) - 1
         ramp, switch = max(cfg.switch_ramp, 1e-12), cfg.switch_time
         cruise, smoothing = cfg.cruise_speed, cfg.smoothing_time
-        k_ey, k_epsi, sideslip = cfg.k_ey, cfg.k_epsi, cfg.sideslip
         up, down = DRIVE_LIMIT * h, BRAKE_LIMIT * h
-        omega_max = _OMEGA_MAX
-        v, out = [0.0] * n, [0.0] * (2 * n)
-        prev, e_y, e_psi, driven = self._v, ey, epsi, 0.0
+        v, kappa = [0.0] * n, [0.0] * n
+        prev, driven = self._v, 0.0
         for i in range(n):
             speed = plan[i + 1 if i < last else last]
             s_i = s + h * driven
@@ -175,13 +138,9 @@ class RacingPlanner:
             racing = min(max((t + h * i - switch) / ramp, 0.0), 1.0)
             fastest = profile(s_i)
             target = min(cruise, fastest) + racing * max(fastest - cruise, 0.0)
-            k = track.mean_curvature(s_i, smoothing * speed)
-            prev = min(max(target, prev - down), prev + up)
-            feed = k * prev
-            sin_course = math.sin(e_psi + (steady_sideslip(prev, k) if sideslip else 0.0))
-            om = min(max(feed - prev * (k_ey * e_y + k_epsi * sin_course), -omega_max), omega_max)
-            v[i], out[2 * i], out[2 * i + 1] = prev, prev, om
-            e_y, e_psi = e_y + h * prev * sin_course, e_psi + h * (om - feed)
+            kappa[i] = track.mean_curvature(s_i, smoothing * speed)
+            prev = v[i] = min(max(target, prev - down), prev + up)
+        out = [value for row in zip(v, follow(v, kappa, ey, epsi, h, cfg)) for value in row]
         self._v, self._plan = v[0], v
         lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0
         self.info = {"s": s, "ey": ey, "epsi": epsi, "lap": lap, "mode": float(t >= cfg.switch_time)}
