@@ -71,7 +71,7 @@ METRICS: dict[str, MetricInfo] = {
     "distance_m": MetricInfo("m", "distance driven (length of the X, Y path)"),
     "stop_time_s": MetricInfo("s", "time the run ended on its stop_when condition (NaN: it ran its duration)"),
     "wall_time_s": MetricInfo("s", "wall time of the run"),
-    "realtime_factor": MetricInfo("", "simulated time / wall time"),
+    "realtime_factor": MetricInfo("×", "simulated time / wall time"),
     "steps": MetricInfo("steps", "communication steps simulated"),
 }
 for _signal, _unit in STEP_SIGNALS.items():

@@ -2,8 +2,12 @@
 
 Inputs are trace columns by name (`read_trace`): the trace.csv columns of docs/results.md plus the optional
 columns of blocks (`ey`, `s`, `mode` of the racing planner; `mpc_failed`, `mhe_failed`, `kf_failed` of the
-MPC, MHE and Kalman filters), a track.csv (`X, Y` centre line, `X_left, Y_left, X_right, Y_right` borders) and
-the accepted baseline trace (baseline.csv, same columns as trace.csv).
+MPC, MHE and Kalman filters; `ctrl_low_speed`, `est_low_speed` of the low-speed hand-over), a track.csv (`X, Y`
+centre line, `X_left, Y_left, X_right, Y_right` borders), a path.csv (`X, Y`: the path a path reference
+follows), a cones.csv (`X, Y, hit`: the cones of ISO 3888-2) and the accepted baseline trace (baseline.csv, same
+columns as trace.csv).
+
+Line styles: the truth solid, references dashed, estimates dotted (thicker), baselines dashed grey.
 """
 from __future__ import annotations
 
@@ -25,6 +29,8 @@ BASE, BASE_HAT = "#6e7781", "#ff8182"
 STATE_LABELS = {"vx": ("vx", "m/s"), "vy": ("vy", "m/s"), "omega": ("ω", "rad/s")}
 INPUT_LABELS = {"delta": ("δ", "rad"), "a": ("a", "m/s²")}
 FAILURE_FLAGS = (("mpc_failed", "MPC", "#cf222e"), ("mhe_failed", "MHE", "#8250df"), ("kf_failed", "KF", "#bc4c00"))
+LOW_SPEED_FLAGS = (("ctrl_low_speed", "PI law drives", "#1a7f37"), ("est_low_speed", "kinematic estimate", "#bc4c00"))
+CONE, CONE_HIT = "#d4a72c", "#cf222e"
 DEFAULT_HALF_WIDTH = 0.4
 """Track half width [m] used for the e_y bounds when metrics has no `track_half_width` (docs/model.md)."""
 
@@ -90,8 +96,12 @@ class RunViews:
     """The accepted trace (dashed "baseline" series in the state and input plots)."""
     regressions: Mapping[str, float] = field(default_factory=dict)
     """Signal -> time of its worst deviation from the baseline, for the signals that regressed (markers)."""
-    half_width: float = DEFAULT_HALF_WIDTH
-    """Track half width [m]: the bounds of the lateral error plot."""
+    half_width: float | None = DEFAULT_HALF_WIDTH
+    """Track half width [m]: the bounds of the lateral error plot (None: no bounds, e.g. a path)."""
+    path: Columns = field(default_factory=dict)
+    """path.csv columns (the path a path reference follows, under the XY path)."""
+    cones: Columns = field(default_factory=dict)
+    """cones.csv columns (X, Y, hit: the ISO 3888-2 cones, drawn on the XY path)."""
 
 
 def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -> list[Html]:
@@ -106,13 +116,18 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
     racing = " (shaded: racing mode)" if spans else ""
     base = views.baseline if has(views.baseline, "time") else {}
 
+    def shaded(*what: str) -> str:
+        """' (shaded: estimation error, racing mode)': one note for every shading of a plot."""
+        parts = [w for w in what if w] + (["racing mode"] if spans else [])
+        return f" (shaded: {', '.join(parts)})" if parts else ""
+
     def markers(*signals: str) -> dict[str, float]:
         return {f"✗ {s}": views.regressions[s] for s in signals if s in views.regressions}
 
     figs: list[Html] = []
     for j, state in enumerate(STATE_NAMES):
         label, unit = STATE_LABELS[state]
-        styles = ((state, TRUE, False), (f"{state}_ref", REF, True), (f"{state}_hat", HAT, False))
+        styles = ((state, TRUE, False), (f"{state}_ref", REF, True), (f"{state}_hat", HAT, "dot"))
         series = {name: Line(trace[name], color=color, dash=dash) for name, color, dash in styles if has(trace, name)}
         if not series:
             continue
@@ -121,7 +136,8 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
                 series[name] = Line(on_grid(t, base, shown), color=color, dash=True)
         estimated = state == "vy" and {state, f"{state}_hat"} <= set(series)
         bands = [(state, f"{state}_hat")] if estimated else []
-        title = f"{label} [{unit}]" + (" — estimate vs true (shaded: error)" if estimated else "") + racing
+        title = f"{label} [{unit}]" + (" — estimate (dotted) vs true" if estimated else "") + shaded(
+            "estimation error" if estimated else "")
         figs.append(plot(title, series=series, ylabel=unit, bands=bands, bounds={"max": X_MAX[j], "min": X_MIN[j]},
                          markers=markers(state, f"{state}_hat")))
     inputs = [(j, name, *INPUT_LABELS[name]) for j, name in enumerate(INPUT_NAMES) if has(trace, name)]
@@ -142,21 +158,31 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
         figs.append(plot(f"time per step [ms]{racing}", series=times, ylabel="ms"))
     if has(trace, "ey"):
         hw = views.half_width
+        bounds = {"+half width": hw, "−half width": -hw} if hw is not None else {}
         figs.append(plot(f"lateral error e_y [m]{racing}", series={"ey": Line(trace["ey"], color=TRUE)}, ylabel="m",
-                         bounds={"+half width": hw, "−half width": -hw}))
+                         bounds=bounds))
     if has(trace, "s"):
         figs.append(plot(f"progress s [m]{racing}", series={"s": Line(trace["s"], color=TRUE)}, ylabel="m"))
     flags = {label: Line(trace[col], color=color, style="steps")
              for col, label, color in FAILURE_FLAGS if has(trace, col) and np.nansum(np.abs(trace[col])) > 0}
     if flags:
         figs.append(plot(f"solver fallbacks (1: the step fell back){racing}", series=flags, ylabel="failed"))
+    low = {label: Line(trace[col], color=color, style="steps")
+           for col, label, color in LOW_SPEED_FLAGS if has(trace, col) and np.nansum(np.abs(trace[col])) > 0}
+    if low:
+        figs.append(plot(f"low-speed hand-over (1: below the model's envelope){racing}", series=low, ylabel="on"))
     if has(trace, "X") and has(trace, "Y"):
-        figs.append(_xy(trace, views.track))
+        figs.append(_xy(trace, views))
+        if has(views.cones, "X"):
+            figs.append(_xy(trace, views, course=True))
     return figs
 
 
-def _xy(trace: Columns, track: Columns) -> Html:
-    """The car's path coloured by speed over the track's centre line and borders (when track.csv exists)."""
+def _xy(trace: Columns, views: RunViews, course: bool = False) -> Html:
+    """The car's path coloured by speed over the track's centre line and borders (track.csv), the path of a path
+    reference (path.csv) and the ISO 3888-2 cones, those the car hit in red (cones.csv); `course`: the same with
+    the lateral scale stretched (a long narrow course)."""
+    track, cones = views.track, views.cones
     speed = None
     if has(trace, "vx"):
         speed = np.hypot(trace["vx"], np.nan_to_num(trace["vy"])) if "vy" in trace else trace["vx"]
@@ -166,8 +192,18 @@ def _xy(trace: Columns, track: Columns) -> Html:
                               ("right border", "X_right", "Y_right"))
         if has(track, cx) and has(track, cy)
     }
-    return xy_plot("XY path (colour: speed)", trace["X"], trace["Y"], speed, color_label="m/s", extra_paths=extra,
-                   name="car")
+    if has(views.path, "X") and has(views.path, "Y"):
+        extra["reference path"] = (views.path["X"], views.path["Y"])
+    points = {}
+    if has(cones, "X") and has(cones, "Y"):
+        hit = np.nan_to_num(cones.get("hit", np.zeros(len(cones["X"])))) > 0.5
+        points = {label: (cones["X"][rows], cones["Y"][rows], colour)
+                  for label, rows, colour in (("cones", ~hit, CONE), ("cones hit", hit, CONE_HIT)) if rows.any()}
+    title = "XY path (colour: speed" + (f"; {len(cones['X'])} cones, hit in red" if points else "") + ")"
+    if course:
+        title = "ISO 3888-2 course, lateral scale stretched (colour: speed; cones hit in red)"
+    return xy_plot(title, trace["X"], trace["Y"], speed, color_label="m/s", extra_paths=extra, points=points,
+                   name="car", equal_aspect=not course, height=240 if course else 360)
 
 
 OVERLAY_SIGNALS = (("vx", "vx [m/s]", "m/s"), ("omega", "ω [rad/s]", "rad/s"), ("vy_hat", "v̂y [m/s]", "m/s"))

@@ -36,6 +36,14 @@ def escape(value: Any) -> Html:
     return Html(html.escape(value if isinstance(value, str) else format_number(value), quote=True))
 
 
+def breakable(text: Any) -> Html:
+    """Escaped text that may wrap after '_', '-', '.' and '/' (long scenario names in narrow table columns)."""
+    out = escape(text)
+    for ch in ("_", "-", ".", "/"):
+        out = out.replace(ch, ch + "<wbr>")
+    return Html(out)
+
+
 def slug(text: str, length: int = 60) -> str:
     """A fragment of an element id from free text: letters, digits, '-' and '_' kept, the rest as '-'."""
     return "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in text)[:length]
@@ -193,8 +201,8 @@ class Line:
     values: Sequence[float]
     color: str | None = None
     """CSS colour (#rrggbb for bars, which are filled translucent); default: the next colour of the palette."""
-    dash: bool = False
-    """Dashed (references, baselines)."""
+    dash: bool | str = False
+    """True: dashed (references, baselines); "dot": dotted (estimates, apart from the solid truth)."""
     style: str = "line"
     """"line"; "steps": a staircase held from each x to the next (sampled inputs); "points": markers only
     (one value per run of a sweep); "bars": bars from zero (counts per bin)."""
@@ -271,21 +279,27 @@ def xy_plot(
     *,
     color_label: str = "",
     extra_paths: Mapping[str, tuple[Sequence[float], Sequence[float]]] | None = None,
+    points: Mapping[str, tuple[Sequence[float], Sequence[float], str]] | None = None,
     name: str = "path",
     xlabel: str = "X [m]",
     ylabel: str = "Y [m]",
     height: int = 360,
+    equal_aspect: bool = True,
     max_points: int = MAX_XY_POINTS,
 ) -> Html:
     """An equal-aspect XY path, optionally coloured by a per-point value (colour bar), over extra grey paths.
 
     extra_paths (e.g. a track's centre line and borders) are drawn first, dashed when their name contains
-    "centre" or "center". Drag a box to zoom, double click to reset, click the legend to toggle a path.
+    "centre" or "center" (or "path"); points (label -> (x, y, colour), e.g. cones) are drawn as dots on top.
+    equal_aspect: one metre is as long along X as along Y (a true map); False stretches each axis to the plot
+    (a long narrow course, its lateral detail visible). Drag a box to zoom, double click to reset, click the
+    legend to toggle a path.
     """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     idx = _decimate(len(x), max_points)
     main: dict[str, Any] = {"name": name, "x": encode_array(x[idx]), "y": encode_array(y[idx])}
-    spec: dict[str, Any] = {"kind": "xy", "height": int(height), "xlabel": xlabel, "ylabel": ylabel, "color_label": ""}
+    spec: dict[str, Any] = {"kind": "xy", "height": int(height), "xlabel": xlabel, "ylabel": ylabel, "color_label": "",
+                            "equal": equal_aspect}
     if color is not None:
         c = np.asarray(color, dtype=float)
         fin = c[np.isfinite(c)]
@@ -296,10 +310,12 @@ def xy_plot(
     for label, (px, py) in (extra_paths or {}).items():
         px, py = np.asarray(px, dtype=float), np.asarray(py, dtype=float)
         j = _decimate(len(px), max_points)
-        dashed = "centre" in label.lower() or "center" in label.lower()
+        dashed = any(word in label.lower() for word in ("centre", "center", "path"))
         paths.append({"name": label, "x": encode_array(px[j]), "y": encode_array(py[j]), "color": "#8c959f",
                       "dash": dashed})
-    spec["paths"] = paths + [main]
+    dots = [{"name": label, "x": encode_array(np.asarray(px, dtype=float)), "y": encode_array(np.asarray(py, dtype=float)),
+             "color": colour, "points": True} for label, (px, py, colour) in (points or {}).items()]
+    spec["paths"] = paths + [main] + dots
     return _figure(title, spec, height + 24)
 
 

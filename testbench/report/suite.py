@@ -11,8 +11,9 @@ Reads `DIR/summary.json` and each `DIR/<scenario>/trace.csv`, and writes one off
 - per scenario: checks, metrics, laps, the regression table against the baseline and the figures of
   `figures.run_figures`.
 
-Optional files per scenario folder: `track.csv` (drawn under the XY path) and `baseline.csv` (the accepted
-trace, drawn dashed over the states and inputs).
+Optional files per scenario folder: `track.csv` and `path.csv` (drawn under the XY path), `cones.csv` (the
+ISO 3888-2 cones, on the XY path) and `baseline.csv` (the accepted trace, drawn dashed over the states and
+inputs). Every number shown has its unit (metrics: `testbench.metrics.unit_of`).
 """
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ import numpy as np
 from testbench.atomic import write_text
 from testbench.errors import InputError
 from testbench.history import HISTORY_FILE, scenario_trend, sparkline, suite_trend
+from testbench.metrics import unit_of
 from testbench.results import Check, RunRecord
 from testbench.report.aggregate import (
     KEY_METRICS,
@@ -48,6 +50,7 @@ from testbench.report.html import (
     Html,
     Line,
     badge,
+    breakable,
     escape,
     format_number,
     heat_map,
@@ -229,7 +232,7 @@ class _Record:
 
     # the summary table's cells (see SUMMARY_COLUMNS)
     def title_cell(self) -> Html:
-        return _link(f"#{self.anchor}", self.name)
+        return _link(f"#{self.anchor}", breakable(self.name))
 
     def metric_cell(self, name: str) -> float:
         return self.value(name)
@@ -244,8 +247,11 @@ class _Record:
         hw = _num(self.metrics.get("track_half_width"))
         regressions = {c.metric.removeprefix("baseline_"): _num(c.at_time) for c in self.regressions
                        if c.metric.startswith("baseline_") and math.isfinite(_num(c.at_time))}
+        path = read_trace(self.dir / "path.csv")
+        half_width = hw if math.isfinite(hw) and hw > 0 else None if path else DEFAULT_HALF_WIDTH
         return RunViews(track=read_trace(self.dir / "track.csv"), baseline=read_trace(self.dir / "baseline.csv"),
-                        regressions=regressions, half_width=hw if math.isfinite(hw) and hw > 0 else DEFAULT_HALF_WIDTH)
+                        regressions=regressions, half_width=half_width, path=path,
+                        cones=read_trace(self.dir / "cones.csv"))
 
     def meta_line(self, files: bool = True) -> str:
         """Blocks, duration and step (and links to the run's files)."""
@@ -269,6 +275,10 @@ class _Record:
         ]
         if self.note:
             parts.append(f'<div class="meta">{self.note}</div>')
+        stopped = rec.get("stopped")
+        if isinstance(stopped, Mapping):
+            parts.append(f'<div class="meta">ended early at t = {escape(format_number(_num(stopped.get("time"))))} s '
+                         f'on its stop condition: {escape(scrub(stopped.get("condition")))}</div>')
         if rec.get("description"):
             parts.append(f'<p class="desc">{escape(scrub(rec["description"]))}</p>')
         if rec.get("tags"):
@@ -277,9 +287,9 @@ class _Record:
             parts.append(f'<pre class="error">{escape(scrub(self.rec.error))}</pre>')
         criteria = [c for c in self.checks if c not in self.baseline]
         if criteria:
-            rows = [[c.metric, c.op, _num(c.limit), _num(c.value), badge("passed" if c.passed else "failed")]
-                    for c in criteria]
-            parts += ["<h3>Checks</h3>", table(["metric", "op", "limit", "value", "result"], rows,
+            rows = [[c.metric, c.op, _num(c.limit), _num(c.value), unit_of(c.metric),
+                     badge("passed" if c.passed else "failed")] for c in criteria]
+            parts += ["<h3>Checks</h3>", table(["metric", "op", "limit", "value", "unit", "result"], rows,
                                                table_class="compact")]
         if self.baseline:
             parts += ["<h3>Regression against baseline</h3>", _baseline_table(self.baseline)]
@@ -350,11 +360,13 @@ def _baseline_table(checks: Sequence[Check]) -> Html:
 
 
 def _metrics_grid(metrics: Mapping[str, Any]) -> Html:
-    """All metrics as a compact name/value grid; lists (lap times) take a full row."""
+    """All metrics as a compact name/value grid with their units; lists (lap times) take a full row."""
     cells = []
     for name, value in metrics.items():
         wide = ' class="wide"' if isinstance(value, list) else ""
-        cells.append(f"<div{wide}><span>{escape(name)}</span><span>{escape(format_number(value))}</span></div>")
+        unit = unit_of(name)
+        shown = escape(format_number(value)) + (Html(f' <small>{escape(unit)}</small>') if unit else "")
+        cells.append(f"<div{wide}><span>{escape(name)}</span><span>{shown}</span></div>")
     return Html('<div class="kv">' + "".join(cells) + "</div>")
 
 
@@ -388,7 +400,7 @@ class _Sweep:
 
     # the summary table's cells (see SUMMARY_COLUMNS): the worst values over the runs
     def title_cell(self) -> Html:
-        return Html(f'{_link("#" + self.anchor, self.base)}'
+        return Html(f'{_link("#" + self.anchor, breakable(self.base))}'
                     f'<div class="hint">sweep · {len(self.runs)} runs · worst values</div>')
 
     def status_cell(self) -> Html:
@@ -627,7 +639,10 @@ COMPARE_BLOCKS = ("plant", "estimator", "controller", "reference")
 
 
 class _Group:
-    """Scenarios (outside sweeps) with the same `group`: blocks and key metrics side by side, overlays."""
+    """Scenarios (outside sweeps) with the same `group`: blocks and key metrics side by side, overlays.
+
+    The table has a column per scenario and a row per block and metric (a group has a few scenarios and many
+    metrics: so it fits the page), the best value of each metric row highlighted."""
 
     def __init__(self, number: int, name: str, members: list[_Record]) -> None:
         self.name, self.members = name, members
@@ -636,21 +651,20 @@ class _Group:
 
     def section(self) -> str:
         metrics = present(r.rec for r in self.members)
-        best = {m.name: best_mask([r.value(m.name) for r in self.members], m) for m in metrics}
-        rows = []
-        for i, r in enumerate(self.members):
-            row: list[Any] = [_link("#" + r.anchor, r.name), r.status_cell()]
-            row += [r.scrub(r.meta.get(k)) if r.meta.get(k) else _NONE for k in COMPARE_BLOCKS]
-            row += [Cell(r.value(m.name), "best" if best[m.name][i] else "") for m in metrics]
-            rows.append(row)
-        headers = ["scenario", "status", *COMPARE_BLOCKS]
-        headers += [Html(f"{escape(m.label)}<br><small>{escape(m.unit)}</small>") for m in metrics]
+        headers = ["", "unit", *(_link("#" + r.anchor, breakable(r.name)) for r in self.members)]
+        rows: list[list[Any]] = [["status", "", *(r.status_cell() for r in self.members)]]
+        rows += [[k, "", *(r.scrub(r.meta.get(k)) if r.meta.get(k) else _NONE for r in self.members)]
+                 for k in COMPARE_BLOCKS]
+        for m in metrics:
+            values = [r.value(m.name) for r in self.members]
+            best = best_mask(values, m)
+            rows.append([m.label, m.unit, *(Cell(v, "best" if b else "") for v, b in zip(values, best))])
         traces = [(r.name, read_trace(r.dir / "trace.csv")) for r in self.members]
         plots = overlay_figures(traces, f"cmp{self.number}")
         parts = [
             f'<section class="card compare" id="{escape(self.anchor)}" data-group="{escape(self.name)}">',
             f'<h2>Comparison: {escape(self.name)}<a class="top" href="#summary">↑ summary</a></h2>',
-            f'<div class="meta">{len(self.members)} scenarios · best value per column highlighted</div>',
+            f'<div class="meta">{len(self.members)} scenarios · best value per row highlighted</div>',
             '<div class="scroll">', table(headers, rows, table_class="compare"), "</div>",
         ]
         if plots:
@@ -713,7 +727,7 @@ SUMMARY_COLUMNS = (
     _metric_column("best lap", "s", "best_lap_s"),
     _Column("checks", "passed/total", lambda item: item.checks_cell(), "checks"),
     _Column("wall", "s", lambda item: item.wall_cell()),
-    _Column("files", "", lambda item: item.files(), "nowrap"),
+    _Column("files", "", lambda item: item.files()),
 )
 """The summary table: one row per scenario outside a sweep, and one per sweep (its worst values)."""
 

@@ -191,3 +191,48 @@ def test_screenshot(results, tmp_path):
     png = tmp_path / "report.png"
     _chromium((results[0] / "index.html").as_uri(), tmp_path / "profile", f"--screenshot={png}")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+LAYOUT = """<script>
+document.addEventListener("DOMContentLoaded", function () { setTimeout(function () {  // after every plot is drawn
+  var W = document.documentElement.clientWidth, out = {width: W, page: document.documentElement.scrollWidth,
+      outside: [], overflowing: [], duplicates: []};
+  function clipped(el) {
+    for (var p = el.parentElement; p; p = p.parentElement)
+      if (["auto", "scroll", "hidden"].indexOf(getComputedStyle(p).overflowX) >= 0) return true;
+    return false;
+  }
+  document.querySelectorAll("body *").forEach(function (el) {
+    var r = el.getBoundingClientRect();
+    if (r.width && (r.left < -0.5 || r.right > W + 0.5) && !clipped(el)) out.outside.push(el.tagName + "." + el.className);
+    if (getComputedStyle(el).overflowX === "auto" && el.scrollWidth > el.clientWidth + 1) {
+      var section = el.closest("section");
+      out.overflowing.push([section ? section.id : "", el.querySelector("table") ? el.querySelector("table").className : ""]);
+    }
+  });
+  window.tbReport.figures().forEach(function (f) {
+    if (!f.chart || !f.chart.uplot) return;
+    f.chart.uplot.axes.forEach(function (axis, i) {
+      var labels = (axis._values || []).filter(function (v) { return v !== "" && v !== null; });
+      if (new Set(labels).size !== labels.length) out.duplicates.push([f.fig.getAttribute("data-title"), i, labels]);
+    });
+  });
+  var d = document.createElement("pre"); d.id = "layout"; d.textContent = JSON.stringify(out); document.body.appendChild(d);
+}, 500); });
+</script>"""
+
+
+@pytest.mark.parametrize("width", [1024, 1440])
+def test_the_page_fits_the_window_and_tick_labels_differ(results, tmp_path, width):
+    """At 1024 and 1440 px: nothing sticks out of the window (tables wrap, or scroll inside their card), the
+    summary and the comparison table fit without scrolling, and no axis of any plot repeats a tick label (the
+    sweep strip plots once showed 0.001, 0.001)."""
+    page = tmp_path / "layout.html"
+    page.write_text((results[0] / "index.html").read_text(encoding="utf-8").replace("</body>", LAYOUT + "</body>"),
+                    encoding="utf-8")
+    run = _chromium(page.as_uri() + "#selfcheck", tmp_path / "profile", "--dump-dom", size=f"{width},1200")
+    got = json.loads(run.stdout.split('<pre id="layout">', 1)[1].split("</pre>", 1)[0])
+    assert got["width"] == width and got["page"] == width  # no horizontal scrolling of the page
+    assert got["outside"] == []
+    assert [o for o in got["overflowing"] if o[0] == "summary" or "compare" in o[1]] == []
+    assert got["duplicates"] == []

@@ -190,15 +190,16 @@ def test_comparison_group_table_and_overlays(results, page):
     out, summary = results
     members = [r for r in summary if r.get("group") == GROUP]
     section = page[1].with_attr("data-group")[GROUP]
-    rows = section.tables[0]
-    header = [c.text for c in rows[0]]
-    assert header[:6] == ["scenario", "status", "plant", "estimator", "controller", "reference"]
-    assert [r[0].text for r in rows[1:]] == [m["scenario"] for m in members]
+    rows = section.tables[0]  # a column per scenario, a row per block and metric (it fits the page)
+    assert [c.text for c in rows[0]] == ["", "unit", *(m["scenario"] for m in members)]
+    assert [r[0].text for r in rows[1:6]] == ["status", "plant", "estimator", "controller", "reference"]
+    assert [c.text for c in rows[4][2:]] == [m["controller"] for m in members]
     records = [RunRecord.from_json(r) for r in members]
-    for j, metric in enumerate(m for m in KEY_METRICS if any(not math.isnan(metric_value(r, m.name)) for r in records)):
-        assert header[6 + j].startswith(metric.label)
+    shown = [m for m in KEY_METRICS if any(not math.isnan(metric_value(r, m.name)) for r in records)]
+    assert [(r[0].text, r[1].text) for r in rows[6:]] == [(m.label, m.unit) for m in shown]
+    for metric, row in zip(shown, rows[6:]):
         col = [metric_value(r, metric.name) for r in records]
-        best = [i for i, r in enumerate(rows[1:]) if "best" in r[6 + j].classes]
+        best = [i for i, cell in enumerate(row[2:]) if "best" in cell.classes]
         if np.ptp(col) > 0:
             assert best == [int(np.argmin(col))], metric.name
         else:
@@ -353,3 +354,60 @@ def test_missing_or_mismatched_baseline_is_a_regression(tmp_path):
     for name, signal, text in (("a", "baseline", "no accepted trace"), ("b", "length", "299 rows, accepted 300")):
         (row,) = _scenario(parsed, name).table_with("signal")[1:]
         assert [c.text for c in row] == [signal, text, "—", "failed"]
+
+
+def test_truth_reference_and_estimate_are_told_apart_and_captions_say_what_is_shaded(page):
+    figs = _scenario(page[1], "pi_tracking_observer")
+    styles = {s["name"]: s["dash"] for s in figs.plot("vx")["series"]}
+    assert styles == {"vx": False, "vx_ref": True, "vx_hat": "dot"}  # solid, dashed, dotted
+    titles = [f["_title"] for f in figs.figures]
+    assert titles[:2] == ["vx [m/s]", "vy [m/s] — estimate (dotted) vs true (shaded: estimation error)"]
+    circle = [f["_title"] for f in _scenario(page[1], 'circle <b>laps & "quotes"').figures]
+    assert circle[:2] == ["vx [m/s] (shaded: racing mode)", "vy [m/s] (shaded: racing mode)"]
+    everywhere = [f["_title"] for section in page[1].sections.values() for f in section.figures]
+    assert [t for t in everywhere if t.count("shaded") > 1] == []  # once "(shaded: error) (shaded: racing mode)"
+
+
+def test_every_metric_and_check_shows_its_unit(page):
+    from testbench.metrics import unit_of
+
+    section = _scenario(page[1], "pi_tracking_observer")
+    checks = section.table_with("metric")
+    assert [c.text for c in checks[0]] == ["metric", "op", "limit", "value", "unit", "result"]
+    assert [(r[0].text, r[4].text) for r in checks[1:]] == [(r[0].text, unit_of(r[0].text)) for r in checks[1:]]
+    assert {r[0].text: r[4].text for r in checks[1:]}["rmse_vx"] == "m/s"
+    grid = page[0].split(f'data-scenario="pi_tracking_observer"', 1)[1].split('<div class="kv">', 1)[1].split(
+        "</div></div>", 1)[0]
+    shown = dict(re.findall(r"<span>([a-z_0-9]+)</span><span>[^<]*(?: <small>([^<]*)</small>)?</span>", grid))
+    assert shown["rmse_vx"] == "m/s" and shown["rate_violations"] == "steps" and shown["realtime_factor"] == "×"
+    assert all(unit == unit_of(name) for name, unit in shown.items())
+
+
+def test_the_xy_plot_draws_the_path_and_the_cones(tmp_path):
+    """A run with path.csv and cones.csv (an ISO 3888-2 run): the reference path under the car's path, the cones as
+    dots (those hit in red), and a second, laterally stretched view of the course."""
+    from testbench.report.figures import CONE, CONE_HIT, RunViews, run_figures
+
+    t = np.arange(90) / 30.0
+    trace = {"time": t, "X": 1.5 * t, "Y": 0.1 * np.sin(t), "psi": np.zeros_like(t), "vx": np.full_like(t, 1.5),
+             "vy": np.zeros_like(t)}
+    cones = {"X": np.array([1.0, 1.0, 2.0]), "Y": np.array([-0.1, 0.1, 0.2]), "hit": np.array([0.0, 1.0, 0.0])}
+    views = RunViews(path={"X": 1.5 * t, "Y": np.zeros_like(t)}, cones=cones, half_width=None)
+    figs = [json.loads(f.split('<script type="application/json">', 1)[1].split("</script>", 1)[0])
+            for f in run_figures(trace, views) if "tb-plot" in f]
+    xy, course = [f for f in figs if f["kind"] == "xy"]
+    names = [p["name"] for p in xy["paths"]]
+    assert names == ["reference path", "car", "cones", "cones hit"] and xy["paths"][0]["dash"] is True
+    dots = {p["name"]: p for p in xy["paths"] if p.get("points")}
+    assert dots["cones"]["x"] == [1, 2] and dots["cones"]["color"] == CONE
+    assert dots["cones hit"]["y"] == [0.1] and dots["cones hit"]["color"] == CONE_HIT
+    assert xy["equal"] is True and course["equal"] is False and course["paths"] == xy["paths"]
+
+
+def test_a_run_that_ended_on_its_stop_condition_says_so(tmp_path):
+    record = {"scenario": "stop", "status": "passed", "error": None, "metrics": {"stop_time_s": 3.4667},
+              "checks": [], "stopped": {"time": 3.4667, "condition": "vx < 0.001 from t = 2 s for 1 s"}}
+    (tmp_path / "summary.json").write_text(json.dumps([record]))
+    html = write_report(tmp_path).read_text(encoding="utf-8")
+    assert "ended early at t = 3.467 s on its stop condition: vx &lt; 0.001 from t = 2 s for 1 s" in html
+    assert "<span>stop_time_s</span><span>3.467 <small>s</small></span>" in html

@@ -120,12 +120,26 @@
     return out;
   }
 
+  /* tick labels with the decimals the tick spacing needs (uPlot's default rounds 0.0012 and 0.0014 both to
+     "0.001"): as many as the spacing itself has (0.25: 2, 0.0002: 4), exponents below 1e-4 and from 1e6 */
+  function tickLabels(u, splits, axis, space, incr) {
+    var decimals = 0;
+    while (decimals < 12 && Math.abs(Math.round(incr * Math.pow(10, decimals)) - incr * Math.pow(10, decimals)) > 1e-6 * Math.pow(10, decimals) * incr) decimals++;
+    return splits.map(function (v) {
+      if (v === null || v === undefined) return "";
+      if (v !== 0 && (Math.abs(v) < 1e-4 || Math.abs(v) >= 1e6))
+        return v.toExponential(Math.max(0, Math.min(3, Math.floor(Math.log10(Math.abs(v))) - Math.floor(Math.log10(incr)))));
+      return v.toFixed(Math.min(decimals, 12));
+    });
+  }
+
   function renderLine(fig, s, box) {
     var series = [{ label: s.xlabel || "x" }];
     s.series.forEach(function (line, i) {
       var color = line.color || PALETTE[i % PALETTE.length];
       var opts = { label: line.name, stroke: color, width: 1.25, spanGaps: false, points: { show: false } };
-      if (line.dash) opts.dash = [5, 3];
+      if (line.dash === "dot") { opts.dash = [1.5, 2.5]; opts.width = 2; }
+      else if (line.dash) opts.dash = [5, 3];
       if (line.style === "steps") opts.paths = uPlot.paths.stepped({ align: 1 });
       else if (line.style === "points") {
         opts.paths = function () { return null; };
@@ -148,8 +162,10 @@
       bands: bands,
       scales: { x: s.bars ? { time: false, range: padHalfBar } : { time: false }, y: { range: yRange(s.bounds, s.bars) } },
       axes: [
-        { label: s.xlabel, size: 34, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" } },
-        { label: s.ylabel, size: 52, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" } }
+        { label: s.xlabel, size: 34, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" },
+          values: tickLabels },
+        { label: s.ylabel, size: 52, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" },
+          values: tickLabels }
       ],
       legend: { live: true },
       cursor: { sync: s.group ? { key: s.group } : undefined, drag: { x: true, y: false } },
@@ -184,7 +200,7 @@
     return out;
   }
 
-  function extent(paths) {
+  function extent(paths, equal) {
     var e = [Infinity, -Infinity, Infinity, -Infinity];
     paths.forEach(function (p) {
       for (var i = 0; i < p.x.length; i++) {
@@ -195,7 +211,8 @@
     });
     if (!isFinite(e[0])) return [-1, 1, -1, 1];
     var pad = 0.04 * Math.max(e[1] - e[0], e[3] - e[2], 1e-3);
-    return [e[0] - pad, e[1] + pad, e[2] - pad, e[3] + pad];
+    var padY = equal ? pad : 0.08 * Math.max(e[3] - e[2], 1e-3);
+    return [e[0] - pad, e[1] + pad, e[2] - padY, e[3] + padY];
   }
 
   function renderXY(fig, s, box) {
@@ -204,10 +221,12 @@
     legend.className = "legend";
     box.appendChild(canvas); box.appendChild(legend);
     var paths = s.paths.map(function (p, i) {
-      return { name: p.name, x: p.x, y: p.y, c: p.c || null, color: p.color || PALETTE[(i + 6) % PALETTE.length], dash: !!p.dash, on: true };
+      return { name: p.name, x: p.x, y: p.y, c: p.c || null, color: p.color || PALETTE[(i + 6) % PALETTE.length], dash: !!p.dash,
+               points: !!p.points, on: true };
     });
     var M = { l: 46, r: s.color_label ? 64 : 12, t: 8, b: 30 };
-    var full = extent(paths), view = full.slice(), drag = null, W = 0, H = s.height, scale = 1, ox = 0, oy = 0;
+    var equal = s.equal !== false;
+    var full = extent(paths, equal), view = full.slice(), drag = null, W = 0, H = s.height, scale = 1, scaleY = 1, ox = 0, oy = 0;
 
     paths.forEach(function (p) {
       var item = document.createElement("span");
@@ -226,18 +245,20 @@
       canvas.getContext("2d").setTransform(dpr, 0, 0, dpr, 0, 0);
       var pw = W - M.l - M.r, ph = H - M.t - M.b;
       scale = Math.min(pw / (view[1] - view[0]), ph / (view[3] - view[2]));
+      scaleY = scale;
+      if (!equal) { scale = pw / (view[1] - view[0]); scaleY = ph / (view[3] - view[2]); }
       ox = M.l + (pw - scale * (view[1] - view[0])) / 2 - scale * view[0];
-      oy = M.t + (ph + scale * (view[3] - view[2])) / 2 + scale * view[2];
+      oy = M.t + (ph + scaleY * (view[3] - view[2])) / 2 + scaleY * view[2];
     }
     function px(x) { return ox + scale * x; }
-    function py(y) { return oy - scale * y; }
+    function py(y) { return oy - scaleY * y; }
 
     function draw() {
       layout();
       var ctx = canvas.getContext("2d"), pw = W - M.l - M.r, ph = H - M.t - M.b;
       ctx.clearRect(0, 0, W, H);
       ctx.font = "11px system-ui, sans-serif"; ctx.fillStyle = "#59636e"; ctx.strokeStyle = "#eaeef2"; ctx.lineWidth = 1;
-      var x0 = (M.l - ox) / scale, x1 = (M.l + pw - ox) / scale, y0 = (oy - M.t - ph) / scale, y1 = (oy - M.t) / scale;
+      var x0 = (M.l - ox) / scale, x1 = (M.l + pw - ox) / scale, y0 = (oy - M.t - ph) / scaleY, y1 = (oy - M.t) / scaleY;
       ctx.textAlign = "center";
       niceTicks(x0, x1, Math.max(2, pw / 90)).forEach(function (v) {
         var X = Math.round(px(v)) + 0.5;
@@ -259,6 +280,14 @@
       ctx.beginPath(); ctx.rect(M.l, M.t, pw, ph); ctx.clip();
       paths.forEach(function (p) {
         if (!p.on) return;
+        if (p.points) {  /* markers (cones): a dot per point */
+          ctx.fillStyle = p.color;
+          for (var j = 0; j < p.x.length; j++) {
+            if (!finite(p.x[j]) || !finite(p.y[j])) continue;
+            ctx.beginPath(); ctx.arc(px(p.x[j]), py(p.y[j]), 3, 0, 2 * Math.PI); ctx.fill();
+          }
+          return;
+        }
         ctx.setLineDash(p.dash ? [5, 4] : []);
         ctx.lineWidth = p.c ? 2 : 1.2;
         var prev = false;
@@ -302,7 +331,7 @@
       var d = drag; drag = null;
       if (d.x1 !== undefined && Math.abs(d.x1 - d.x0) > 5 && Math.abs(d.y1 - d.y0) > 5) {
         var xa = (Math.min(d.x0, d.x1) - ox) / scale, xb = (Math.max(d.x0, d.x1) - ox) / scale;
-        var ya = (oy - Math.max(d.y0, d.y1)) / scale, yb = (oy - Math.min(d.y0, d.y1)) / scale;
+        var ya = (oy - Math.max(d.y0, d.y1)) / scaleY, yb = (oy - Math.min(d.y0, d.y1)) / scaleY;
         view = [xa, xb, ya, yb];
       }
       draw();
