@@ -8,9 +8,11 @@
 """
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +39,7 @@ METRICS: dict[str, MetricInfo] = {
     "rmse_vy_hat": MetricInfo("m/s", "RMS of vy_hat - vy"),
     "rmse_omega_hat": MetricInfo("rad/s", "RMS of omega_hat - omega"),
     "max_abs_vy_hat_error": MetricInfo("m/s", "largest |vy_hat - vy|"),
-    "estimate_outside_envelope": MetricInfo("steps", "steps with a model-based estimate outside the state envelope X_d"),
+    "estimate_outside_envelope": MetricInfo("steps", "steps with a model-based estimate outside the envelope X_d"),
     "input_violations": MetricInfo("steps", "steps with delta or a outside the input bounds"),
     "rate_violations": MetricInfo("steps", "steps whose input change from the previous step exceeds the rate bounds"),
     "ctrl_time_ms_median": MetricInfo("ms", "median controller wall time per step"),
@@ -46,9 +48,9 @@ METRICS: dict[str, MetricInfo] = {
     "est_time_ms_p99": MetricInfo("ms", "99th percentile of the estimator wall time per step"),
     "mpc_failures": MetricInfo("steps", "steps on which the MPC fell back (solver failure)"),
     "mhe_failures": MetricInfo("steps", "steps on which the MHE fell back (solver failure)"),
-    "kf_failures": MetricInfo("steps", "steps on which the EKF/UKF fell back (rejected measurement or numerical failure)"),
+    "kf_failures": MetricInfo("steps", "steps on which the EKF/UKF fell back (rejected measurement, numerical failure)"),
     "ctrl_low_speed_steps": MetricInfo("steps", "steps the PI law drove below the controller model's envelope"),
-    "est_low_speed_steps": MetricInfo("steps", "steps with the kinematic estimate below the estimator model's envelope"),
+    "est_low_speed_steps": MetricInfo("steps", "steps with the kinematic estimate below the estimator's envelope"),
     "lap_times_s": MetricInfo("s", "times of the completed laps (list)"),
     "best_lap_s": MetricInfo("s", "shortest completed lap"),
     "max_abs_ey": MetricInfo("m", "largest |lateral error| to the track centre line"),
@@ -121,7 +123,7 @@ def reference_steps(t: np.ndarray, ref: np.ndarray, min_hold: float = MIN_HOLD) 
     ok = np.isfinite(ref)
     change = np.flatnonzero(np.abs(np.diff(ref)) > 1e-9 * np.maximum(1.0, np.abs(ref[1:]))) + 1
     bounds = np.append(change, len(ref))
-    return [(int(k), int(end)) for k, end in zip(bounds[:-1], bounds[1:])
+    return [(int(k), int(end)) for k, end in itertools.pairwise(bounds)
             if ok[k - 1] and ok[k] and t[end - 1] - t[k] >= min_hold - 1e-9]
 
 

@@ -42,14 +42,16 @@ def test_validate_ok_and_schema(tmp_path, barc_fmu):
 @pytest.mark.parametrize("edit, where, message", [
     (lambda t: t.replace("duration: 1.0", "duration: 1.0\nspeed: 3"), ":2 [speed]",
      "unknown key 'speed'; did you mean 'seed'?"),
-    (lambda t: t.replace("duration: 1.0", "duraton: 1.0"), ":1 [duraton]", "unknown key 'duraton'; did you mean 'duration'?"),
-    (lambda t: t.replace("{type: pi}", "{type: pid}"), ":8 [controller.type]", "unknown controller 'pid'; did you mean 'pi'?"),
+    (lambda t: t.replace("duration: 1.0", "duraton: 1.0"), ":1 [duraton]",
+     "unknown key 'duraton'; did you mean 'duration'?"),
+    (lambda t: t.replace("{type: pi}", "{type: pid}"), ":8 [controller.type]",
+     "unknown controller 'pid'; did you mean 'pi'?"),
     (lambda t: t.replace("{type: pi}", "{type: pi, kp_sped: 1}"), ":8 [controller.kp_sped]",
      "unknown setting 'kp_sped'; did you mean 'kp_speed'?"),
     (lambda t: t.replace("duration: 1.0", "duration: '1.0'"), ":1 [duration]", "'1.0' is not a number"),
     (lambda t: t.replace("  initial: {vx: 1.0}", "  initial: {vx: 1.0}\n  parameters: {mu: -0.1}"),
-     ":4 [plant.parameters.mu]", "rolling resistance coefficient (a deceleration mu*g, not tyre-road friction), "
-                                 "must be >= 0 (got -0.1)"),
+     ":4 [plant.parameters.mu]", ("rolling resistance coefficient (a deceleration mu*g, not tyre-road friction), "
+                                  "must be >= 0 (got -0.1)")),
     (lambda t: t.replace("  omega: 0.2", "  omega: 0.2\n  a: 1"), ":4 [reference]", "channels"),
     (lambda t: t + "plant:\n  fmu: missing.fmu\n", ":11 [plant]", ""),
     (lambda t: t.replace("plant:\n", "plant:\n  mapping: {vx: speed}\n"), ":2 [plant]", "speed"),
@@ -99,11 +101,11 @@ def test_usage_errors_exit_2(tmp_path):
     (tmp_path / "afile").write_text("x")
     for args, message in ((["--timeout", "0"], "error: --timeout must be a number of seconds > 0, got 0\n"),
                           (["--jobs", "0"], "error: --jobs must be at least 1\n"),
-                          (["--out", str(tmp_path / "afile")], f"error: {tmp_path / 'afile'}: --out must be a folder, "
-                                                                "this is a file\n"),
+                          (["--out", str(tmp_path / "afile")],
+                           f"error: {tmp_path / 'afile'}: --out must be a folder, this is a file\n"),
                           (["--executor", "dask", "--scheduler", "nowhere:port", "--out", str(tmp_path / "o")],
-                           "error: cannot reach the Dask scheduler 'nowhere:port': invalid literal for int() with "
-                           "base 10: 'port'\n")):
+                           ("error: cannot reach the Dask scheduler 'nowhere:port': invalid literal for int() with "
+                            "base 10: 'port'\n"))):
         done = cli("run", str(tmp_path / "good.yaml"), *args)
         assert done.returncode == 2 and done.stderr.endswith(message) and "Traceback" not in done.stderr
     for args in (["identify", "--settings", "no/such.yaml"], ["bench", "warp_speed"], ["validate"],
@@ -118,7 +120,8 @@ def test_a_closed_pipe_ends_quietly(reader, status):
     write always fails; `head` after the first line, the rest may still fit the pipe): no traceback, and the
     SIGPIPE status when the write failed."""
     done = subprocess.run(f"{sys.executable} -m testbench validate --schema | {reader}; exit ${{PIPESTATUS[0]}}",
-                          shell=True, executable="/bin/bash", cwd=REPO, capture_output=True, text=True, timeout=120)
+                          shell=True, executable="/bin/bash", cwd=REPO, capture_output=True, text=True, timeout=120,
+                          check=False)
     assert done.stderr == "" and done.returncode in status
 
 

@@ -28,7 +28,9 @@ def range_problems(md: ModelDescription, values: Mapping[str, float],
         if var is None or not isinstance(value, (int, float)):
             continue
         unit = f" {var.unit}" if var.unit else ""
-        for bound, fails, op in ((var.min, lambda b: value < b, ">="), (var.max, lambda b: value > b, "<=")):
-            if bound is not None and fails(float(bound)):
-                yield key, f"{_meaning(var.description, var.name)}, must be {op} {float(bound):g}{unit} (got {value:g})"
+        low, high = (float(b) if b is not None else None for b in (var.min, var.max))
+        for bound, op, outside in ((low, ">=", low is not None and value < low),
+                                   (high, "<=", high is not None and value > high)):
+            if outside:
+                yield key, f"{_meaning(var.description, var.name)}, must be {op} {bound:g}{unit} (got {value:g})"
                 break

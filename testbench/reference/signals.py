@@ -111,10 +111,16 @@ def _is_number(text: str) -> bool:
 
 
 SIGNAL_SETTINGS = {
-    "constant": ("value",), "step": ("initial", "final", "time", "rise_time"), "steps": ("times", "values"),
-    "ramp": ("from", "to", "start", "end"), "sine": ("amplitude", "frequency", "offset", "phase", "start"),
-    "chirp": ("amplitude", "f0", "f1", "start", "end", "offset"), "sine-dwell": ("amplitude", "frequency", "dwell", "start"),
-    "table": ("points", "file", "column", "interpolation"), "random": ("min", "max", "bandwidth", "rate"), "sum": ("of",),
+    "constant": ("value",),
+    "step": ("initial", "final", "time", "rise_time"),
+    "steps": ("times", "values"),
+    "ramp": ("from", "to", "start", "end"),
+    "sine": ("amplitude", "frequency", "offset", "phase", "start"),
+    "chirp": ("amplitude", "f0", "f1", "start", "end", "offset"),
+    "sine-dwell": ("amplitude", "frequency", "dwell", "start"),
+    "table": ("points", "file", "column", "interpolation"),
+    "random": ("min", "max", "bandwidth", "rate"),
+    "sum": ("of",),
 }
 """The settings of each signal type (docs/scenarios.md)."""
 SIGNAL_TYPES = tuple(SIGNAL_SETTINGS)
@@ -129,8 +135,8 @@ def make_signal(spec: Any, context: BlockContext, rng: np.random.Generator, hori
     kind = spec["type"]
     unknown = [k for k in spec if k != "type" and k not in SIGNAL_SETTINGS.get(kind, spec)]
     if unknown:
-        raise InputError(f"unknown setting {unknown[0]!r} of a {kind} signal{suggestion(unknown[0], SIGNAL_SETTINGS[kind])}",
-                         key=f"{where}.{unknown[0]}")
+        hint = suggestion(unknown[0], SIGNAL_SETTINGS[kind])
+        raise InputError(f"unknown setting {unknown[0]!r} of a {kind} signal{hint}", key=f"{where}.{unknown[0]}")
     g = lambda key, default=None: _num(spec, key, default, where)  # noqa: E731
     if kind == "constant":
         v = g("value")

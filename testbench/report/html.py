@@ -313,8 +313,9 @@ def xy_plot(
         dashed = any(word in label.lower() for word in ("centre", "center", "path"))
         paths.append({"name": label, "x": encode_array(px[j]), "y": encode_array(py[j]), "color": "#8c959f",
                       "dash": dashed})
-    dots = [{"name": label, "x": encode_array(np.asarray(px, dtype=float)), "y": encode_array(np.asarray(py, dtype=float)),
-             "color": colour, "points": True} for label, (px, py, colour) in (points or {}).items()]
+    dots = [{"name": label, "x": encode_array(np.asarray(px, dtype=float)),
+             "y": encode_array(np.asarray(py, dtype=float)), "color": colour, "points": True}
+            for label, (px, py, colour) in (points or {}).items()]
     spec["paths"] = paths + [main] + dots
     return _figure(title, spec, height + 24)
 

@@ -9,7 +9,7 @@ errors reports the one written first in the file.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import jsonschema
@@ -74,8 +74,8 @@ def _reason(err: jsonschema.ValidationError, root: dict[str, Any]) -> tuple[str,
         options = _alternatives(err.schema, root)
         return f"{value_text(value)} is not {', '.join(options[:-1])} or {options[-1]}", path
     if rule == "maxProperties" and isinstance(value, dict):
-        return f"{value_text(value)} gives {len(value)} keys; give at most {limit} of " \
-               f"{', '.join(err.schema.get('properties', {}))}", path
+        keys = ", ".join(err.schema.get("properties", {}))
+        return f"{value_text(value)} gives {len(value)} keys; give at most {limit} of {keys}", path
     if rule == "minProperties":
         keys = list(err.schema.get("properties", {}))
         return f"{value_text(value)} is empty; give " + (f"one of {', '.join(keys)}" if keys else "a value"), path

@@ -3,7 +3,6 @@ equations solved by an adaptive ODE solver, and the servo, motor, load-transfer 
 from __future__ import annotations
 
 import ctypes
-import math
 import re
 import shutil
 import zipfile

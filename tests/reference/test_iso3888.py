@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbench.reference.iso3888 import Course, IsoLaneChange, IsoSettings, cone_hits, lane_violations
+from testbench.reference.iso3888 import (
+    Course,
+    IsoLaneChange,
+    IsoSettings,
+    cone_hits,
+    lane_violations,
+)
 from testbench.run import run_scenario
 
 

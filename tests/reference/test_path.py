@@ -21,7 +21,7 @@ def test_lateral_position_on_a_straight_road():
     assert path.points[:, 1].min() == 0.0 and path.points[:, 1].max() == pytest.approx(1.0, abs=1e-12)
     assert path.heading(1.0) == 0.0 and path.heading(path.length - 0.5) == pytest.approx(0.0, abs=1e-12)
     assert path.heading(3.0 * path.length / 6.2) > 0.3  # climbing in the S
-    s, e_y, e_psi = path.project(3.0, 0.4, 0.0)
+    s, e_y, _ = path.project(3.0, 0.4, 0.0)
     i = np.argmin(np.hypot(*(path.points - [3.0, 0.4]).T))
     assert s == pytest.approx(path.s[i], abs=0.02) and abs(e_y) == pytest.approx(np.hypot(*(path.points[i] - [3, .4])),
                                                                                    abs=1e-3)

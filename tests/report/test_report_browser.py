@@ -204,10 +204,12 @@ document.addEventListener("DOMContentLoaded", function () { setTimeout(function 
   }
   document.querySelectorAll("body *").forEach(function (el) {
     var r = el.getBoundingClientRect();
-    if (r.width && (r.left < -0.5 || r.right > W + 0.5) && !clipped(el)) out.outside.push(el.tagName + "." + el.className);
+    if (r.width && (r.left < -0.5 || r.right > W + 0.5) && !clipped(el))
+      out.outside.push(el.tagName + "." + el.className);
     if (getComputedStyle(el).overflowX === "auto" && el.scrollWidth > el.clientWidth + 1) {
       var section = el.closest("section");
-      out.overflowing.push([section ? section.id : "", el.querySelector("table") ? el.querySelector("table").className : ""]);
+      var inner = el.querySelector("table");
+      out.overflowing.push([section ? section.id : "", inner ? inner.className : ""]);
     }
   });
   window.tbReport.figures().forEach(function (f) {
@@ -217,7 +219,8 @@ document.addEventListener("DOMContentLoaded", function () { setTimeout(function 
       if (new Set(labels).size !== labels.length) out.duplicates.push([f.fig.getAttribute("data-title"), i, labels]);
     });
   });
-  var d = document.createElement("pre"); d.id = "layout"; d.textContent = JSON.stringify(out); document.body.appendChild(d);
+  var d = document.createElement("pre");
+  d.id = "layout"; d.textContent = JSON.stringify(out); document.body.appendChild(d);
 }, 500); });
 </script>"""
 
