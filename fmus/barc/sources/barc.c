@@ -53,12 +53,17 @@ static const fmi2Real START[N_VARS] = {
 static void derivatives(const fmi2Real *r, fmi2Real cd, fmi2Real sd, fmi2Real td, const fmi2Real s[N_STATES],
                         fmi2Real ds[N_STATES]) {
     const fmi2Real vx = s[0], vy = s[1], om = s[2], psi = s[5], low = r[VR_VX_LOW];
-    const fmi2Real alpha_f = vx < low ? atan(fmax(vx, 0.0) * td / low) - atan((vy + r[VR_LF] * om) / low)
-                                      : r[VR_DELTA] - atan((vy + r[VR_LF] * om) / vx);
-    const fmi2Real alpha_r = -atan((vy - r[VR_LR] * om) / (vx < low ? low : vx));
-    const fmi2Real fyf = r[VR_D] * sin(r[VR_C] * atan(r[VR_B] * alpha_f));
-    const fmi2Real fyr = r[VR_D] * sin(r[VR_C] * atan(r[VR_B] * alpha_r));
     const fmi2Real cp = cos(psi), sp = sin(psi);
+    fmi2Real alpha_f, alpha_r, fyf, fyr;
+    if (!(vx < low)) { /* the dynamic model */
+        alpha_f = r[VR_DELTA] - atan((vy + r[VR_LF] * om) / vx);
+        alpha_r = -atan((vy - r[VR_LR] * om) / vx);
+    } else { /* low speed: the slip angles at vx_low, the kinematic steering kept */
+        alpha_f = atan(fmax(vx, 0.0) * td / low) - atan((vy + r[VR_LF] * om) / low);
+        alpha_r = -atan((vy - r[VR_LR] * om) / low);
+    }
+    fyf = r[VR_D] * sin(r[VR_C] * atan(r[VR_B] * alpha_f));
+    fyr = r[VR_D] * sin(r[VR_C] * atan(r[VR_B] * alpha_r));
     ds[0] = r[VR_A] - fyf * sd / r[VR_M] - r[VR_MU] * r[VR_G] + om * vy;
     if (vx <= 0.0 && ds[0] < 0.0) ds[0] = 0.0; /* held at rest: resistance and brakes do not reverse the car */
     ds[1] = (fyf * cd + fyr) / r[VR_M] - om * vx;
