@@ -171,7 +171,6 @@ class IsoLaneChange(PathReference):
                     "exit_speed")
 
     def __init__(self, cfg: IsoSettings, step: float):
-        self.cfg = cfg
         self.course = Course.of(cfg)
         self.cones = self.course.cones(cfg.scale)
         end = self.course.gates[5] + cfg.run_out * cfg.scale
@@ -180,21 +179,21 @@ class IsoLaneChange(PathReference):
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         g = self.course.gates
-        hits = cone_hits(trace, self.cones, self.cfg.car_length, self.cfg.car_width)
+        hits = cone_hits(trace, self.cones, self.settings.car_length, self.settings.car_width)
         X = np.asarray(trace["X"], dtype=float)
         inside = (X >= g[0]) & (X <= g[5])
         pose = _poses(trace)
         e_y = self.path.lateral_errors(*pose) if pose is not None else np.full(len(X), np.nan)
         course = np.abs(e_y[inside])
         return {"cones_hit": int(hits.sum()),
-                "lane_violations": lane_violations(trace, self.course.lanes, self.cfg.car_length, self.cfg.car_width),
+                "lane_violations": lane_violations(trace, self.course.lanes, self.settings.car_length, self.settings.car_width),
                 "max_lateral_error": float(course.max()) if course.size else math.nan,
                 "rmse_lateral_error": float(np.sqrt(np.mean(course**2))) if course.size else math.nan,
                 "entry_speed": _crossing_speed(trace, g[0]), "exit_speed": _crossing_speed(trace, g[5])}
 
     def files(self, trace: Any) -> dict[str, str]:
         """path.csv and cones.csv (X, Y and whether the run hit each cone)."""
-        hit = cone_hits(trace, self.cones, self.cfg.car_length, self.cfg.car_width)
+        hit = cone_hits(trace, self.cones, self.settings.car_length, self.settings.car_width)
         rows = "\n".join(f"{x:.5f},{y:.5f},{int(h)}" for (x, y), h in zip(self.cones, hit))
         return {**super().files(trace), "cones.csv": "X,Y,hit\n" + rows + "\n"}
 

@@ -169,8 +169,8 @@ class PathReference:
 
     metric_names = ("max_lateral_error", "rmse_lateral_error")
 
-    def __init__(self, path: Path, speed: Signal, law: FollowingSettings, step: float):
-        self.path, self.speed, self.law, self.step = path, speed, law, step
+    def __init__(self, path: Path, speed: Signal, settings: FollowingSettings, step: float):
+        self.path, self.speed, self.settings, self.step = path, speed, settings, step
         self.info: dict[str, float] = {}
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
@@ -187,11 +187,11 @@ class PathReference:
         speeds = self.speed(t + h * np.arange(n)).tolist()
         kappa, driven = [], 0.0
         for v in speeds:
-            kappa.append(path.mean_curvature(s + h * driven, self.law.smoothing_time * v))
+            kappa.append(path.mean_curvature(s + h * driven, self.settings.smoothing_time * v))
             driven += v
         self._s = s
         self.info = {"s": s, "ey": e_y, "epsi": e_psi}
-        return np.column_stack([speeds, follow(speeds, kappa, e_y, e_psi, h, self.law)])
+        return np.column_stack([speeds, follow(speeds, kappa, e_y, e_psi, h, self.settings)])
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """Largest and RMS lateral error of the true pose to the path (from `evaluate_from` on)."""

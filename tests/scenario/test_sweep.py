@@ -55,11 +55,11 @@ sweep:
 
 @pytest.mark.parametrize("grid, line, key, message", [
     ("    plant.parameters.mu: [0.05, abc]\n", 10, "sweep.grid.plant.parameters.mu[1]",
-     "sweep value plant.parameters.mu = 'abc': 'abc' is not of type 'number'"),
+     "sweep value plant.parameters.mu = 'abc': 'abc' is not a number"),
     ("    plant.parameters.mu:\n      - 0.05\n      - abc\n", 12, "sweep.grid.plant.parameters.mu[1]",
      "sweep value plant.parameters.mu = 'abc'"),
     ("    plant.parameter.mu: [0.05, 0.1]\n", 10, "sweep.grid.plant.parameter.mu",
-     "sweep key plant.parameter.mu: unknown key(s) 'parameter'"),
+     "sweep key plant.parameter.mu: unknown key 'parameter'; did you mean 'parameters'? (at plant.parameter)"),
     ("    controller.kp_speed: [1.0, abc]\n", 10, "sweep.grid.controller.kp_speed[1]",
      "sweep value controller.kp_speed = 'abc': input should be a valid number"),
     ("    controller.horizon: [6]\n", 10, "sweep.grid.controller.horizon[0]", "unknown setting 'horizon'"),
