@@ -20,6 +20,7 @@ FIGURES = {
     "mpc_step_ms": "median and p99 of one TS-MPC call inside the closed loop of paper_racing [ms]",
     "mhe_step_ms": "the same for the TS-MHE [ms]",
     "fmu_step_us": "median and p99 of one set inputs + doStep + get outputs on the BARC FMU [us]",
+    "fmu_kinds_step_us": "the same per FMU kind (FMI 2.0 / 3.0, model exchange: RK4 / CVode), side by side [us]",
     "closed_loop_realtime_factor": "simulated seconds of paper_racing per wall second, one process",
     "identify_s": "wall time of `testbench identify` [s]",
     "suite_s": "wall time of `testbench run` on the example suite with 1 and 2 jobs, and the speed-up [s]",
