@@ -175,7 +175,7 @@ def test_fmu_check_and_info_know_each_kind(tmp_path):
     info = cli("fmu", "info", "BARC", "--ssv", str(tmp_path / "barc.ssv"))
     assert info.returncode == 0 and "FMI version: 2.0" in info.stdout
     assert "interfaces: co-simulation (BARC), model-exchange (BARC)" in info.stdout
-    assert any(line.split()[:6] == ["mu", "parameter", "tunable", "Real", "0.1", "Rolling-resistance"]
+    assert any(line.split()[:7] == ["mu", "parameter", "tunable", "Real", "0.1", "Rolling", "resistance"]
                for line in info.stdout.splitlines())
     assert "wrote 17 parameter(s)" in info.stdout and (tmp_path / "barc.ssv").is_file()
 

@@ -64,10 +64,16 @@ def slip_angles(vx: np.ndarray, vy: np.ndarray, om: np.ndarray, delta: np.ndarra
     return delta - np.arctan((vy + lf * om) / vx), -np.arctan((vy - lr * om) / vx)
 
 
+REST_RATE = 100.0
+"""[1/s] A state below vx = 0 (only a model-exchange host stepping through a stop makes one: co-simulation ends
+every sub-step at vx >= 0) returns to rest at this rate, instead of staying there and drifting backwards."""
+
+
 def held_at_rest(vx: np.ndarray, dvx: np.ndarray) -> np.ndarray:
     """dvx/dt with the car held at rest: where vx <= 0 it cannot become negative (rolling resistance and the
-    brake stop the car, they do not reverse it; it moves off when the net drive is positive)."""
-    return np.where(vx > 0.0, dvx, np.maximum(dvx, 0.0)) if np.any(vx <= 0.0) else dvx
+    brake stop the car, they do not reverse it; it moves off when the net drive is positive), and below 0 it
+    returns to rest at REST_RATE."""
+    return np.where(vx > 0.0, dvx, np.maximum(dvx, 0.0) - vx * REST_RATE) if np.any(vx <= 0.0) else dvx
 
 
 def derivatives(s: np.ndarray, u: np.ndarray, p: BarcParameters) -> np.ndarray:

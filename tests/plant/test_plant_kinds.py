@@ -149,7 +149,7 @@ def test_bad_ssp_inputs_are_one_line_errors(tmp_path) -> None:
         "two": (scenario(fmu="two.ssp"), "[plant.fmu]", "one FMU; this one has 2 component(s) (car, other)"),
         "solver_cs": (scenario(solver={"method": "cvode"}), "[plant.solver]", "set plant.interface: model-exchange"),
         "solver_key": (scenario(interface="model-exchange", solver={"method": "cvode", "rtl": 1e-6}),
-                       "[plant.solver]", "unknown key(s) 'rtl'; allowed: max_step, method, rtol, substeps"),
+                       "[plant.solver.rtl]", "unknown key 'rtl'; did you mean 'rtol'?"),
     }
     for name, (data, where, message) in cases.items():
         (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(data))

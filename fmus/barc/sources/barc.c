@@ -35,6 +35,8 @@ enum {
     N_VARS
 };
 #define N_STATES 6
+#define REST_RATE 100.0 /* 1/s: at rest dvx/dt >= 0; a state below vx = 0 (a model-exchange host stepping through a
+                          * stop) returns to rest at this rate instead of staying there */
 #define MAX_SUBSTEPS 10000000.0 /* refuse steps that would take minutes (h / max_internal_step too large) */
 
 static const char *const NAMES[N_VARS] = {
@@ -65,7 +67,7 @@ static void derivatives(const fmi2Real *r, fmi2Real cd, fmi2Real sd, fmi2Real td
     fyf = r[VR_D] * sin(r[VR_C] * atan(r[VR_B] * alpha_f));
     fyr = r[VR_D] * sin(r[VR_C] * atan(r[VR_B] * alpha_r));
     ds[0] = r[VR_A] - fyf * sd / r[VR_M] - r[VR_MU] * r[VR_G] + om * vy;
-    if (vx <= 0.0 && ds[0] < 0.0) ds[0] = 0.0; /* held at rest: resistance and brakes do not reverse the car */
+    if (vx <= 0.0) ds[0] = fmax(ds[0], 0.0) - vx * REST_RATE; /* held at rest (see REST_RATE) */
     ds[1] = (fyf * cd + fyr) / r[VR_M] - om * vx;
     ds[2] = (fyf * r[VR_LF] * cd - fyr * r[VR_LR]) / r[VR_I];
     ds[3] = vx * cp - vy * sp;

@@ -47,6 +47,8 @@ enum {
 };
 #define N_STATES 8  /* v_long .. accel_actual */
 #define N_VEHICLE 6 /* v_long .. heading: integrated by RK4; the actuators have a closed form */
+#define REST_RATE 100.0 /* 1/s: at rest dvx/dt >= 0; a state below vx = 0 (a model-exchange host stepping through a
+                          * stop) returns to rest at this rate instead of staying there */
 #define MAX_SUBSTEPS 10000000.0 /* refuse steps that would take minutes (h / max_internal_step too large) */
 #define MIN_SUBSTEP_FRACTION 1e-9 /* shortest sub-step (fast actuator transients), relative to the nominal */
 
@@ -144,7 +146,7 @@ static void derivatives(const fmi2Real *r, fmi2Real delta, fmi2Real accel, const
     fyf = dyf * sin(r[VR_TYRE_C] * atan(r[VR_TYRE_B] * alpha_f));
     fyr = dyr * sin(r[VR_TYRE_C] * atan(r[VR_TYRE_B] * alpha_r));
     ds[0] = (fxf + fxr - fyf * sd) / m - r[VR_ROLLING_RESISTANCE] * r[VR_GRAVITY] + om * vy;
-    if (vx <= 0.0 && ds[0] < 0.0) ds[0] = 0.0; /* held at rest: resistance and brakes do not reverse the car */
+    if (vx <= 0.0) ds[0] = fmax(ds[0], 0.0) - vx * REST_RATE; /* held at rest (see REST_RATE) */
     ds[1] = (fyf * cd + fyr) / m - om * vx;
     ds[2] = (fyf * lf * cd - fyr * lr) / r[VR_YAW_INERTIA];
     ds[3] = vx * cp - vy * sp;
