@@ -118,13 +118,15 @@ SETTLING_BAND = 0.02
 
 
 def reference_steps(t: np.ndarray, ref: np.ndarray, min_hold: float = MIN_HOLD) -> list[tuple[int, int]]:
-    """The steps of a reference: (k, end) with a jump between rows k - 1 and k and the reference constant on
-    rows k .. end - 1, which span at least `min_hold` seconds (ramps, sines and short blips are not steps)."""
+    """The steps of a reference: (k, end) with a jump between rows k - 1 and k, the reference constant before
+    it (rows k - 2, k - 1, when there is a row k - 2) and on rows k .. end - 1, which span at least `min_hold`
+    seconds (ramps and their ends, sines and short blips are not steps)."""
     ok = np.isfinite(ref)
-    change = np.flatnonzero(np.abs(np.diff(ref)) > 1e-9 * np.maximum(1.0, np.abs(ref[1:]))) + 1
+    moved = np.abs(np.diff(ref)) > 1e-9 * np.maximum(1.0, np.abs(ref[1:]))
+    change = np.flatnonzero(moved) + 1
     bounds = np.append(change, len(ref))
     return [(int(k), int(end)) for k, end in itertools.pairwise(bounds)
-            if ok[k - 1] and ok[k] and t[end - 1] - t[k] >= min_hold - 1e-9]
+            if ok[k - 1] and ok[k] and (k < 2 or not moved[k - 2]) and t[end - 1] - t[k] >= min_hold - 1e-9]
 
 
 def _first_crossing(t: np.ndarray, z: np.ndarray, level: float) -> float:

@@ -119,6 +119,8 @@ def test_steps_are_jumps_held_for_a_second_and_the_worst_one_counts():
     from testbench.metrics import reference_steps
 
     assert reference_steps(t, ref) == [(60, 150)]  # 5 s -> 5.5 s and 5.5 s -> 6 s are too short, the ramp no step
+    ramp_down = np.maximum(2.0 - 1.5 * np.maximum(t - 1.0, 0.0), 0.0)  # reaches 0 exactly on a row, then stays
+    assert reference_steps(t, ramp_down) == [] and reference_steps(t, np.where(t < 1, 0.0, 2.0)) == [(30, 300)]
     m = compute_metrics(trace(vx=vx, vx_ref=ref))
     assert m["vx_steps"] == 1 and m["vx_rise_time_s"] == pytest.approx(0.2 * np.log(9), abs=2e-3)
     never = compute_metrics(trace(vx=np.where(t < 2, 1.0, 1.5), vx_ref=np.where(t < 2, 1.0, 2.0)))
