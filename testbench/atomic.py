@@ -11,16 +11,18 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
-def write_text(path: Path, text: str) -> None:
-    """Write to a temporary file in the same folder, flush it to disk, then rename over `path`."""
+def write_text(path: Path, text: str, durable: bool = True) -> None:
+    """Write to a temporary file in the same folder, flush it to disk (`durable`: also through a power cut;
+    the rename alone already keeps a crashed process from leaving a partial file), then rename over `path`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                fh.flush()
+                os.fsync(fh.fileno())
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes owner-only files; results are ordinary files
         os.replace(tmp, path)
     except BaseException:
@@ -29,9 +31,16 @@ def write_text(path: Path, text: str) -> None:
         raise
 
 
-def write_json(path: Path, data: Any) -> None:
-    """JSON with NaN and infinities written as null (valid JSON for any reader)."""
-    write_text(path, json.dumps(_finite(data), indent=2) + "\n")
+def write_json(path: Path, data: Any, durable: bool = True) -> str:
+    """JSON with NaN and infinities written as null (valid JSON for any reader); returns the text written."""
+    text = json_text(data)
+    write_text(path, text, durable)
+    return text
+
+
+def json_text(data: Any) -> str:
+    """The text `write_json` writes."""
+    return json.dumps(_finite(data), indent=2) + "\n"
 
 
 def _finite(value: Any) -> Any:

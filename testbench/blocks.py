@@ -213,10 +213,16 @@ def _check_keys(cls: type, values: Mapping[str, Any], where: str) -> None:
     if unknown:
         raise InputError(f"unknown setting {unknown[0]!r}{suggestion(unknown[0], names)}",
                          key=f"{where}.{unknown[0]}" if where else unknown[0])
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     for name, value in values.items():
         if dataclasses.is_dataclass(hints.get(name)) and isinstance(value, Mapping):
             _check_keys(hints[name], value, f"{where}.{name}" if where else name)
+
+
+@functools.lru_cache(maxsize=None)
+def _hints(cls: type) -> dict[str, Any]:
+    """A settings class's type hints (evaluating them compiles every annotation: once per class)."""
+    return typing.get_type_hints(cls)
 
 
 def _at(values: Any, loc: list[Any]) -> Any:

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from testbench import reuse
 from testbench.atomic import write_json, write_text
 from testbench.blocks import BlockContext, resolve
 from testbench.errors import InputError, suggestion
@@ -33,6 +34,14 @@ def _block(sc: Scenario, kind: str, spec: Mapping[str, Any], context: BlockConte
     except InputError as exc:
         message = exc.message if exc.file in (None, sc.source) else f"{exc.file}: {exc.message}"
         raise sc.error(message, exc.key or kind) from None
+
+
+def fmu_path(sc: Scenario) -> Path:
+    """The scenario's plant FMU file (resolved once per `reuse` scope: a builtin name hashes its sources)."""
+    from testbench.plant.build import plant_fmu
+
+    scope = reuse.current()
+    return plant_fmu(sc.fmu) if scope is None else scope.cached(("fmu", sc.fmu), lambda: plant_fmu(sc.fmu))
 
 
 def plant_mapping(sc: Scenario) -> dict[str, str]:
@@ -77,9 +86,10 @@ def plant_files(sc: Scenario) -> list[Path]:
 
 
 def build_plant(sc: Scenario) -> Any:
-    """The scenario's plant FMU, opened (input errors name the scenario file, key and line)."""
+    """The scenario's plant FMU, opened; in a `reuse` scope an idle plant of the same configuration, reset
+    (input errors name the scenario file, key and line)."""
     from testbench.blocks import settings_from
-    from testbench.plant.build import FMUBuildError, plant_fmu
+    from testbench.plant.build import FMUBuildError
     from testbench.plant.fmuplant import FMUPlant
     from testbench.plant.solver import SolverSettings
 
@@ -95,13 +105,20 @@ def build_plant(sc: Scenario) -> Any:
             raise sc.error(exc.message, exc.key or "plant.solver") from None
     parameters = plant_parameters(sc)
     try:
-        fmu = plant_fmu(sc.fmu)
+        fmu = fmu_path(sc)
     except (InputError, FMUBuildError) as exc:
         raise sc.error(str(exc), key) from None
-    check_plant_values(sc, fmu, plant_mapping(sc))
+    mapping = plant_mapping(sc)
+    check_plant_values(sc, fmu, mapping)
+
+    def new() -> FMUPlant:
+        return FMUPlant(fmu, mapping=mapping, parameters=parameters, initial=sc.initial, interface=sc.interface,
+                        solver=solver)
+
+    scope = reuse.current()
     try:
-        return FMUPlant(fmu, mapping=plant_mapping(sc), parameters=parameters, initial=sc.initial,
-                        interface=sc.interface, solver=solver)
+        return new() if scope is None else scope.plant(reuse.plant_key(sc, fmu, mapping, parameters), sc.initial,
+                                                       new)
     except (InputError, FMUBuildError) as exc:
         raise sc.error(str(exc), key) from None
 
@@ -109,7 +126,6 @@ def build_plant(sc: Scenario) -> Any:
 def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
     """The plant and blocks of a scenario; input errors name the scenario file, key and line. The context
     holds the files the blocks read and, in `settings`, every block's effective settings."""
-
     context = BlockContext(step=sc.step, base_dir=Path(sc.source).parent if sc.source != "<mapping>" else Path.cwd(),
                            model_path=sc.model, seed=sc.seed, duration=sc.duration, folder_of=sc.folder_of)
     reference = _block(sc, "reference", sc.reference, context)
@@ -158,14 +174,21 @@ def _plain(value: Any) -> Any:
     return str(value)
 
 
-def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str]) -> None:
-    """`plant.parameters` and `plant.initial` inside the ranges the FMU declares (an input error at the key)."""
+def _model_description(fmu: Path) -> Any:
+    """An FMU's model description (read once per `reuse` scope)."""
     import fmpy
 
+    scope = reuse.current()
+    read = lambda: fmpy.read_model_description(str(fmu))  # noqa: E731
+    return read() if scope is None else scope.cached(("model description", str(fmu)), read)
+
+
+def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str]) -> None:
+    """`plant.parameters` and `plant.initial` inside the ranges the FMU declares (an input error at the key)."""
     from testbench.plant.ranges import range_problems
 
     try:
-        md = fmpy.read_model_description(str(fmu))
+        md = _model_description(fmu)
     except Exception:  # noqa: BLE001 - not a readable FMU: FMUPlant reports it with its reason
         return
     initial = {f"{k}0": v for k, v in sc.initial.items()}
@@ -194,9 +217,14 @@ def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:
                 raise sc.error(f"unknown mode {mode!r} of the reference {sc.reference.get('type')!r}{known}", path)
 
 
-def close(loop: Loop) -> None:
-    """Release what the plant and blocks hold (FMU instances, their extracted files)."""
-    for part in (loop.plant, loop.estimator, loop.controller, loop.reference):
+def close(loop: Loop, reusable: bool = False) -> None:
+    """Release what the plant and blocks hold (FMU instances, their extracted files); in a `reuse` scope the
+    plant is kept for the next run of its configuration when `reusable` (its run ended without an error)."""
+    scope = reuse.current()
+    if scope is not None:
+        scope.release(loop.plant, reusable)
+    for part in (loop.estimator, loop.controller, loop.reference) if scope is not None else (
+            loop.plant, loop.estimator, loop.controller, loop.reference):
         closer = getattr(part, "close", None)
         if closer is not None:
             closer()
@@ -241,25 +269,39 @@ def files_read(sc: Scenario) -> tuple[Path, ...]:
     return _FILES_READ[spec]
 
 
+def note_files_read(sc: Scenario, files: Sequence[Path]) -> None:
+    """Record the files a scenario's blocks read, found by building its loop in another process."""
+    _FILES_READ[build_spec(sc)] = tuple(files)
+
+
 def input_hash(sc: Scenario, files: Sequence[Path] | None = None) -> str:
     """What a run's result depends on: the merged scenario data, the package version, the plant FMU and every
     file its blocks read (`files`, default: found by building its loop), by content."""
-    from testbench.plant.build import plant_fmu
-
     read = files_read(sc) if files is None else files
-    parts = {"scenario": sc.data, "name": sc.name, "version": VERSION, "fmu": _file_digest(plant_fmu(sc.fmu)),
+    parts = {"scenario": sc.data, "name": sc.name, "version": VERSION, "fmu": _file_digest(fmu_path(sc)),
              "files": sorted((p.name, _file_digest(p)) for p in read)}
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
 
 
-@functools.lru_cache(maxsize=1)
+_PROVENANCE: dict[str, Any] = {}
+
+
 def process_provenance() -> dict[str, Any]:
     """Where this process's results come from: the testbench version, the git commit of the checkout the
     package runs from (and whether it has uncommitted changes; null when it is not a git checkout), Python
-    and platform."""
-    commit, dirty = _checkout()
-    return {"testbench_version": VERSION, "git_commit": commit, "git_dirty": dirty,
-            "python": platform.python_version(), "platform": platform.platform()}
+    and platform (found once per process; a worker gets its suite's through `set_process_provenance`)."""
+    if not _PROVENANCE:
+        commit, dirty = _checkout()
+        _PROVENANCE.update({"testbench_version": VERSION, "git_commit": commit, "git_dirty": dirty,
+                            "python": platform.python_version(), "platform": platform.platform()})
+    return dict(_PROVENANCE)
+
+
+def set_process_provenance(provenance: Mapping[str, Any] | None) -> None:
+    """Take the provenance of the process that started this one (a worker runs the same checkout); None:
+    forget it (found again on the next call)."""
+    _PROVENANCE.clear()
+    _PROVENANCE.update(provenance or {})
 
 
 def _checkout() -> tuple[str | None, bool | None]:
@@ -294,13 +336,12 @@ def provenance(sc: Scenario, files: Sequence[Path], settings: Mapping[str, Any] 
     """The `provenance` of a run's metrics.json (docs/results.md): the process's, the seed, the FMU's and the
     model's identity, every file the blocks read and the blocks' effective settings (null when the run could
     not build them)."""
-    from testbench.plant.build import plant_fmu
     from testbench.resources import shipped_model_path
 
-    fmu_path = plant_fmu(sc.fmu)
-    digest = _file_digest(fmu_path)
-    fmu = _fmu_identity(fmu_path.resolve(), digest) if digest else {"file": fmu_path.name, "sha256": None,
-                                                                      "model_identifier": None, "fmi_version": None}
+    path = fmu_path(sc)
+    digest = _file_digest(path)
+    fmu = _fmu_identity(path.resolve(), digest) if digest else {"file": path.name, "sha256": None,
+                                                              "model_identifier": None, "fmi_version": None}
     model_path = (sc.model or shipped_model_path()).resolve()
     model = {"file": model_path.name, "sha256": _file_digest(model_path)} if model_path in files else None
     return {**process_provenance(), "seed": sc.seed, "fmu": fmu, "model": model,
@@ -323,14 +364,15 @@ def execute(sc: Scenario) -> RunResult:
     loop, context = build_loop(sc)
     stop = stop_condition(sc)
     start = time.perf_counter()
-    error = None
+    error, finished = None, False
     try:
         trace = simulate(loop, sc.steps, sc.step, np.random.default_rng([sc.seed, 0]), seed=sc.seed,
                          time_limit=sc.time_limit, stop=stop)
+        finished = True
     except RunAborted as exc:
         trace, error = exc.trace, str(exc)
     finally:
-        close(loop)
+        close(loop, reusable=finished)  # a plant that failed (or was interrupted) is never reused
     wall = time.perf_counter() - start
     stopped = None
     if stop is not None and error is None and len(trace) < sc.steps:
@@ -402,16 +444,18 @@ def _track_csv(track: Any) -> str:
     return "X,Y,X_left,Y_left,X_right,Y_right\n" + "\n".join(",".join(f"{v:.5f}" for v in r) for r in rows) + "\n"
 
 
-def write_result(result: RunResult, out_dir: Path) -> None:
+def write_result(result: RunResult, out_dir: Path) -> str:
     """Write `<out>/<scenario>/trace.csv`, extra files and `metrics.json`, each atomically (metrics.json last:
-    a folder with a metrics.json is a complete result)."""
+    a folder with a metrics.json is a complete result); returns the text of metrics.json. Not flushed through
+    a power cut (`atomic.write_text`): a run is cheap to repeat, and `--resume` repeats one whose metrics.json
+    does not read back."""
     folder = out_dir / result.scenario
     folder.mkdir(parents=True, exist_ok=True)
     if result.trace is not None:
-        result.trace.to_csv(folder / "trace.csv")
+        result.trace.to_csv(folder / "trace.csv", durable=False)
     for name, text in result.files.items():
-        write_text(folder / name, text)
-    write_json(folder / "metrics.json", result.to_json())
+        write_text(folder / name, text, durable=False)
+    return write_json(folder / "metrics.json", result.to_json(), durable=False)
 
 
 def run_scenario(source: str | Path | Mapping[str, Any], out_dir: str | Path | None = None) -> RunResult:

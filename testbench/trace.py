@@ -1,7 +1,6 @@
 """The trace of a run: labelled columns, one row per communication step (docs/results.md)."""
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Mapping
 
@@ -51,13 +50,12 @@ class Trace:
         """The rows where the boolean mask `rows` is true (a time window of the run, one planner mode)."""
         return Trace({k: v[rows] for k, v in self._cols.items()})
 
-    def to_csv(self, path: Path) -> None:
-        """Write atomically: header row, then one row per step (repr-exact floats, 'nan' where not applicable)."""
-        buf = io.StringIO()
-        buf.write(",".join(self._cols) + "\n")
-        if len(self):
-            np.savetxt(buf, np.column_stack(list(self._cols.values())), delimiter=",", fmt="%.17g")
-        write_text(path, buf.getvalue())
+    def to_csv(self, path: Path, durable: bool = True) -> None:
+        """Write atomically: header row, then one row per step (repr-exact floats, 'nan' where not applicable;
+        `durable`: see `atomic.write_text`)."""
+        row = ",".join(["%.17g"] * len(self._cols)) + "\n"  # np.savetxt's format, without its per-row overhead
+        rows = np.column_stack(list(self._cols.values())).tolist() if len(self) else []
+        write_text(path, ",".join(self._cols) + "\n" + "".join(row % tuple(r) for r in rows), durable)
 
     @classmethod
     def from_csv(cls, path: Path) -> "Trace":

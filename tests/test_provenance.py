@@ -13,7 +13,7 @@ from scenarios_data import PI
 from testbench.controller.mpc import MPCSettings
 from testbench.plant.build import default_fmu_path
 from testbench.resources import shipped_model_path
-from testbench.run import input_hash, process_provenance, run_scenario
+from testbench.run import input_hash, process_provenance, run_scenario, set_process_provenance
 from testbench.scenario import load_scenario
 from testbench.suite import load_suite, run_suite
 from testbench.version import VERSION
@@ -31,7 +31,7 @@ def sha256(path: Path) -> str:
 def test_metrics_json_records_the_provenance(barc_fmu, tmp_path):
     spec = {**PI, "name": "mpc", "duration": 1.0, "estimator": {"type": "ts-mhe"},
             "controller": {"type": "ts-mpc", "horizon": 8}}
-    process_provenance.cache_clear()  # once per process: the checkout may have moved since this one started
+    set_process_provenance(None)  # once per process: the checkout may have moved since this one started
     run_scenario(spec, tmp_path)
     prov = json.loads((tmp_path / "mpc" / "metrics.json").read_text())["provenance"]
     commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
