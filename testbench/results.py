@@ -127,24 +127,32 @@ def counts(records: Iterable[RunRecord]) -> dict[Status, int]:
     return out
 
 
-def junit_xml(records: Sequence[RunRecord]) -> str:
+def junit_xml(records: Sequence[RunRecord], cases: Sequence[str] | None = None) -> str:
     """JUnit XML: one testcase per run; failed checks are failures, run errors are errors. A sweep run's name
-    carries its swept values (`sweep--004 [mu=0.05 seed=1]`) and its properties the values by full key."""
+    carries its swept values (`sweep--004 [mu=0.05 seed=1]`) and its properties the values by full key.
+    `cases`: the records' `junit_case` texts when the caller keeps them (a suite rewrites the file as runs
+    finish: each case is serialized once)."""
     n = counts(records)
     suite = ET.Element("testsuite", name="testbench", tests=str(len(records)), failures=str(n[Status.FAILED]),
                        errors=str(n[Status.ERROR]), time=f"{sum(r.wall_time_s for r in records):.3f}")
-    for r in records:
-        sweep = r.meta.get("sweep") if isinstance(r.meta.get("sweep"), Mapping) else {}
-        label = sweep.get("label")
-        case = ET.SubElement(suite, "testcase", classname="testbench.scenario",
-                             name=f"{r.scenario} [{label}]" if label else r.scenario, time=f"{r.wall_time_s:.3f}")
-        if sweep.get("point"):  # a sweep run: the values it set, by their full key
-            props = ET.SubElement(case, "properties")
-            for key, value in {**sweep["point"], "repetition": sweep.get("repetition")}.items():
-                ET.SubElement(props, "property", name=str(key), value=str(value))
-        if r.status == Status.ERROR:
-            ET.SubElement(case, "error", message=r.error or "error").text = r.error
-        elif r.failed_checks:
-            text = "; ".join(c.describe() for c in r.failed_checks)
-            ET.SubElement(case, "failure", message=text).text = text
-    return ET.tostring(suite, encoding="unicode", xml_declaration=True) + "\n"
+    head = ET.tostring(suite, encoding="unicode", xml_declaration=True).removesuffix(" />") + ">"
+    body = "".join(cases if cases is not None else map(junit_case, records))
+    return f"{head}{body}</testsuite>\n"
+
+
+def junit_case(r: RunRecord) -> str:
+    """The `<testcase>` element of one run (see `junit_xml`)."""
+    sweep = r.meta.get("sweep") if isinstance(r.meta.get("sweep"), Mapping) else {}
+    label = sweep.get("label")
+    case = ET.Element("testcase", classname="testbench.scenario",
+                      name=f"{r.scenario} [{label}]" if label else r.scenario, time=f"{r.wall_time_s:.3f}")
+    if sweep.get("point"):  # a sweep run: the values it set, by their full key
+        props = ET.SubElement(case, "properties")
+        for key, value in {**sweep["point"], "repetition": sweep.get("repetition")}.items():
+            ET.SubElement(props, "property", name=str(key), value=str(value))
+    if r.status == Status.ERROR:
+        ET.SubElement(case, "error", message=r.error or "error").text = r.error
+    elif r.failed_checks:
+        text = "; ".join(c.describe() for c in r.failed_checks)
+        ET.SubElement(case, "failure", message=text).text = text
+    return ET.tostring(case, encoding="unicode")

@@ -378,6 +378,7 @@ class _Sweep:
     def __init__(self, number: int, base: str, runs: list[_Record]) -> None:
         self.base = base
         self.runs = sorted(runs, key=lambda r: (_num(r.sweep.get("index")), r.index))
+        self._groups: dict[tuple[str, ...], dict[tuple[str, ...], list[_Record]]] = {}
         self.anchor = f"sweep{number}-" + slug(base)
         self.keys = list(dict.fromkeys(k for r in self.runs for k in r.point()))
         self.repeated = any(_num(r.sweep.get("repetition")) > 0 for r in self.runs)
@@ -496,10 +497,20 @@ class _Sweep:
                 out.append(m)
         return out
 
+    def _at(self, where: Mapping[str, Any]) -> list[_Record]:
+        """The runs (the repetitions) that set every value in `where` (runs grouped once per set of keys: a
+        lookup per cell, not a pass over all runs)."""
+        keys = tuple(where)
+        groups = self._groups.get(keys)
+        if groups is None:
+            groups = self._groups[keys] = {}
+            for r in self.runs:
+                groups.setdefault(tuple(_canon(r.point().get(k)) for k in keys), []).append(r)
+        return groups.get(tuple(_canon(x) for x in where.values()), [])
+
     def _median_at(self, metric: str, where: Mapping[str, Any]) -> float:
         """The median of a metric over the runs (the repetitions) that set every value in `where`."""
-        v = [r.value(metric) for r in self.runs if all(_same(r.point().get(k), x) for k, x in where.items())]
-        v = [x for x in v if math.isfinite(x)]
+        v = [x for r in self._at(where) if math.isfinite(x := r.value(metric))]
         return float(np.median(v)) if v else math.nan
 
     def _parameter_plots(self) -> list[Html]:
@@ -535,7 +546,7 @@ class _Sweep:
                               [self._median_at(m.name, {k: x, **dict(zip(others, combo))}) for x in xs]
                               for combo in combos}
                 else:  # too many combinations for a line each: their median and their worst
-                    at = [[r.value(m.name) for r in self.runs if _same(r.point().get(k), x)] for x in xs]
+                    at = [[r.value(m.name) for r in self._at({k: x})] for x in xs]
                     series = {f"median over {', '.join(others)}": [distribution(v)["median"] for v in at],
                               "worst": [worst_value(v, m) for v in at]}
                 bounds = {f"{c.op} {format_number(c.limit)}": _num(c.limit) for c in limits}
@@ -597,16 +608,17 @@ def _is_real(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
-def _same(a: Any, b: Any) -> bool:
-    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
+def _canon(value: Any) -> str:
+    """A swept value as comparable text (equal values, equal text)."""
+    return json.dumps(value, sort_keys=True, default=str)
 
 
 def _levels(values: Sequence[Any]) -> list[Any]:
     """The distinct values in order: sorted when all are numbers, else in order of first appearance."""
-    out: list[Any] = []
+    seen: dict[str, Any] = {}
     for v in values:
-        if not any(_same(v, o) for o in out):
-            out.append(v)
+        seen.setdefault(_canon(v), v)
+    out = list(seen.values())
     return sorted(out) if all(_is_real(v) for v in out) else out
 
 

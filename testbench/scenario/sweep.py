@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import json
 import zlib
@@ -35,7 +36,7 @@ def expand(sc: Scenario) -> list[Scenario]:
     reps = int(sweep.get("seeds", 1))
     base = {k: v for k, v in sc.data.items() if k != "sweep"}
     runs = []
-    for i, ((p, point), rep) in enumerate(itertools.product(enumerate(points), range(reps))):
+    for p, point in enumerate(points):
         data = copy.deepcopy(base)
         origins = dict(sc.origins)
         for key, value in point.items():
@@ -46,15 +47,22 @@ def expand(sc: Scenario) -> list[Scenario]:
                 raise sweep_error(sc, point, exc) from None
             origins[path] = locate(sc.origins, where_set(sc, point, key))  # type: ignore[assignment]
         key_of_point = zlib.crc32(json.dumps(point, sort_keys=True).encode())
-        data["seed"] = int(np.random.SeedSequence([sc.seed, key_of_point, rep]).generate_state(1)[0])
-        name = f"{sc.name}--{p:03d}" + (f"-{rep:03d}" if rep else "")
-        try:
-            run = build({**data, "name": name}, origins, sc.source, sc.name)
-        except InputError as exc:
-            raise sweep_error(sc, point, exc) from None
-        object.__setattr__(run, "sweep_point", {"base": sc.name, "index": i, "point": point, "repetition": rep,
-                                                "label": label(point, rep if reps > 1 else None)})
-        runs.append(run)
+        checked: Scenario | None = None
+        for rep in range(reps):
+            seed = int(np.random.SeedSequence([sc.seed, key_of_point, rep]).generate_state(1)[0])
+            name = f"{sc.name}--{p:03d}" + (f"-{rep:03d}" if rep else "")
+            run_data = {**data, "seed": seed, "name": name}
+            if checked is None or len(name) != len(checked.name):
+                try:  # the point's first run (and each new name length) through the whole schema
+                    run = checked = build(run_data, origins, sc.source, sc.name)
+                except InputError as exc:
+                    raise sweep_error(sc, point, exc) from None
+            else:  # a repetition differs from the checked run only in its seed and name (same length)
+                run = dataclasses.replace(checked, name=name, seed=seed, data=run_data)
+            object.__setattr__(run, "sweep_point", {"base": sc.name, "index": p * reps + rep, "point": point,
+                                                    "repetition": rep,
+                                                    "label": label(point, rep if reps > 1 else None)})
+            runs.append(run)
     return runs
 
 
