@@ -13,16 +13,14 @@ from testbench.errors import InputError
 from testbench.executor import EXECUTORS
 
 if TYPE_CHECKING:
+    from testbench.executor import Workers
     from testbench.suite import Interrupted
 
 DEFAULT_SCENARIOS = Path("scenarios")
 
 
 def _run(args: argparse.Namespace) -> int:
-    from testbench.history import HISTORY_FILE
-    from testbench.results import Status, counts
-    from testbench.selection import select
-    from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
+    from testbench.executor import Workers, start_fork_server
 
     if args.jobs < 1:
         raise InputError("--jobs must be at least 1")
@@ -34,7 +32,20 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--update-baseline needs --baseline DIR (where the accepted results are kept)")
     if args.resume and not args.out:
         raise InputError("--resume needs --out DIR (the folder of the run to resume)")
-    scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS])
+    if args.executor != "process":
+        return _run_with(args, None)
+    start_fork_server()  # first: its workers' imports happen while the suite is loaded
+    with Workers(args.jobs) as workers:  # they validate the suite, then run it
+        return _run_with(args, workers)
+
+
+def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
+    from testbench.history import HISTORY_FILE
+    from testbench.results import Status, counts
+    from testbench.selection import select
+    from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
+
+    scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS], workers)
     if args.keyword is not None or args.tag:
         scenarios = select(scenarios, args.keyword, args.tag or ())
     out = Path(args.out) if args.resume else prepare_out_dir(args.out, args.overwrite)
@@ -43,7 +54,8 @@ def _run(args: argparse.Namespace) -> int:
         results = run_suite(scenarios, out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
                             timeout=args.timeout, resume=args.resume,
                             baseline=Path(args.baseline) if args.baseline else None,
-                            update_baseline=args.update_baseline, history=out.parent / HISTORY_FILE)
+                            update_baseline=args.update_baseline, history=out.parent / HISTORY_FILE,
+                            workers=workers)
     except Interrupted as stopped:
         print(_interrupted(stopped, args, out), file=sys.stderr)
         return 130

@@ -9,16 +9,22 @@ import os
 import shutil
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence, TextIO
+from typing import TYPE_CHECKING, Any, Mapping, Sequence, TextIO
 
-from testbench.atomic import write_json, write_text
+from testbench import reuse
+from testbench.atomic import json_text, write_text
 from testbench.errors import InputError
 from testbench.interrupt import Stop, handle_signals
-from testbench.results import RunRecord, Status, junit_xml
-from testbench.run import build_loop, build_spec, close, input_hash, process_provenance, validate, write_result
-from testbench.scenario import Scenario, expand
+from testbench.results import RunRecord, RunResult, Status, junit_case, junit_xml
+from testbench.run import (build_loop, build_spec, close, execute_safely, input_hash, note_files_read,
+                           process_provenance, write_result)
+from testbench.scenario import Scenario, expand, load_scenario
 from testbench.scenario.sweep import sweep_error
+
+if TYPE_CHECKING:
+    from testbench.executor import Workers
 
 RESULT_FILES = ("summary.json", "junit.xml", "index.html")
 
@@ -36,22 +42,52 @@ def collect(paths: Sequence[str | Path]) -> list[Path]:
     return files
 
 
-def load_file(file: str | Path, skip_abstract: bool = False) -> list[Scenario]:
-    """The runs of one scenario file, each validated exactly as `run` builds it: the file, then every sweep
-    variant (each distinct block and plant variant built once); an error in a sweep value names its key and line.
-    An abstract file (a base for `extends:`) is validated and, with `skip_abstract`, makes no runs."""
-    sc = validate(file)
+@dataclass(frozen=True)
+class Variant:
+    """A distinct loop the runs of a file build (blocks and plant): the run to build it from and, for a sweep
+    variant, the file's scenario and the sweep point (its error then names the sweep key and line)."""
+
+    run: Scenario
+    base: Scenario | None = None
+    point: Mapping[str, Any] | None = None
+
+
+def check_variant(variant: Variant) -> tuple[Path, ...]:
+    """Build a variant's loop exactly as a run does, then close it; returns the files its blocks read."""
+    try:
+        loop, context = build_loop(variant.run)
+    except InputError as exc:
+        if variant.base is None:
+            raise
+        raise sweep_error(variant.base, variant.point or {}, exc) from None
+    close(loop)
+    return tuple(context.files)
+
+
+def plan(sc: Scenario, skip_abstract: bool = False) -> tuple[list[Scenario], list[Variant]]:
+    """The runs of a file's scenario (sweeps expanded; none for an abstract file with `skip_abstract`) and the
+    distinct variants to build to validate them: the file itself, then each sweep variant that differs."""
+    variants = [Variant(sc)]
     if sc.abstract and skip_abstract:
-        return []
+        return [], variants
     runs = expand(sc)
     built = {build_spec(sc)}
     for run in runs:  # a sweep may set block settings or plant values: build each distinct variant once
         if build_spec(run) not in built:
             built.add(build_spec(run))
-            try:
-                close(build_loop(run)[0])
-            except InputError as exc:
-                raise sweep_error(sc, run.sweep_point["point"], exc) from None
+            variants.append(Variant(run, sc, run.sweep_point["point"]))
+    return runs, variants
+
+
+def load_file(file: str | Path, skip_abstract: bool = False) -> list[Scenario]:
+    """The runs of one scenario file, each validated exactly as `run` builds it: the file, then every sweep
+    variant (each distinct block and plant variant built once); an error in a sweep value names its key and line.
+    An abstract file (a base for `extends:`) is validated and, with `skip_abstract`, makes no runs."""
+    sc = load_scenario(file)
+    check_variant(Variant(sc))  # the file itself before its sweep is expanded
+    runs, variants = plan(sc, skip_abstract)
+    for variant in variants[1:]:
+        check_variant(variant)
     return runs
 
 
@@ -64,12 +100,28 @@ def check_names(scenarios: Sequence[Scenario]) -> None:
         seen[sc.name] = sc.source
 
 
-def load_suite(paths: Sequence[str | Path]) -> list[Scenario]:
-    """Load and validate every scenario (sweeps expanded) before running any: bad input stops with exit 2."""
-    scenarios = []
+def load_suite(paths: Sequence[str | Path], workers: Workers | None = None) -> list[Scenario]:
+    """Load and validate every scenario (sweeps expanded) before running any: bad input stops with exit 2 (the
+    first error in file order). `workers`: build the variants in these worker processes (the process executor's,
+    which then run the suite: this process never imports the blocks), else here."""
+    scenarios, variants = [], []
     explicit = {Path(p).resolve() for p in paths if Path(p).is_file()}
     for file in collect(paths):
-        scenarios.extend(load_file(file, skip_abstract=file.resolve() not in explicit))
+        runs, made = plan(load_scenario(file), skip_abstract=file.resolve() not in explicit)
+        scenarios.extend(runs)
+        variants.extend(made)
+    if workers is None:
+        files = [check_variant(v) for v in variants]
+    else:
+        from testbench.executor import WorkerDied
+
+        try:
+            files = workers.map(check_variant, variants)
+        except WorkerDied as exc:  # e.g. an FMU that crashes when it is instantiated
+            raise InputError(f"building its plant and blocks crashed the worker process ({exc.reason})",
+                             file=exc.item.run.source) from None
+    for variant, read in zip(variants, files):
+        note_files_read(variant.run, read)
     check_names(scenarios)
     if not scenarios:
         raise InputError(f"no scenarios found in {', '.join(map(str, paths))}")
@@ -103,24 +155,45 @@ def prepare_out_dir(out: str | Path | None, overwrite: bool, reports: Path = Pat
                          "choose another --out", file=str(folder))
     for p in old:
         shutil.rmtree(p) if p.is_dir() else p.unlink()
+    shutil.rmtree(folder / STAGING, ignore_errors=True)  # work in progress of a suite that was killed
     folder.mkdir(parents=True, exist_ok=True)
     return folder
 
 
 SUITE_FILES_EVERY_S = 5.0
 """While runs finish, summary.json and junit.xml are rewritten at most this often [s] (each run's own files at
-once); always at the end and on an interrupt. Rewriting them after every run would cost O(N^2) for N runs."""
+once); always at the end and on an interrupt."""
 
 
-def write_suite_files(records: Sequence[RunRecord], out_dir: Path) -> None:
-    write_json(out_dir / "summary.json", [r.to_json() for r in records])
-    write_text(out_dir / "junit.xml", junit_xml(records))
+class SuiteFiles:
+    """summary.json and junit.xml of a suite, rewritten from each run's parts kept as it finishes (its
+    metrics.json text, its junit testcase): a rewrite joins N texts instead of serializing N records again."""
+
+    def __init__(self, out_dir: Path) -> None:
+        self.out_dir = out_dir
+        self._parts: dict[int, tuple[RunRecord, str, str]] = {}
+
+    def add(self, index: int, record: RunRecord, text: str | None = None) -> None:
+        """The run at suite position `index` finished; `text`: its metrics.json as written (else made here)."""
+        self._parts[index] = (record, (text or json_text(record.to_json())).rstrip("\n"), junit_case(record))
+
+    def records(self) -> list[RunRecord]:
+        """The finished runs' records in suite order."""
+        return [self._parts[k][0] for k in sorted(self._parts)]
+
+    def write(self) -> None:
+        parts = [self._parts[k] for k in sorted(self._parts)]
+        write_text(self.out_dir / "summary.json", "[\n" + ",\n".join(p[1] for p in parts) + "\n]\n" if parts
+                   else "[]\n")
+        write_text(self.out_dir / "junit.xml", junit_xml([p[0] for p in parts], [p[2] for p in parts]))
 
 
-def load_record(folder: Path) -> RunRecord | None:
-    """A result written earlier (for --resume), or None if there is none or it is unreadable."""
+def load_record(folder: Path) -> tuple[RunRecord, str] | None:
+    """A result written earlier (for --resume) and its metrics.json text, or None if there is none or it is
+    unreadable."""
     try:
-        return RunRecord.from_json(json.loads((folder / "metrics.json").read_text()))
+        text = (folder / "metrics.json").read_text()
+        return RunRecord.from_json(json.loads(text)), text
     except (OSError, ValueError):
         return None
 
@@ -134,74 +207,147 @@ class Interrupted(Exception):
         self.records, self.stopped, self.signal_name, self.report = records, stopped, signal_name, report
 
 
+STAGING = ".running"
+"""The results folder's hidden folder for work in progress: worker processes write each run's files into
+`<out>/.running/<scenario>/` and the suite moves the folder into place when it takes the result (so a result
+folder appears only for a run the suite reported finished, also on an interrupt); the workers' temporary
+files (extracted FMUs) are in `<out>/.running/.tmp/`. Removed at the end."""
+
+
+@dataclass(frozen=True)
+class Staged:
+    """What a worker returns for a run whose files it wrote into the staging folder: the record (no trace) and
+    the text of its metrics.json."""
+
+    record: RunRecord
+    text: str
+
+
+@dataclass(frozen=True)
+class RunInWorker:
+    """The work of one run in a worker process: execute it, compare it with its baseline, write its files into
+    `staging/<scenario>/`; returns `Staged` (the trace stays in the file, the suite's process only moves the
+    folder: the workers, not the suite, pay for formatting and writing)."""
+
+    staging: Path
+    baseline: Path | None = None
+
+    def __call__(self, sc: Scenario) -> Staged:
+        from testbench.executor import use_scratch
+
+        use_scratch(self.staging / ".tmp")
+        result = execute_safely(sc)
+        if self.baseline is not None and result.status != Status.ERROR:
+            _check_baseline(result, sc, self.baseline, self.staging)
+        return Staged(record_of(result), write_result(result, self.staging))
+
+
+def record_of(result: RunRecord) -> RunRecord:
+    """The record of a result without its trace and files (what the suite keeps of each run)."""
+    return RunRecord(result.scenario, result.status, result.error, result.metrics, result.checks, result.meta)
+
+
+def _check_baseline(result: RunResult, sc: Scenario, baseline: Path, out_dir: Path) -> None:
+    from testbench.baseline import BaselineSettings, check_against
+
+    check_against(result, baseline, BaselineSettings.from_scenario(sc.data.get("baseline")), sc.step, out_dir)
+
+
+def _commit(staging: Path, out_dir: Path, name: str) -> None:
+    """Move a run's folder from the staging folder into place (replacing an earlier result of that name)."""
+    target = out_dir / name
+    if target.exists():
+        old = staging / f".old-{name}"
+        os.replace(target, old)
+        shutil.rmtree(old, ignore_errors=True)
+    os.replace(staging / name, target)
+
+
 def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, executor: str = "process",
               scheduler: str | None = None, timeout: float | None = None, resume: bool = False,
               baseline: Path | None = None, update_baseline: bool = False, log: TextIO = sys.stderr,
-              history: Path | None = None, stop: Stop | None = None) -> list[RunRecord]:
-    """Run scenarios, writing each result as it finishes, then the suite files and the report.
+              history: Path | None = None, stop: Stop | None = None,
+              workers: Workers | None = None) -> list[RunRecord]:
+    """Run scenarios, writing each result as it finishes, then the suite files and the report; returns the
+    records in suite order (the traces are in the result files).
 
     With `resume`, a scenario whose result in `out_dir` was made from the same inputs (`input_hash`) is kept,
     unless it ended as `error` (a crash or a time-out is run again).
     With `baseline`, each trace is compared with the accepted one there (regressions fail the scenario);
     `update_baseline` then makes the new results (except errors) the accepted ones.
-    With `history` (an SQLite file), the run's provenance and metrics are appended to it.
+    With `history` (an SQLite file), the run's provenance and metrics are appended to it. `workers`: the process
+    executor's worker processes when the caller keeps them (`load_suite` validated with them), else new ones.
     SIGINT / SIGTERM (testbench.interrupt) stop it: every finished run is kept, the suite files and the report
     are written for them, and `Interrupted` is raised.
     """
-    from testbench.baseline import BaselineSettings, accept, check_against
     from testbench.executor import DEFAULT_TIMEOUT_S, iter_results
     from testbench.progress import progress_for
 
     stop = stop or Stop()
     progress = progress_for(log)
-    process_provenance()  # once here: forked workers inherit it
-    results: dict[int, RunRecord] = {}
+    process_provenance()  # once here: the workers get it
+    files = SuiteFiles(out_dir)
     todo = []
-    for i, sc in enumerate(scenarios):
-        old = load_record(out_dir / sc.name) if resume else None
-        if old is not None and old.status != Status.ERROR and old.meta.get("input_hash") == input_hash(sc):
-            results[i] = old
-            progress.kept(old)
-        else:
-            todo.append(i)
-    where = {"inline": "in this process", "process": f"in {jobs} worker process{'es' if jobs > 1 else ''}",
-             "dask": f"on Dask ({scheduler or f'local cluster, {jobs} workers'})"}[executor]
-    progress.start(len(scenarios), len(results),
-                   f"running {len(todo)} of {len(scenarios)} scenario runs {where}; results in {out_dir}")
-    written = time.monotonic()
-    dirty = False
-    try:
-        with handle_signals(stop, log):
-            for item in iter_results([scenarios[i] for i in todo], jobs=jobs, executor=executor,
-                                     scheduler=scheduler, timeout=timeout or DEFAULT_TIMEOUT_S, stop=stop,
-                                     heartbeat=1.0):
-                if item is not None:
-                    j, result = item
-                    i = todo[j]
-                    if baseline is not None and not update_baseline and result.status != Status.ERROR:
-                        sc = scenarios[i]
-                        check_against(result, baseline, BaselineSettings.from_scenario(sc.data.get("baseline")),
-                                      sc.step, out_dir)
-                    write_result(result, out_dir)
-                    results[i] = result
-                    progress.finished(result)
-                    dirty = True
-                if dirty and time.monotonic() - written >= SUITE_FILES_EVERY_S:
-                    write_suite_files([results[k] for k in sorted(results)], out_dir)
-                    written, dirty = time.monotonic(), False
-    finally:
-        progress.close()
-    ordered = [results[k] for k in sorted(results)]
+    compare = baseline if baseline is not None and not update_baseline else None
+    with reuse.scope(kept_plants=reuse.KEPT_PLANTS if executor == "inline" else 0):
+        for i, sc in enumerate(scenarios):
+            old = load_record(out_dir / sc.name) if resume else None
+            if old is not None and old[0].status != Status.ERROR and old[0].meta.get("input_hash") == input_hash(sc):
+                files.add(i, *old)
+                progress.kept(old[0])
+            else:
+                todo.append(i)
+        where = {"inline": "in this process", "process": f"in {jobs} worker process{'es' if jobs > 1 else ''}",
+                 "dask": f"on Dask ({scheduler or f'local cluster, {jobs} workers'})"}[executor]
+        progress.start(len(scenarios), len(scenarios) - len(todo),
+                       f"running {len(todo)} of {len(scenarios)} scenario runs {where}; results in {out_dir}")
+        staging = out_dir / STAGING
+        shutil.rmtree(staging, ignore_errors=True)  # what a killed suite left
+        task = RunInWorker(staging, compare) if executor == "process" else None
+        finished: set[int] = set()
+        written = dispatched = time.monotonic()
+        dirty = False
+        try:
+            with handle_signals(stop, log):
+                for item in iter_results([scenarios[i] for i in todo], jobs=jobs, executor=executor,
+                                         scheduler=scheduler, timeout=timeout or DEFAULT_TIMEOUT_S, stop=stop,
+                                         heartbeat=1.0, task=task, workers=workers):
+                    if item is not None:
+                        j, result = item
+                        i = todo[j]
+                        if isinstance(result, Staged):
+                            _commit(staging, out_dir, result.record.scenario)
+                            record, text = result.record, result.text
+                        else:  # run in this process, on Dask, or a run its worker could not finish
+                            if compare is not None and result.status != Status.ERROR:
+                                _check_baseline(result, scenarios[i], compare, out_dir)
+                            record, text = record_of(result), write_result(result, out_dir)
+                        files.add(i, record, text)
+                        finished.add(i)
+                        progress.finished(record)
+                        dirty = True
+                    if dirty and time.monotonic() - written >= SUITE_FILES_EVERY_S:
+                        files.write()
+                        written, dirty = time.monotonic(), False
+        finally:
+            progress.close()
+            shutil.rmtree(staging, ignore_errors=True)
+        progress.say(f"ran {len(finished)} run{'s' if len(finished) != 1 else ''} in "
+                     f"{time.monotonic() - dispatched:.2f} s")
+    ordered = files.records()
     if baseline is not None and update_baseline and not stop.requested:
+        from testbench.baseline import accept
+
         accept(out_dir, [r.scenario for r in ordered if r.status != Status.ERROR], baseline)
-    write_suite_files(ordered, out_dir)
+    files.write()
     if history is not None:
         from testbench.history import append_run
 
         append_run(history, out_dir, ordered, interrupted=stop.requested)
     report = _write_report(out_dir, log)
     if stop.requested:
-        raise Interrupted(ordered, [scenarios[i].name for i in todo if i not in results], stop.signal_name, report)
+        raise Interrupted(ordered, [scenarios[i].name for i in todo if i not in finished], stop.signal_name,
+                          report)
     return ordered
 
 

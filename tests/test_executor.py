@@ -1,7 +1,14 @@
 """Parallel and distributed runs give the serial results; resume keeps what was computed; sweeps expand."""
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -10,6 +17,7 @@ from scenarios_data import SWEEP
 from testbench.executor import iter_results
 from testbench.scenario import expand, load_scenario
 from testbench.suite import run_suite
+from testbench.trace import Trace
 
 
 def runs():
@@ -55,3 +63,214 @@ def test_resume_keeps_results_with_the_same_inputs(barc_fmu, tmp_path):
     changed = [expand(load_scenario({**SWEEP, "duration": 1.0}))[0]]
     run_suite(changed, tmp_path, executor="inline", resume=True)
     assert json.loads((tmp_path / changed[0].name / "metrics.json").read_text())["metrics"]["steps"] == 30
+
+
+DASK_MISSING = "dask.distributed is not installed (pip install -e '.[dask]'; the test extra has it)"
+
+
+def test_dask_timeout_reports_the_hung_run_and_restarts_its_worker(tmp_path):
+    """A hung FMU under Dask: its run is `error` after the timeout, its worker is restarted (the nanny starts
+    a new one) and the other runs, also those queued behind it, finish."""
+    pytest.importorskip("distributed", reason=DASK_MISSING)
+    from fmus import FAULT_MODES, build_faulty_fmu
+
+    fmu = build_faulty_fmu(tmp_path / "faulty")
+
+    def run(name, mode):
+        return load_scenario({"name": name, "duration": 2.0, "reference": {"type": "signals", "vx": 1.2},
+                              "controller": {"type": "pi"},
+                              "plant": {"fmu": str(fmu), "initial": {"vx": 1.0},
+                                        "parameters": {"fault_mode": FAULT_MODES[mode], "fault_time": 0.5}}})
+
+    scs = [run("hang", "hang"), *(run(f"ok{i}", "none") for i in range(4))]
+    started = time.monotonic()
+    results = _by_name(iter_results(scs, executor="dask", jobs=2, timeout=4.0))
+    assert time.monotonic() - started < 120
+    assert results["hang"].status == "error" and "per-run timeout of 4 s" in results["hang"].error
+    assert "worker was restarted" in results["hang"].error
+    assert [results[f"ok{i}"].status for i in range(4)] == ["passed"] * 4
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+CLUSTER_SUITE = """\
+name: cluster
+duration: 300.0
+seed: 3
+plant:
+  initial: {vx: 1.0}
+reference:
+  type: signals
+  vx: 1.3
+  omega: {type: sine, amplitude: 0.5, frequency: 0.3}
+controller: {type: pi}
+sweep:
+  grid:
+    plant.parameters.mu: [0.06, 0.08, 0.10, 0.12]
+  seeds: 2
+"""
+
+
+def test_external_dask_scheduler_and_workers_survive_a_lost_worker(barc_fmu, tmp_path):
+    """`dask scheduler` and two `dask worker` processes on the loopback address, started as a cluster starts
+    them; `testbench run --executor dask --scheduler ...` runs a sweep there; one worker (nanny and process) is
+    killed in the middle: the run it held is retried on the other worker (or reported as error), none is
+    lost, and the traces equal those of a run in one process."""
+    pytest.importorskip("distributed", reason=DASK_MISSING)
+    from distributed import Client
+
+    (tmp_path / "cluster.yaml").write_text(CLUSTER_SUITE)  # ~0.5 s per run, 8 runs
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "dask"]
+    quiet = {"cwd": tmp_path, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+    procs = [subprocess.Popen([*dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              **quiet)]
+    try:
+        with Client(address, timeout=60) as client:  # the scheduler is up
+            procs += [subprocess.Popen([*dask, "worker", address, "--nthreads", "1", "--no-dashboard", "--name",
+                                        f"w{k}"], **quiet) for k in (1, 2)]
+            client.wait_for_workers(2, timeout=60)
+            w1 = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w1")
+            run = subprocess.Popen([sys.executable, "-m", "testbench", "run", "cluster.yaml", "--out", "out",
+                                    "--executor", "dask", "--scheduler", address], cwd=tmp_path, text=True,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+            lines, held = [], []
+            for line in run.stderr:
+                lines.append(line)
+                if sum(1 for s in lines if s.startswith("[")) == 2:  # two runs done, more in progress
+                    held = [key.split("-", 2)[2] for key in client.processing([w1])[w1]]
+                    os.killpg(procs[1].pid, signal.SIGKILL)  # worker w1 and its nanny: a node dies
+                    break
+            rest = run.communicate(timeout=300)[1]
+        text = "".join(lines) + rest
+        assert held, f"w1 held no run when it was killed\n{text}"
+        assert procs[1].wait(10) == -signal.SIGKILL
+        assert run.returncode in (0, 1), text
+    finally:
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGKILL)
+    names = [sc.name for sc in runs_of(tmp_path / "cluster.yaml")]
+    summary = {s["scenario"]: s for s in json.loads((tmp_path / "out" / "summary.json").read_text())}
+    assert sorted(summary) == sorted(names), text  # none lost
+    lost = [n for n, s in summary.items() if s["status"] == "error"]
+    assert all("KilledWorker" in summary[n]["error"] for n in lost), text
+    assert set(lost) <= set(held), text  # only what the killed worker held, if its retry failed too
+    local = _by_name(iter_results(runs_of(tmp_path / "cluster.yaml"), executor="inline"))
+    for name in set(names) - set(lost):
+        remote = Trace.from_csv(tmp_path / "out" / name / "trace.csv")
+        for col in ("vx", "vy", "omega", "X", "vx_meas", "delta", "a"):
+            np.testing.assert_array_equal(remote[col], local[name].trace[col], err_msg=name)
+
+
+def runs_of(path):
+    return expand(load_scenario(path))
+
+
+def _pid_and_status(sc):
+    """A task for the worker processes: which process ran the run, and how it ended."""
+    from testbench.run import execute_safely
+
+    return os.getpid(), str(execute_safely(sc).status)
+
+
+def test_workers_are_recycled_and_replaced_after_a_crash(tmp_path, monkeypatch):
+    """A worker runs RECYCLE_AFTER runs, then a fresh one takes over; a segfault ends only its own run and the
+    next worker runs the rest."""
+    import faulthandler
+
+    from fmus import FAULT_MODES, build_faulty_fmu
+
+    import testbench.executor as executor
+
+    monkeypatch.setattr(executor, "RECYCLE_AFTER", 2)
+    fmu = build_faulty_fmu(tmp_path / "faulty")
+
+    def run(name, mode):
+        return load_scenario({"name": name, "duration": 1.0, "reference": {"type": "signals", "vx": 1.2},
+                              "controller": {"type": "pi"},
+                              "plant": {"fmu": str(fmu), "initial": {"vx": 1.0},
+                                        "parameters": {"fault_mode": FAULT_MODES[mode], "fault_time": 0.5}}})
+
+    scs = [run("a", "none"), run("b", "none"), run("crash", "segfault"), *(run(n, "none") for n in "cde")]
+    faulthandler.disable()  # no stack dump of the crashing worker
+    try:
+        out = dict(iter_results(scs, jobs=1, task=_pid_and_status))
+    finally:
+        faulthandler.enable()
+    crashed = out.pop(2)
+    assert crashed.status == "error" and "SIGSEGV" in crashed.error
+    assert all(status == "passed" for _, status in out.values())
+    pids = [out[i][0] for i in sorted(out)]
+    assert pids[0] == pids[1] != pids[2] == pids[3] != pids[4]  # 2 runs per worker; a new one after the crash
+    assert os.getpid() not in pids
+
+
+def test_plants_reused_in_a_scope_give_the_traces_of_new_ones(barc_fmu):
+    """Within a `reuse` scope a plant of the same configuration is reset and reused (its FMU is not extracted
+    and instantiated again); the traces are those of a new plant per run, in any order."""
+    from testbench import reuse
+    from testbench.run import execute
+
+    scs = runs()  # two friction values x two noise scales x two seeds
+    fresh = {sc.name: execute(sc).trace for sc in scs}
+    with reuse.scope() as scope:
+        reused = {sc.name: execute(sc).trace for sc in scs[::-1] + scs}
+        assert len(scope._idle) == 2  # one idle plant per friction value
+    for name, trace in fresh.items():
+        for col in trace.columns:
+            if not col.endswith("_time_s"):
+                np.testing.assert_array_equal(reused[name][col], trace[col], err_msg=f"{name} {col}")
+
+
+def test_very_short_runs_are_batched_long_ones_are_not():
+    """Runs estimated (from finished runs of their kind) under BATCH_S go several per task; long runs, the first
+    of a kind and the runs of a failed batch go one per task."""
+    from testbench.executor import BATCH_S, RUN_OVERHEAD_S, Batches
+    from testbench.results import RunRecord, Status
+
+    short = expand(load_scenario({**SWEEP, "duration": 1.0, "sweep": {"grid": {"plant.parameters.mu": [0.1]},
+                                                                      "seeds": 12}}))
+    long = load_scenario({k: v for k, v in SWEEP.items() if k != "sweep"} | {"name": "long", "duration": 60.0})
+    order = Batches([long, *short])
+    assert order.next() == [0] and order.next() == [1]  # longest first; nothing of either kind known yet
+    per_step = 1e-4  # 30 steps: 3 ms + the run overhead each
+    order.learn(1, RunRecord("x", Status.PASSED, metrics={"wall_time_s": 30 * per_step}))
+    fit = int(BATCH_S // (30 * per_step + RUN_OVERHEAD_S))
+    first = order.next()
+    assert first == list(range(2, 2 + fit)) and fit >= 2
+    order.split(first)  # its worker died: its runs again, one per task
+    assert [order.next() for _ in first] == [[i] for i in first]
+    rest = order.next()
+    assert rest == list(range(2 + fit, min(13, 2 + 2 * fit)))
+
+
+def test_a_crash_inside_a_batch_ends_only_its_run(tmp_path):
+    """Short runs batched together with one that segfaults: that run is `error`, every other run passes."""
+    import faulthandler
+
+    from fmus import FAULT_MODES, build_faulty_fmu
+
+    fmu = build_faulty_fmu(tmp_path / "faulty")
+
+    def run(name, mode):
+        return load_scenario({"name": name, "duration": 1.0, "reference": {"type": "signals", "vx": 1.2},
+                              "controller": {"type": "pi"},
+                              "plant": {"fmu": str(fmu), "initial": {"vx": 1.0},
+                                        "parameters": {"fault_mode": FAULT_MODES[mode], "fault_time": 0.5}}})
+
+    scs = [run(f"ok{i}", "none") for i in range(12)]
+    scs.insert(9, run("crash", "segfault"))
+    faulthandler.disable()
+    try:
+        results = _by_name(iter_results(scs, jobs=1))
+    finally:
+        faulthandler.enable()
+    assert results.pop("crash").status == "error"
+    assert sorted(results) == sorted(f"ok{i}" for i in range(12))
+    assert all(r.status == "passed" for r in results.values())

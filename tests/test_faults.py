@@ -59,7 +59,8 @@ def test_every_fault_ends_only_its_own_run(faulty_fmu, tmp_path):
 
 def test_inline_fault_keeps_partial_trace_and_error(faulty_fmu, tmp_path):
     results = run_suite([scenario("late", faulty_fmu, "error", fault_time=1.0)], tmp_path, executor="inline")
-    assert results[0].status == "error" and len(results[0].trace) in (30, 31)
+    trace = Trace.from_csv(tmp_path / "late" / "trace.csv")
+    assert results[0].status == "error" and len(trace) in (30, 31)
     saved = json.loads((tmp_path / "late" / "metrics.json").read_text())
     assert saved["status"] == "error" and "t=1.0" in saved["error"]
-    assert saved["metrics"]["steps"] == len(results[0].trace)
+    assert saved["metrics"]["steps"] == len(trace)

@@ -70,8 +70,8 @@ def test_suite_files_are_not_rewritten_after_every_run(barc_fmu, tmp_path, monke
     from testbench.scenario import expand, load_scenario
 
     writes = []
-    real = suite.write_suite_files
-    monkeypatch.setattr(suite, "write_suite_files", lambda records, out: (writes.append(len(records)), real(records, out)))
+    real = suite.SuiteFiles.write
+    monkeypatch.setattr(suite.SuiteFiles, "write", lambda self: (writes.append(len(self.records())), real(self)))
     started = time.monotonic()
     run_suite(expand(load_scenario({**SWEEP, "duration": 1.0})), tmp_path, jobs=2)
     elapsed = time.monotonic() - started
