@@ -5,14 +5,16 @@ A figure that cannot be measured (e.g. its scenario does not exist yet) is repor
 """
 from __future__ import annotations
 
+import json
+import math
+import os
+import re
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable
-
-import numpy as np
 
 from testbench.resources import examples
 
@@ -24,6 +26,10 @@ FIGURES = {
     "closed_loop_realtime_factor": "simulated seconds of paper_racing per wall second, one process",
     "identify_s": "wall time of `testbench identify` [s]",
     "suite_s": "wall time of `testbench run` on the example suite with 1 and 2 jobs, and the speed-up [s]",
+    "sweep_runs_per_s": "runs per second of `testbench run` on a 200-run sweep of 5 s TS-MHE + TS-MPC runs with "
+                        "1 and 2 jobs, the speed-up, and simulated seconds per wall second per worker beside a "
+                        "single run's real-time factor",
+    "cores": "the cores this machine gives the bench (printed with every set of figures)",
 }
 """The figures `testbench bench` measures, with what each is (also its --help)."""
 
@@ -34,13 +40,17 @@ def _closed_loop() -> Any:
     return run_scenario(examples() / "paper_racing.yaml")
 
 
-def _stats(values_s: np.ndarray, scale: float) -> dict[str, float]:
+def _stats(values_s: Any, scale: float) -> dict[str, float]:
+    import numpy as np
+
     values = values_s[np.isfinite(values_s)] * scale
     return {"median": float(np.median(values)), "p99": float(np.percentile(values, 99)), "samples": int(values.size)}
 
 
 def fmu_step_us(steps: int = 20000) -> dict[str, float]:
     """Median round trip of set inputs + doStep + get outputs on the BARC FMU, in microseconds."""
+    import numpy as np
+
     from testbench.plant.build import default_fmu_path
     from testbench.plant.fmuplant import FMUPlant
 
@@ -72,6 +82,8 @@ def fmu_kinds_step_us(steps: int = 6000, block: int = 100) -> dict[str, dict[str
     """Per-step cost of each FMU kind (FMI 2.0 and 3.0 co-simulation, model exchange with RK4 and CVode),
     measured side by side: the kinds take turns in blocks of `block` steps, so load changes hit them alike.
     Each entry: median and p99 in microseconds and the median's ratio to FMI 2.0 co-simulation."""
+    import numpy as np
+
     from testbench.plant.build import plant_fmu
     from testbench.plant.fmuplant import FMUPlant
     from testbench.plant.solver import SolverSettings
@@ -113,16 +125,67 @@ def identify_s() -> float:
         return _timed_command(["identify", "--out", str(Path(tmp) / "model.json"), "--report", tmp])
 
 
+def _run_command(target: Path, jobs: int, cwd: str) -> tuple[float, str]:
+    """Wall time and stderr of `testbench run TARGET --jobs N` into a fresh folder."""
+    out = Path(cwd) / f"out-{jobs}"
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "testbench", "run", str(target), "--out", str(out), "--jobs",
+                           str(jobs)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=True)
+    return time.perf_counter() - start, done.stderr
+
+
 def suite_s() -> dict[str, float]:
     """Wall time of `testbench run` on the example suite with one and two worker processes, and the speed-up."""
     times = {}
     for jobs in (1, 2):
         with tempfile.TemporaryDirectory() as tmp:
-            start = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "testbench", "run", str(examples()), "--out", tmp, "--jobs", str(jobs)],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
-            times[f"jobs{jobs}"] = time.perf_counter() - start
+            times[f"jobs{jobs}"] = _run_command(examples(), jobs, tmp)[0]
     return {**times, "speedup": times["jobs1"] / times["jobs2"]}
+
+
+SWEEP_RUNS = 200
+SWEEP = """\
+name: bench_sweep
+extends: {base}
+duration: 5.0
+criteria: {{}}
+sweep:
+  grid:
+    plant.parameters.mu: [0.08, 0.09, 0.10, 0.11, 0.12]
+  seeds: 40
+"""
+"""200 short runs (5 s each) of the example TS-MHE + TS-MPC tracking scenario (its criteria left out)."""
+_RAN = re.compile(r"^ran (\d+) runs? in ([0-9.]+) s", re.M)
+
+
+def sweep_runs_per_s() -> dict[str, Any]:
+    """Runs per wall second of `testbench run` on a 200-run sweep of short runs with one and two worker
+    processes, and the speed-up; also the simulated seconds per wall second per worker, over the whole command
+    and over its run phase (dispatch to last result), beside a single run's real-time factor (the median of
+    the runs' own `realtime_factor`, with one worker): the gap is the per-run overhead."""
+    import numpy as np
+
+    out: dict[str, Any] = {}
+    per_worker: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        target = Path(tmp) / "bench_sweep.yaml"
+        target.write_text(SWEEP.format(base=examples() / "mpc_tracking.yaml"), encoding="utf-8")
+        for jobs in (1, 2):
+            wall, log = _run_command(target, jobs, tmp)
+            out[f"jobs{jobs}"] = SWEEP_RUNS / wall
+            ran = _RAN.search(log)
+            phase = float(ran.group(2)) if ran else math.nan
+            per_worker[f"jobs{jobs}"] = {"command": SWEEP_RUNS * 5.0 / wall / jobs,
+                                         "run_phase": SWEEP_RUNS * 5.0 / phase / jobs}
+        factors = [json.loads(p.read_text())["metrics"]["realtime_factor"]
+                   for p in (Path(tmp) / "out-1").glob("*/metrics.json")]
+    return {**out, "speedup": out["jobs2"] / out["jobs1"], "runs": SWEEP_RUNS,
+            "realtime_factor_per_worker": per_worker, "single_run_realtime_factor": float(np.median(factors))}
+
+
+def cores() -> int:
+    """The cores this process may run on (the machine's, unless an affinity mask limits it)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:
@@ -142,9 +205,13 @@ def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:
         "closed_loop_realtime_factor": lambda: loop().metrics["realtime_factor"],
         "identify_s": identify_s,
         "suite_s": suite_s,
+        "sweep_runs_per_s": sweep_runs_per_s,
+        "cores": cores,
     }
     assert set(figures) == set(FIGURES)
     wanted = list(names) if names else list(figures)
+    if "cores" not in wanted:
+        wanted.append("cores")
     unknown = [n for n in wanted if n not in figures]
     if unknown:
         from testbench.errors import InputError

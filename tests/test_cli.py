@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -196,7 +197,8 @@ def test_bench_prints_the_figures_as_json(tmp_path, barc_fmu):
     assert done.returncode == 0, done.stderr
     figures = json.loads(done.stdout)
     assert json.loads((tmp_path / "b.json").read_text()) == figures
-    assert set(figures) == {"fmu_step_us"} and 0 < figures["fmu_step_us"]["median"] <= figures["fmu_step_us"]["p99"]
+    assert set(figures) == {"fmu_step_us", "cores"} and 0 < figures["fmu_step_us"]["median"] <= figures["fmu_step_us"]["p99"]
+    assert figures["cores"] == len(os.sched_getaffinity(0))  # printed with every set of figures
     bad = cli("bench", "warp_speed")
     assert bad.returncode == 2 and "unknown figure" in bad.stderr
 
