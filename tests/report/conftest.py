@@ -1,21 +1,28 @@
 """Shared fixtures of the report tests: a results folder of simulated BARC runs (scenarios, a comparison group,
-a baseline regression, a track run and a 6-run sweep), a 200-run sweep folder made from it, and the page of a
-small real identification."""
+a baseline regression, a track run and a 6-run sweep), a 200-run sweep folder made from it, a 2000-run sweep
+folder made from real runs, and the page of a small real identification."""
 from __future__ import annotations
 
 import copy
+import io
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from report_fixtures import PARAMS, SWEEP_BASE, build_results
 
+from testbench.atomic import write_json
+from testbench.metrics import check_criteria
 from testbench.model.anfis import AnfisSettings
 from testbench.identify import IdentifySettings, identify
 from testbench.plant.barc import BarcPlant
 from testbench.report import write_report
+from testbench.results import RunRecord, Status
+from testbench.scenario import expand, load_scenario
+from testbench.suite import SuiteFiles, run_suite
 from testbench.report.identification import write_identification_report
 
 LARGE_SWEEP = "big_sweep"
@@ -75,3 +82,50 @@ def identification(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict
                          plant_info={"kind": "reference", "file": "barc.py <reference>"})
     path = write_identification_report(report, tmp_path_factory.mktemp("identification") / "identification.html")
     return path, report
+
+
+HUGE_SWEEP = "huge"
+HUGE_MUS = [0.05, 0.06, 0.07, 0.08, 0.09, 0.10, 0.11, 0.12, 0.13, 0.14]
+HUGE_SCALES = [1.0, 10.0, 100.0, 1000.0]
+HUGE_SEEDS = 50
+"""A 2000-run sweep: 10 friction values x 4 noise scales x 50 seeds."""
+
+
+@pytest.fixture(scope="session")
+def huge_sweep(tmp_path_factory: pytest.TempPathFactory, barc_fmu) -> tuple[Path, list[str], float]:
+    """(folder, run names, report seconds) of a 2000-run sweep as `testbench run` writes it, made cheaply: 8
+    real runs of the sweep's scenario on the BARC FMU (the suite's own runner and writers), then every run of the
+    2000 written by the same writers from the real run of its friction and noise (its metrics scaled by a
+    seed-dependent factor and its criteria checked again; its trace.csv a hard link of that run's)."""
+    real = tmp_path_factory.mktemp("huge-real")
+    out = tmp_path_factory.mktemp("huge")
+    spec = {"name": HUGE_SWEEP, "duration": 5.0, "seed": 3, "plant": {"initial": {"vx": 1.0}},
+            "reference": {"type": "signals", "vx": 1.3, "omega": {"type": "sine", "amplitude": 0.5, "frequency": 0.3}},
+            "controller": {"type": "pi"}, "criteria": {"rmse_vx": {"max": 0.02}, "rmse_omega": {"max": 0.05}},
+            "sweep": {"grid": {"plant.parameters.mu": HUGE_MUS, "noise.scale": HUGE_SCALES}, "seeds": HUGE_SEEDS}}
+    runs = expand(load_scenario(spec))
+    sources = {(sc.sweep_point["point"]["plant.parameters.mu"], sc.sweep_point["point"]["noise.scale"]): sc
+               for sc in runs if sc.sweep_point["repetition"] == 0 and
+               sc.sweep_point["point"]["plant.parameters.mu"] in (0.05, 0.14)}
+    done = {r.scenario: r for r in run_suite(list(sources.values()), real, executor="inline", log=io.StringIO())}
+    rng = np.random.default_rng(11)
+    files = SuiteFiles(out)
+    for i, sc in enumerate(runs):
+        point = sc.sweep_point["point"]
+        mu = point["plant.parameters.mu"]
+        source = sources[(0.05 if mu < 0.1 else 0.14, point["noise.scale"])]
+        rec = done[source.name]
+        metrics = dict(rec.metrics)
+        for key in ("rmse_vx", "rmse_omega"):
+            metrics[key] *= float(rng.uniform(0.5, 1.5)) * mu / 0.1
+        checks = check_criteria(metrics, sc.criteria)
+        meta = {**rec.meta, "seed": sc.seed, "sweep": sc.sweep_point}
+        record = RunRecord(sc.name, Status.of(None, checks), None, metrics, checks, meta)
+        folder = out / sc.name
+        folder.mkdir()
+        os.link(real / source.name / "trace.csv", folder / "trace.csv")
+        files.add(i, record, write_json(folder / "metrics.json", record.to_json(), durable=False))
+    files.write()
+    started = time.perf_counter()
+    write_report(out)
+    return out, [sc.name for sc in runs], time.perf_counter() - started

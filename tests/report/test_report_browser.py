@@ -239,3 +239,41 @@ def test_the_page_fits_the_window_and_tick_labels_differ(results, tmp_path, widt
     assert got["outside"] == []
     assert [o for o in got["overflowing"] if o[0] == "summary" or "compare" in o[1]] == []
     assert got["duplicates"] == []
+
+
+TIMING = """<script>
+window.addEventListener("load", function () {  // after the report's start(): the first screen is drawn
+  var nav = performance.getEntriesByType("navigation")[0];
+  var d = document.createElement("pre"); d.id = "timing";
+  d.textContent = JSON.stringify({load_ms: performance.now(), dom_ms: nav.domContentLoadedEventEnd});
+  document.body.appendChild(d);
+});
+</script>"""
+
+
+def test_a_2000_run_sweep_page_is_small_opens_fast_and_lists_every_run(huge_sweep, tmp_path):
+    """Under 5 MB, open (parsed, scripts run, the first screen drawn) in under 2 s of real time in headless
+    Chromium, and every run a row of the sweep's table (linked to its files, or to its section)."""
+    out, names, report_s = huge_sweep
+    html = (out / "index.html").read_text(encoding="utf-8")
+    size = len(html.encode())
+    page = out / "timed.html"  # beside index.html: the same relative links
+    page.write_text(html.replace("</body>", TIMING + "</body>"), encoding="utf-8")
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+           "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}",
+           "--window-size=1400,1000", "--dump-dom", page.as_uri()]  # real time: no virtual time budget
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=True).stdout
+    timing = json.loads(dom.split('<pre id="timing">', 1)[1].split("</pre>", 1)[0])
+    print(f"2000-run sweep: page {size / 1e6:.2f} MB, report written in {report_s:.2f} s, opened in "
+          f"{timing['load_ms']:.0f} ms (DOM ready {timing['dom_ms']:.0f} ms)")
+    assert size < 5_000_000
+    assert timing["load_ms"] < 2000
+    check, _, log = _load(out, tmp_path / "check", "")
+    assert check["errors"] == [] and ":CONSOLE" not in log
+    assert check["runs"] == names  # every run has its row in the sweep's table, in run order
+    rows = re.findall(r'<span id="[^"]+-row" data-run="([^"]+)"></span>(<a href="#[^"]+">)?', html)
+    assert [r[0] for r in rows] == names
+    full = {r[0] for r in rows if r[1]}  # linked to their full section: the sweep's worst runs
+    assert 1 <= len(full) <= 3 and all(f'data-scenario="{n}"' in html for n in full)
+    for name in names[::97]:  # the others link to their files
+        assert f'href="{name}/trace.csv"' in html and f'href="{name}/metrics.json"' in html
