@@ -1,5 +1,5 @@
 # Settings of `testbench identify` for the shipped TS model models/barc_ts.json.
-# Field meanings: testbench.model.identify.IdentifySettings and testbench.model.anfis.AnfisSettings
+# Field meanings: testbench.identify.settings.IdentifySettings and testbench.model.anfis.AnfisSettings
 # (these values are also the dataclass defaults; a test checks that they agree).
 
 seed: 1                  # excitation and noise seed (run k uses the random stream (seed, k))
@@ -9,7 +9,7 @@ split: [0.6, 0.2, 0.2]   # train / check / test fractions, split by run
 noise_std: [0.001, 0.001, 0.0002]   # vx, vy, omega: the paper's std for vx and omega; vy takes vx's
 
 # excitation: smooth random steering and a speed-keeping acceleration law
-speed_range: [0.3, 2.6]  # random speed target [m/s]
+speed_range: [0.3, 2.7]  # random speed target [m/s], up to the envelope's top
 speed_hold: [1.0, 4.0]   # hold time of each speed target [s]
 speed_gain: 2.0          # P-law gain [1/s]
 accel_dither: 2.0        # random acceleration dither amplitude [m/s^2]
@@ -30,6 +30,10 @@ anfis:
   consistency: 1.0e-5    # blended A(zeta), B(zeta) pulled toward the local linearization (for TS-MPC)
   consistency_samples: 4000
   premise_samples: 20000 # premises trained on a stride subsample; consequents on all training data
+
+vertex_contraction: 0.999  # vertex systems contract under a common gain (the polytopic LMI is feasible)
+vertex_Q: [0.26, 6.5e-7, 0.39]   # weights of that gain's LMI design: the TS-MPC's Q and R
+vertex_R: [0.245, 0.105]
 
 compare_methods: false   # also train the other method and report both
 compare_epochs: 300

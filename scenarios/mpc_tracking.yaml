@@ -33,8 +33,8 @@ reference:
 estimator: {type: ts-mhe}
 controller: {type: ts-mpc}
 criteria:
-  rmse_vx: {max: 0.05}
-  rmse_omega: {max: 0.08}
+  rmse_vx: {max: 0.005}
+  rmse_omega: {max: 0.005}
   input_violations: {max: 0}
   rate_violations: {max: 0}
   mpc_failures: {max: 0}

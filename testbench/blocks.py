@@ -9,6 +9,13 @@ Every block has the same shape (do-mpc's `make_step`, Gymnasium's `reset(seed)`)
 A reference source may also offer `metrics(trace, evaluate_from) -> dict` (e.g. the racing planner's lap times),
 merged into the run's metrics, and a `track` (drawn in the report).
 
+Preview columns: a reference row is [vx_ref, omega_ref] (or [delta, a] for open-loop runs). A source that can
+give more declares `columns` (the names of the columns its rows hold, the first two being those), and a
+controller that wants more declares `preview_columns` (`REFERENCE_COLUMNS`, e.g. the racing planner's lateral
+error and track bounds for the MPC's lateral constraint). The master hands the controller exactly its
+`preview_columns`, taken by name, NaN where the source has no such column; blocks that declare neither see the
+two columns as before.
+
 Timing contract (the master, `testbench.simulator`): at t_k the plant outputs are read, noise is added, the
 estimator gets y_k = [vx_meas, omega_meas] and u_{k-1} (the input applied over [t_{k-1}, t_k)) and returns
 x_hat_k; the reference source gives `preview` reference rows for t_k, t_k + h, ...; the controller returns u_k,
@@ -54,6 +61,38 @@ class Estimator(Protocol):
         """y = [vx_meas, omega_meas] at t_k, u_prev = u_{k-1} -> x_hat_k = [vx, vy, omega] (NaN if unknown)."""
 
 
+REFERENCE_COLUMNS = {
+    "vx_ref": "speed reference [m/s]",
+    "omega_ref": "yaw-rate reference [rad/s]",
+    "ey": "lateral error to the track centre line, positive left [m] (row 0: now)",
+    "epsi": "heading error to the track centre line [rad] (row 0: now)",
+    "kappa": "centre-line curvature at the row's predicted progress [1/m]",
+    "ey_min": "lowest allowed lateral error at the row's predicted progress [m]",
+    "ey_max": "highest allowed lateral error at the row's predicted progress [m]",
+}
+"""Reference column names with a meaning the built-in blocks share (`columns`, `preview_columns`)."""
+DEFAULT_COLUMNS = ("vx_ref", "omega_ref")
+
+
+def preview_selector(source: Any, controller: Any) -> Callable[[np.ndarray], np.ndarray] | None:
+    """How the master turns a source's rows into the controller's preview: None (pass them on as they are) or
+    a function picking the controller's `preview_columns` by name (NaN for a column the source lacks)."""
+    wanted = getattr(controller, "preview_columns", None)
+    given = tuple(getattr(source, "columns", DEFAULT_COLUMNS))
+    if wanted is None or tuple(wanted) == given:
+        return None
+    wanted = tuple(wanted)
+    have = [i for i, name in enumerate(wanted) if name in given]
+    take = [given.index(wanted[i]) for i in have]
+
+    def select(rows: np.ndarray) -> np.ndarray:
+        out = np.full((len(rows), len(wanted)), np.nan)
+        out[:, have] = rows[:, take]
+        return out
+
+    return select
+
+
 @runtime_checkable
 class Controller(Protocol):
     info: dict[str, float]
@@ -63,7 +102,8 @@ class Controller(Protocol):
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None: ...
 
     def make_step(self, x_hat: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """x_hat (3,), ref (preview, 2) -> u_k = [delta, a]. Open-loop controllers read ref as inputs."""
+        """x_hat (3,), ref (preview, 2) -> u_k = [delta, a] (ref (preview, len(preview_columns)) for a controller
+        that declares them). Open-loop controllers read ref as inputs."""
 
 
 @runtime_checkable
@@ -73,7 +113,8 @@ class ReferenceSource(Protocol):
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None: ...
 
     def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
-        """Reference rows for t, t + h, ..., (n, 2): [vx_ref, omega_ref], or [delta, a] for open-loop runs.
+        """Reference rows for t, t + h, ..., (n, 2): [vx_ref, omega_ref], or [delta, a] for open-loop runs
+        ((n, len(columns)) for a source that declares `columns`).
 
         `plant` holds the measured plant signals at t (vx, omega and the pose X, Y, psi where available)."""
 
@@ -246,10 +287,15 @@ def check_block(block: Any, kind: str, step: float = STEP) -> None:
         assert out.shape == (3,), f"estimator returned shape {out.shape}, expected (3,)"
     elif kind == "controller":
         assert int(block.preview) >= 1, "controller.preview must be >= 1"
-        out = np.asarray(block.make_step(x0, np.tile([1.0, 0.0], (block.preview, 1))))
+        columns = tuple(getattr(block, "preview_columns", DEFAULT_COLUMNS))
+        assert columns[:2] == DEFAULT_COLUMNS, f"preview_columns must start with {DEFAULT_COLUMNS}, got {columns}"
+        rows = np.full((block.preview, len(columns)), np.nan)  # what a plain source gives it: NaN beyond the two
+        rows[:, :2] = [1.0, 0.0]
+        out = np.asarray(block.make_step(x0, rows))
         assert out.shape == (2,) and np.all(np.isfinite(out)), f"controller returned {out!r}, expected 2 finite values"
     else:
+        columns = tuple(getattr(block, "columns", DEFAULT_COLUMNS))
         out = np.asarray(block.make_step(0.0, {"vx": 1.0, "omega": 0.0, "X": 0.0, "Y": 0.0, "psi": 0.0}, 3))
-        assert out.shape == (3, 2), f"reference returned shape {out.shape}, expected (3, 2)"
+        assert out.shape == (3, len(columns)), f"reference returned shape {out.shape}, expected {(3, len(columns))}"
     assert isinstance(block.info, dict) and all(isinstance(v, (int, float)) for v in block.info.values()), \
         "block.info must be a dict of numbers"

@@ -251,13 +251,16 @@ def _fmu_info(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    """Learn the model, design the MPC's terminal ingredients for it (stored with the model), save it, write
-    the identification report, print the main figures."""
+    """Learn the model, design the MPC's terminal ingredients for it (stored with the model), save it, write the
+    identification report, print the main figures; exit 1 when the model fails the consistency check its
+    blended form needs (it is saved anyway, for inspection)."""
     import time
+
+    from threadpoolctl import threadpool_limits
 
     from testbench.atomic import write_json
     from testbench.controller.mpc import MPCSettings
-    from testbench.controller.terminal import attach_terminal
+    from testbench.controller.terminal import design_terminals
     from testbench.errors import SimulationError
     from testbench.identify import IdentifySettings, identify
     from testbench.plant.barc import PlantError
@@ -271,16 +274,24 @@ def _identify(args: argparse.Namespace) -> int:
         return 1
     mpc = MPCSettings()
     started = time.perf_counter()
-    attach_terminal(model, mpc.Q, mpc.R, linearization=mpc.linearization)
+    with threadpool_limits(1):  # as identification: the file must not depend on the machine's thread count
+        model.terminal, missing = design_terminals(model, mpc.Q, mpc.R, vertices="vertices" in model.provenance)
     report["timing"]["terminal_s"] = time.perf_counter() - started
+    report["terminal"] = {lin: sorted(designs) for lin, designs in model.terminal.items()}
+    report["terminal_missing"] = missing
     out = Path(args.out)
     model.save(out)
     report_dir = Path(args.report)
     write_json(report_dir / "identification.json", report)
     write_identification_report(report, report_dir / "identification.html")
-    summary = {k: report[k] for k in ("one_step_pct", "open_loop_rmse", "spectral_radius", "timing")}
+    summary = {k: report[k] for k in ("one_step_pct", "open_loop_rmse", "spectral_radius", "consistency",
+                                      "terminal", "timing")}
     summary["model"] = str(out)
     print(json.dumps(summary, indent=1))
+    if not report["consistency"]["passed"]:
+        print(f"{out}: the blended matrices are not the model's own slopes (consistency check failed: "
+              f"limits {report['consistency']['limits']}); TS-MPC and TS-MHE predict with them", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -38,6 +38,12 @@ METRICS: dict[str, MetricInfo] = {
     "rmse_vx_hat": MetricInfo("m/s", "RMS of vx_hat - vx"),
     "rmse_vy_hat": MetricInfo("m/s", "RMS of vy_hat - vy"),
     "rmse_omega_hat": MetricInfo("rad/s", "RMS of omega_hat - omega"),
+    "rmse_vx_meas": MetricInfo("m/s", "RMS of vx_meas - vx (the measurement noise the estimate is compared with)"),
+    "rmse_omega_meas": MetricInfo("rad/s", "RMS of omega_meas - omega"),
+    "vx_hat_over_meas": MetricInfo("", "rmse_vx_hat / rmse_vx_meas (below 1: the estimate of vx beats its measurement)"),
+    "omega_hat_over_meas": MetricInfo("", "rmse_omega_hat / rmse_omega_meas"),
+    "steady_error_vx": MetricInfo("m/s", "largest |mean of vx - vx_ref| over the last second of each stretch of at "
+                                         "least 3 s with a constant vx_ref, after a ramp too (a steady speed offset)"),
     "max_abs_vy_hat_error": MetricInfo("m/s", "largest |vy_hat - vy|"),
     "estimate_outside_envelope": MetricInfo("steps", "steps with a model-based estimate outside the envelope X_d"),
     "input_violations": MetricInfo("steps", "steps with delta or a outside the input bounds"),
@@ -97,6 +103,19 @@ def unit_of(key: str) -> str:
 def rms(err: np.ndarray) -> float:
     err = err[np.isfinite(err)]
     return float(np.sqrt(np.mean(err**2))) if err.size else float("nan")
+
+
+def steady_error(t: np.ndarray, value: np.ndarray, ref: np.ndarray, win: np.ndarray, hold: float = 3.0,
+                 last: float = 1.0) -> float:
+    """Largest |mean(value - ref)| over the final `last` seconds of each stretch (inside `win`) of at least
+    `hold` seconds where ref stays constant; NaN when there is no such stretch."""
+    ok = win & np.isfinite(ref) & np.isfinite(value)
+    change = np.flatnonzero(~ok[1:] | ~ok[:-1] | (np.abs(np.diff(ref)) > 1e-9)) + 1
+    errors = [abs(float(np.mean(value[tail] - ref[tail])))
+              for rows in np.split(np.arange(len(t)), change)
+              if len(rows) > 1 and ok[rows[0]] and t[rows[-1]] - t[rows[0]] >= hold - 1e-9
+              for tail in [rows[t[rows] >= t[rows[-1]] - last + 1e-9]]]
+    return max(errors) if errors else float("nan")
 
 
 def _ms(values: np.ndarray, q: float) -> float:
@@ -194,6 +213,9 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
         "rmse_vx_hat": rms((trace["vx_hat"] - trace["vx"])[win]),
         "rmse_vy_hat": rms((trace["vy_hat"] - trace["vy"])[win]),
         "rmse_omega_hat": rms((trace["omega_hat"] - trace["omega"])[win]),
+        "rmse_vx_meas": rms((trace["vx_meas"] - trace["vx"])[win]),
+        "rmse_omega_meas": rms((trace["omega_meas"] - trace["omega"])[win]),
+        "steady_error_vx": steady_error(t, trace["vx"], trace["vx_ref"], win),
         "input_violations": int(np.sum(np.any((u < U_MIN - BOUND_TOL) | (u > U_MAX + BOUND_TOL), axis=1))),
         "rate_violations": int(np.sum(np.any(np.abs(np.diff(u, axis=0)) > DU_MAX + BOUND_TOL, axis=1))),
         "ctrl_time_ms_median": _ms(trace["ctrl_time_s"], 50),
@@ -209,6 +231,9 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
     path = np.hypot(np.diff(trace["X"]), np.diff(trace["Y"]))
     if len(trace) and np.isfinite(path).all():
         m["distance_m"] = float(np.sum(path))
+    for sig in ("vx", "omega"):
+        meas = m[f"rmse_{sig}_meas"]
+        m[f"{sig}_hat_over_meas"] = m[f"rmse_{sig}_hat"] / meas if meas > 0 else float("nan")
     est = np.column_stack([trace["vx_hat"], trace["vy_hat"], trace["omega_hat"]])
     model_based = ~(trace["est_low_speed"] == 1.0) if "est_low_speed" in trace else True  # not the kinematic steps
     with np.errstate(invalid="ignore"):

@@ -390,7 +390,7 @@ def execute(sc: Scenario) -> RunResult:
     track = getattr(loop.reference, "track", None)
     if track is not None:
         metrics["track_half_width"] = track.half_width
-        files["track.csv"] = _track_csv(track)
+        files["track.csv"] = _track_csv(track, getattr(loop.reference, "path", None))
     checks = check_criteria(metrics, criteria)
     return RunResult(sc.name, Status.of(error, checks), error, metrics, checks,
                      {**meta(sc, context), "stopped": stopped}, trace=trace, files=files)
@@ -436,12 +436,18 @@ def execute_safely(sc: Scenario) -> RunResult:
         return failed(sc, f"{type(exc).__name__}: {exc}")
 
 
-def _track_csv(track: Any) -> str:
-    """Centre line and borders of a track, for the report's XY plot."""
+def _track_csv(track: Any, path: Any = None) -> str:
+    """Centre line and borders of a track, and the racing line when the planner follows one (a path with
+    `points()`), for the report's XY plot."""
     left, right = track.borders()
     x, y, _ = track.centerline(np.linspace(0.0, track.length, len(left)))
-    rows = np.column_stack([x, y, left, right])
-    return "X,Y,X_left,Y_left,X_right,Y_right\n" + "\n".join(",".join(f"{v:.5f}" for v in r) for r in rows) + "\n"
+    columns, header = [x, y, left, right], "X,Y,X_left,Y_left,X_right,Y_right"
+    if hasattr(path, "points"):
+        at = np.linspace(0.0, path.length, len(left))
+        columns += [np.interp(at, path.sigma, p)[:, None] for p in path.points()]
+        header += ",X_line,Y_line"
+    rows = np.column_stack(columns)
+    return header + "\n" + "\n".join(",".join(f"{v:.5f}" for v in r) for r in rows) + "\n"
 
 
 def write_result(result: RunResult, out_dir: Path) -> str:

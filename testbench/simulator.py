@@ -4,7 +4,8 @@ Timing contract, at every communication step k (t_k = k*h, k = 0 .. N-1), one tr
 1. read the plant outputs at t_k (vx, vy, omega, X, Y, psi: the "true" columns of row k);
 2. add measurement noise: y_k = [vx_meas, omega_meas];
 3. the estimator gets y_k and u_{k-1} (u_{-1} = u0) and returns x_hat_k;
-4. the reference source gives `controller.preview` rows for t_k, t_k + h, ... (row 0 is vx_ref/omega_ref of row k);
+4. the reference source gives `controller.preview` rows for t_k, t_k + h, ... (row 0 is vx_ref/omega_ref of row k;
+   the controller gets the columns it asks for, `testbench.blocks.preview_selector`);
 5. the controller gets x_hat_k and the preview and returns u_k = [delta, a] (row k);
 6. u_k is set on the plant and held over [t_k, t_k + h): doStep(t_k, h).
 ctrl_time_s and est_time_s are the wall times of steps 5 and 3. Blocks' `info` keys become extra columns.
@@ -24,6 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from testbench.blocks import preview_selector
 from testbench.errors import SimulationError
 from testbench.trace import COLUMNS, Trace
 
@@ -125,6 +127,7 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
     rows: list[tuple[float, ...]] = []
     infos: list[tuple[dict[str, float], ...]] = []
     preview = int(ctrl.preview)
+    select = preview_selector(ref_src, ctrl)
     deadline = None if time_limit is None else time.perf_counter() + time_limit
     perf = time.perf_counter
     done = stop.watcher(step) if stop is not None else None
@@ -144,8 +147,9 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             t1 = perf()
             meas = {"vx": y0, "omega": y1, "X": truth[3], "Y": truth[4], "psi": truth[5]}
             ref = np.asarray(ref_src.make_step(t, meas, preview), dtype=float)
+            rows_in = ref if select is None else select(ref)
             t2 = perf()
-            u = np.asarray(ctrl.make_step(x_hat, ref), dtype=float)
+            u = np.asarray(ctrl.make_step(x_hat, rows_in), dtype=float)
             t3 = perf()
             r0 = (math.nan, math.nan) if loop.open_loop else ref[0, :2].tolist()
             row = (t, *truth, y0, y1, *x_hat.tolist(), *r0, *u.tolist(), t3 - t2, t1 - t0)

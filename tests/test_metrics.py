@@ -143,3 +143,22 @@ def test_windowed_criteria_have_their_own_keys_and_rows():
     checks = check_criteria({"rmse_vx[5..20 s]": 0.05, "rmse_vx[racing]": 0.3, "rate_violations": 0}, crit)
     assert [(c.metric, c.passed) for c in checks] == [("rmse_vx[5..20 s]", True), ("rmse_vx[racing]", False),
                                                      ("rate_violations", True)]
+
+
+def test_steady_state_error_and_estimates_against_the_measurement():
+    from testbench.metrics import steady_error
+
+    t = np.arange(0.0, 10.0, 0.1)
+    ref = np.where(t < 4.0, 1.0, 2.0)
+    win = np.ones_like(t, dtype=bool)
+    # an offset of 0.05 on the first stretch, -0.02 converging on the second: the last second of each counts
+    value = ref + np.where(t < 4.0, 0.05, -0.02 + 0.5 * np.exp(-(t - 4.0) * 5))
+    assert steady_error(t, value, ref, win) == pytest.approx(0.05)
+    assert steady_error(t, value, ref, t >= 4.0) == pytest.approx(0.02, abs=1e-4)
+    assert np.isnan(steady_error(t, value, ref + 0.01 * t, win))  # never constant for 3 s
+    assert np.isnan(steady_error(t[:20], value[:20], ref[:20], win[:20]))  # too short
+    m = compute_metrics(trace(time=t, vx=value, vx_ref=ref, vx_meas=value + 0.002, vx_hat=value + 0.001,
+                              omega=np.zeros_like(t), omega_meas=np.full_like(t, 1e-4), omega_hat=np.full_like(t, 2e-4)))
+    assert m["steady_error_vx"] == pytest.approx(0.05)
+    assert m["rmse_vx_meas"] == pytest.approx(0.002) and m["vx_hat_over_meas"] == pytest.approx(0.5)
+    assert m["omega_hat_over_meas"] == pytest.approx(2.0)

@@ -107,3 +107,49 @@ def test_stop_condition_describes_itself_and_refuses_unknown_signals():
         "1.9 < vx < 2.1 and omega < 0.1 for 1 s"
     with pytest.raises(ValueError, match="stop conditions need signals among vx, vy"):
         StopWhen({"speed": (0.0, 1.0)})
+
+
+class _Columns:
+    """A reference with named columns, or a controller asking for some (None: neither declares any)."""
+
+    info: dict[str, float] = {}
+
+    def __init__(self, columns=None, preview_columns=None):
+        if columns is not None:
+            self.columns = columns
+        if preview_columns is not None:
+            self.preview_columns = preview_columns
+        self.preview, self.seen = 2, []
+
+    def reset(self, seed, x0, u0):
+        self.seen = []
+
+    def make_step(self, *args):
+        if hasattr(self, "columns"):  # the reference: row i, column j holds 10 i + j
+            return np.add.outer(10.0 * np.arange(args[2]), np.arange(len(self.columns)))
+        if len(args) == 2 and np.ndim(args[1]) == 2:  # the controller: remember what it got
+            self.seen.append(np.array(args[1]))
+            return np.array([0.0, 0.981])
+        return np.array([1.0, 0.0, 0.0])  # an estimator
+
+
+@pytest.mark.parametrize("source, wanted, expected", [
+    (("vx_ref", "omega_ref", "ey", "kappa"), ("vx_ref", "omega_ref", "kappa", "ey_max"),
+     [[0, 1, 3, np.nan], [10, 11, 13, np.nan]]),
+    (None, ("vx_ref", "omega_ref", "ey"), None),  # a plain two-column source: NaN beyond
+    (("vx_ref", "omega_ref", "ey"), None, [[0, 1, 2], [10, 11, 12]]),  # a plain controller: passed on as given
+])
+def test_the_controller_gets_its_preview_columns_by_name(source, wanted, expected):
+    from testbench.plant.barc import BarcPlant
+    from testbench.simulator import Loop, simulate
+
+    class TwoColumns(_Columns):
+        def make_step(self, *args):
+            return np.add.outer(10.0 * np.arange(args[2]), np.arange(2))
+
+    ref = _Columns(columns=source) if source else TwoColumns()
+    ctrl = _Columns(preview_columns=wanted)
+    simulate(Loop(BarcPlant(), ref, _Columns(), ctrl, {}), 3, 1 / 30, np.random.default_rng(0))
+    if expected is None:
+        expected = [[0, 1, np.nan], [10, 11, np.nan]]
+    np.testing.assert_array_equal(ctrl.seen[0], np.array(expected, dtype=float))

@@ -4,10 +4,11 @@ Problem (docs/model.md), solved at every step k from x_hat_k and the last applie
 
     min   sum_{i=1}^{N-1} (r_i - x_i)' Q (r_i - x_i) + (x_N - x_s)' P (x_N - x_s)
           + sum_{i=0}^{N-1} du_i' R du_i + rho * 1's + rho_2 * s's
-    s.t.  x_0 = x_hat_k,  x_{i+1} = A_i x_i + B_i u_i + C_i,  u_i = u_{i-1} + du_i   (u_{-1} = u_{k-1})
+    s.t.  x_0 = x_hat_k,  x_{i+1} = A_i x_i + B_i u_i + C_i (+ d),  u_i = u_{i-1} + du_i   (u_{-1} = u_{k-1})
           -DU_MAX <= du_i <= DU_MAX,  U_MIN <= u_i <= U_MAX                         (hard)
           X_MIN - s_env <= x_i <= X_MAX + s_env,  i = 1..N                          (soft)
           |x_N - x_s| <= h + s_term                                                 (soft terminal set)
+          ey_min_i - s_lat <= e_y,i <= ey_max_i + s_lat,  i = 1..N                  (soft lateral bound)
           s >= 0
 
 - r_i = [vx_ref_i, 0, omega_ref_i] from the reference rows i = 0..N (ref row i is for t_k + i h); the i = 0
@@ -15,17 +16,27 @@ Problem (docs/model.md), solved at every step k from x_hat_k and the last applie
 - x_s, the terminal target, is r_N with vy replaced by the steady-state lateral velocity at
   (vx_ref_N, omega_ref_N) of the last stage's affine model: x = A x + B u + C solved for (vy, delta, a),
   clipped into the envelope. The stage costs keep vy_ref = 0 (its weight is 6.5e-7), but the LMI terminal P
-  weights vy (P_vy ~ 2.5), and a zero there would pull every cornering plan away from its steady state.
-- Terminal ingredients (`testbench.controller.terminal`): P and the set {(x - x_s)' P (x - x_s) <= level}.
-  The set enters as the largest-proportional box inside the ellipsoid (`TerminalIngredients.box`, an inner
-  polytopic approximation: 6 linear rows), soft with its own slacks because a far reference cannot reach it
-  in N steps. `terminal="none"`: P = Q and no terminal rows.
+  weights vy (P_vy = 1.25 in the shipped model's sampled design), and a zero there would pull every cornering
+  plan away from its steady state.
+- Terminal ingredients (`testbench.controller.terminal`): P and the set {(x - x_s)' P (x - x_s) <= level}, the
+  model's stored LMI design for the linearization in use (`terminal`: `sampled` or `vertices`). The set enters as
+  the largest-proportional box inside the ellipsoid (`TerminalIngredients.box`, an inner polytopic
+  approximation: 6 linear rows), soft with its own slacks because a far reference cannot reach it in N steps.
+  `terminal="none"`: P = Q and no terminal rows.
+- Lateral bound (`lateral`, the paper's y_e in [y_lo, y_hi]): when the reference gives the columns
+  `LATERAL_COLUMNS` (the racing planner does: the errors to the centre line now, the curvature and the bounds
+  along the preview), the lateral error e_y is predicted along the plan with the Frenet kinematics and bounded
+  softly (`_bound_lateral`). Most steps it is far from the bound: the solution is then checked, not changed.
+- Offset-free tracking (`offset_free`): d = [d_vx, 0, d_omega] is a constant disturbance estimated from the
+  estimate's one-step prediction error (`_observe`) and added to every stage; a plant other than the model then
+  still reaches the references. (The estimate must itself be unbiased: TS-MHE with `disturbance`.)
 - Slacks: one per state component shared by all steps and both sides (s_env, 3: the worst violation of that
-  component), one per component for the terminal box (s_term, 3). L1 weight rho = `soft_penalty` (exact
-  penalty: the slacks stay zero whenever the hard-constrained problem is feasible and rho exceeds the
-  multipliers), L2 weight rho_2 = 1e-3 rho (keeps the Hessian positive definite).
-- Condensed form: decision z = [du_0..du_{N-1}, s_env, s_term], n = 2N + 6 = 18 for N = 6; simple bounds on z
-  (rate bounds, s >= 0) plus 8N + 6 = 54 general rows (2N input, 3N + 3N envelope, 6 terminal).
+  component), one per component for the terminal box (s_term, 3), one for the lateral bound (s_lat). L1 weight
+  rho = `soft_penalty` (exact penalty: the slacks stay zero whenever the hard-constrained problem is feasible
+  and rho exceeds the multipliers), L2 weight rho_2 = 1e-3 rho (keeps the Hessian positive definite).
+- Condensed form: decision z = [du_0..du_{N-1}, s_env, s_term, s_lat], n = 2N + 7 = 19 for N = 6; simple bounds
+  on z (rate bounds, s >= 0) plus 10N + 6 = 66 general rows (2N input, 3N + 3N envelope, 6 terminal, N + N
+  lateral).
 
 Scheduling (the stage models A_i, B_i, C_i = model.matrices(zeta_i), i = 0..N-1, or their Taylor form, see
 `linearization`):
@@ -34,15 +45,17 @@ Scheduling (the stage models A_i, B_i, C_i = model.matrices(zeta_i), i = 0..N-1,
 - without a plan (first call after reset, or an old plan used up by failures): the planner's references with
   the estimate's vy and the last input held: zeta_i = [vx_ref_i, vy_hat, omega_ref_i, u_{k-1}];
 - in both cases the state part of zeta_0 is x_hat_k itself (the estimate is the best guess of x_0);
-- every zeta is clipped into the envelope [X_MIN, X_MAX] x [U_MIN, U_MAX] (the TS model's data range; the
-  physics model is singular at vx = 0).
+- every zeta is clipped into the envelope [X_MIN, X_MAX] x [U_MIN, U_MAX] (the bounds of docs/model.md; a TS
+  model's data range lies a little inside them, the shipped model's vx from 0.175 to 2.681 m/s, and the model
+  extrapolates its edge rules between the two; the physics model is singular at vx = 0).
 `reschedule = 1` re-solves once with zeta_i = [x_i, u_i] from the first solution's own plan.
 
-Linearization: `taylor` (default) expands model.predict at zeta (`TSModel.linearize`); `blend` takes the TS
-model's blended matrices at zeta, the paper's literal quasi-LPV instantiation. Both reproduce the prediction at
-zeta itself, but an ANFIS model with MFs on delta carries part of the steering effect in its weights, so its
-blended B(zeta) is below d x+/d delta and the MPC then over-steers: on paper_racing `blend` leaves the track
-(rmse_omega 1.8 rad/s) where `taylor` passes every criterion. For the physics model the two are the same.
+Linearization: `blend` (default) takes the TS model's blended matrices at zeta, the paper's quasi-LPV
+instantiation; `taylor` expands model.predict at zeta (`TSModel.linearize`). Both reproduce the prediction at
+zeta itself; their slopes differ where the rule weights carry part of an input's effect. Identification keeps
+them consistent (the consistency term; `testbench identify` checks the shipped model: blended omega-row B within
+2 % of the model's own d omega+/d delta at the median data point, [A B] within 9 %), and both forms pass every
+criterion of paper_racing and mpc_tracking (docs/model.md). For the physics model the two are the same.
 
 An estimate without vy (NaN, as from the `measured` estimator: the car does not measure it) gets the previous
 plan's prediction of vy for this step (0 without a plan); a non-finite vx or omega is a failure.
@@ -51,17 +64,18 @@ Failures (solver status, non-finite estimate, reference, data or solution, an ex
 `time_limit_s`) never raise: the controller applies the previous plan's next input (info mpc_fallback = 1)
 while it lasts, then holds the last input (mpc_fallback = 2). Every output is clipped to U_MIN..U_MAX and to
 u_{k-1} +- DU_MAX. `info` after each step: mpc_failed (0/1), mpc_fallback (0/1/2), mpc_qp_us (solver wall
-time, both passes with reschedule), mpc_slack (largest slack of the solution: a predicted envelope or
-terminal-set violation; NaN on failure).
+time, all passes), mpc_slack (largest slack of the solution: a predicted envelope, terminal-set or lateral
+violation; NaN on failure), mpc_lateral (1 when the lateral bound was active), mpc_d_vx and mpc_d_omega (the
+disturbance, with `offset_free`).
 
 Solvers: `daqp` (default) solves this QP in about 15-30 us from a warm start and is exact (active set). Before
 it, the `daqp` back-end tries the minimizer with no constraint active and the slacks at 0 (one 2N x 2N Cholesky
 solve, a few microseconds): when it satisfies every bound it is the solution (the slacks' L1 weight is positive
 and they enter only the constraint rows), which is where a dual active-set method stops with an empty active
-set; in the paper's racing run that is 98-99% of the steps. Otherwise daqp runs as usual.
-`osqp-native` reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM iterations, or
-fails at its iteration limit, when several envelope rows are active at once (e.g. vy at its bound along the
-horizon); each failure is a flagged fallback.
+set; in paper_racing that is 96 % of the steps (99.9 % on the racing line, all of mpc_tracking's). Otherwise
+daqp runs as usual. `osqp-native` reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM
+iterations, or fails at its iteration limit, when several envelope rows are active at once (e.g. vy at its
+bound along the horizon) or a lateral row is barely active; each failure is a flagged fallback.
 """
 from __future__ import annotations
 
@@ -75,14 +89,14 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.controller.terminal import TerminalIngredients, dare_terminal
+from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
 from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
 from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.model.base import PredictionModel
 
 log = logging.getLogger(__name__)
 
-TERMINALS = ("lmi", "dare", "none")
+TERMINALS = (*SOURCES, "dare", "none")
 NATIVE_SOLVERS = ("daqp", "osqp-native")
 _INF = 1e30
 """Bound magnitude the solvers read as infinite."""
@@ -91,6 +105,10 @@ _L2_FRACTION = 1e-3
 _ZETA_LO, _ZETA_HI = np.r_[X_MIN, U_MIN], np.r_[X_MAX, U_MAX]
 _U_LO, _U_HI, _DU = U_MIN.tolist(), U_MAX.tolist(), DU_MAX.tolist()
 _VY_LO, _VY_HI = float(X_MIN[1]), float(X_MAX[1])
+LATERAL_COLUMNS = ("ey", "epsi", "kappa", "ey_min", "ey_max")
+"""The reference columns the lateral bound needs (`testbench.blocks.REFERENCE_COLUMNS`)."""
+_D_MAX = (0.1, 0.2)
+"""Largest disturbance magnitudes per step on vx [m/s] and omega [rad/s] (3 m/s^2 and 6 rad/s^2 of model error)."""
 _OSQP_DEFAULTS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": True, "verbose": False}
 """OSQP needs tight tolerances and polishing to respect the 0.05 rad rate bound to round-off."""
 _NO_WARM_START = {"highs"}
@@ -116,14 +134,18 @@ class MPCSettings:
     """Diagonal state weights on [vx, vy, omega] (0.65 * diag(0.4, 1e-6, 0.6))."""
     R: tuple[float, float] = (0.245, 0.105)
     """Diagonal weights on the input changes [d delta, d a] (0.35 * diag(0.7, 0.3))."""
-    linearization: str = "taylor"
-    """Stage models from the prediction model: `blend` = model.matrices(zeta) (the paper's quasi-LPV TS
-    instantiation; for the physics model its Taylor linearization); `taylor` = first-order expansion of
-    model.predict at zeta (needs a batched model.jacobian, as TSModel has). A learned TS model whose MFs carry
-    part of the steering effect has a blended B far from its own sensitivity: use `taylor` then."""
-    terminal: str = "lmi"
-    """`lmi`: the model's stored LMI ingredients (`model.terminal`), else `dare` with a logged note;
-    `dare`: Riccati P and its set at the model's steady state at vx = 1.4 m/s, straight; `none`: P = Q, no set."""
+    linearization: str = "blend"
+    """Stage models from the prediction model: `blend` = model.matrices(zeta), the paper's quasi-LPV TS
+    instantiation (for the physics model its Taylor linearization); `taylor` = the first-order expansion of
+    model.predict at zeta (needs a batched model.jacobian, as TSModel has). They differ in the slopes where the
+    rule weights carry part of an input's effect; identification keeps them consistent (docs/model.md)."""
+    terminal: str = "sampled"
+    """`sampled`: the model's stored LMI design over its local models at sampled steady states, for this
+    `linearization`; `vertices`: the stored polytopic LMI design over the model's vertex systems (the paper's
+    polytope; `blend` only); either falls back to `dare` (logged) when the model has no such design, as the
+    physics model; `dare`: Riccati P and its set at the model's steady state at vx = 1.4 m/s, straight; `none`:
+    P = Q, no set. `sampled` is the default: it tracks better (docs/model.md) because the vertex systems, the rule
+    consequents at the corners of the scheduling box, force a terminal cost about 300 times larger in vx."""
     solver: str = "daqp"
     """`daqp` (direct call, warm-started active set), `osqp-native` (one persistent osqp.OSQP: set up once,
     updated and warm-started every step) or any qpsolvers name (`osqp`, `clarabel`, ...; via qpsolvers)."""
@@ -131,6 +153,18 @@ class MPCSettings:
     """Extra keyword settings for the solver (override the built-in OSQP tolerances, for instance)."""
     soft_penalty: float = 1e3
     """L1 weight of the state-envelope and terminal-set slacks (exact penalty); the L2 weight is 1e-3 of it."""
+    lateral: bool = True
+    """Soft bound on the lateral error e_y, the paper's y_e constraint: when the reference gives the columns
+    `LATERAL_COLUMNS` (the racing planner does), e_y and the heading error are predicted along the horizon with the
+    linearized Frenet kinematics and ey_min_i - s <= e_y_i <= ey_max_i + s, i = 1..N, with one slack s (an exact
+    penalty, as the envelope's). A reference without them leaves the QP as it is."""
+    offset_free: bool = False
+    """Offset-free tracking: estimate a constant disturbance d on the model's vx and omega rows from the one-step
+    prediction error of the estimate, d <- d + L (x_hat_k - A_0 x_hat_{k-1} - B_0 u_{k-1} - C_0 - d), and predict
+    with C + d: the tracking targets then hold on the plant, not on the model (model mismatch, rolling
+    resistance, another plant)."""
+    disturbance_gain: tuple[float, float] = (0.1, 0.1)
+    """Observer gains L of the vx and omega disturbances per step, in (0, 1] (time constant about h / L)."""
     reschedule: int = 0
     """Extra re-linearize-and-re-solve passes (0 or 1) with the scheduling taken from the new plan."""
     time_limit_s: float | None = None
@@ -152,11 +186,17 @@ class MPCSettings:
             raise ValueError(f"linearization must be one of {LINEARIZATIONS}, got {self.linearization!r}")
         if self.terminal not in TERMINALS:
             raise ValueError(f"terminal must be one of {TERMINALS}, got {self.terminal!r}")
+        if self.terminal == "vertices" and self.linearization != "blend":
+            raise ValueError("terminal 'vertices' (the polytopic design over the vertex systems) needs "
+                             "linearization 'blend': the Taylor matrices are not blends of the vertices")
         if self.solver not in NATIVE_SOLVERS and self.solver not in _qpsolvers_names():
             raise ValueError(f"solver {self.solver!r} is not available; "
                              f"choose from {NATIVE_SOLVERS + _qpsolvers_names()}")
         if not self.soft_penalty > 0.0:
             raise ValueError(f"soft_penalty must be > 0, got {self.soft_penalty}")
+        self.disturbance_gain = tuple(float(g) for g in self.disturbance_gain)
+        if len(self.disturbance_gain) != 2 or not all(0.0 < g <= 1.0 for g in self.disturbance_gain):
+            raise ValueError(f"disturbance_gain needs 2 gains in (0, 1], got {self.disturbance_gain}")
         if self.reschedule not in (0, 1):
             raise ValueError(f"reschedule must be 0 or 1, got {self.reschedule}")
         if self.time_limit_s is not None and not self.time_limit_s > 0.0:
@@ -269,7 +309,10 @@ class MPC:
         self._box = None
         if self.terminal is not None and not math.isinf(self.terminal.level):
             self._box = self.terminal.box()
-        n_s = 3 if self._box is None else 6
+        self._lat = s.lateral
+        if s.lateral:
+            self.preview_columns = ("vx_ref", "omega_ref", *LATERAL_COLUMNS)
+        n_s = (3 if self._box is None else 6) + int(s.lateral)
         self._n = n = nd + n_s
         # cost: residuals of x_1..x_N weighted by sqrt(2 diag(Q)) and sqrt(2) chol(P)' (the 2 of 0.5 z'Hz)
         q = np.asarray(s.Q)
@@ -301,7 +344,7 @@ class MPC:
         self._weighted2 = self._weighted.reshape(3 * n_h, nd + 2)
         # constraints: lower <= [I; G] z <= upper; rows of G: 2N input, 3N envelope upper, 3N lower, 6 terminal
         n_env = 3 * n_h
-        m_rows = nd + 2 * n_env + (0 if self._box is None else 6)
+        m_rows = nd + 2 * n_env + (0 if self._box is None else 6) + (2 * n_h if s.lateral else 0)
         self._a_full = np.zeros((n + m_rows, n))
         self._a_full[:n, :n] = np.eye(n)
         self._G = self._a_full[n:]
@@ -325,11 +368,25 @@ class MPC:
         if self._box is not None:
             t0 = nd + 2 * n_env
             self._term_hi, self._term_lo = slice(t0, t0 + 3), slice(t0 + 3, t0 + 6)
-            self._G[self._term_hi, nd + 3:] = -np.eye(3)
-            self._G[self._term_lo, nd + 3:] = np.eye(3)
+            self._G[self._term_hi, nd + 3:nd + 6] = -np.eye(3)
+            self._G[self._term_lo, nd + 3:nd + 6] = np.eye(3)
             self._g_term = _view(self._G[t0:t0 + 6, :nd], (2, 3, nd))  # both sides: the rows of x_N in M
             self._term_bounds = _pair(self._bounds, n + t0 + 3, n + t0, (3,))  # lower of term_lo, upper of term_hi
             self._term_box = np.stack([-self._box, self._box])
+        if s.lateral:  # 2N rows: e_y_1..e_y_N - s <= ey_max, e_y_1..e_y_N + s >= ey_min (s the last variable)
+            l0 = m_rows - 2 * n_h
+            self._lat_hi, self._lat_lo = slice(l0, l0 + n_h), slice(l0 + n_h, l0 + 2 * n_h)
+            self._G[self._lat_hi, n - 1] = -1.0
+            self._G[self._lat_lo, n - 1] = 1.0
+            self._g_lat = _view(self._G[l0:, :nd], (2, n_h, nd))  # both sides: the e_y rows
+            self._lat_bounds = _pair(self._bounds, n + l0 + n_h, n + l0, (n_h,))  # lower of lat_lo, upper of lat_hi
+            self._frenet = np.zeros((n_h + 1, 2, nd + 1))
+            """E_i = [d e_i / d du | e_i at du = 0] for the Frenet errors e = (e_y, e_psi), i = 0..N."""
+            self._x_rows = np.zeros((n_h, 3, nd + 1))
+            self._e_coef = np.zeros((n_h, 2, 3))
+            self._e_coef[:, 1, 2] = model.step  # d e_psi+ / d omega
+            self._e_w = np.zeros((n_h, 2, nd + 1))
+            self._lat_free = np.zeros((n_h, 2))
         # the plan as one vector [u_0..u_{N-1}, x_1..x_N] = (the input and upper envelope rows of G) du + offsets
         self._g_plan = self._G[:nd + n_env, :nd]
         self._offsets = np.zeros(nd + n_env)
@@ -350,19 +407,16 @@ class MPC:
         s = self.settings
         if s.terminal == "none":
             return None, "none"
-        if s.terminal == "lmi":
-            stored = getattr(self.model, "terminal", None)
-            if stored:
-                terminal = TerminalIngredients.from_dict(stored)
-                designed = (terminal.info.get("Q"), terminal.info.get("R"))
+        if s.terminal in SOURCES:
+            stored = stored_terminal(self.model, s.linearization, s.terminal)
+            if stored is not None:
+                designed = (stored.info.get("Q"), stored.info.get("R"))
                 if designed[0] is not None and not (np.allclose(designed[0], np.diag(s.Q))
                                                     and np.allclose(designed[1], np.diag(s.R))):
                     log.warning("MPC: the stored terminal ingredients were designed for other Q, R weights")
-                if terminal.info.get("linearization", s.linearization) != s.linearization:
-                    log.warning("MPC: the stored terminal ingredients were designed for the %r linearization, "
-                                "the MPC uses %r", terminal.info["linearization"], s.linearization)
-                return terminal, "lmi"
-            log.info("MPC: the model has no stored LMI terminal ingredients; using the DARE terminal instead")
+                return stored, s.terminal
+            log.info("MPC: the model has no stored %r LMI design for the %r linearization; using the DARE "
+                     "terminal instead", s.terminal, s.linearization)
         vx_op = 0.5 * (X_MIN[0] + X_MAX[0])
         zeta = steady_states(self.model, vx_op, 0.0)[0]
         if not np.all(np.isfinite(zeta)):
@@ -388,6 +442,9 @@ class MPC:
             if self._box is not None:
                 a_mask[rows[self._term_hi], :nd] = True
                 a_mask[rows[self._term_lo], :nd] = True
+            if s.lateral:
+                a_mask[rows[self._lat_hi], :nd] = True
+                a_mask[rows[self._lat_lo], :nd] = True
             p_mask = np.eye(n, dtype=bool)
             p_mask[:nd, :nd] = True
             return _OsqpNative(options, self._a_full, p_mask, a_mask)
@@ -396,6 +453,8 @@ class MPC:
         upper_rows[self._env_hi] = lower_rows[self._env_lo] = True
         if self._box is not None:
             upper_rows[self._term_hi] = lower_rows[self._term_lo] = True
+        if s.lateral:
+            upper_rows[self._lat_hi] = lower_rows[self._lat_lo] = True
         return _Qpsolvers(s.solver, options, n, upper_rows, lower_rows)
 
     # ---- the block protocol -----------------------------------------------------------------------------------
@@ -409,7 +468,14 @@ class MPC:
         self._z = np.zeros(self._n)
         self._age = 0
         self._warned = False
+        self._disturbance = [0.0, 0.0]
+        self._last_stage: tuple[np.ndarray, ...] | None = None
+        """(A_0, B_0, C_0, x_hat) of the last solve: the one-step prediction the disturbance observer checks."""
         self.info.update(mpc_failed=0.0, mpc_fallback=0.0, mpc_qp_us=0.0, mpc_slack=0.0)
+        if self.settings.lateral:
+            self.info["mpc_lateral"] = 0.0
+        if self.settings.offset_free:
+            self.info.update(mpc_d_vx=0.0, mpc_d_omega=0.0)
 
     @property
     def plan(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -420,11 +486,16 @@ class MPC:
         return np.vstack([self._traj_x0, self._traj[nd:].reshape(n_h, 3)]), self._traj[:nd].reshape(n_h, 2).copy()
 
     def make_step(self, x_hat: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """u_k from the estimate x_hat (3,) and reference rows ref (preview, 2) = [vx_ref, omega_ref]."""
+        """u_k from the estimate x_hat (3,) and reference rows ref (preview, 2) = [vx_ref, omega_ref], or
+        (preview, 7) with the `preview_columns` (the lateral ones may be NaN: no lateral bound then)."""
         shift = self._age + 1
         self._qp_s = 0.0
+        rows = np.asarray(ref, dtype=float)
+        x_hat = np.asarray(x_hat, dtype=float)
         try:
-            u = self._solve(np.asarray(x_hat, dtype=float), np.asarray(ref, dtype=float).reshape(-1, 2), shift)
+            if self.settings.offset_free:
+                self._observe(x_hat)
+            u = self._solve(x_hat, rows.reshape(-1, rows.shape[-1] if rows.ndim == 2 else 2), shift)
         except Exception as exc:  # noqa: BLE001 -- a controller must never stop the loop: fall back, flag it
             if not self._warned:
                 log.warning("MPC step failed (falling back; further failures are not logged): %r", exc)
@@ -437,6 +508,7 @@ class MPC:
             else:
                 u, fallback = self._u_prev, 2.0
             self._age = shift
+            self._last_stage = None
             self.info["mpc_slack"] = math.nan
         else:
             fallback = 0.0
@@ -450,6 +522,20 @@ class MPC:
         self.info["mpc_fallback"] = fallback
         self.info["mpc_qp_us"] = self._qp_s * 1e6
         return self._u_prev.copy()
+
+    def _observe(self, x_hat: np.ndarray) -> None:
+        """Disturbance observer (`offset_free`): d += L (x_hat_k - A_0 x_hat_{k-1} - B_0 u_{k-1} - C_0 - d) on the
+        vx and omega rows, with the last solve's first stage model, and the input applied since."""
+        if self._last_stage is None or not (math.isfinite(x_hat[0]) and math.isfinite(x_hat[2])):
+            return
+        a0, b0, c0, x_prev = self._last_stage
+        d = self._disturbance
+        (g_vx, g_om), (lim_vx, lim_om) = self.settings.disturbance_gain, _D_MAX
+        pred_vx = float(a0[0] @ x_prev + b0[0] @ self._u_prev + c0[0])
+        pred_om = float(a0[2] @ x_prev + b0[2] @ self._u_prev + c0[2])
+        d[0] = min(max(d[0] + g_vx * (x_hat[0] - pred_vx - d[0]), -lim_vx), lim_vx)
+        d[1] = min(max(d[1] + g_om * (x_hat[2] - pred_om - d[1]), -lim_om), lim_om)
+        self.info["mpc_d_vx"], self.info["mpc_d_omega"] = d[0], d[1]
 
     # ---- one optimization ---------------------------------------------------------------------------------------
     def _schedule(self, x_hat: np.ndarray, ref: np.ndarray, shift: int) -> np.ndarray:
@@ -470,7 +556,7 @@ class MPC:
             x_hat = x_hat.copy()
             has_plan = self._traj is not None and shift <= n_h
             x_hat[1] = self._traj[self._nd + 3 * shift - 2] if has_plan else 0.0  # vy of x_shift
-        if not math.isfinite(sum(x_hat.tolist()) + sum(ref.ravel().tolist())):
+        if not math.isfinite(sum(x_hat.tolist()) + sum(ref[:, :2].ravel().tolist())):
             return None
         if len(ref) != n_h + 1:
             ref = ref[np.minimum(np.arange(n_h + 1), len(ref) - 1)]
@@ -483,6 +569,8 @@ class MPC:
             zeta[0, :3] = x_hat
             zeta = np.minimum(np.maximum(zeta, _ZETA_LO, out=zeta), _ZETA_HI, out=zeta)
             solution = self._solve_qp(x_hat, ref, zeta, solution[1])
+        if solution is not None and self._lat:
+            solution = self._bound_lateral(x_hat, ref, solution)
         if solution is None:
             return None
         self._traj, self._z = solution
@@ -505,10 +593,83 @@ class MPC:
         vy = (r0 * m0 + r1 * m1 + r2 * m2) / det if det != 0.0 else 0.0
         return min(max(vy, _VY_LO), _VY_HI) if math.isfinite(vy) else 0.0
 
+    def _bound_lateral(self, x_hat: np.ndarray, ref: np.ndarray,
+                       solution: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+        """The lateral bound (`lateral`): the solution's Frenet errors to the centre line, rolled out along its plan
+        with the kinematics
+
+            e_y+   = e_y + h (vx sin e_psi + vy cos e_psi)
+            e_psi+ = e_psi + h (omega - kappa (vx cos e_psi - vy sin e_psi) / (1 - kappa e_y))
+
+        from e_0 = (ey, epsi) of reference row 0, with the rows' curvature. When they stay within [ey_min, ey_max]
+        of rows 1..N the bound is inactive and the solution stands (adding a constraint it satisfies leaves the
+        optimum); otherwise the errors, linearized around that rollout (first order in vx, vy, omega and e_psi;
+        the progress rate's small sensitivity to e_y and e_psi held), become the rows
+        ey_min_i - s <= e_y_i <= ey_max_i + s and the QP is solved again. Without the lateral columns (or with NaN
+        in them) nothing is bounded."""
+        n_h, nd, h = self._nh, self._nd, self.model.step
+        self.info["mpc_lateral"] = 0.0
+        if ref.shape[1] < 7:
+            return solution
+        cols = ref[:n_h + 1, 2:7]
+        rows = cols.tolist()  # per row: ey, epsi, kappa, ey_min, ey_max (plain floats: N is small)
+        ey, ep = rows[0][0], rows[0][1]
+        if not math.isfinite(ey + ep + sum(r[2] + r[3] + r[4] for r in rows)):
+            return solution
+        traj = solution[0]
+        states = [x_hat.tolist(), *traj[nd:nd + 3 * (n_h - 1)].reshape(n_h - 1, 3).tolist()]
+        bars = []  # e_y, e_psi of e_0..e_{N-1}
+        inside = True
+        for i in range(n_h):
+            vx, vy, om = states[i]
+            kappa = rows[i][2]
+            bars.append((ey, ep))
+            sp, cp = math.sin(ep), math.cos(ep)
+            ey, ep = (ey + h * (vx * sp + vy * cp),
+                      ep + h * (om - kappa * (vx * cp - vy * sp) / max(1.0 - kappa * ey, 0.1)))
+            inside = inside and rows[i + 1][3] <= ey <= rows[i + 1][4]
+        if inside:
+            return solution
+        self.info["mpc_lateral"] = 1.0
+        e_bar, p_bar = np.array(bars).T
+        sp, cp = np.sin(p_bar), np.cos(p_bar)
+        k_n = cols[:n_h, 2]
+        scale = h * k_n / np.maximum(1.0 - k_n * e_bar, 0.1)  # h kappa / (1 - kappa e_y)
+        coef = self._e_coef  # (N, 2, 3): d(e_y+, e_psi+)/d x_i, without the e_psi coupling of e_y+
+        coef[:, 0, 0], coef[:, 0, 1] = h * sp, h * cp
+        coef[:, 1, 0], coef[:, 1, 1] = -scale * cp, scale * sp
+        x_rows = self._x_rows  # x_0..x_{N-1} as (N, 3, 2N + 1) affine in du: [0 | x_hat], then [M_{i-1} | m_{i-1}]
+        x_rows[0, :, nd] = x_hat
+        x_rows[1:, :, :nd] = self._pred[:-1, :, :nd]
+        x_rows[1:, :, nd] = self._m_free[:-1]
+        w = np.matmul(coef, x_rows, out=self._e_w)  # (N, 2, 2N + 1)
+        frenet = self._frenet  # (N + 1, 2, 2N + 1): e_y, e_psi of e_0..e_N
+        frenet[0, :, nd] = cols[0, :2]
+        np.cumsum(w[:, 1], axis=0, out=frenet[1:, 1])
+        frenet[1:, 1, nd] += cols[0, 1]
+        plan_x = np.array(states[:n_h])
+        f_psi = h * (plan_x[:, 0] * cp - plan_x[:, 1] * sp)  # h d(vx sin + vy cos)/d e_psi at the rollout
+        w_y = w[:, 0]
+        w_y += f_psi[:, None] * frenet[:-1, 1]
+        w_y[:, nd] -= f_psi * p_bar
+        e_y = frenet[1:, 0]  # (N, 2N + 1)
+        np.cumsum(w_y, axis=0, out=e_y)
+        e_y[:, nd] += cols[0, 0]
+        self._g_lat[...] = e_y[:, :nd]
+        np.subtract(cols[1:, 3:], e_y[:, nd, None], out=self._lat_free)
+        self._lat_bounds[0], self._lat_bounds[1] = self._lat_free.T
+        result = self._qp(solution[1])
+        self._lat_bounds[0], self._lat_bounds[1] = -_INF, _INF  # the next step's first pass is free again
+        return result
+
     def _solve_qp(self, x_hat, ref, zeta, z0) -> tuple[np.ndarray, np.ndarray] | None:
         """Build and solve the condensed QP at the scheduling zeta -> (plan [u_0..u_{N-1}, x_1..x_N], z) or None."""
         n_h, nd = self._nh, self._nd
         a_m, b_m, c_v = linearize(self.model, zeta, self.settings.linearization)
+        if self.settings.offset_free:
+            d_vx, d_om = self._disturbance
+            c_v = c_v + np.array([d_vx, 0.0, d_om])
+            self._last_stage = (a_m[0], b_m[0], c_v[0] - np.array([d_vx, 0.0, d_om]), x_hat.copy())
         u_prev = self._u_prev
         # prediction: the stage recursion (see __init__) fills pred[i] = [M_i | m_i | 0]
         np.copyto(self._aug_b, b_m[:, :, None, :], where=self._causal)  # the blocks j > i stay 0
@@ -521,8 +682,8 @@ class MPC:
         np.copyto(m_free, pred[:, :, nd])  # (N, 3)
         # references of x_1..x_N; the terminal one with the model's steady-state vy
         target = self._target
-        target[:, ::2] = ref[1:]
-        target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], *ref[n_h].tolist())
+        target[:, ::2] = ref[1:, :2]
+        target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], *ref[n_h, :2].tolist())
         pred[:, :, nd] -= target
         weighted = self._weighted
         np.multiply(self._sqrt_q, pred[:-1], out=weighted[:-1])
@@ -541,8 +702,13 @@ class MPC:
         if self._box is not None:
             self._g_term[...] = m_mat[-1]
             np.add(target[-1] - m_free[-1], self._term_box, out=self._term_bounds)
+        return self._qp(z0)
+
+    def _qp(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Solve the QP as built -> (plan [u_0..u_{N-1}, x_1..x_N], z) or None."""
+        nd = self._nd
         tic = time.perf_counter()
-        z = self._backend(H, f, self._G, self._lower, self._upper, z0)
+        z = self._backend(self._H, self._f, self._G, self._lower, self._upper, z0)
         elapsed = time.perf_counter() - tic
         self._qp_s += elapsed
         limit = self.settings.time_limit_s
@@ -581,6 +747,12 @@ def ts_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
         raise InputError("model_params applies to ltv-mpc only (ts-mpc uses the learned model)",
                          key="controller.model_params")
     model = context.model()
+    if abs(model.step - context.step) > 1e-9:
+        raise InputError(f"the TS model is discrete at {model.step} s, the scenario's step is {context.step} s",
+                         key="step")
+    if s.linearization == "blend" and not getattr(model, "provenance", {}).get("consistency", {}).get("passed", True):
+        log.warning("MPC: the TS model failed the identification's consistency check (its blended matrices are "
+                    "not its local slopes): linearization 'blend' may track poorly")
     try:
         return MPC(model, s)
     except ValueError as exc:  # malformed "terminal" entry of the model file

@@ -1,10 +1,10 @@
 """Terminal ingredients of the MPC (terminal cost P, local gain K, terminal set), designed offline.
 
 The MPC's terminal cost is (x_N - x_s)' P (x_N - x_s) and its terminal set is the ellipsoid
-chi = {x : (x - x_s)' P (x - x_s) <= level} around the steady state x_s of the reference. Two designs:
+chi = {x : (x - x_s)' P (x - x_s) <= level} around the steady state x_s of the reference. Designs:
 
 - `design_terminal` (quasi-LPV LMI, the paper's reference design, Alcala et al. 2019): a common P = Y^-1 and one
-  gain K = W Y^-1 for a set of local linear models (A_v, B_v) (the "vertices"), from the LMIs (for every v)
+  gain K = W Y^-1 for a set of local linear models (A_v, B_v), from the LMIs (for every v)
 
       [[Y,            (A_v Y + B_v W)',  Y Q^1/2,  W' R^1/2],
        [A_v Y + B_v W, Y,                0,        0       ],
@@ -14,28 +14,31 @@ chi = {x : (x - x_s)' P (x - x_s) <= level} around the steady state x_s of the r
   i.e. (A_v + B_v K)' P (A_v + B_v K) - P <= -(Q + K' R K), minimizing trace(P) (the tightest cost bound).
   Then `level` is the largest value for which the input limits hold inside the ellipsoid:
   level = min_j b_j^2 / (K_j P^-1 K_j') with b_j = min(-u_min_j, u_max_j) (the limits of the input deviation).
-  The vertices (`vertices_from_model`) are the model's stage matrices, in the MPC's `linearization`, at its
-  steady states (Newton on `predict`) over a vx x delta grid 10 % inside the envelope / data range; p_min I <=
-  P <= p_max I conditions the SDP. `attach_terminal` runs all of it and stores the result on a TSModel.
+  Two choices of the local models (`SOURCES`), both stored in a TS model file by `design_terminals`:
+  - `vertices`: the model's own vertex systems (`TSModel.vertex_systems`), the paper's polytopic design. It
+    exists only for a model whose vertex systems were constrained in identification
+    (`testbench.identify.vertices`), and only for the blended (`blend`) form, whose matrices they span;
+  - `sampled`: the model's stage matrices, in the MPC's `linearization`, at its steady states over a vx x delta
+    grid 10 % inside the envelope / data range (`testbench.model.lmi.sampled_models`).
 - `dare_terminal`: the fallback at one operating point (scipy's discrete algebraic Riccati equation, LQR gain),
   with the same level rule.
 
 What is guaranteed, for the deviation e = x - x_s of a steady reference, under u = u_s + K e, for every
-(possibly time-varying) sequence of models in the convex hull of the vertices:
+(possibly time-varying) sequence of models in the convex hull of the local models:
 - the ellipsoid {e' P e <= level} is invariant (P is a common Lyapunov function, every sub-level set too);
 - e' P e bounds the infinite-horizon cost sum e'Q e + (K e)' R (K e) from above;
 - the input deviation K e stays within [u_min, u_max] inside the ellipsoid.
 What is NOT guaranteed:
 - the rate bounds DU_MAX (K e may change faster than 0.05 rad / 0.5 m/s^2 per step);
 - the QP's own cost weights R on the input *changes*; the bound above weights the input deviation;
-- models outside the hull: the vertices are samples (`vertices_from_model`), not a proof for every zeta;
+- models outside the hull: sampled models are samples, not a proof for every zeta; the R vertex systems span
+  the blended model only where its rows share their weights (each sub-system has its own, docs/model.md);
 - tracking offset: only steady references (x_s, u_s) of the model are covered, and the state envelope
   X_MIN..X_MAX is not part of the set unless `x_max` is given (the MPC keeps the envelope as soft constraints).
 """
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -43,14 +46,15 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from testbench.envelope import U_MAX, U_MIN, X_MAX, X_MIN
-from testbench.model.base import PredictionModel
-from testbench.model.linearize import linearize, steady_states
+from testbench.envelope import U_MAX, U_MIN
+from testbench.model.lmi import lyapunov_design, sampled_models, weight_matrix
 
 METHODS = ("lmi", "dare")
+SOURCES = ("vertices", "sampled")
+"""Local models of an LMI design stored in a model file: the model's vertex systems, or sampled steady states."""
 
 DEFAULT_INPUT_DEVIATION = (U_MAX - U_MIN) / 4.0
-"""Input-deviation limits `attach_terminal` designs for: references whose steady input lies in
+"""Input-deviation limits `design_terminals` designs for: references whose steady input lies in
 [U_MIN + dev, U_MAX - dev] (|delta_s| <= 0.1245 rad, 0.25 <= a_s <= 2.75 m/s^2) keep u inside U_MIN..U_MAX."""
 
 
@@ -110,15 +114,6 @@ class TerminalIngredients:
             raise ValueError(f"invalid terminal ingredients: {exc!r}") from None
 
 
-def _weight(w: Any, n: int) -> np.ndarray:
-    """A weight given as n diagonal entries or an (n, n) matrix -> symmetric (n, n)."""
-    w = np.asarray(w, dtype=float)
-    w = np.diag(w) if w.ndim == 1 else w
-    if w.shape != (n, n):
-        raise ValueError(f"weight must have {n} diagonal entries or be {n}x{n}, got shape {w.shape}")
-    return 0.5 * (w + w.T)
-
-
 def _level(P: np.ndarray, K: np.ndarray, u_min: Any, u_max: Any, x_max: Any = None) -> tuple[float, str]:
     """Largest level with |K_j e| <= b_j (and |e_j| <= x_max_j if given) on {e' P e <= level}; what binds."""
     if u_min is None and u_max is None and x_max is None:
@@ -139,93 +134,24 @@ def _level(P: np.ndarray, K: np.ndarray, u_min: Any, u_max: Any, x_max: Any = No
     return min(limits) if limits else (math.inf, "none")
 
 
-def _closed_loop_margins(A: np.ndarray, B: np.ndarray, P: np.ndarray, K: np.ndarray, Q: np.ndarray,
-                         R: np.ndarray) -> tuple[float, float]:
-    """Worst (over vertices) max eigenvalue of the decrease (A+BK)'P(A+BK) - P and of the cost-bound residual
-    (A+BK)'P(A+BK) - P + Q + K'RK, both relative to the largest eigenvalue of P."""
-    acl = A + B @ K
-    dec = np.swapaxes(acl, 1, 2) @ P @ acl - P
-    scale = np.linalg.eigvalsh(P)[-1]
-    worst_dec = np.linalg.eigvalsh(dec)[:, -1].max() / scale
-    worst_cost = np.linalg.eigvalsh(dec + Q + K.T @ R @ K)[:, -1].max() / scale
-    return float(worst_dec), float(worst_cost)
-
-
-def _as_vertex_arrays(vertices: Sequence[tuple[np.ndarray, np.ndarray]] | tuple[np.ndarray, np.ndarray]):
-    """(A (n,3,3), B (n,3,2)) from a sequence of (A, B) pairs or a pair of stacked arrays."""
-    if isinstance(vertices, tuple) and len(vertices) == 2 and np.ndim(vertices[0]) == 3:
-        a_v, b_v = vertices
-    else:
-        a_v = np.array([v[0] for v in vertices])
-        b_v = np.array([v[1] for v in vertices])
-    a_v, b_v = np.asarray(a_v, dtype=float), np.asarray(b_v, dtype=float)
-    if a_v.ndim != 3 or a_v.shape[1:] != (3, 3) or b_v.shape != (len(a_v), 3, 2) or len(a_v) == 0:
-        raise ValueError(f"vertices must be (A 3x3, B 3x2) pairs, got A {a_v.shape} and B {b_v.shape}")
-    if not (np.all(np.isfinite(a_v)) and np.all(np.isfinite(b_v))):
-        raise ValueError("vertices must be finite")
-    return a_v, b_v
-
-
 def design_terminal(vertices: Sequence[tuple[np.ndarray, np.ndarray]] | tuple[np.ndarray, np.ndarray],
                     Q: Any, R: Any, u_min: Any = -DEFAULT_INPUT_DEVIATION, u_max: Any = DEFAULT_INPUT_DEVIATION,
                     x_max: Any = None, p_min: float = 1e-3, p_max: float = 1e6,
                     solver: str = "CLARABEL") -> TerminalIngredients:
-    """LMI design over the polytope of local models (see the module docstring).
+    """LMI design over the polytope of local models (see the module docstring): `lyapunov_design` (its
+    arguments, checks and errors), then the level of the set from the input-deviation limits.
 
     vertices: (A, B) pairs or stacked arrays (n,3,3), (n,3,2); Q (3 or 3x3), R (2 or 2x2) the stage weights;
-    u_min < 0 < u_max: limits of the input deviation K e; x_max: optional |e_j| limits for the set;
-    p_min I <= P <= p_max I keeps the SDP well conditioned (vy has almost no weight: 6.5e-7) and gives
-    infeasible vertex sets a clean infeasibility certificate.
-    The solution is accepted when it passes the checks (strict Lyapunov decrease at every vertex, cost-bound
-    residual <= 1e-6 of |P|), whatever the solver's status (SCS is tried only if `solver` errs). Raises
+    u_min < 0 < u_max: limits of the input deviation K e; x_max: optional |e_j| limits for the set.
     RuntimeError if the LMIs are infeasible (no common P exists for these vertices) or the checks fail.
     """
-    import cvxpy as cp  # offline only: never imported by the control loop
-
-    a_v, b_v = _as_vertex_arrays(vertices)
-    q, r = _weight(Q, 3), _weight(R, 2)
-    q_half, r_half = scipy.linalg.sqrtm(q).real, scipy.linalg.sqrtm(r).real
-    y = cp.Variable((3, 3), symmetric=True)
-    w = cp.Variable((2, 3))
-    x_bound = cp.Variable((3, 3), symmetric=True)
-    eye3, z33, z32 = np.eye(3), np.zeros((3, 3)), np.zeros((3, 2))
-    # X >= Y^-1 = P, p_min I <= P <= p_max I
-    constraints = [cp.bmat([[x_bound, eye3], [eye3, y]]) >> 0, y << eye3 / p_min, y >> eye3 / p_max]
-    for a, b in zip(a_v, b_v):
-        ayw = a @ y + b @ w
-        lmi = cp.bmat([[y, ayw.T, y @ q_half, w.T @ r_half],
-                       [ayw, y, z33, z32],
-                       [q_half @ y, z33, eye3, z32],
-                       [r_half @ w, z32.T, z32.T, np.eye(2)]])
-        constraints.append(0.5 * (lmi + lmi.T) >> 0)
-    problem = cp.Problem(cp.Minimize(cp.trace(x_bound)), constraints)
-    outcome = "not solved"
-    for name in dict.fromkeys([solver, "SCS"]):  # SCS only when the first solver errs or returns nothing
-        try:
-            problem.solve(solver=name)
-        except cp.error.SolverError as exc:
-            outcome = f"{name} failed: {exc}"
-            continue
-        outcome = f"{name}: {problem.status}"
-        if y.value is not None or problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-            break
-    if y.value is None or problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-        raise RuntimeError(f"terminal LMIs not solved ({outcome}) for {len(a_v)} vertices: "
-                           "no common quadratic Lyapunov function exists for this model region")
-    P = np.linalg.inv(y.value)
-    P = 0.5 * (P + P.T)
-    K = w.value @ P
-    worst_dec, worst_cost = _closed_loop_margins(a_v, b_v, P, K, q, r)
-    if not (worst_dec < 0.0 and worst_cost <= 1e-6):
-        raise RuntimeError(f"terminal LMIs not solved ({outcome}; checks failed: decrease {worst_dec:.3g}, "
-                           f"cost-bound residual {worst_cost:.3g}) for {len(a_v)} vertices: no common "
-                           "quadratic Lyapunov function for this model region")
+    P, K, info = lyapunov_design(vertices, Q, R, p_min=p_min, p_max=p_max, solver=solver)
     level, binding = _level(P, K, u_min, u_max, x_max)
-    info = {"vertices": len(a_v), "solver": name, "status": problem.status, "binding": binding,
-            "max_decrease_eig": worst_dec, "max_cost_bound_residual": worst_cost, "p_min": p_min, "p_max": p_max,
-            "u_min": None if u_min is None else np.broadcast_to(np.asarray(u_min, dtype=float), (2,)).tolist(),
-            "u_max": None if u_max is None else np.broadcast_to(np.asarray(u_max, dtype=float), (2,)).tolist(),
-            "Q": q.tolist(), "R": r.tolist()}
+    info.update(binding=binding, max_decrease_eig=info.pop("max_decrease_eig"),
+                max_cost_bound_residual=info.pop("max_cost_bound_residual"), p_min=p_min, p_max=p_max,
+                u_min=None if u_min is None else np.broadcast_to(np.asarray(u_min, dtype=float), (2,)).tolist(),
+                u_max=None if u_max is None else np.broadcast_to(np.asarray(u_max, dtype=float), (2,)).tolist(),
+                Q=info.pop("Q"), R=info.pop("R"))
     return TerminalIngredients(P=P, K=K, level=level, method="lmi", info=info)
 
 
@@ -234,7 +160,7 @@ def dare_terminal(A: np.ndarray, B: np.ndarray, Q: Any, R: Any, u_min: Any = Non
     """Fallback at one operating point: P from the discrete Riccati equation, the LQR gain K, and the level
     from the input-deviation limits (inf when none are given). No robustness to other operating points."""
     a, b = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
-    q, r = _weight(Q, 3), _weight(R, 2)
+    q, r = weight_matrix(Q, 3), weight_matrix(R, 2)
     P = scipy.linalg.solve_discrete_are(a, b, q, r)
     P = 0.5 * (P + P.T)
     K = -np.linalg.solve(r + b.T @ P @ b, b.T @ P @ a)
@@ -242,49 +168,47 @@ def dare_terminal(A: np.ndarray, B: np.ndarray, Q: Any, R: Any, u_min: Any = Non
     return TerminalIngredients(P=P, K=K, level=level, method="dare", info={"binding": binding})
 
 
-def vertices_from_model(model: PredictionModel, n_vx: int = 14, n_delta: int = 11, margin: float = 0.1,
-                        linearization: str = "blend") -> tuple[np.ndarray, np.ndarray]:
-    """Local models (A (n,3,3), B (n,3,2)) of `model` at its steady states over a vx x delta grid.
+def design_terminals(model: Any, Q: Any, R: Any, vertices: bool = True, grid: tuple[int, int] = (14, 11),
+                     u_min: Any = -DEFAULT_INPUT_DEVIATION,
+                     u_max: Any = DEFAULT_INPUT_DEVIATION) -> tuple[dict[str, dict[str, dict]], dict[str, str]]:
+    """Every LMI design the MPC can take from a TS model file, and why any other is missing.
 
-    The grid spans the envelope (and, for a TS model, its data `bounds`) less `margin` of the vx and delta
-    ranges at each end (a learned model extrapolates badly at the edges of its data: a TS model's Jacobian
-    there can have a spectral radius of 1.2 where the car's is 0.98); points whose steady state leaves the
-    state envelope or the input bounds are dropped. Steady states, not the full 5-D box: at envelope
-    corners that are physically unreachable (e.g. vx = 0.1 m/s with |omega| = 1.96 rad/s: tyres saturated,
-    steering gain reversed) no common Lyapunov function exists, and the terminal set only lives near steady
-    references anyway. `linearization` must be the one the MPC predicts with (`MPCSettings.linearization`).
-    """
-    lo, hi = np.r_[X_MIN, U_MIN], np.r_[X_MAX, U_MAX]
-    bounds = getattr(model, "bounds", None)
-    if bounds is not None:
-        lo, hi = np.maximum(lo, np.asarray(bounds)[:, 0]), np.minimum(hi, np.asarray(bounds)[:, 1])
-    trim = margin * (hi - lo)
-    vx, delta = np.meshgrid(np.linspace(lo[0] + trim[0], hi[0] - trim[0], n_vx),
-                            np.linspace(lo[3] + trim[3], hi[3] - trim[3], n_delta), indexing="ij")
-    zeta = steady_states(model, vx, delta)
-    keep = np.all(np.isfinite(zeta), axis=1)
-    keep[keep] = np.all((zeta[keep] >= lo) & (zeta[keep] <= hi), axis=1)
-    if not keep.any():
-        raise RuntimeError("no steady state of the model lies inside the envelope")
-    a_m, b_m, _ = linearize(model, zeta[keep], linearization)
-    return a_m, b_m
+    Returns ({linearization: {source: ingredients dict}}, {"linearization/source": reason}): `blend` gets
+    `sampled` and (with `vertices`) `vertices`; `taylor` gets `sampled` (its matrices are not blends of the
+    vertices). A design whose LMIs have no solution is left out with its reason (the MPC then falls back to
+    `dare`). `grid`: the sampled design's vx x delta grid (`sampled_models`). Q, R: the MPC's stage weights (`MPCSettings.Q`, `.R`). Store the first as `model.terminal` (the MPC
+    reads `model.terminal[linearization][source]`). Proving the vertex LMIs infeasible can take the SDP solver
+    minutes: pass vertices=False for a model whose vertex systems were not constrained in identification."""
+    designs: dict[str, dict[str, dict]] = {}
+    missing: dict[str, str] = {}
+    for linearization in ("blend", "taylor"):
+        designs[linearization] = {}
+        sources = ["sampled"]
+        if vertices and linearization == "blend" and hasattr(model, "vertex_systems"):
+            sources.append("vertices")
+        for source in sources:
+            try:
+                local = (sampled_models(model, *grid, linearization=linearization) if source == "sampled"
+                         else model.vertex_systems()[:2])
+                ingredients = design_terminal(local, Q, R, u_min=u_min, u_max=u_max)
+            except RuntimeError as exc:
+                missing[f"{linearization}/{source}"] = str(exc)
+                continue
+            ingredients.info.update(linearization=linearization, source=source)
+            designs[linearization][source] = ingredients.to_dict()
+    return designs, missing
 
 
-def attach_terminal(model: Any, Q: Any, R: Any, path: str | os.PathLike | None = None,
-                    u_min: Any = -DEFAULT_INPUT_DEVIATION, u_max: Any = DEFAULT_INPUT_DEVIATION,
-                    vertices: tuple[np.ndarray, np.ndarray] | None = None,
-                    linearization: str = "blend") -> TerminalIngredients:
-    """Design the LMI terminal ingredients for `model` and store them as `model.terminal` (a dict).
-
-    Q, R: the MPC's stage weights (`MPCSettings.Q`, `.R`); vertices default to `vertices_from_model(model,
-    linearization=...)` (use the MPC's `linearization`; it is recorded in the ingredients' info). With `path`,
-    the model is saved there (`model.save(path)`, a TSModel) so the MPC finds the ingredients next run.
-    """
-    if vertices is None:
-        vertices = vertices_from_model(model, linearization=linearization)
-    ingredients = design_terminal(vertices, Q, R, u_min=u_min, u_max=u_max)
-    ingredients.info["linearization"] = linearization
-    model.terminal = ingredients.to_dict()
-    if path is not None:
-        model.save(path)
-    return ingredients
+def stored_terminal(model: Any, linearization: str, source: str) -> TerminalIngredients | None:
+    """The stored LMI design of `model` for this linearization and source, or None. Reads the model file's
+    "terminal" entry (`design_terminals`); an older file's single design counts as `sampled` for the
+    linearization it records. ValueError on a malformed entry."""
+    stored = getattr(model, "terminal", None)
+    if not stored:
+        return None
+    if not isinstance(stored, Mapping):
+        raise ValueError("invalid terminal ingredients: not a mapping")
+    if "P" in stored:  # one design (files before both forms were stored)
+        stored = {stored.get("info", {}).get("linearization", "taylor"): {"sampled": stored}}
+    doc = stored.get(linearization, {}).get(source)
+    return None if doc is None else TerminalIngredients.from_dict(doc)

@@ -12,7 +12,15 @@ form, w_i = x_{i+1} - A_i x_i - B_i u_i - C_i eliminated): the Hessian is block 
 - Model: (A_i, B_i, C_i) = model.matrices([xhat_i, u_i]), the TS model blended at the estimate returned at step i
   and the applied input. Each transition is built once, when u_i arrives, and cached for the whole window, so a
   step costs one `matrices` call.
-- Weights: the paper's Q (on w) and R (on s = y - H x) are cost weights, not covariances.
+- Weights (`weights`): `paper`, the paper's Q (on w) and R (on s = y - H x): cost weights, not covariances;
+  `covariance`, the inverse noise covariances Q = diag(q_std)^-2 (the process noise: by default `q_scale` times
+  the TS model's one-step RMS error on its test data, from the model file) and R = diag(r_std)^-2 (the
+  measurement noise: the paper's by default), which makes the window's estimate the maximum-likelihood one.
+- Disturbance (`disturbance`): a constant d on the vx and omega transitions, x_{i+1} = A_i x_i + B_i u_i + C_i +
+  E d + w_i, estimated with the window's states (its prior: the last window's d with `disturbance_weight` times
+  Q). It takes up a constant model error (rolling resistance, mass, another plant) that would otherwise bias the
+  estimate; d enters the QP as two more unknowns, eliminated by their Schur complement (a rank-2 update of the
+  window's Hessian), so the solver paths stay the same.
 - Arrival cost (the paper has none): a prior on the window's first state. When the window slides from j to j + 1
   the prior becomes the last solution's estimate of x_{j+1} (smoothing prior), and its covariance takes one EKF
   step through the sample that leaves the window, P <- A_j (P - P H' (H P H' + Rn)^-1 H P) A_j' + Qn, with the
@@ -44,7 +52,7 @@ import qpsolvers
 from scipy.linalg.lapack import dposv as _dposv
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.envelope import BOUND_TOL, X_MAX, X_MIN
+from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
 from testbench.errors import InputError
 from testbench.model.base import PredictionModel
 
@@ -53,6 +61,9 @@ MEASURED = (0, 2)
 _MEAS = slice(0, None, 2)
 """MEASURED = (0, 2) as a slice: basic indexing (a view) of the measured entries of x and of P's columns."""
 MODELS = ("ts", "physics")
+WEIGHTS = ("paper", "covariance")
+DEFAULT_Q_STD = (1e-3, 1e-3, 3e-3)
+"""Process noise std per step of a model that records none (the EKF's default)."""
 _X_MID = 0.5 * (X_MIN + X_MAX)
 _MEAS_LO, _MEAS_HI = X_MIN[list(MEASURED)].tolist(), X_MAX[list(MEASURED)].tolist()
 _X_LO, _X_HI = X_MIN.tolist(), X_MAX.tolist()
@@ -86,8 +97,8 @@ def estimator_model(name: str, context: BlockContext) -> PredictionModel:
         return PhysicsModel(step=context.step)
     model = context.model()
     if abs(model.step - context.step) > 1e-9:
-        raise InputError(f"the TS model is discrete at {model.step} s, the loop step is {context.step} s",
-                         key="estimator.model")
+        raise InputError(f"the TS model is discrete at {model.step} s, the scenario's step is {context.step} s",
+                         key="step")
     return model
 
 
@@ -118,6 +129,22 @@ class MHESettings:
     """Cost weight of the measurement residual s on [vx, omega] (paper: 0.5*diag(0.5, 0.5))."""
     P0: tuple[float, float, float] = (10.0, 10.0, 10.0)
     """Initial arrival covariance (diagonal) of x0, in the units of Qn = Q^-1 and Rn = R^-1."""
+    weights: str = "paper"
+    """`paper`: Q and R above; `covariance`: Q = diag(q_std)^-2, R = diag(r_std)^-2 (Q and R are not used)."""
+    q_std: tuple[float, float, float] | None = None
+    """`covariance`: process noise std per step on [vx, vy, omega]; None: `q_scale` times the TS model's recorded
+    one-step RMS error on its test data (`provenance.accuracy.process_noise_std`), else (1e-3, 1e-3, 3e-3)."""
+    q_scale: float = 3.0
+    """`covariance` without `q_std`: the model's test-set error is an average over the envelope; in closed loop
+    its one-step error measured 1.4 to 1.9 times that in mpc_tracking and 3 to 8 times in paper_racing at the
+    limits (docs/model.md), so the process noise is taken this many times larger."""
+    r_std: tuple[float, float] = (PAPER_NOISE_VARIANCE["vx"] ** 0.5, PAPER_NOISE_VARIANCE["omega"] ** 0.5)
+    """`covariance`: measurement noise std on [vx, omega] (default: the paper's noise)."""
+    disturbance: bool = False
+    """Estimate a constant disturbance on the vx and omega transitions with the window (module docstring)."""
+    disturbance_weight: float = 10.0
+    """Weight of the disturbance's prior (the last window's estimate) relative to Q: with the N - 1 = 9
+    transitions of the window it moves about 9 / (9 + 10) of the way to the window's evidence per step."""
     soft_penalty: float | None = None
     """None: X_d is a hard constraint. A number rho: soft, with one slack e >= 0 per state shared by the window
     and the cost rho*(|e|^2 + sum(e)); the returned estimate is still clipped into X_d."""
@@ -141,6 +168,13 @@ class MHESettings:
             raise ValueError(f"solver {self.solver!r} is not available; available: {qpsolvers.available_solvers}")
         self.reject_margin = float_tuple(self.reject_margin, 1, "reject_margin", strict=False)[0]
         check_model_name(self.model)
+        if self.weights not in WEIGHTS:
+            raise ValueError(f"weights must be one of {WEIGHTS}, got {self.weights!r}")
+        if self.q_std is not None:
+            self.q_std = float_tuple(self.q_std, 3, "q_std")
+        self.r_std = float_tuple(self.r_std, 2, "r_std")
+        self.disturbance_weight = float_tuple(self.disturbance_weight, 1, "disturbance_weight")[0]
+        self.q_scale = float_tuple(self.q_scale, 1, "q_scale")[0]
 
 
 class TSMHE:
@@ -157,15 +191,26 @@ class TSMHE:
         self.model = model
         self.settings = s = settings or MHESettings()
         n = s.horizon
-        self._q = np.asarray(s.Q)
+        self._q, self._r = self.weights(model, s)
         self._q_rows = self._q[:, None]  # Q A = q_rows * A
-        self._r = np.asarray(s.R)
+        self._qd = self._q[list(MEASURED)]  # E' Q E: the weights of the disturbed rows
         self._qn = np.diag(1.0 / self._q)
         self._lo, self._hi = np.tile(X_MIN, n), np.tile(X_MAX, n)
         self._lo_tol, self._hi_tol = self._lo - BOUND_TOL, self._hi + BOUND_TOL
         self._windows: dict[int, _Window] = {}
         self.info: dict[str, float] = {}
         self.reset(0, _X_MID, np.zeros(2))
+
+    @staticmethod
+    def weights(model: PredictionModel, s: MHESettings) -> tuple[np.ndarray, np.ndarray]:
+        """The diagonal weights (Q (3,), R (2,)) the settings give for this model (see `MHESettings.weights`)."""
+        if s.weights == "paper":
+            return np.asarray(s.Q), np.asarray(s.R)
+        q_std = s.q_std
+        if q_std is None:
+            recorded = getattr(model, "provenance", {}).get("accuracy", {}).get("process_noise_std")
+            q_std = tuple(s.q_scale * recorded[k] for k in ("vx", "vy", "omega")) if recorded else DEFAULT_Q_STD
+        return 1.0 / np.square(q_std), 1.0 / np.square(s.r_std)
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         """Empty the window; x0 is the prior of the first state (weight P0^-1), u0 the input before t_0."""
@@ -181,7 +226,10 @@ class TSMHE:
         self._x = self._prior.copy()
         u0 = np.asarray(u0, dtype=float).reshape(2)
         self._u = np.where(np.isfinite(u0), u0, 0.0)
+        self._d = [0.0, 0.0]  # the disturbance on vx and omega (`disturbance`)
         self.info = {"mhe_failed": 0.0, "mhe_clipped": 0.0, "mhe_qp_us": 0.0}
+        if self.settings.disturbance:
+            self.info.update(mhe_d_vx=0.0, mhe_d_omega=0.0)
 
     def make_step(self, y: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """y_k = [vx_meas, omega_meas], u_prev = u_{k-1} -> xhat_k = [vx, vy, omega]."""
@@ -226,6 +274,8 @@ class TSMHE:
                        and lo2 - BOUND_TOL <= v2 <= hi2 + BOUND_TOL)
         self._x = np.array([min(max(v0, lo0), hi0), min(max(v1, lo1), hi1), min(max(v2, lo2), hi2)])
         self.info = {"mhe_failed": float(failed), "mhe_clipped": float(clipped), "mhe_qp_us": qp_us}
+        if self.settings.disturbance:
+            self.info.update(mhe_d_vx=self._d[0], mhe_d_omega=self._d[1])
         return self._x.copy()
 
     def _slide(self) -> None:
@@ -272,17 +322,41 @@ class TSMHE:
         rhs[:, _MEAS] += self._ry[:n]
         if not math.isfinite(win.values.sum() + rhs.sum()):
             return None  # never hand non-finite data to a solver
-        hess = win.hess
+        hess, rhs_flat = win.hess, win.rhs_flat
         hess.put(win.index, win.values)
-        _, traj, info = _dposv(hess, win.rhs_flat)
+        border = self._disturbance_terms(n) if self.settings.disturbance and k else None
+        if border is not None:  # eliminate d: hess - B Hdd^-1 B', rhs - B Hdd^-1 r_d (Hdd is diagonal)
+            b_d, h_dd, r_d = border
+            hess = hess - (b_d / h_dd) @ b_d.T
+            rhs_flat = rhs_flat - b_d @ (r_d / h_dd)
+        _, traj, info = _dposv(hess, rhs_flat)
         if info != 0:
             return None
         m = 3 * n
         if not ((traj >= self._lo_tol[:m]).all() and (traj <= self._hi_tol[:m]).all()):
-            traj = self._solve_constrained(n, hess, -win.rhs_flat, self._lo[:m], self._hi[:m])
+            traj = self._solve_constrained(n, hess, -rhs_flat, self._lo[:m], self._hi[:m])
             if traj is None:
                 return None
-        return traj.reshape(n, 3) if math.isfinite(traj.sum()) else None
+        if not math.isfinite(traj.sum()):
+            return None
+        if border is not None:
+            self._d = ((r_d - b_d.T @ traj) / h_dd).tolist()
+        return traj.reshape(n, 3)
+
+    def _disturbance_terms(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The disturbance's rows of the window's normal equations: B (3n, 2) coupling it to the states, the
+        diagonal of its own block Hdd (2,) and its right-hand side r_d (2,). For the transition residual
+        r_i = x_{i+1} - A_i x_i - c_i - E d (weight Q): B[x_i] += A_i' Q E, B[x_{i+1}] -= Q E, Hdd = (n - 1) E'QE
+        + W_d, r_d = -sum_i E'Q c_i + W_d dbar, with the prior W_d = disturbance_weight E'QE around the last d."""
+        k, qd = n - 1, self._qd
+        b_d = np.zeros((n, 3, 2))
+        b_d[:k] = self._a[:k, list(MEASURED), :].transpose(0, 2, 1) * qd
+        b_d[1:, 0, 0] -= qd[0]
+        b_d[1:, 2, 1] -= qd[1]
+        prior = self.settings.disturbance_weight * qd
+        h_dd = k * qd + prior
+        r_d = -qd * self._c[:k, list(MEASURED)].sum(axis=0) + prior * np.asarray(self._d)
+        return b_d.reshape(3 * n, 2), h_dd, r_d
 
     def _solve_constrained(self, n: int, hess: np.ndarray, grad: np.ndarray, lo: np.ndarray,
                            hi: np.ndarray) -> np.ndarray | None:

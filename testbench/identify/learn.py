@@ -15,16 +15,18 @@ not the sensor (the noisy-data figures are reported too).
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
 import time
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from testbench.envelope import STATE_NAMES
 from testbench.identify.dataset import Dataset, PlantFactory, generate_dataset
-from testbench.identify.scoring import mf_curves, one_step_errors, open_loop_rmse, score
+from testbench.identify.scoring import consistency, mf_curves, one_step_errors, open_loop_rmse, score
 from testbench.identify.settings import IdentifySettings
+from testbench.identify.vertices import constrain_vertices
+from testbench.model.lmi import lyapunov_design, sampled_models
 from testbench.model import anfis
 from testbench.model.anfis import AnfisSettings
 from testbench.model.tsmodel import TSModel
@@ -47,51 +49,81 @@ def _train(data: Dataset, settings: IdentifySettings, anfis_settings: AnfisSetti
 
 def identify(settings: IdentifySettings | None = None, plant: PlantFactory | None = None,
              plant_info: dict | None = None, dataset: Dataset | None = None) -> tuple[TSModel, dict]:
-    """Generate data (unless `dataset` is given), learn the TS model, score it. Returns (model, report)."""
-    settings = settings or IdentifySettings()
+    """Generate data (unless `dataset` is given), learn the TS model, constrain its vertex systems, score it and
+    check its consistency. Returns (model, report). (`testbench identify` then stores the MPC's terminal
+    designs in the model: `testbench.controller.terminal.design_terminals`.)
+
+    Reproducible: the same settings and plant give the same model file, byte for byte. Everything runs with one
+    BLAS/OpenMP thread (a reduction split over another number of threads rounds differently), nothing stops on
+    time, and the file holds no timestamp (the times are in the report only)."""
+    with threadpool_limits(1):
+        return _identify(settings or IdentifySettings(), plant, plant_info, dataset)
+
+
+def _identify(settings: IdentifySettings, plant: PlantFactory | None, plant_info: dict | None,
+              dataset: Dataset | None) -> tuple[TSModel, dict]:
     t0 = time.perf_counter()
     data = dataset if dataset is not None else generate_dataset(settings, plant, plant_info)
-    t_data = time.perf_counter() - t0
+    timing = {"data_s": time.perf_counter() - t0}
     subs, training = _train(data, settings, settings.anfis)
-    t_train = time.perf_counter() - t0 - t_data
+    timing["train_s"] = time.perf_counter() - t0 - timing["data_s"]
+    change = settings.predict_change
+    model = TSModel.from_anfis(subs, change=change, step=data.step)
+    vertices, vertex_note = None, None
+    if settings.vertex_contraction is not None:
+        t1 = time.perf_counter()
+        try:  # the gain: a common Lyapunov design over the model's local models at its steady states
+            a_s, b_s = sampled_models(model, linearization="blend")
+            metric, gain, _ = lyapunov_design((a_s, b_s), settings.vertex_Q, settings.vertex_R)
+            subs, vertices = constrain_vertices(subs, change, gain, a_s + b_s @ gain, metric,
+                                                settings.vertex_contraction)
+        except RuntimeError as exc:  # no such design to take the gain from, or no constrained fit
+            vertex_note = f"vertex systems not constrained: {exc}"
+        timing["vertices_s"] = time.perf_counter() - t1
     provenance = {
-        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "testbench": VERSION,
         "plant": data.meta.get("plant", {}),
         "data": {k: data.meta.get(k) for k in ("seed", "trajectories", "steps", "samples", "noise_std")},
         "settings": settings.to_mapping(),
-        "training": {"method": settings.anfis.method, "target": "change" if settings.predict_change else "state",
+        "training": {"method": settings.anfis.method, "target": "change" if change else "state",
                      "epochs": {s: training[s]["epochs"] for s in STATE_NAMES},
                      "best_epoch": {s: training[s]["best_epoch"] for s in STATE_NAMES}},
     }
-    model = TSModel.from_anfis(subs, change=settings.predict_change, step=data.step, provenance=provenance)
+    if vertices is not None:
+        provenance["vertices"] = vertices
+    model = TSModel.from_anfis(subs, change=change, step=data.step, provenance=provenance)
     figures = score(model, data, settings.horizon)
     report: dict[str, Any] = {
         "settings": settings.to_mapping(), "dataset": data.meta, **figures,
-        "timing": {"data_s": t_data, "train_s": t_train, "total_s": time.perf_counter() - t0,
+        "timing": {**timing, "total_s": time.perf_counter() - t0,
                    "per_subsystem_s": {s: training[s]["train_s"] for s in STATE_NAMES}},
         "training": training, "membership": mf_curves(model),
-        "export_check": _export_error(subs, model, data, settings.predict_change),
+        "export_check": _export_error(subs, model, data, change),
     }
+    if vertices is not None or vertex_note:
+        report["vertices"] = vertices or {"note": vertex_note}
     if settings.compare_methods:
         other = "hybrid" if settings.anfis.method == "lm" else "lm"
         t1 = time.perf_counter()
         other_subs, _ = _train(data, settings, dataclasses.replace(settings.anfis, method=other,
                                                                    epochs=settings.compare_epochs))
         other_s = time.perf_counter() - t1
-        other_model = TSModel.from_anfis(other_subs, change=settings.predict_change, step=data.step)
+        other_model = TSModel.from_anfis(other_subs, change=change, step=data.step)
         methods = {settings.anfis.method: {"one_step_pct": figures["one_step_pct"]["ts"],
-                                           "open_loop_rmse": figures["open_loop_rmse"]["ts"], "train_s": t_train},
+                                           "open_loop_rmse": figures["open_loop_rmse"]["ts"],
+                                           "consistency": figures["consistency"], "train_s": timing["train_s"]},
                    other: {"one_step_pct": one_step_errors(other_model.predict, data),
                            "open_loop_rmse": open_loop_rmse(other_model.predict, data, settings.horizon),
-                           "train_s": other_s}}
+                           "consistency": consistency(other_model, data), "train_s": other_s}}
         methods["hybrid_over_lm"] = {s: methods["hybrid"]["one_step_pct"][s] / methods["lm"]["one_step_pct"][s]
                                      for s in STATE_NAMES}
         report["methods"] = methods
     model.provenance["accuracy"] = {
         "test_set": "noise-free test runs; one-step RMSE in % of the std of the one-step change",
         "one_step_pct": figures["one_step_pct"], "open_loop_rmse": figures["open_loop_rmse"],
-        "linearization_error_pct": figures["linearization_error_pct"], "spectral_radius": figures["spectral_radius"]}
+        "linearization_error_pct": figures["linearization_error_pct"], "spectral_radius": figures["spectral_radius"],
+        "process_noise_std": figures["process_noise_std"]}
+    model.provenance["consistency"] = figures["consistency"]
     return model, report
 
 

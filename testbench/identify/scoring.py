@@ -88,6 +88,36 @@ def linearization_errors(model: TSModel, zeta: np.ndarray) -> dict:
             "model_jacobian_vs_plant_jacobian": pct(model_jac, plant_jac)}
 
 
+CONSISTENCY_LIMITS = {"b_omega_delta_ratio_median": (0.9, 1.1), "relative_error_pct": 20.0}
+"""What the paper's form needs of a TS model (`consistency`): the blended steering gain B_omega,delta(zeta) within
+10 % of the model's own d omega+/d delta at the median data point, and the blended [A B](zeta) within 20 % of
+the model's Jacobian (relative to the Jacobian's deviation from [I 0], over all rows)."""
+
+
+def consistency(model: TSModel, data: Dataset, part: str = "test", points: int = 4000) -> dict:
+    """Whether the blended matrices A(zeta), B(zeta), with which TS-MPC (`linearization: blend`) and TS-MHE
+    predict, are the model's local slopes on the data (noise-free `part` states, an even subsample).
+
+    Figures: the ratio of the blended to the Jacobian's d omega+/d delta (5th, 50th, 95th percentile), the
+    relative error of the whole blended [A B] and per row (RMS over the points of blended minus Jacobian, in % of
+    the RMS of the Jacobian minus [I 0]); `passed` against `CONSISTENCY_LIMITS`."""
+    zeta, _ = data.pairs(part, measured=False)
+    zeta = zeta[:: max(1, len(zeta) // points)]
+    a_mat, b_mat, _ = model.matrices(zeta)
+    j_a, j_b = model.jacobian(zeta[:, :3], zeta[:, 3:])
+    blended, jac = np.concatenate([a_mat, b_mat], axis=2), np.concatenate([j_a, j_b], axis=2)
+    slope = jac - np.hstack([np.eye(3), np.zeros((3, 2))])
+    ratio = b_mat[:, 2, 0] / j_b[:, 2, 0]
+    p5, p50, p95 = (float(v) for v in np.percentile(ratio, [5, 50, 95]))
+    rows = 100.0 * np.sqrt(np.sum((blended - jac) ** 2, axis=(0, 2)) / np.sum(slope ** 2, axis=(0, 2)))
+    overall = float(100.0 * np.sqrt(np.sum((blended - jac) ** 2) / np.sum(slope ** 2)))
+    lo, hi = CONSISTENCY_LIMITS["b_omega_delta_ratio_median"]
+    return {"points": len(zeta), "b_omega_delta_ratio": {"p5": p5, "median": p50, "p95": p95},
+            "relative_error_pct": overall, "relative_error_pct_rows": dict(zip(STATE_NAMES, rows.tolist())),
+            "limits": {k: list(v) if isinstance(v, tuple) else v for k, v in CONSISTENCY_LIMITS.items()},
+            "passed": bool(lo <= p50 <= hi and overall <= CONSISTENCY_LIMITS["relative_error_pct"])}
+
+
 def score(model: TSModel, data: Dataset, horizon: int) -> dict:
     """The model's accuracy figures on the test set, with the ARX and persistence baselines."""
     arx = fit_arx(data)
@@ -98,6 +128,8 @@ def score(model: TSModel, data: Dataset, horizon: int) -> dict:
     zeta_test, _ = data.pairs("test", measured=False)
     radius = np.max(np.abs(np.linalg.eigvals(model.matrices(zeta_test)[0])), axis=1)
     radius_jac = np.max(np.abs(np.linalg.eigvals(model.jacobian(zeta_test[:, :3], zeta_test[:, 3:])[0])), axis=1)
+    _, next_test = data.pairs("test", measured=False)
+    residual = model.predict(zeta_test[:, :3], zeta_test[:, 3:]) - next_test
     zeta_train, _ = data.pairs("train")
     coverage = model.weights(zeta_train).sum(axis=0)  # (3, R)
     return {
@@ -108,6 +140,8 @@ def score(model: TSModel, data: Dataset, horizon: int) -> dict:
                                            for s in STATE_NAMES}},
         "linearization_error_pct": linearization_errors(model, zeta_test[:: max(1, len(zeta_test) // 2000)]),
         "spectral_radius": _spread(radius),
+        "consistency": consistency(model, data),
+        "process_noise_std": {s: float(v) for s, v in zip(STATE_NAMES, np.sqrt(np.mean(residual ** 2, axis=0)))},
         "spectral_radius_jacobian": _spread(radius_jac),
         "coverage": {"samples": len(zeta_train),
                      "per_rule": {s: coverage[j].tolist() for j, s in enumerate(STATE_NAMES)},

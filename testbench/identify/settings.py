@@ -39,8 +39,9 @@ class IdentifySettings:
     """Fractions of the runs for train / check / test (split by run, never inside a run)."""
     noise_std: tuple[float, float, float] = (_VX_STD, _VX_STD, _OMEGA_STD)
     """Measurement noise std on [vx, vy, omega] (the paper's vx and omega levels; vy takes vx's)."""
-    speed_range: tuple[float, float] = (0.3, 2.6)
-    """Range of the random speed target [m/s] (keeps vx inside the envelope [0.1, 2.7])."""
+    speed_range: tuple[float, float] = (0.3, 2.7)
+    """Range of the random speed target [m/s]: the envelope [0.1, 2.7] up to its top, where racing at the limits
+    drives (the acceleration dither fades out near the bounds, so vx stays inside)."""
     speed_hold: tuple[float, float] = (1.0, 4.0)
     """Range of the hold time of each speed target [s] (the target itself is then low-pass filtered)."""
     speed_gain: float = 2.0
@@ -62,6 +63,15 @@ class IdentifySettings:
     """Open-loop evaluation horizon [steps]."""
     anfis: AnfisSettings = field(default_factory=AnfisSettings)
     """Structure and training of each sub-system (MFs per input, method, epochs, regularization)."""
+    vertex_contraction: float | None = 0.999
+    """The consequents are solved again so that every vertex system's closed loop under a common gain contracts
+    by this factor in one metric (`testbench.identify.vertices`): then the paper's polytopic LMI over the vertex
+    systems is feasible (`terminal: vertices`). null: no constraint, no such design."""
+    vertex_Q: tuple[float, float, float] = (0.26, 6.5e-7, 0.39)
+    """State weights of that gain's LMI design over the model's steady-state local models: the TS-MPC's Q (the
+    paper's tuning), so the gain is the one its sampled terminal design has."""
+    vertex_R: tuple[float, float] = (0.245, 0.105)
+    """Input weights of that design: the TS-MPC's R."""
     compare_methods: bool = False
     """Also train the other method (hybrid <-> lm) and report both methods' figures."""
     compare_epochs: int = 300
@@ -74,6 +84,8 @@ class IdentifySettings:
             raise ValueError("split must be three positive fractions summing to 1")
         if len(self.noise_std) != 3 or min(self.noise_std) < 0:
             raise ValueError("noise_std must be three non-negative numbers")
+        if self.vertex_contraction is not None and not 0.0 < self.vertex_contraction < 1.0:
+            raise ValueError(f"vertex_contraction must be in (0, 1) or null, got {self.vertex_contraction}")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], where: str = "") -> IdentifySettings:

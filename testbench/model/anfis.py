@@ -193,6 +193,9 @@ class Anfis:
     """(n+1,) the global affine fit the consequents are regularized toward."""
     history: dict = field(default_factory=dict)
     """Training record: per-epoch train/check RMSE, chosen epoch, method."""
+    consequents: Consequents | None = field(default=None, repr=False, compare=False)
+    """The final least-squares system of the consequents (the premises fixed), to solve again with more ridge on
+    chosen rules (`Consequents.solve`); None for a model not trained here."""
 
     def __post_init__(self) -> None:
         self.grid = Grid(tuple(self.counts))
@@ -221,6 +224,31 @@ class Anfis:
         lin = self.theta[:, :-1] / self.scale
         const = self.theta[:, -1] - lin @ self.lo
         return {"a": self.a * s, "b": self.b.copy(), "c": lo + self.c * s, "theta": np.hstack([lin, const[:, None]])}
+
+
+@dataclass(frozen=True, eq=False)
+class Consequents:
+    """The normal equations of the consequent deviations theta - theta_arx at fixed premises (ridge and
+    consistency penalty included): `solve(extra)` adds a ridge of `extra[i]` times the mean diagonal on the
+    coefficients of rule i, pulling those rules toward the ARX fit (identification bounds the vertex systems
+    this way)."""
+
+    gram: np.ndarray
+    """(R (n+1), R (n+1)) normal matrix."""
+    rhs: np.ndarray
+    """(R (n+1),) right-hand side."""
+    theta_arx: np.ndarray
+    """(n+1,) the global affine fit."""
+
+    def solve(self, extra: np.ndarray | None = None) -> np.ndarray:
+        """Consequents theta (R, n+1) with the extra per-rule ridge (R,) (relative to the mean diagonal)."""
+        n_coef = len(self.theta_arx)
+        gram = self.gram
+        if extra is not None and np.any(extra):
+            gram = gram.copy()
+            gram[np.diag_indices_from(gram)] += np.repeat(extra, n_coef) * np.trace(self.gram) / len(self.gram)
+        dev = cho_solve(cho_factor(gram, lower=True, check_finite=False), self.rhs, check_finite=False)
+        return self.theta_arx + dev.reshape(-1, n_coef)
 
 
 class _Problem:
@@ -259,14 +287,15 @@ class _Problem:
         if penalty is not None:
             gram += penalty
         factor = cho_factor(gram, lower=True, check_finite=False)
-        dev = cho_solve(factor, design.T @ self.y0, check_finite=False)
+        rhs = design.T @ self.y0
+        dev = cho_solve(factor, rhs, check_finite=False)
         theta = self.theta_arx + dev.reshape(self.r_count, -1)
         rule_out = self.phi @ theta.T  # (N, R)
         y_hat = np.einsum("nr,nr->n", mu, rule_out)
         resid = self.y - y_hat
         cost = float(resid @ resid + self.reg * dev @ dev + (dev @ penalty @ dev if penalty is not None else 0.0))
         return {"p": p, "log_eta": log_eta, "L": big_l, "mu": mu, "design": design, "factor": factor,
-                "theta": theta, "rule_out": rule_out, "y_hat": y_hat, "resid": resid, "cost": cost}
+                "system": (gram, rhs), "theta": theta, "rule_out": rule_out, "y_hat": y_hat, "resid": resid, "cost": cost}
 
     def consistency_gram(self, p: np.ndarray) -> np.ndarray:
         """Quadratic penalty (on the consequents) of the part of the model's derivative that comes from the
@@ -349,7 +378,8 @@ def fit(z: np.ndarray, y: np.ndarray, z_check: np.ndarray, y_check: np.ndarray,
             history["check_rmse_final"] = _rmse(check, best["theta"], best["p"])
     a, b, c = train.split(best["p"])
     return Anfis(lo=lo, scale=scale, counts=counts, a=a, b=b, c=c, theta=best["theta"],
-                 theta_arx=full.theta_arx, history=history)
+                 theta_arx=full.theta_arx, history=history,
+                 consequents=Consequents(*best["system"], theta_arx=full.theta_arx))
 
 
 class _EarlyStop:

@@ -22,7 +22,7 @@ def linearize(model: PredictionModel, zeta: np.ndarray, method: str = "blend"
     Taylor linearization already). `taylor`: the first-order expansion of `model.predict` at zeta,
     A, B = model.jacobian(x, u) (batched), C = f(x, u) - A x - B u. The two differ for a learned TS model
     whose membership functions carry part of an input's effect: its blended B is then not the sensitivity
-    of its own prediction.
+    of its own prediction (identification keeps them consistent and checks it: docs/model.md).
     """
     if method == "blend":
         return model.matrices(zeta)

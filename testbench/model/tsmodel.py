@@ -182,6 +182,15 @@ class TSModel:
             jac, c = jac[0], c[0]
         return jac[..., :3], jac[..., 3:], c
 
+    def vertex_systems(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The paper's vertex systems (A_i (R,3,3), B_i (R,3,2), C_i (R,3)): row j from rule i of sub-system j.
+
+        With one set of weights for all rows they would span the model's polytope; here each row has its own
+        weights, so the blended model lies in the product of the rows' hulls, of which these R systems are
+        the "diagonal" (docs/model.md)."""
+        return (np.swapaxes(self.A_vertices, 0, 1), np.swapaxes(self.B_vertices, 0, 1),
+                np.ascontiguousarray(self.C_vertices.T))
+
     # ---- construction and files ---------------------------------------------------------------------------
     @classmethod
     def from_anfis(cls, subsystems: Sequence[Anfis], *, change: bool, step: float = STEP,

@@ -83,8 +83,13 @@ class VelocityProfile:
         s = np.union1d(np.linspace(0.0, track.length, n + 1), np.append(track.starts, track.length))
         # at a segment end the tighter of the two segments' limits applies
         kappa = np.maximum(np.abs(track.curvature(s)), np.abs(track.curvature(s - 1e-9)))
-        w_lim = self.limit(kappa) ** 2
-        if track.closed:  # s[-1] is s[0] one lap later; start both passes at the lowest limit
+        return self.build_on(s, kappa, track.closed)
+
+    def build_on(self, s: np.ndarray, kappa: np.ndarray, closed: bool) -> Profile:
+        """The profile on any path given by its curvature kappa at progress s (s[0] = 0, s[-1] = its length; on a
+        closed path s[-1] is s[0] one lap later)."""
+        s, w_lim = np.asarray(s, dtype=float), self.limit(np.asarray(kappa, dtype=float)) ** 2
+        if closed:  # start both passes at the lowest limit
             first = int(np.argmin(w_lim[:-1]))
             order = np.r_[first:len(s) - 1, 0:first + 1]
             dist = np.concatenate([[0.0], np.cumsum(np.diff(s)[np.r_[first:len(s) - 1, 0:first]])])
@@ -94,7 +99,7 @@ class VelocityProfile:
             v[-1] = v[0]
         else:
             v = np.sqrt(_passes(s, w_lim, self.a_drive, self.a_brake))
-        return Profile(s=s, v=v, length=track.length, closed=track.closed)
+        return Profile(s=s, v=v, length=float(s[-1]), closed=closed)
 
 
 def _passes(dist: np.ndarray, w_lim: np.ndarray, a_drive: float, a_brake: float) -> np.ndarray:

@@ -1,7 +1,9 @@
 """The racing planner: the reference source `racing` that drives the car around a track (docs/model.md).
 
 At every step it projects the pose it sees (the true pose plus optional noise) onto the track, with the previous
-progress as the guess, and returns the preview rows [vx_ref, omega_ref] for t_k, t_k + h, ...:
+progress as the guess, and returns the preview rows [vx_ref, omega_ref, ...] for t_k, t_k + h, ... along the path
+it follows (`line`: the centre line, or a racing line planned inside the track, `testbench.reference.line`; the
+lateral and heading errors below are to that path, the progress its arc length):
 
 - speed: the cruise speed (limited by the racing profile) before `switch_time`, then a blend over `switch_ramp`
   seconds into the racing velocity profile; the rows are rate limited in time by what the car can do (the
@@ -13,7 +15,9 @@ progress as the guess, and returns the preview rows [vx_ref, omega_ref] for t_k,
   `iso3888-2` references) on the track: omega_ref_i = kappa(s_i) v_i - v_i (k_ey e_y + k_epsi sin(e_psi +
   beta)), kappa averaged over the distance driven in `smoothing_time`, clipped to |omega| <= 1.96 rad/s (the
   steady-state sideslip beta is up to 0.08 rad at 1 m/s in the 1.43 m corners: without it the car settles
-  k_epsi / k_ey * beta = 0.16 m inside every corner).
+  k_epsi / k_ey * beta = 0.16 m inside every corner);
+- the lateral columns (`COLUMNS`) for a controller that bounds the lateral error: the errors to the centre line
+  now, the centre-line curvature at each row's predicted progress and the bounds +-(half width - bound_margin).
 """
 from __future__ import annotations
 
@@ -25,15 +29,21 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.envelope import X_MIN
+from testbench.envelope import U_MAX, X_MIN
 from testbench.errors import InputError, SimulationError
 from testbench.reference.following import FollowingSettings, follow, steady_sideslip  # noqa: F401 (its API)
 from testbench.reference.laps import track_metrics
-from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, Profile, VelocityProfile
+from testbench.reference.line import CentreLine, Path, RacingLineSettings, plan_racing_line
+from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
+from testbench.plant.barc import BarcParameters
 
+_CAR = BarcParameters()
 _NOISE_BLOCK = 256
 """Steps of pose noise drawn at once."""
+LINES = ("centre", "racing")
+COLUMNS = ("vx_ref", "omega_ref", "ey", "epsi", "kappa", "ey_min", "ey_max")
+"""The columns of the planner's rows (`testbench.blocks.REFERENCE_COLUMNS`)."""
 
 
 @dataclass
@@ -52,6 +62,13 @@ class RacingSettings(FollowingSettings):
     """Duration of the blend from cruising into the racing profile [s]."""
     profile: VelocityProfile | Mapping[str, Any] = field(default_factory=VelocityProfile)
     """Racing velocity profile settings (see `VelocityProfile`)."""
+    line: str = "centre"
+    """The path to follow: `centre` (the centre line) or `racing` (a racing line inside the track,
+    `racing_line`); the velocity profile is computed along it."""
+    racing_line: RacingLineSettings | Mapping[str, Any] = field(default_factory=RacingLineSettings)
+    """Settings of the racing line (see `RacingLineSettings`)."""
+    bound_margin: float = 0.05
+    """The controller's lateral bound (the `ey_min`, `ey_max` columns): |e_y| <= half width - bound_margin [m]."""
     pose_noise: tuple[float, float] = (0.0, 0.0)
     """Std of the noise on the pose the planner sees: [X and Y in m, psi in rad] (paper: none)."""
     start_s: float = 0.0
@@ -62,6 +79,12 @@ class RacingSettings(FollowingSettings):
         super().__post_init__()
         if isinstance(self.profile, Mapping):
             self.profile = settings_from(VelocityProfile, self.profile, "reference.profile")
+        if isinstance(self.racing_line, Mapping):
+            self.racing_line = settings_from(RacingLineSettings, self.racing_line, "reference.racing_line")
+        if self.line not in LINES:
+            raise ValueError(f"line must be one of {LINES}, got {self.line!r}")
+        if not self.bound_margin >= 0:
+            raise ValueError(f"bound_margin must be >= 0, got {self.bound_margin!r}")
         noise = tuple(float(v) for v in self.pose_noise)
         if len(noise) != 2 or min(noise) < 0:
             raise ValueError(f"pose_noise must be [std of X and Y, std of psi] >= 0, got {self.pose_noise!r}")
@@ -73,8 +96,10 @@ class RacingSettings(FollowingSettings):
 
 
 class RacingPlanner:
-    """The `racing` reference source; `track` and `profile` are public for metrics and plots."""
+    """The `racing` reference source; `track`, `path` and `profile` (along the path) are public for metrics and
+    plots."""
 
+    columns = COLUMNS
     modes = ("cruise", "racing")
     """Names of the values of its `mode` column (criteria windows may name them)."""
 
@@ -82,7 +107,18 @@ class RacingPlanner:
                  rng: Callable[[], np.random.Generator]):
         self.settings = settings
         self.track = track
-        self.profile: Profile = settings.profile.build(track)  # type: ignore[union-attr]
+        vp: VelocityProfile = settings.profile  # type: ignore[assignment]
+        self.path: Path
+        if settings.line == "racing":
+            line_settings: RacingLineSettings = settings.racing_line  # type: ignore[assignment]
+            # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
+            kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
+                            line_settings.steer_margin * float(U_MAX[0]) / (_CAR.lf + _CAR.lr))
+            line = plan_racing_line(track, line_settings, kappa_max)
+            self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
+        else:
+            self.path, self.profile = CentreLine(track), vp.build(track)
+        self._bound = track.half_width - settings.bound_margin
         self.step = step
         self._new_rng = rng
         self.info: dict[str, float] = {}
@@ -122,29 +158,35 @@ class RacingPlanner:
         else:
             self._progress = s
         self._s = s
+        path = self.path
+        offset, theta, sigma = path.frame(s)
         # One pass over the preview rows, in plain floats (n is small: numpy calls would cost more than the math):
-        # progress s_i at the previous plan's speeds (shifted by one step, last one held), the racing blend, the
-        # rate limit in time and the curvature there; then the path-following law along the preview.
+        # progress sigma_i along the path at the previous plan's speeds (shifted by one step, last one held), the
+        # racing blend, the rate limit in time and the path's curvature there; then the path-following law along
+        # the preview, on the errors to the path; the lateral columns with the centre line's curvature.
         plan, last = self._plan, len(self._plan) - 1
         ramp, switch = max(cfg.switch_ramp, 1e-12), cfg.switch_time
         cruise, smoothing = cfg.cruise_speed, cfg.smoothing_time
         up, down = DRIVE_LIMIT * h, BRAKE_LIMIT * h
-        v, kappa = [0.0] * n, [0.0] * n
+        v, kappa, centre = [0.0] * n, [0.0] * n, [0.0] * n
         prev, driven = self._v, 0.0
         for i in range(n):
             speed = plan[i + 1 if i < last else last]
-            s_i = s + h * driven
+            s_i = sigma + h * driven
             driven += speed
             racing = min(max((t + h * i - switch) / ramp, 0.0), 1.0)
             fastest = profile(s_i)
             target = min(cruise, fastest) + racing * max(fastest - cruise, 0.0)
-            kappa[i] = track.mean_curvature(s_i, smoothing * speed)
+            kappa[i] = path.mean_curvature(s_i, smoothing * speed)
+            centre[i] = track.curvature(path.centre(s_i))
             prev = v[i] = min(max(target, prev - down), prev + up)
-        out = [value for row in zip(v, follow(v, kappa, ey, epsi, h, cfg)) for value in row]
+        bound = self._bound
+        out = [value for row in zip(v, follow(v, kappa, ey - offset, epsi - theta, h, cfg), centre)
+               for value in (row[0], row[1], ey, epsi, row[2], -bound, bound)]
         self._v, self._plan = v[0], v
         lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0
         self.info = {"s": s, "ey": ey, "epsi": epsi, "lap": lap, "mode": float(t >= cfg.switch_time)}
-        return np.array(out).reshape(n, 2)
+        return np.array(out).reshape(n, len(COLUMNS))
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """`track_metrics` of a run of this planner (true pose, its track and start)."""
@@ -168,4 +210,8 @@ def load_track(spec: Any, context: BlockContext, where: str = "reference.track")
 def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> RacingPlanner:
     """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
     cfg = settings_from(RacingSettings, settings, "reference")
-    return RacingPlanner(cfg, load_track(cfg.track, context), context.step, lambda: context.rng("planner"))
+    track = load_track(cfg.track, context)
+    try:
+        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"))
+    except (ValueError, RuntimeError) as exc:  # no racing line on this track with these settings
+        raise InputError(str(exc), key="reference.racing_line") from None

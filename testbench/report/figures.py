@@ -3,7 +3,8 @@
 Inputs are trace columns by name (`read_trace`): the trace.csv columns of docs/results.md plus the optional
 columns of blocks (`ey`, `s`, `mode` of the racing planner; `mpc_failed`, `mhe_failed`, `kf_failed` of the
 MPC, MHE and Kalman filters; `ctrl_low_speed`, `est_low_speed` of the low-speed hand-over), a track.csv (`X, Y`
-centre line, `X_left, Y_left, X_right, Y_right` borders), a path.csv (`X, Y`: the path a path reference
+centre line, `X_left, Y_left, X_right, Y_right` borders, optionally `X_line, Y_line`: the racing
+line the planner follows), a path.csv (`X, Y`: the path a path reference
 follows), a cones.csv (`X, Y, hit`: the cones of ISO 3888-2) and the accepted baseline trace (baseline.csv, same
 columns as trace.csv).
 
@@ -189,7 +190,7 @@ def _xy(trace: Columns, views: RunViews, course: bool = False) -> Html:
     extra = {
         label: (track[cx], track[cy])
         for label, cx, cy in (("track centre", "X", "Y"), ("left border", "X_left", "Y_left"),
-                              ("right border", "X_right", "Y_right"))
+                              ("right border", "X_right", "Y_right"), ("racing line", "X_line", "Y_line"))
         if has(track, cx) and has(track, cy)
     }
     if has(views.path, "X") and has(views.path, "Y"):

@@ -89,13 +89,14 @@ def _uncondensed(mpc: MPC, zeta: np.ndarray, x_hat: np.ndarray, u_prev: np.ndarr
 
 def _small_set() -> dict:
     """A stored terminal whose box (about +-0.05 m/s, +-0.07 rad/s) is active for most references."""
-    return TerminalIngredients(P=np.diag([8.4, 2.5, 0.47]), K=np.zeros((2, 3)), level=0.02, method="lmi").to_dict()
+    design = TerminalIngredients(P=np.diag([8.4, 2.5, 0.47]), K=np.zeros((2, 3)), level=0.02, method="lmi")
+    return {"blend": {"sampled": design.to_dict()}}
 
 
 @pytest.mark.parametrize("terminal", ["dare", "none", "small-set"])
 def test_qp_matches_an_independent_uncondensed_formulation(terminal):
     if terminal == "small-set":
-        mpc = MPC(Recording(FAST, terminal=_small_set()), BlendSettings(terminal="lmi"))
+        mpc = MPC(Recording(FAST, terminal=_small_set()), BlendSettings(terminal="sampled"))
     else:
         mpc = MPC(Recording(FAST), BlendSettings(terminal=terminal))
     slack = []
@@ -390,15 +391,26 @@ def test_a_raising_model_is_a_flagged_fallback_with_one_warning(caplog):
 
 def test_terminal_choice(caplog):
     with caplog.at_level(logging.INFO, logger="testbench.controller.mpc"):
-        mpc = MPC(FAST, BlendSettings(terminal="lmi"))
-    assert mpc.terminal_method == "dare" and "no stored LMI" in caplog.text
+        mpc = MPC(FAST, BlendSettings())
+    assert mpc.terminal_method == "dare" and "no stored 'sampled' LMI design" in caplog.text
     none = MPC(FAST, BlendSettings(terminal="none"))
     assert none.terminal is None and none.terminal_method == "none"
     stored = TerminalIngredients(P=np.diag([3.0, 1.0, 0.5]), K=np.zeros((2, 3)), level=0.1, method="lmi")
-    with_lmi = MPC(Recording(FAST, terminal=stored.to_dict()), BlendSettings(terminal="lmi"))
-    assert with_lmi.terminal_method == "lmi" and np.array_equal(with_lmi.terminal.P, stored.P)
-    dare = MPC(Recording(FAST, terminal=stored.to_dict()), BlendSettings(terminal="dare"))
+    other = TerminalIngredients(P=np.diag([4.0, 2.0, 0.6]), K=np.zeros((2, 3)), level=0.1, method="lmi")
+    designs = {"blend": {"sampled": stored.to_dict(), "vertices": other.to_dict()},
+               "taylor": {"sampled": other.to_dict()}}
+    for settings, expected in ((BlendSettings(), stored), (BlendSettings(terminal="vertices"), other),
+                               (MPCSettings(linearization="taylor"), other)):
+        mpc = MPC(Recording(FAST, terminal=designs), settings)
+        assert mpc.terminal_method == settings.terminal and np.array_equal(mpc.terminal.P, expected.P)
+    # a file from before both forms were stored: its one design is the sampled one of its linearization
+    legacy = {**stored.to_dict(), "info": {"linearization": "blend"}}
+    assert np.array_equal(MPC(Recording(FAST, terminal=legacy), BlendSettings(terminal="sampled")).terminal.P,
+                          stored.P)
+    dare = MPC(Recording(FAST, terminal=designs), BlendSettings(terminal="dare"))
     assert dare.terminal_method == "dare" and not np.allclose(dare.terminal.P, stored.P)
+    with pytest.raises(ValueError, match="needs linearization 'blend'"):
+        MPCSettings(linearization="taylor", terminal="vertices")
 
 
 def test_block_protocol_and_factories():
@@ -412,7 +424,9 @@ def test_block_protocol_and_factories():
 
 @pytest.mark.parametrize("settings", [{"solver": "gurobi-magic"}, {"horizon": 0}, {"Q": [1.0, 2.0]},
                                       {"R": [0.1, -1.0]}, {"terminal": "box"}, {"reschedule": 2},
-                                      {"time_limit_s": 0}, {"soft_penalty": 0}, {"bogus": 1}])
+                                      {"time_limit_s": 0}, {"soft_penalty": 0}, {"bogus": 1},
+                                      {"disturbance_gain": [0.1]}, {"disturbance_gain": [0.0, 0.1]},
+                                      {"linearization": "taylor", "terminal": "vertices"}])
 def test_bad_settings_are_input_errors(settings):
     with pytest.raises(InputError):
         ltv_mpc(settings, BlockContext())
@@ -423,3 +437,110 @@ def test_factory_specific_input_errors():
         ltv_mpc({"model_params": {"wheelbase": 1.0}}, BlockContext())
     with pytest.raises(InputError, match="ltv-mpc only"):
         ts_mpc({"model_params": {"mu": 0.2}}, BlockContext(_model=FAST))
+    with pytest.raises(InputError, match="discrete at") as err:  # the estimators refuse it too
+        ts_mpc({}, BlockContext(step=0.05, _model=FAST))
+    assert err.value.key == "step"
+
+
+# ---- the lateral bound ----------------------------------------------------------------------------------------
+LATERAL = ("ey", "epsi", "kappa", "ey_min", "ey_max")
+
+
+def _lateral_rows(vx: float, omega: float, ey: float, epsi: float, kappa: float = 0.0, bound: float = 0.35):
+    """Reference rows with the lateral columns: constant speed and yaw rate, the errors now, the curvature and
+    the bounds along the preview."""
+    return np.tile([vx, omega, ey, epsi, kappa, -bound, bound], (7, 1))
+
+
+def _rollout(plan_x: np.ndarray, ey: float, epsi: float, kappa: float, h: float) -> np.ndarray:
+    """The Frenet errors e_y along a plan (states x_0..x_N), by the exact kinematics (the module docstring)."""
+    out = []
+    for vx, vy, om in plan_x[:-1]:
+        ey, epsi = (ey + h * (vx * math.sin(epsi) + vy * math.cos(epsi)),
+                    epsi + h * (om - kappa * (vx * math.cos(epsi) - vy * math.sin(epsi)) / (1 - kappa * ey)))
+        out.append(ey)
+    return np.array(out)
+
+
+def test_without_lateral_columns_the_qp_is_the_plain_one():
+    with_bound, plain = MPC(FAST, BlendSettings()), MPC(FAST, BlendSettings(lateral=False))
+    assert with_bound.preview_columns == ("vx_ref", "omega_ref", *LATERAL)
+    assert not hasattr(plain, "preview_columns")
+    for x, u0, ref in _cases(5, seed=4):
+        nan_cols = np.column_stack([ref, np.full((len(ref), 5), np.nan)])
+        for rows in (ref, nan_cols):  # a source without them (2 columns), or the master's NaN for missing ones
+            with_bound.reset(0, x, u0)
+            plain.reset(0, x, u0)
+            assert np.allclose(with_bound.make_step(x, rows), plain.make_step(x, ref), rtol=0, atol=1e-12)
+            assert with_bound.info["mpc_lateral"] == 0.0
+
+
+@pytest.mark.parametrize("kappa", [0.0, 0.698])
+def test_lateral_bound_keeps_the_predicted_lateral_error_inside(kappa):
+    """Heading out of the bound near its edge: without the bound the plan leaves it, with it the plan (rolled out
+    with the exact kinematics) stays within it up to the linearization error, steering away."""
+    x = np.array([2.0, 0.0, 2.0 * kappa])
+    u0 = np.array([0.25 * kappa, 1.2])
+    rows = _lateral_rows(2.0, 2.0 * kappa, ey=0.31, epsi=0.2, kappa=kappa)
+    h = FAST.step
+    free = MPC(FAST, BlendSettings(lateral=False))
+    free.reset(0, x, u0)
+    free.make_step(x, rows[:, :2])
+    assert _rollout(free.plan[0], 0.31, 0.2, kappa, h).max() > 0.38
+    bounded = MPC(FAST, BlendSettings())
+    bounded.reset(0, x, u0)
+    u = bounded.make_step(x, rows)
+    assert bounded.info["mpc_lateral"] == 1.0 and bounded.info["mpc_failed"] == 0.0
+    e_y = _rollout(bounded.plan[0], 0.31, 0.2, kappa, h)
+    assert e_y.max() <= 0.35 + bounded.info["mpc_slack"] + 2e-3
+    assert 0.0 < bounded.info["mpc_slack"] < 0.03  # the steering cannot turn the car away in time: soft
+    assert u[0] < free.plan[1][0, 0]  # steers right, away from the left edge
+    # far from the edge the bound is not active and the plain solution stands
+    inside = _lateral_rows(2.0, 2.0 * kappa, ey=0.0, epsi=0.0, kappa=kappa)
+    bounded.reset(0, x, u0)
+    free.reset(0, x, u0)
+    assert np.array_equal(bounded.make_step(x, inside), free.make_step(x, inside[:, :2]))
+    assert bounded.info["mpc_lateral"] == 0.0
+
+
+@pytest.mark.filterwarnings("ignore:The default value of raise_error:PendingDeprecationWarning")
+@pytest.mark.parametrize("solver", ["osqp-native", "clarabel"])
+def test_solvers_agree_on_the_lateral_rows(solver):
+    import qpsolvers
+
+    if solver not in ("osqp-native", *qpsolvers.available_solvers):
+        pytest.skip(f"{solver} is not installed")
+    x, u0 = np.array([2.0, 0.0, 1.4]), np.array([0.17, 1.2])
+    rows = _lateral_rows(2.0, 1.4, ey=0.31, epsi=0.2, kappa=0.698)
+    solutions = []
+    for name in ("daqp", solver):
+        mpc = MPC(FAST, BlendSettings(solver=name, solver_options=SOLVERS.get(name, {})))
+        mpc.reset(0, x, u0)
+        solutions.append(mpc.make_step(x, rows))
+        assert mpc.info["mpc_lateral"] == 1.0 and mpc.info["mpc_failed"] == 0.0
+    assert np.allclose(*solutions, atol=1e-5)
+
+
+# ---- offset-free tracking ----------------------------------------------------------------------------------------
+def _steady_speed_error(mpc: MPC, plant_mu: float, seconds: float = 4.0) -> tuple[float, MPC]:
+    """Closed loop on the BARC reference plant with another rolling resistance, the true state as the estimate:
+    the speed error at the end of a constant reference (1.5 m/s, straight)."""
+    from testbench.plant.barc import BarcPlant
+
+    plant = BarcPlant(BarcParameters(mu=plant_mu), {"vx": 1.5})
+    mpc.reset(0, np.array([1.5, 0.0, 0.0]), np.array([0.0, 0.981]))
+    ref = np.tile([1.5, 0.0], (7, 1))
+    for k in range(round(seconds / FAST.step)):
+        x = plant.state[:3].copy()
+        plant.do_step(k * FAST.step, FAST.step, mpc.make_step(x, ref))
+    return float(plant.state[0] - 1.5), mpc
+
+
+def test_offset_free_tracking_removes_the_offset_of_a_mismatched_model():
+    offset, _ = _steady_speed_error(MPC(FAST, BlendSettings()), plant_mu=0.2)
+    assert offset < -0.1  # the model expects half the plant's rolling resistance
+    offset, mpc = _steady_speed_error(MPC(FAST, BlendSettings(offset_free=True)), plant_mu=0.2)
+    assert abs(offset) < 1e-3
+    # the disturbance is the missing deceleration per step, (0.1 - 0.2) g h
+    assert mpc.info["mpc_d_vx"] == pytest.approx(-0.1 * 9.81 * FAST.step, rel=0.05)
+    assert abs(mpc.info["mpc_d_omega"]) < 1e-3

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from testbench.blocks import BlockContext
-from testbench.controller.mpc import MPC, ltv_mpc, ts_mpc
-from testbench.controller.terminal import design_terminal, vertices_from_model
+from testbench.controller.mpc import MPC, MPCSettings, ltv_mpc, ts_mpc
+from testbench.controller.terminal import design_terminal
+from testbench.model.lmi import sampled_models
 from testbench.envelope import BOUND_TOL, DU_MAX, PAPER_NOISE_VARIANCE, STEP, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.plant.barc import BarcPlant
 
@@ -57,22 +58,21 @@ def _check(run: dict[str, np.ndarray], tol_vx: float, tol_omega: float) -> None:
         assert err[:, 0].max() < tol_vx and err[:, 1].max() < tol_omega, (STEPS[j], err.max(axis=0))
 
 
-@pytest.mark.parametrize("terminal", ["dare", "lmi"])
+@pytest.mark.parametrize("terminal", ["dare", "sampled"])
 def test_ltv_mpc_tracks_step_references_on_the_plant(terminal):
     mpc = ltv_mpc({"terminal": "dare"}, BlockContext())
-    if terminal == "lmi":  # design the LMI ingredients for the physics model and store them on it
-        mpc.model.terminal = design_terminal(vertices_from_model(mpc.model, 4, 4), mpc.settings.Q,
-                                             mpc.settings.R).to_dict()
-        mpc = MPC(mpc.model, mpc.settings.__class__(terminal="lmi"))
-        assert mpc.terminal_method == "lmi"
+    if terminal == "sampled":  # design the LMI ingredients for the physics model and store them on it
+        design = design_terminal(sampled_models(mpc.model, 4, 4), mpc.settings.Q, mpc.settings.R).to_dict()
+        mpc.model.terminal = {"blend": {"sampled": design}}
+        mpc = MPC(mpc.model, mpc.settings.__class__(terminal="sampled"))
+        assert mpc.terminal_method == "sampled"
     _check(_run(mpc), tol_vx=0.01, tol_omega=0.01)
 
 
-def test_ts_mpc_tracks_step_references_with_the_shipped_model():
-    from testbench.resources import shipped_model_path
-
-    if not shipped_model_path().exists():
-        pytest.skip("models/barc_ts.json is not there yet")
-    # `taylor`: the learned model's blended B is far from its own steering sensitivity (see MPCSettings)
-    mpc = ts_mpc({"linearization": "taylor"}, BlockContext())
+@pytest.mark.parametrize("settings", [{}, {"terminal": "vertices"}, {"linearization": "taylor"}])
+def test_ts_mpc_tracks_step_references_with_the_shipped_model(settings):
+    """The paper's form (blend) with either stored terminal design, and the Taylor form, on the shipped model: its
+    blended matrices are its own slopes (identification checks it), so every form tracks."""
+    mpc = ts_mpc(settings, BlockContext())
+    assert mpc.terminal_method == settings.get("terminal", MPCSettings().terminal)
     _check(_run(mpc), tol_vx=0.02, tol_omega=0.02)

@@ -12,11 +12,12 @@ from testbench.controller.mpc import MPC, MPCSettings
 from testbench.controller.terminal import (
     DEFAULT_INPUT_DEVIATION,
     TerminalIngredients,
-    attach_terminal,
     dare_terminal,
     design_terminal,
-    vertices_from_model,
+    design_terminals,
+    stored_terminal,
 )
+from testbench.model.lmi import sampled_models
 from testbench.envelope import U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.model.linearize import steady_states
 from testbench.model.physics import PhysicsModel
@@ -34,7 +35,7 @@ def physics() -> PhysicsModel:
 
 @pytest.fixture(scope="module")
 def vertices(physics):
-    return vertices_from_model(physics, n_vx=5, n_delta=5)
+    return sampled_models(physics, n_vx=5, n_delta=5)
 
 
 @pytest.fixture(scope="module")
@@ -173,19 +174,62 @@ def _affine_ts_model(physics: PhysicsModel) -> TSModel:
                    C_vertices=np.repeat(c_v[:, None], rules, axis=1), bounds=np.column_stack([lo, hi]))
 
 
-def test_attach_terminal_stores_ingredients_that_the_mpc_uses(tmp_path, physics):
+def test_stored_designs_are_the_ones_the_mpc_uses(tmp_path, physics):
     model = _affine_ts_model(physics)
+    designs, missing = design_terminals(model, Q, R, grid=(3, 3))
+    assert missing == {} and set(designs["blend"]) == {"sampled", "vertices"} and set(designs["taylor"]) == {"sampled"}
+    model.terminal = designs
     path = tmp_path / "ts.json"
-    verts = vertices_from_model(model, n_vx=3, n_delta=3)
-    t = attach_terminal(model, Q, R, path, vertices=verts)
+    model.save(path)
     loaded = TSModel.load(path)
-    assert loaded.terminal == json.loads(json.dumps(t.to_dict()))
-    mpc = MPC(loaded, MPCSettings(terminal="lmi"))
-    assert mpc.terminal_method == "lmi"
-    assert np.allclose(mpc.terminal.P, t.P) and mpc.terminal.level == pytest.approx(t.level)
-    # one LTI model: the LMI optimum is that model's Riccati solution (vy raised to the floor P >= p_min I)
+    assert loaded.terminal == json.loads(json.dumps(designs))
+    for settings in (MPCSettings(), MPCSettings(terminal="vertices"), MPCSettings(linearization="taylor")):
+        mpc = MPC(loaded, settings)
+        stored = stored_terminal(loaded, settings.linearization, settings.terminal)
+        assert mpc.terminal_method == settings.terminal and np.array_equal(mpc.terminal.P, stored.P)
+        assert stored.info["linearization"] == settings.linearization and stored.info["source"] == settings.terminal
+    # one LTI model (all 32 rules and every steady state share it): each LMI optimum is that model's Riccati
+    # solution (vy raised to the floor P >= p_min I)
     a_m, b_m, _ = physics.matrices(OPERATING_POINT)
     p_ref = scipy.linalg.solve_discrete_are(a_m, b_m, Q, R)
     keep = np.ix_([0, 2], [0, 2])
-    assert np.allclose(t.P[keep], p_ref[keep], rtol=1e-4, atol=1e-6)
-    assert t.P[1, 1] >= max(p_ref[1, 1], t.info["p_min"]) * (1 - 1e-6)
+    for t in (stored_terminal(loaded, "blend", "vertices"), stored_terminal(loaded, "blend", "sampled")):
+        assert np.allclose(t.P[keep], p_ref[keep], rtol=1e-4, atol=1e-6)
+        assert t.P[1, 1] >= max(p_ref[1, 1], t.info["p_min"]) * (1 - 1e-6)
+
+
+def test_an_infeasible_design_is_left_out_with_its_reason(physics):
+    model = _affine_ts_model(physics)
+    model.A_vertices = model.A_vertices.copy()
+    model.A_vertices[:, 0] = 2.0 * np.eye(3)  # rule 0: unstable in every state, and B cannot stabilize vy
+    model.B_vertices = model.B_vertices.copy()
+    model.B_vertices[:, 0] = 0.0
+    designs, missing = design_terminals(model, Q, R, grid=(3, 3))
+    assert "vertices" not in designs["blend"] and "LMIs not solved" in missing["blend/vertices"]
+    assert "sampled" in designs["blend"]  # the model's steady states never reach that corner
+    assert "vertices" not in design_terminals(model, Q, R, vertices=False, grid=(3, 3))[0]["blend"]
+
+
+def test_a_solution_short_of_the_cost_bound_by_round_off_is_scaled_up(vertices, lmi):
+    """The design's polish step: P scaled by the smallest c >= 1 with c (A'PA - P) + Q + K'RK <= 0."""
+    a_v, b_v = vertices
+    closed = a_v + b_v @ lmi.K
+    shrunk = 0.9 * lmi.P  # still a strict decrease, but no longer a cost bound
+    decrease = np.swapaxes(closed, 1, 2) @ shrunk @ closed - shrunk
+    stage = Q + lmi.K.T @ R @ lmi.K
+    assert max(np.linalg.eigvalsh(d + stage)[-1] for d in decrease) > 0
+    from testbench.model.lmi import _cost_bound_scale
+
+    c = _cost_bound_scale(closed, shrunk, stage)
+    assert 1.0 < c <= 1 / 0.9 + 1e-6
+    assert max(np.linalg.eigvalsh(c * d + stage)[-1] for d in decrease) <= 1e-12
+    assert _cost_bound_scale(closed, lmi.P, stage) == pytest.approx(1.0)
+
+
+def test_older_model_files_keep_their_single_design(physics):
+    design = design_terminal(sampled_models(physics, 3, 3), Q, R)
+    legacy = type("Model", (), {"terminal": {**design.to_dict(), "info": {"linearization": "taylor"}}})()
+    assert np.array_equal(stored_terminal(legacy, "taylor", "sampled").P, design.P)
+    assert stored_terminal(legacy, "blend", "sampled") is None
+    with pytest.raises(ValueError, match="invalid terminal"):
+        stored_terminal(type("Model", (), {"terminal": ["P"]})(), "blend", "sampled")

@@ -247,7 +247,75 @@ def test_reset_restarts_the_estimator(physics, nominal: Drive):
 
 
 @pytest.mark.parametrize("bad", [{"horizon": 1}, {"Q": [1.0, 2.0]}, {"R": [0.1, -1.0]}, {"solver": "nope"},
-                                 {"model": "exact"}, {"weights": 1}])
+                                 {"model": "exact"}, {"weights": "kalman"}, {"q_std": [1, 0, 1]},
+                                 {"disturbance_weight": 0}])
 def test_bad_settings_are_input_errors(bad):
     with pytest.raises(InputError):
         resolve("estimator", "ts-mhe")({"type": "ts-mhe", "model": "physics", **bad}, BlockContext())
+
+
+# ---- weights from the noise, and the disturbance ----------------------------------------------------------------
+def test_covariance_weights_are_the_inverse_noise_variances(physics, ts_model):
+    s = MHESettings(weights="covariance", q_std=(1e-3, 2e-3, 4e-3), r_std=(1e-3, 2e-4))
+    q, r = TSMHE.weights(physics, s)
+    np.testing.assert_allclose(q, [1e6, 2.5e5, 6.25e4])
+    np.testing.assert_allclose(r, [1e6, 2.5e7])
+    recorded = ts_model.provenance["accuracy"]["process_noise_std"]  # the model's one-step RMS error
+    q, _ = TSMHE.weights(ts_model, MHESettings(weights="covariance"))
+    np.testing.assert_allclose(q, [(3.0 * recorded[k]) ** -2 for k in ("vx", "vy", "omega")])
+    q, _ = TSMHE.weights(ts_model, MHESettings(weights="covariance", q_scale=1.0))
+    np.testing.assert_allclose(q, [recorded[k] ** -2 for k in ("vx", "vy", "omega")])
+    assert np.array_equal(TSMHE.weights(ts_model, MHESettings())[0], MHESettings().Q)  # the paper's
+
+
+def test_covariance_weights_filter_below_the_measurement_noise(physics, nominal: Drive):
+    """The ML weights on the exact model: the vx and omega estimates beat the raw measurements."""
+    est, _ = run(TSMHE(physics, MHESettings(weights="covariance", q_std=(1e-4, 1e-4, 1e-4))), nominal)
+    measured = rmse(nominal.y, nominal.x[:, [0, 2]])
+    assert np.all(rmse(est, nominal.x)[[0, 2]] < 0.7 * measured)
+
+
+def reference_disturbed(model, settings: MHESettings, x0, ys, us) -> tuple[np.ndarray, np.ndarray]:
+    """The first window with the disturbance as two more unknowns, solved independently (least squares on the
+    stacked residuals, no bound active): per step the states X and d, with the prior on d at the last step's."""
+    xhat, dist, d_prior = [], [], np.zeros(2)
+    q = np.array(settings.Q)
+    for k in range(len(ys)):
+        mat, vec = window_residuals(model, settings, x0, ys[:k + 1], us, xhat)
+        n = k + 1
+        mat = np.hstack([mat, np.zeros((len(mat), 2))])
+        for i in range(n - 1):  # the transition rows (after the 3 prior rows): -sqrt(Q) E d
+            rows = slice(3 + 3 * i, 6 + 3 * i)
+            mat[rows, -2:] = -np.sqrt(q)[:, None] * np.eye(3)[:, [0, 2]]
+        w_d = settings.disturbance_weight * q[[0, 2]]
+        mat = np.vstack([mat, np.hstack([np.zeros((2, 3 * n)), np.diag(np.sqrt(w_d))])])
+        vec = np.concatenate([vec, np.sqrt(w_d) * d_prior])
+        sol = np.linalg.lstsq(mat, vec, rcond=None)[0]
+        xhat.append(sol[3 * n - 3:3 * n])
+        if n > 1:  # a single sample has no transition: d keeps its prior
+            d_prior = sol[-2:]
+        dist.append(d_prior.copy())
+    return np.array(xhat), np.array(dist)
+
+
+def test_disturbance_matches_the_augmented_window(physics, mismatch: Drive):
+    s = MHESettings(disturbance=True, disturbance_weight=5.0)
+    ys, us = mismatch.y[:s.horizon], mismatch.u[:s.horizon]
+    mhe = TSMHE(physics, s)
+    est, infos = first_window(mhe, mismatch.x[0], ys, us)
+    ref_x, ref_d = reference_disturbed(physics, s, mismatch.x[0], ys, us)
+    np.testing.assert_allclose(est, ref_x, atol=1e-9)
+    np.testing.assert_allclose([[i["mhe_d_vx"], i["mhe_d_omega"]] for i in infos], ref_d, atol=1e-9)
+
+
+def test_disturbance_removes_the_bias_of_a_mismatched_model(physics, mismatch: Drive):
+    """The plant's rolling resistance and mass 20 % above the model's: the plain estimate of vx lags the plant by
+    2.4 noise levels; with the disturbance it is below the noise, and the disturbance is the missing deceleration
+    (-0.02 g h per step)."""
+    plain, _ = run(TSMHE(physics), mismatch)
+    with_d, infos = run(TSMHE(physics, MHESettings(disturbance=True)), mismatch)
+    late = slice(len(mismatch.x) // 2, None)
+    assert rmse(plain[late], mismatch.x[late])[0] > 2 * NOISE_STD[0]
+    assert rmse(with_d[late], mismatch.x[late])[0] < NOISE_STD[0]
+    d_vx = np.median([i["mhe_d_vx"] for i in infos[len(infos) // 2:]])
+    assert d_vx == pytest.approx(-0.02 * 9.81 / 30, rel=0.05)

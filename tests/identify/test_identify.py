@@ -16,7 +16,7 @@ from testbench.identify.settings import default_settings_path
 from testbench.plant.barc import BarcParameters, BarcPlant
 from testbench.report.identification import write_identification_report
 
-SMALL = IdentifySettings(trajectories=150, steps=300)
+SMALL = IdentifySettings(trajectories=150, steps=300, vertex_contraction=None)  # training alone (vertices: below)
 SMALL = replace(SMALL, anfis=replace(SMALL.anfis, epochs=15))
 
 
@@ -103,9 +103,96 @@ def test_smaller_model_learned_from_scratch_is_comparable(fresh_data, shipped_mo
 
 
 def test_hybrid_and_lm_are_both_reported():
-    s = IdentifySettings(trajectories=30, steps=200, compare_methods=True, compare_epochs=40)
+    s = IdentifySettings(trajectories=30, steps=200, compare_methods=True, compare_epochs=40, vertex_contraction=None)
     s = replace(s, anfis=replace(s.anfis, epochs=8))
     _, report = identify(s)
     methods = report["methods"]
     assert set(methods) == {"lm", "hybrid", "hybrid_over_lm"}
     assert all(methods["hybrid_over_lm"][k] < 3.0 for k in STATE_NAMES), methods
+
+
+SMALL_SETTINGS = """seed: 3
+trajectories: 30
+steps: 200
+vertex_contraction: {vertex}
+anfis: {{epochs: 8, consistency: {consistency}}}
+"""
+"""Identification settings small enough for a test, as a YAML file."""
+
+
+def _identify_cli(tmp_path, name: str, consistency: float, env: dict[str, str] | None = None,
+                  vertex: str = "0.999"):
+    """`testbench identify` in a subprocess on the small settings: (exit status, model file bytes, stderr)."""
+    import os
+    import subprocess
+    import sys
+
+    settings = tmp_path / f"{name}.yaml"
+    settings.write_text(SMALL_SETTINGS.format(vertex=vertex, consistency=consistency))
+    out = tmp_path / f"{name}.json"
+    proc = subprocess.run([sys.executable, "-m", "testbench", "identify", "--settings", str(settings), "--out",
+                           str(out), "--report", str(tmp_path / f"{name}_report")],
+                          env={**os.environ, **(env or {})}, capture_output=True, text=True, timeout=900)
+    return proc.returncode, out.read_bytes(), proc.stderr
+
+
+@pytest.fixture(scope="module")
+def small_runs(tmp_path_factory, barc_fmu):
+    """Three runs of the whole pipeline (data, training, vertex constraint, terminal designs, checks): with the
+    consistency term on one and on two BLAS/OpenMP threads, and without the term."""
+    tmp = tmp_path_factory.mktemp("identify")
+    return {"one": _identify_cli(tmp, "one", 1e-5, {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}),
+            "two": _identify_cli(tmp, "two", 1e-5, {"OPENBLAS_NUM_THREADS": "2", "OMP_NUM_THREADS": "2"}),
+            "plain": _identify_cli(tmp, "plain", 0.0, vertex="null")}
+
+
+def test_identification_is_byte_for_byte_reproducible(small_runs):
+    """The same settings on the same FMU give the same model file, whatever the machine's thread counts (the
+    pipeline pins BLAS and OpenMP to one thread), with no timestamp in it."""
+    (status, first, _), (status2, second, _) = small_runs["one"], small_runs["two"]
+    assert status == status2 == 0
+    assert first == second
+    doc = json.loads(first)
+    assert "created" not in doc["provenance"] and doc["provenance"]["consistency"]["passed"]
+    assert doc["provenance"]["vertices"]["vertex_contraction"] <= 0.999 + 1e-5
+    assert set(doc["terminal"]["blend"]) == {"sampled", "vertices"} and set(doc["terminal"]["taylor"]) == {"sampled"}
+
+
+def test_consistency_check_fails_on_a_model_trained_without_the_term(small_runs):
+    """Plain ANFIS (no consistency term): the model predicts as well, but its blended steering gain is not its own
+    slope: `testbench identify` saves it, says so and exits 1; with the term the same run passes."""
+    status, plain, err = small_runs["plain"]
+    assert status == 1 and "consistency check failed" in err
+    doc = json.loads(plain)
+    check = doc["provenance"]["consistency"]
+    assert not check["passed"]
+    assert not 0.9 <= check["b_omega_delta_ratio"]["median"] <= 1.1 or check["relative_error_pct"] > 20.0
+    good = json.loads(small_runs["one"][1])["provenance"]["consistency"]
+    assert good["passed"] and 0.9 <= good["b_omega_delta_ratio"]["median"] <= 1.1
+    assert good["relative_error_pct"] < 0.5 * check["relative_error_pct"]
+    one_step = {k: json.loads(run[1])["provenance"]["accuracy"]["one_step_pct"]["ts"] for k, run in small_runs.items()}
+    assert all(one_step["plain"][s] <= 1.5 * one_step["one"][s] for s in STATE_NAMES)  # it predicts as well
+
+
+def test_consistency_figures_against_a_direct_computation(shipped_model, fresh_data):
+    """The check's figures recomputed here from the model's own matrices and Jacobian on the same points."""
+    from testbench.identify.scoring import consistency
+
+    figures = consistency(shipped_model, fresh_data)
+    zeta, _ = fresh_data.pairs("test", measured=False)
+    zeta = zeta[:: max(1, len(zeta) // 4000)]
+    a_mat, b_mat, _ = shipped_model.matrices(zeta)
+    j_a, j_b = shipped_model.jacobian(zeta[:, :3], zeta[:, 3:])
+    assert figures["b_omega_delta_ratio"]["median"] == pytest.approx(np.median(b_mat[:, 2, 0] / j_b[:, 2, 0]))
+    diff = np.concatenate([a_mat - j_a, b_mat - j_b], axis=2)
+    slope = np.concatenate([j_a - np.eye(3), j_b], axis=2)
+    assert figures["relative_error_pct"] == pytest.approx(100 * np.linalg.norm(diff) / np.linalg.norm(slope))
+    assert figures["passed"] and figures["points"] == len(zeta)
+
+
+def test_hybrid_settings_file_is_valid_and_jangs_method():
+    from testbench.resources import package_path
+
+    hybrid = IdentifySettings.load(package_path("testbench.model.shipped", "identify_hybrid.yaml"))
+    assert hybrid.anfis.method == "hybrid" and hybrid.anfis.consistency > 0
+    assert replace(hybrid, anfis=replace(hybrid.anfis, method="lm", epochs=40)) == IdentifySettings()

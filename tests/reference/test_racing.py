@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from testbench.blocks import BlockContext, check_block, resolve
+from testbench.blocks import REFERENCE_COLUMNS, BlockContext, check_block, resolve
 from testbench.envelope import STEP, X_MAX
 from testbench.errors import InputError, SimulationError
 from testbench.reference.laps import track_metrics
-from testbench.reference.racing import RacingPlanner
+from testbench.reference.racing import COLUMNS, RacingPlanner
 from testbench.reference.track import Track
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT
 from testbench.reference.racing import steady_sideslip
@@ -33,8 +33,15 @@ def pose(track: Track, s: float, ey: float = 0.0, epsi: float = 0.0) -> dict[str
 def test_block_protocol_and_info():
     p = planner()
     check_block(p, "reference")
+    rows = p.make_step(0.0, pose(p.track, 0.3, ey=0.05, epsi=0.02), 7)
+    assert rows.shape == (7, len(p.columns)) and p.columns == COLUMNS
+    assert set(COLUMNS) <= set(REFERENCE_COLUMNS)
+    # the lateral columns: the errors to the centre line now, its curvature ahead, the bounds
+    assert rows[:, 2:4] == pytest.approx(np.tile([0.05, 0.02], (7, 1)), abs=1e-9)
+    assert np.all(rows[:, 4] == 0.0)  # the first straight
+    assert rows[:, 5:] == pytest.approx(np.tile([-0.35, 0.35], (7, 1)))  # half width 0.4 less the bound margin
+    p = planner()
     rows = p.make_step(0.0, pose(p.track, 0.3), 7)
-    assert rows.shape == (7, 2)
     assert p.info == pytest.approx({"s": 0.3, "ey": 0.0, "epsi": 0.0, "lap": 0.0, "mode": 0.0}, abs=1e-12)
     assert p.track.name == "l_shape" and p.profile.lap_time == pytest.approx(7.912, abs=1e-3)
 
@@ -87,43 +94,68 @@ def ideal_run(p: RacingPlanner, steps: int, n: int = 7, s0: float = 0.0):
 
 class VectorReference:
     """The module docstring's preview written with numpy arrays over the rows (the planner itself runs one
-    plain-float loop): projection of the whole trace at once, the profile, the mean curvature, the blend."""
+    plain-float loop): projection of the whole trace at once, the path's tables by np.interp, the profile, the mean
+    curvature, the blend, the lateral columns."""
 
     def __init__(self, p: RacingPlanner, v0: float):
         self.p, self.s, self.v, self.plan = p, p.settings.start_s, v0, np.array([v0])
+
+    def path(self, s: float, sigma: np.ndarray, width: np.ndarray):
+        """Offset, heading offset and arc length at centre progress s; mean curvature and centre progress at the
+        arc lengths sigma (np.interp on the racing line's tables, periodic; the track itself for the centre line)."""
+        track, line = self.p.track, self.p.path
+        if self.p.settings.line == "centre":
+            return 0.0, 0.0, s, np.asarray(track.mean_curvature(sigma, width)), sigma
+        turn = line.heading[-1] - line.heading[0]
+
+        def heading(at):
+            laps = np.floor(at / line.length)
+            return np.interp(at - laps * line.length, line.sigma, line.heading) + laps * turn
+
+        theta = line.heading - track.heading(line.s)
+        kappa = (heading(sigma + width / 2) - heading(sigma - width / 2)) / width
+        laps = np.floor(sigma / line.length)
+        centre = np.interp(sigma - laps * line.length, line.sigma, line.s) + laps * track.length
+        return (np.interp(s, line.s, line.offset), np.interp(s, line.s, theta), np.interp(s, line.s, line.sigma),
+                kappa, centre)
 
     def rows(self, t: float, pose: dict[str, float], n: int) -> np.ndarray:
         cfg, h, track = self.p.settings, STEP, self.p.track
         s, ey, epsi = (float(a[0]) for a in track.project(np.array([pose["X"]]), np.array([pose["Y"]]),
                                                           np.array([pose["psi"]]), s_guess=np.array([self.s])))
         speed = self.plan[np.minimum(np.arange(1, n + 1), len(self.plan) - 1)]
-        s_i = s + h * np.concatenate([[0.0], np.cumsum(speed[:-1])])
+        offset, theta, sigma, _, _ = self.path(s, np.zeros(1), np.ones(1))
+        s_i = sigma + h * np.concatenate([[0.0], np.cumsum(speed[:-1])])
+        _, _, _, kappa, centre = self.path(s, s_i, cfg.smoothing_time * speed)
         racing = np.clip((t + h * np.arange(n) - cfg.switch_time) / max(cfg.switch_ramp, 1e-12), 0.0, 1.0)
         fastest = np.asarray(self.p.profile(s_i))
         target = np.minimum(cfg.cruise_speed, fastest) + racing * np.maximum(fastest - cfg.cruise_speed, 0.0)
-        kappa = np.asarray(track.mean_curvature(s_i, cfg.smoothing_time * speed))
         v, omega, prev = np.empty(n), np.empty(n), self.v
+        e_y, e_psi = ey - offset, epsi - theta
         for i in range(n):
             prev = min(max(target[i], prev - BRAKE_LIMIT * h), prev + DRIVE_LIMIT * h)
-            course = epsi + steady_sideslip(prev, kappa[i])
-            omega[i] = np.clip(kappa[i] * prev - prev * (cfg.k_ey * ey + cfg.k_epsi * np.sin(course)),
+            course = e_psi + steady_sideslip(prev, kappa[i])
+            omega[i] = np.clip(kappa[i] * prev - prev * (cfg.k_ey * e_y + cfg.k_epsi * np.sin(course)),
                                -X_MAX[2], X_MAX[2])
             v[i] = prev
-            ey, epsi = ey + h * prev * np.sin(course), epsi + h * (omega[i] - kappa[i] * prev)
+            e_y, e_psi = e_y + h * prev * np.sin(course), e_psi + h * (omega[i] - kappa[i] * prev)
         self.s, self.v, self.plan = s, v[0], v
-        return np.column_stack([v, omega])
+        bound = track.half_width - cfg.bound_margin
+        return np.column_stack([v, omega, np.full(n, ey), np.full(n, epsi), track.curvature(centre),
+                                np.full(n, -bound), np.full(n, bound)])
 
 
-def test_preview_matches_a_vectorized_reference():
-    """Off the line, in every kind of segment, through the switch to racing: the same rows (round-off)."""
-    p = planner(vx0=0.8, switch_time=4.0, switch_ramp=1.0)
+@pytest.mark.parametrize("line", ["centre", "racing"])
+def test_preview_matches_a_vectorized_reference(line):
+    """Off the path, in every kind of segment, through the switch to racing: the same rows (round-off)."""
+    p = planner(vx0=0.8, switch_time=4.0, switch_ramp=1.0, line=line)
     ref = VectorReference(p, 0.8)
     rng = np.random.default_rng(11)
     s = 0.0
     for k in range(round(12 / STEP)):
         seen = pose(p.track, s, ey=0.15 * math.sin(0.7 * k * STEP), epsi=0.05 * rng.standard_normal())
         rows = p.make_step(k * STEP, seen, 7)
-        np.testing.assert_allclose(rows, ref.rows(k * STEP, seen, 7), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(rows, ref.rows(k * STEP, seen, 7), rtol=0, atol=1e-9)
         s += rows[0, 0] * STEP
 
 
@@ -209,6 +241,10 @@ def test_settings_and_tracks_from_the_scenario(tmp_path):
                             ({"pose_noise": [0.1, -1]}, "reference", "pose_noise"),
                             ({"cruise_speed": 0.0}, "reference", "cruise_speed"),
                             ({"profile": {"v_max": -1}}, "reference.profile", "v_max"),
+                            ({"line": "shortest"}, "reference", "line"),
+                            ({"racing_line": {"margin": -0.1}}, "reference.racing_line", "margin"),
+                            ({"racing_line": {"margin": 0.5}, "line": "racing"}, "reference.racing_line", "no room"),
+                            ({"bound_margin": -1}, "reference", "bound_margin"),
                             ({"track": "nowhere"}, "reference.track", "track not found"),
                             ({"track": {"segments": [[1, 0]]}}, "reference.track", "half_width"),
                             ({"track": {"segments": [[1, 0]], "half_width": 1, "hw": 1}}, "reference.track.hw",

@@ -1,0 +1,201 @@
+"""The path the racing planner follows on a track: the centre line, or a racing line planned inside the track.
+
+Both are seen through the centre line's Frenet frame: at centre-line progress s the path lies at the lateral
+offset n(s) with the heading psi_c(s) + theta(s); its own arc length is sigma(s). The planner projects the car
+on the centre line (s, e_y, e_psi), follows the path on the errors e_y - n(s) and e_psi - theta(s), and reads
+the velocity profile and the curvature at the path's arc length sigma. For the centre line n = theta = 0 and
+sigma = s (`CentreLine`, no lookups at all).
+
+The racing line (`plan_racing_line`) minimizes curvature and length inside the track: on a grid of the centre
+line (offsets n_i along the normals, |n_i| <= half width - margin, points p_i = c_i + n_i N_i) the convex
+quadratic program (cvxpy, Clarabel)
+
+    min  sum_i |D2 p_i|^2 / l_i^3  +  w sum_i |D1 p_i|^2 / ds     s.t.  |N_i . D2 p_i| / l_i^2 <= kappa_max
+
+(D1, D2 the periodic first and second differences, l_i the point spacing of the previous iterate: the curvature
+of the line is D2 p / l^2), solved a few times with the spacing updated. The first term is the integral of the
+squared curvature (minimum curvature), the second the path length; `kappa_max` caps the curvature where the car
+can still drive at the top of the profile (the yaw-rate limit) and steer (the steering limit), so the optimum
+of the weighted sum at the speed cap is close to minimum time. The line is a periodic cubic spline through the
+solution, tabulated every `TABLE_STEP` of its arc length.
+"""
+from __future__ import annotations
+
+import math
+from bisect import bisect_right
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from testbench.reference.track import Track
+
+TABLE_STEP = 0.01
+"""Spacing of the racing line's tables [m] of arc length."""
+
+
+class Path(Protocol):
+    """What the racing planner needs of the path it follows (scalars in, floats out)."""
+
+    length: float
+    """Arc length of the path over one lap [m]."""
+
+    def frame(self, s: float) -> tuple[float, float, float]:
+        """At centre-line progress s: the path's lateral offset n, heading offset theta and arc length sigma."""
+
+    def centre(self, sigma: float) -> float:
+        """Centre-line progress at the path's arc length sigma (unwrapped over laps)."""
+
+    def mean_curvature(self, sigma: float, width: float) -> float:
+        """The path's curvature averaged over [sigma - width/2, sigma + width/2]."""
+
+
+class CentreLine:
+    """The centre line of a track as a `Path` (sigma = s)."""
+
+    def __init__(self, track: Track):
+        self.track = track
+        self.length = track.length
+        self.mean_curvature = track.mean_curvature
+
+    def frame(self, s: float) -> tuple[float, float, float]:
+        return 0.0, 0.0, s
+
+    def centre(self, sigma: float) -> float:
+        return sigma
+
+
+class _Table:
+    """Linear interpolation of one float on a periodic grid x (x[0] = 0, x[-1] = period); the values grow by
+    `lap` per period (a heading over a closed loop, an arc length)."""
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, lap: float = 0.0):
+        self.x, self.y = np.asarray(x, float).tolist(), np.asarray(y, float).tolist()
+        self.period, self.lap = self.x[-1], lap
+
+    def __call__(self, value: float) -> float:
+        laps = math.floor(value / self.period)
+        u = value - laps * self.period
+        x, y = self.x, self.y
+        j = min(bisect_right(x, u), len(x) - 1) - 1
+        return y[j] + (y[j + 1] - y[j]) * (u - x[j]) / (x[j + 1] - x[j]) + laps * self.lap
+
+
+class RacingLine:
+    """A closed path given by tables over one lap (see the module docstring); build it with `plan_racing_line`."""
+
+    def __init__(self, track: Track, sigma: np.ndarray, s: np.ndarray, offset: np.ndarray, heading: np.ndarray,
+                 curvature: np.ndarray):
+        """sigma (n,) the line's arc length from 0 to its length; at each: the centre progress s (from 0, unwrapped
+        to track.length), the offset n, the heading (continuous) and the curvature of the line."""
+        self.track = track
+        self.length = float(sigma[-1])
+        self.sigma, self.s, self.offset, self.heading, self.curvature = sigma, s, offset, heading, curvature
+        theta = heading - np.asarray(track.heading(s))
+        # tables over the centre progress (for `frame`) and over the arc length
+        self._n_of_s = _Table(s, offset)
+        self._theta_of_s = _Table(s, theta)
+        self._sigma_of_s = _Table(s, sigma, lap=self.length)
+        self._s_of_sigma = _Table(sigma, s, lap=track.length)
+        self._psi_of_sigma = _Table(sigma, heading, lap=float(heading[-1] - heading[0]))
+
+    def frame(self, s: float) -> tuple[float, float, float]:
+        return self._n_of_s(s), self._theta_of_s(s), self._sigma_of_s(s)
+
+    def centre(self, sigma: float) -> float:
+        return self._s_of_sigma(sigma)
+
+    def mean_curvature(self, sigma: float, width: float) -> float:
+        if width > 1e-9:
+            return (self._psi_of_sigma(sigma + 0.5 * width) - self._psi_of_sigma(sigma - 0.5 * width)) / width
+        return float(np.interp(sigma % self.length, self.sigma, self.curvature))
+
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The line's X, Y at its table points (for plots)."""
+        x, y, psi = self.track.centerline(self.s)
+        return x - self.offset * np.sin(psi), y + self.offset * np.cos(psi)
+
+
+@dataclass
+class RacingLineSettings:
+    """Settings of the racing line (`reference: {type: racing, line: racing, racing_line: {...}}`)."""
+
+    margin: float = 0.12
+    """Distance the line keeps from the track borders [m] (room for the tracking error)."""
+    length_weight: float = 3.0
+    """Weight of the path length against the integral of the squared curvature (0: minimum curvature)."""
+    points: int = 200
+    """Grid points of the optimization along the centre line."""
+    iterations: int = 4
+    """Quadratic programs solved, each with the point spacing of the one before."""
+    steer_margin: float = 0.9
+    """The line's curvature stays within this fraction of what the steering bound allows (the car steers
+    neutrally, lf = lr: |kappa| <= |delta| / (lf + lr) = 0.996 1/m at |delta| = 0.249 rad)."""
+
+    def __post_init__(self) -> None:
+        if not self.margin >= 0 or not self.length_weight >= 0:
+            raise ValueError("racing_line margin and length_weight must be >= 0")
+        if self.points < 20 or self.iterations < 1:
+            raise ValueError("racing_line needs points >= 20 and iterations >= 1")
+        if not 0 < self.steer_margin <= 1:
+            raise ValueError(f"racing_line steer_margin must be in (0, 1], got {self.steer_margin!r}")
+
+
+def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: float) -> RacingLine:
+    """The racing line of a closed track (module docstring); ValueError on an open track or a margin that
+    leaves no room, RuntimeError when the program has no solution (e.g. kappa_max below what the track needs)."""
+    import cvxpy as cp
+    from scipy.interpolate import CubicSpline
+
+    if not track.closed:
+        raise ValueError("a racing line needs a closed track")
+    room = track.half_width - settings.margin
+    if not room > 0:
+        raise ValueError(f"racing_line margin {settings.margin} m leaves no room on a track of half width "
+                         f"{track.half_width} m")
+    n = settings.points
+    ds = track.length / n
+    s = np.arange(n) * ds
+    cx, cy, psi = track.centerline(s)
+    nx, ny = -np.sin(psi), np.cos(psi)
+    spacing = np.full(n, ds)
+    offset = np.zeros(n)
+
+    def d2(v):
+        return cp.hstack([v[-1:], v[:-1]]) - 2 * v + cp.hstack([v[1:], v[:1]])
+
+    def d1(v):
+        return cp.hstack([v[1:], v[:1]]) - v
+
+    for _ in range(settings.iterations):
+        var = cp.Variable(n)
+        px, py = cx + cp.multiply(nx, var), cy + cp.multiply(ny, var)
+        inv2 = 1.0 / spacing ** 2
+        kx, ky = cp.multiply(d2(px), inv2), cp.multiply(d2(py), inv2)
+        normal_k = cp.multiply(nx, kx) + cp.multiply(ny, ky)
+        cost = (cp.sum(cp.multiply(spacing, cp.square(kx) + cp.square(ky)))
+                + settings.length_weight * (cp.sum_squares(d1(px)) + cp.sum_squares(d1(py))) / ds)
+        problem = cp.Problem(cp.Minimize(cost), [cp.abs(var) <= room, cp.abs(normal_k) <= kappa_max])
+        problem.solve(solver="CLARABEL")
+        if var.value is None or problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            raise RuntimeError(f"racing line not found (Clarabel: {problem.status}); the curvature cap "
+                               f"{kappa_max:.3g} 1/m may be below what the track needs")
+        offset = np.clip(var.value, -room, room)
+        x, y = cx + nx * offset, cy + ny * offset
+        chord = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
+        spacing = 0.5 * (chord + np.r_[chord[-1], chord[:-1]])
+    knots = np.r_[0.0, np.cumsum(chord)]
+    spline_x = CubicSpline(knots, np.r_[x, x[0]], bc_type="periodic")
+    spline_y = CubicSpline(knots, np.r_[y, y[0]], bc_type="periodic")
+    t = np.linspace(0.0, knots[-1], max(2, int(np.ceil(knots[-1] / TABLE_STEP))) + 1)
+    px, py = spline_x(t), spline_y(t)
+    dx, dy, ddx, ddy = spline_x(t, 1), spline_y(t, 1), spline_x(t, 2), spline_y(t, 2)
+    speed = np.hypot(dx, dy)
+    sigma = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])  # arc length
+    heading = np.unwrap(np.arctan2(dy, dx))
+    curvature = (dx * ddy - dy * ddx) / speed ** 3
+    # centre progress of every table point: projected near the grid point it lies between
+    centre_s, line_n, _ = track.project(px, py, heading, s_guess=np.interp(t, knots, np.r_[s, track.length]))
+    centre_s = np.unwrap(centre_s, period=track.length)
+    centre_s[-1] = centre_s[0] + track.length
+    return RacingLine(track, sigma, centre_s - centre_s[0], line_n, heading, curvature)
