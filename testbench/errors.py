@@ -28,7 +28,7 @@ class SimulationError(RuntimeError):
 def suggestion(name: str, names: Iterable[str]) -> str:
     """"; did you mean 'duration'?" for the closest of `names` to a misspelled one, else "; allowed: ..."."""
     names = sorted(names)
-    close = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+    close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.6)  # YAML keys need not be strings: `?`
     if close:
         return f"; did you mean {close[0]!r}?"
     return f"; allowed: {', '.join(names)}" if names else ""
