@@ -1,9 +1,17 @@
 """Shared fixtures of the test suite."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# The property tests draw the same examples on every run (CI stays repeatable); HYPOTHESIS_PROFILE=explore draws
+# new ones, to look for inputs nobody wrote down yet.
+settings.register_profile("repeatable", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 
 @pytest.fixture(scope="session")

@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from testbench.errors import InputError
@@ -83,6 +83,7 @@ def test_every_malformed_scenario_is_an_input_error(tmp_path, barc_fmu, data, wh
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=st.text(max_size=200))
+@example(text="?")  # a key that is not a string (found by an exploring run)
 def test_arbitrary_text_is_valid_or_an_input_error(tmp_path, barc_fmu, text):
     path = tmp_path / "t.yaml"
     path.write_text(text, encoding="utf-8")
