@@ -89,6 +89,7 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
+from testbench.controller.condense import condense
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
 from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
 from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
@@ -317,31 +318,17 @@ class MPC:
         # cost: residuals of x_1..x_N weighted by sqrt(2 diag(Q)) and sqrt(2) chol(P)' (the 2 of 0.5 z'Hz)
         q = np.asarray(s.Q)
         p_mat = np.diag(q) if self.terminal is None else self.terminal.P
-        self._sqrt_q = np.sqrt(2.0 * q)[:, None]
+        self._sqrt_q = np.sqrt(2.0 * q)
         self._chol_p = math.sqrt(2.0) * np.linalg.cholesky(p_mat).T
-        self._r2 = np.diag(np.tile(2.0 * np.asarray(s.R), n_h))
+        self._r2 = np.tile(2.0 * np.asarray(s.R), n_h)
         self._H = np.zeros((n, n))
         self._H[nd:, nd:] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n_s)
         self._f = np.zeros(n)
         self._f[nd:] = s.soft_penalty
-        # prediction: x_{i+1} = M_i du + m_i as blocks pred_i = [M_i | m_i | 0] (3, 2N + 2), by the recursion
-        # pred_i = A_i pred_{i-1} + aug_i from pred_{-1} = [0 | x_hat | 0], aug_i = [B_i on du_0..du_i (u_i = u_{-1}
-        # + du_0 + ... + du_i) | B_i u_{-1} + C_i | 0]. One matmul per stage: pred_i = [A_i | I] [pred_{i-1}; aug_i],
-        # on a buffer that interleaves them, chain[2i] = pred_{i-1} and chain[2i + 1] = aug_i.
-        self._causal = np.tril(np.ones((n_h, n_h), dtype=bool))[:, None, :, None]  # (N, 1, N, 1): du_j, j <= i
-        chain = np.zeros((2 * n_h + 1, 3, n_h + 1, 2))
-        self._aug_b = chain[1::2, :, :n_h, :]  # (N, 3, N, 2) views
-        self._aug_c = chain[1::2, :, n_h, 0]
-        chain = chain.reshape(2 * n_h + 1, 3, nd + 2)
-        self._x0_col = chain[0, :, nd]
-        self._pred = chain[2::2]  # (N, 3, 2N + 2)
-        self._stages = np.zeros((n_h, 3, 6))
-        self._stages[:, :, 3:] = np.eye(3)
-        self._links = [(self._stages[i], chain[2 * i:2 * i + 2].reshape(6, nd + 2), chain[2 * i + 2])
-                       for i in range(n_h)]
+        # prediction x_{i+1} = M_i du + m_i as pred[i] = [M_i | m_i] (3, 2N + 1), built with the cost by `condense`
+        self._pred = np.zeros((n_h, 3, nd + 1))
+        self._weighted = np.zeros((3 * n_h, nd + 1))
         self._target = np.zeros((n_h, 3))
-        self._weighted = np.zeros((n_h, 3, nd + 2))
-        self._weighted2 = self._weighted.reshape(3 * n_h, nd + 2)
         # constraints: lower <= [I; G] z <= upper; rows of G: 2N input, 3N envelope upper, 3N lower, 6 terminal
         n_env = 3 * n_h
         m_rows = nd + 2 * n_env + (0 if self._box is None else 6) + (2 * n_h if s.lateral else 0)
@@ -373,6 +360,8 @@ class MPC:
             self._g_term = _view(self._G[t0:t0 + 6, :nd], (2, 3, nd))  # both sides: the rows of x_N in M
             self._term_bounds = _pair(self._bounds, n + t0 + 3, n + t0, (3,))  # lower of term_lo, upper of term_hi
             self._term_box = np.stack([-self._box, self._box])
+        else:  # no terminal rows: `condense` gets empty ones
+            self._g_term, self._term_bounds, self._term_box = np.zeros((2, 0, nd)), np.zeros((2, 0)), np.zeros((2, 0))
         if s.lateral:  # 2N rows: e_y_1..e_y_N - s <= ey_max, e_y_1..e_y_N + s >= ey_min (s the last variable)
             l0 = m_rows - 2 * n_h
             self._lat_hi, self._lat_lo = slice(l0, l0 + n_h), slice(l0 + n_h, l0 + 2 * n_h)
@@ -671,37 +660,16 @@ class MPC:
             c_v = c_v + np.array([d_vx, 0.0, d_om])
             self._last_stage = (a_m[0], b_m[0], c_v[0] - np.array([d_vx, 0.0, d_om]), x_hat.copy())
         u_prev = self._u_prev
-        # prediction: the stage recursion (see __init__) fills pred[i] = [M_i | m_i | 0]
-        np.copyto(self._aug_b, b_m[:, :, None, :], where=self._causal)  # the blocks j > i stay 0
-        np.add(b_m @ u_prev, c_v, out=self._aug_c)
-        self._stages[:, :, :3] = a_m
-        self._x0_col[:] = x_hat
-        for stage, previous, out in self._links:
-            np.matmul(stage, previous, out=out)
-        pred, m_free = self._pred, self._m_free
-        np.copyto(m_free, pred[:, :, nd])  # (N, 3)
         # references of x_1..x_N; the terminal one with the model's steady-state vy
         target = self._target
         target[:, ::2] = ref[1:, :2]
         target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], *ref[n_h, :2].tolist())
-        pred[:, :, nd] -= target
-        weighted = self._weighted
-        np.multiply(self._sqrt_q, pred[:-1], out=weighted[:-1])
-        np.matmul(self._chol_p, pred[-1], out=weighted[-1])
-        gram = self._weighted2.T @ self._weighted2  # [[2 M'WM, 2 M'W(m - r)], ...]
-        if not math.isfinite(gram.sum()):
+        if not condense(a_m, b_m, c_v, x_hat, u_prev, target, self._sqrt_q, self._chol_p, self._r2, self._pred,
+                        self._weighted, self._H[:nd, :nd], self._f[:nd], self._m_free, self._u_box,
+                        self._in_bounds, self._x_box, self._g_env, self._env_bounds, self._term_box, self._g_term,
+                        self._term_bounds):
             return None
-        H, f = self._H, self._f
-        np.add(gram[:nd, :nd], self._r2, out=H[:nd, :nd])
-        f[:nd] = gram[:nd, nd]
-        m_mat = pred[:, :, :nd]  # (N, 3, 2N)
         self._off_u[...] = u_prev
-        np.subtract(self._u_box, u_prev, out=self._in_bounds)
-        self._g_env[...] = m_mat
-        np.subtract(self._x_box, m_free, out=self._env_bounds)
-        if self._box is not None:
-            self._g_term[...] = m_mat[-1]
-            np.add(target[-1] - m_free[-1], self._term_box, out=self._term_bounds)
         return self._qp(z0)
 
     def _qp(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

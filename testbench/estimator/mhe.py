@@ -45,7 +45,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import qpsolvers
@@ -54,11 +54,11 @@ from scipy.linalg.lapack import dposv as _dposv
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
 from testbench.errors import InputError
+from testbench.estimator.window import normal_equations
 from testbench.model.base import PredictionModel
 
 MEASURED = (0, 2)
 """Indices of the measured states (vx, omega) in x: H = I[MEASURED]."""
-_MEAS = slice(0, None, 2)
 """MEASURED = (0, 2) as a slice: basic indexing (a view) of the measured entries of x and of P's columns."""
 MODELS = ("ts", "physics")
 WEIGHTS = ("paper", "covariance")
@@ -192,12 +192,12 @@ class TSMHE:
         self.settings = s = settings or MHESettings()
         n = s.horizon
         self._q, self._r = self.weights(model, s)
-        self._q_rows = self._q[:, None]  # Q A = q_rows * A
         self._qd = self._q[list(MEASURED)]  # E' Q E: the weights of the disturbed rows
         self._qn = np.diag(1.0 / self._q)
         self._lo, self._hi = np.tile(X_MIN, n), np.tile(X_MAX, n)
         self._lo_tol, self._hi_tol = self._lo - BOUND_TOL, self._hi + BOUND_TOL
-        self._windows: dict[int, _Window] = {}
+        self._hess = [np.zeros((3 * i, 3 * i)) for i in range(n + 1)]  # per window length
+        self._rhs = np.zeros(3 * n)
         self.info: dict[str, float] = {}
         self.reset(0, _X_MID, np.zeros(2))
 
@@ -293,37 +293,17 @@ class TSMHE:
         self._samples[:-1] = self._samples[1:]
         self._count -= 1
 
-    def _window(self, n: int) -> _Window:
-        """Buffers and scatter indices of the n-sample window's Hessian (built on the first use of a length)."""
-        win = self._windows[n] = _Window.of(n, self._q)
-        return win
-
     def _solve(self, n: int) -> np.ndarray | None:
         """The window's state trajectory (n, 3) minimizing the MHE cost, or None if the solver failed."""
         # residuals r = L X - d: r_0 = x_j - xbar (weight W), r_{i+1} = x_{i+1} - A_i x_i - c_i = w_i (weight Q),
         # plus the measurements. The cost is X' hess X - 2 rhs' X + const, hess = L' W L + H' R H (block
         # tridiagonal: diagonal blocks D_i, off-diagonal blocks -Q A_i), rhs = L' W d + H' R y; qpsolvers' form is
         # 1/2 x' P x + q' x with (P, q) = (hess, -rhs).
-        win, k = self._windows.get(n) or self._window(n), n - 1
-        a = self._a[:k]
-        w0, d_blocks, rhs = self._w0, win.diag, win.rhs
-        np.copyto(d_blocks, win.base)
-        d_blocks[0] = w0
-        np.matmul(w0, self._prior, out=rhs[0])
-        if k:
-            qa = np.multiply(self._q_rows, a, out=win.sub)  # Q A_i
-            d_blocks[:k] += a.transpose(0, 2, 1) @ qa
-            np.multiply(self._q, self._c[:k], out=rhs[1:])
-            rows = win.rhs_rows  # rhs as (n, 1, 3): rhs_i -= (Q c_i)' A_i, i.e. A_i' Q c_i
-            rows[:k] -= rows[1:] @ a
-            np.negative(qa, out=qa)
-            win.sup[...] = qa
-        win.diag_flat[:, ::8] += self._rw[:n]  # entries (0, 0) and (2, 2) of each block: vx, omega
-        rhs[:, _MEAS] += self._ry[:n]
-        if not math.isfinite(win.values.sum() + rhs.sum()):
+        k, m = n - 1, 3 * n
+        hess, rhs_flat = self._hess[n], self._rhs[:m]
+        if not normal_equations(self._w0, self._prior, self._a, self._c, self._q, self._rw[:n], self._ry[:n],
+                                hess, rhs_flat):
             return None  # never hand non-finite data to a solver
-        hess, rhs_flat = win.hess, win.rhs_flat
-        hess.put(win.index, win.values)
         border = self._disturbance_terms(n) if self.settings.disturbance and k else None
         if border is not None:  # eliminate d: hess - B Hdd^-1 B', rhs - B Hdd^-1 r_d (Hdd is diagonal)
             b_d, h_dd, r_d = border
@@ -332,7 +312,6 @@ class TSMHE:
         _, traj, info = _dposv(hess, rhs_flat)
         if info != 0:
             return None
-        m = 3 * n
         if not ((traj >= self._lo_tol[:m]).all() and (traj <= self._hi_tol[:m]).all()):
             traj = self._solve_constrained(n, hess, -rhs_flat, self._lo[:m], self._hi[:m])
             if traj is None:
@@ -391,40 +370,6 @@ def _sym_inverse(a: float, b: float, c: float, d: float, e: float, f: float) -> 
     det = a * ca + b * cb + c * cc
     s = 1.0 / det if det != 0.0 else math.inf
     return [[ca * s, cb * s, cc * s], [cb * s, cd * s, ce * s], [cc * s, ce * s, cf * s]]
-
-
-class _Window(NamedTuple):
-    """Preallocated buffers of one window length n: the Hessian's non-zero values (diagonal blocks, then the
-    blocks below and above the diagonal, as views into `values`), their flat indices in the (3n, 3n) Hessian,
-    the Hessian itself and the right-hand side."""
-
-    values: np.ndarray
-    diag: np.ndarray
-    diag_flat: np.ndarray
-    sub: np.ndarray
-    sup: np.ndarray
-    base: np.ndarray
-    index: np.ndarray
-    hess: np.ndarray
-    rhs: np.ndarray
-    rhs_flat: np.ndarray
-    rhs_rows: np.ndarray
-
-    @classmethod
-    def of(cls, n: int, q: np.ndarray) -> _Window:
-        m, k = 3 * n, n - 1
-        i, r, c = np.arange(n)[:, None, None], np.arange(3)[None, :, None], np.arange(3)[None, None, :]
-        j = i[:k]
-        index = np.concatenate([((3 * i + r) * m + 3 * i + c).ravel(),  # block (i, i)
-                                ((3 * j + 3 + r) * m + 3 * j + c).ravel(),  # block (j + 1, j): -Q A_j
-                                ((3 * j + c) * m + 3 * j + 3 + r).ravel()])  # block (j, j + 1): its transpose
-        values = np.zeros(9 * n + 18 * k)
-        diag = values[:9 * n].reshape(n, 3, 3)
-        base = np.broadcast_to(np.diag(q), (n, 3, 3))  # Q on every diagonal block (block 0 takes W instead)
-        rhs = np.zeros((n, 3))
-        return cls(values, diag, diag.reshape(n, 9), values[9 * n:9 * (n + k)].reshape(k, 3, 3),
-                   values[9 * (n + k):].reshape(k, 3, 3), base, index, np.zeros((m, m)), rhs, rhs.reshape(m),
-                   rhs[:, None, :])
 
 
 def make_ts_mhe(settings: Mapping[str, Any], context: BlockContext) -> TSMHE:

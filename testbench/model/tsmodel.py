@@ -31,6 +31,7 @@ from testbench.atomic import write_text
 from testbench.envelope import INPUT_NAMES, STATE_NAMES, STEP
 from testbench.errors import InputError
 from testbench.model.anfis import Anfis, Grid, dlog_bell_dz, log_bell_u
+from testbench.model.kernels import ts_blend
 
 FORMAT = "testbench.tsmodel/1"
 SCHEDULING = STATE_NAMES + INPUT_NAMES
@@ -94,6 +95,7 @@ class TSModel:
         self._inv_a, self._c_over_a = 1.0 / self.mf_a, self.mf_c / self.mf_a
         self._one_hot = np.eye(len(SCHEDULING))[self.mf_input]  # (K, 5): MF k belongs to input mf_input[k]
         self._selector_t = np.ascontiguousarray(self.grid.selector.T)
+        self._rule_mfs = np.ascontiguousarray(np.nonzero(self._selector_t)[1].reshape(r, -1))  # (R, 5): rule i's MF per input, in order
 
     @property
     def rules(self) -> int:
@@ -116,8 +118,11 @@ class TSModel:
         return mu[0] if zeta.ndim == 1 else mu
 
     def _blend(self, z: np.ndarray) -> np.ndarray:
-        """Blended consequent rows [A_j | B_j | C_j] (N, 3, 6)."""
-        return np.matmul(self._weights(z)[:, :, None, :], self._theta)[:, :, 0, :]
+        """Blended consequent rows [A_j | B_j | C_j] (N, 3, 6) (compiled: `testbench.model.kernels`)."""
+        out = np.empty((len(z), 3, self._theta.shape[2]))
+        ts_blend(np.ascontiguousarray(z, dtype=float), self.mf_input, self._inv_a, self._c_over_a, self.mf_b,
+                 self._rule_mfs, self._theta, out)
+        return out
 
     def matrices(self, zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Blended affine model at zeta: (5,) -> A (3,3), B (3,2), C (3,); (N,5) -> (N,3,3), (N,3,2), (N,3)."""

@@ -1,0 +1,49 @@
+"""The compiled normal equations of the MHE window against the least-squares definition L' D L X = L' D d."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from testbench.estimator.window import normal_equations
+
+
+@pytest.mark.parametrize("n", [1, 2, 10])
+def test_normal_equations_are_the_least_squares_ones(n):
+    rng = np.random.default_rng(n)
+    a = np.eye(3) + 0.1 * rng.standard_normal((10, 3, 3))
+    c, prior, q = rng.standard_normal((10, 3)), rng.standard_normal(3), np.array([0.5, 2.0, 0.25])
+    w0 = np.array([[2.0, 0.3, 0.1], [0.3, 1.0, 0.2], [0.1, 0.2, 3.0]])
+    rw = rng.uniform(0, 2, (n, 2))
+    rw[0] = 0.0  # a rejected sample
+    y = rng.standard_normal((n, 2))
+    rows, weights, data = [], [], []  # residual rows of L X - d with their weights (W as a full block)
+    m = 3 * n
+
+    def unit(i, k):
+        e = np.zeros(m)
+        e[3 * i + k] = 1.0
+        return e
+    block0 = np.zeros((3, m))
+    block0[:, :3] = np.eye(3)
+    for i in range(n - 1):
+        for k in range(3):
+            row = unit(i + 1, k)
+            row[3 * i:3 * i + 3] -= a[i, k]
+            rows.append(row), weights.append(q[k]), data.append(c[i, k])
+    for i in range(n):
+        for j, k in enumerate((0, 2)):
+            rows.append(unit(i, k)), weights.append(rw[i, j]), data.append(y[i, j])
+    big_l, d = np.array(rows).reshape(-1, m), np.array(data)
+    hess = block0.T @ w0 @ block0 + big_l.T @ np.diag(weights) @ big_l
+    rhs = block0.T @ w0 @ prior + big_l.T @ (np.array(weights) * d)
+    got_h, got_r = np.full((m, m), np.nan), np.full(m, np.nan)
+    assert normal_equations(w0, prior, a, c, q, rw, rw * y, got_h, got_r)
+    np.testing.assert_allclose(got_h, hess, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(got_r, rhs, rtol=1e-13, atol=1e-13)
+
+
+def test_a_non_finite_transition_is_reported():
+    a = np.tile(np.eye(3), (3, 1, 1))
+    a[1, 0, 2] = np.inf
+    assert not normal_equations(np.eye(3), np.zeros(3), a, np.zeros((3, 3)), np.ones(3), np.ones((3, 2)),
+                                np.zeros((3, 2)), np.zeros((9, 9)), np.zeros(9))
