@@ -54,7 +54,7 @@ from scipy.linalg.lapack import dposv as _dposv
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
 from testbench.errors import InputError
-from testbench.estimator.window import normal_equations
+from testbench.estimator.window import normal_equations, slide_weight
 from testbench.model.base import PredictionModel
 
 MEASURED = (0, 2)
@@ -280,15 +280,7 @@ class TSMHE:
 
     def _slide(self) -> None:
         """Drop the oldest sample: move the prior to the last estimate of x_{j+1}, one EKF step on its covariance."""
-        (w00, w01, w02), (_, w11, w12), (_, _, w22) = self._w0.tolist()
-        if self._rw[0, 0] > 0.0:  # the sample was accepted: its measurement update, P <- (W + H' R H)^-1
-            r0, r1 = self._rw[0].tolist()
-            w00, w22 = w00 + r0, w22 + r1
-        a0 = self._a[0]
-        p = a0 @ np.array(_sym_inverse(w00, w01, w02, w11, w12, w22)) @ a0.T + self._qn
-        (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = p.tolist()
-        # W = P^-1 of the symmetric part of P (round-off would make P slightly asymmetric)
-        self._w0 = np.array(_sym_inverse(p00, 0.5 * (p01 + p10), 0.5 * (p02 + p20), p11, 0.5 * (p12 + p21), p22))
+        slide_weight(self._w0, self._rw[0], self._a[0], self._qn, self._w0)
         self._prior = self._xs[1].copy()
         self._samples[:-1] = self._samples[1:]
         self._count -= 1
@@ -360,16 +352,6 @@ class TSMHE:
         except Exception:  # noqa: BLE001 - any back-end error is a counted solver failure, never a crash
             return None
         return None if x is None else x[:3 * n]
-
-
-def _sym_inverse(a: float, b: float, c: float, d: float, e: float, f: float) -> list[list[float]]:
-    """Inverse of the symmetric 3x3 matrix [[a, b, c], [b, d, e], [c, e, f]] (adjugate over determinant; a
-    singular matrix gives non-finite entries, which make the next window solve fail instead of raising here)."""
-    ca, cb, cc = d * f - e * e, c * e - b * f, b * e - c * d
-    cd, ce, cf = a * f - c * c, b * c - a * e, a * d - b * b
-    det = a * ca + b * cb + c * cc
-    s = 1.0 / det if det != 0.0 else math.inf
-    return [[ca * s, cb * s, cc * s], [cb * s, cd * s, ce * s], [cc * s, ce * s, cf * s]]
 
 
 def make_ts_mhe(settings: Mapping[str, Any], context: BlockContext) -> TSMHE:

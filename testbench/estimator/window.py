@@ -6,6 +6,8 @@ operations per step; this loop writes the same numbers in one pass. The problem 
 """
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -57,3 +59,46 @@ def normal_equations(w0: np.ndarray, prior: np.ndarray, a: np.ndarray, c: np.nda
         for col in range(max(j - 3, 0), min(j + 6, 3 * n)):
             finite = finite and np.isfinite(hess[j, col])
     return finite
+
+
+@numba.njit(cache=True, nogil=True)
+def _sym_inverse(m: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric 3x3 matrix (adjugate over determinant; singular: non-finite entries, which make the
+    next window's solve fail instead of raising here)."""
+    a, b, c, d, e, f = m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2]
+    ca, cb, cc = d * f - e * e, c * e - b * f, b * e - c * d
+    cd, ce, cf = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * ca + b * cb + c * cc
+    s = 1.0 / det if det != 0.0 else math.inf
+    out = np.empty((3, 3))
+    out[0, 0], out[0, 1], out[0, 2] = ca * s, cb * s, cc * s
+    out[1, 0], out[1, 1], out[1, 2] = cb * s, cd * s, ce * s
+    out[2, 0], out[2, 1], out[2, 2] = cc * s, ce * s, cf * s
+    return out
+
+
+@numba.njit("void(f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :])", cache=True, nogil=True)
+def slide_weight(w0: np.ndarray, rw0: np.ndarray, a0: np.ndarray, qn: np.ndarray, out: np.ndarray) -> None:
+    """The arrival weight after the oldest sample leaves the window, into out (3, 3): W = P^-1 with
+    P = A_0 (W_0 + H' R_0 H)^-1 A_0' + Qn (the measurement update only if the sample was accepted, rw0[0] > 0),
+    symmetrized before its inverse (round-off would make P slightly asymmetric)."""
+    w = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            w[r, c] = w0[min(r, c), max(r, c)]  # the upper triangle, mirrored
+    if rw0[0] > 0.0:
+        w[0, 0] += rw0[0]
+        w[2, 2] += rw0[1]
+    p_inv = _sym_inverse(w)
+    p = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            acc = 0.0
+            for i in range(3):
+                for j in range(3):
+                    acc += a0[r, i] * p_inv[i, j] * a0[c, j]
+            p[r, c] = acc + qn[r, c]
+    for r in range(3):
+        for c in range(r + 1, 3):
+            p[r, c] = p[c, r] = 0.5 * (p[r, c] + p[c, r])
+    out[:, :] = _sym_inverse(p)

@@ -17,12 +17,14 @@ correction decays the way the closed loop would make it decay.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from testbench.envelope import X_MAX
 from testbench.plant.barc import BarcParameters
+from testbench.reference.preview import follow_rows, law_vector, sideslip
 
 _CAR = BarcParameters()
 OMEGA_MAX = float(X_MAX[2])
@@ -35,8 +37,7 @@ def steady_sideslip(v: float, kappa: float, p: BarcParameters = _CAR) -> float:
     Linear single-track model with the tyres' cornering stiffness b*c*d: beta = kappa*(lr - m*lf*v^2/(C*(lf+lr))).
     On the shipped tracks' 1.43 m radius it is within 0.002 rad of the reference plant's nonlinear steady state
     up to 2 m/s and 0.011 rad above it at 2.7 m/s (where the sideslip itself is small)."""
-    lr, m_lf, stiffness = _SLIP if p is _CAR else _slip_terms(p)
-    return kappa * (lr - m_lf * v * v / stiffness)
+    return sideslip(v, kappa, *(SLIP_TERMS if p is _CAR else _slip_terms(p)))
 
 
 def _slip_terms(p: BarcParameters) -> tuple[float, float, float]:
@@ -44,7 +45,7 @@ def _slip_terms(p: BarcParameters) -> tuple[float, float, float]:
     return p.lr, p.m * p.lf, p.b * p.c * p.d * (p.lf + p.lr)
 
 
-_SLIP = _slip_terms(_CAR)
+SLIP_TERMS = _slip_terms(_CAR)
 
 
 @dataclass
@@ -72,13 +73,8 @@ class FollowingSettings:
 def follow(speeds: Sequence[float], curvatures: Sequence[float], e_y: float, e_psi: float, h: float,
            law: FollowingSettings) -> list[float]:
     """The yaw-rate references omega_ref_i of the preview rows (speeds v_i, curvatures kappa_i, rows h apart) from
-    the errors at row 0, predicted along the preview (see the module docstring). Plain floats: n is small."""
-    k_ey, k_epsi, sideslip, omega_max = law.k_ey, law.k_epsi, law.sideslip, OMEGA_MAX
-    out = []
-    for v, k in zip(speeds, curvatures):
-        feed = k * v
-        sin_course = math.sin(e_psi + (steady_sideslip(v, k) if sideslip else 0.0))
-        om = min(max(feed - v * (k_ey * e_y + k_epsi * sin_course), -omega_max), omega_max)
-        out.append(om)
-        e_y, e_psi = e_y + h * v * sin_course, e_psi + h * (om - feed)
-    return out
+    the errors at row 0, predicted along the preview (see the module docstring; compiled: `preview.follow_rows`)."""
+    out = np.empty(len(speeds))
+    follow_rows(np.asarray(speeds, dtype=float), np.asarray(curvatures, dtype=float), e_y, e_psi, h,
+                law_vector(law), out)
+    return out.tolist()

@@ -34,6 +34,7 @@ from testbench.errors import InputError, SimulationError
 from testbench.reference.following import FollowingSettings, follow, steady_sideslip  # noqa: F401 (its API)
 from testbench.reference.laps import track_metrics
 from testbench.reference.line import CentreLine, Path, RacingLineSettings, plan_racing_line
+from testbench.reference.preview import law_vector, path_tables, profile_table, racing_rows, track_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.plant.barc import BarcParameters
@@ -119,6 +120,12 @@ class RacingPlanner:
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
         self._bound = track.half_width - settings.bound_margin
+        tables = (profile_table(self.profile), *path_tables(self.path), track_tables(track)[1])
+        self._tables = [array for table in tables for array in table]
+        self._law = law_vector(settings)
+        self._cfg_row = np.array([step, settings.switch_time, max(settings.switch_ramp, 1e-12), settings.cruise_speed,
+                                  settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, self._bound, 0.0,
+                                  0.0])
         self.step = step
         self._new_rng = rng
         self.info: dict[str, float] = {}
@@ -129,7 +136,7 @@ class RacingPlanner:
         self._s = self.settings.start_s
         self._progress = self.settings.start_s
         self._v = float(x0[0])
-        self._plan = [self._v]
+        self._plan = np.array([self._v])
         self.info = {"s": math.nan, "ey": math.nan, "epsi": math.nan, "lap": 0.0, "mode": 0.0}
 
     def _pose_noise(self) -> list[float]:
@@ -141,7 +148,7 @@ class RacingPlanner:
         return [noise.pop(), noise.pop(), noise.pop()]
 
     def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
-        cfg, h, track, profile = self.settings, self.step, self.track, self.profile
+        cfg, track = self.settings, self.track
         X, Y, psi = plant["X"], plant["Y"], plant["psi"]
         if not (math.isfinite(X) and math.isfinite(Y) and math.isfinite(psi)):
             raise SimulationError("the racing planner needs the plant's pose X, Y, psi (this plant gives "
@@ -158,35 +165,20 @@ class RacingPlanner:
         else:
             self._progress = s
         self._s = s
-        path = self.path
-        offset, theta, sigma = path.frame(s)
-        # One pass over the preview rows, in plain floats (n is small: numpy calls would cost more than the math):
-        # progress sigma_i along the path at the previous plan's speeds (shifted by one step, last one held), the
-        # racing blend, the rate limit in time and the path's curvature there; then the path-following law along
-        # the preview, on the errors to the path; the lateral columns with the centre line's curvature.
-        plan, last = self._plan, len(self._plan) - 1
-        ramp, switch = max(cfg.switch_ramp, 1e-12), cfg.switch_time
-        cruise, smoothing = cfg.cruise_speed, cfg.smoothing_time
-        up, down = DRIVE_LIMIT * h, BRAKE_LIMIT * h
-        v, kappa, centre = [0.0] * n, [0.0] * n, [0.0] * n
-        prev, driven = self._v, 0.0
-        for i in range(n):
-            speed = plan[i + 1 if i < last else last]
-            s_i = sigma + h * driven
-            driven += speed
-            racing = min(max((t + h * i - switch) / ramp, 0.0), 1.0)
-            fastest = profile(s_i)
-            target = min(cruise, fastest) + racing * max(fastest - cruise, 0.0)
-            kappa[i] = path.mean_curvature(s_i, smoothing * speed)
-            centre[i] = track.curvature(path.centre(s_i))
-            prev = v[i] = min(max(target, prev - down), prev + up)
-        bound = self._bound
-        out = [value for row in zip(v, follow(v, kappa, ey - offset, epsi - theta, h, cfg), centre)
-               for value in (row[0], row[1], ey, epsi, row[2], -bound, bound)]
-        self._v, self._plan = v[0], v
+        offset, theta, sigma = self.path.frame(s)
+        # the preview rows (compiled, `preview.racing_rows`): progress sigma_i along the path at the previous plan's
+        # speeds (shifted by one step, last one held), the racing blend, the rate limit in time and the path's
+        # curvature there; then the path-following law along the preview, on the errors to the path; the lateral
+        # columns with the centre line's curvature
+        cfg_row = self._cfg_row
+        cfg_row[8], cfg_row[9] = ey, epsi
+        out = np.empty((n, len(COLUMNS)))
+        racing_rows(self._plan, t, sigma, ey - offset, epsi - theta, cfg_row, *self._tables, self._law, out)
+        self._plan = out[:, 0].copy()
+        self._v = float(out[0, 0])
         lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0
         self.info = {"s": s, "ey": ey, "epsi": epsi, "lap": lap, "mode": float(t >= cfg.switch_time)}
-        return np.array(out).reshape(n, len(COLUMNS))
+        return out
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """`track_metrics` of a run of this planner (true pose, its track and start)."""
