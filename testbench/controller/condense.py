@@ -10,6 +10,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from testbench.linalg import cholesky_solve
+
 
 @numba.njit("b1(f8[:, :, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :, :], "
             "f8[:, :], f8[:, :], f8[:], f8[:, :], f8[:, :, :], f8[:, :, :], f8[:, :, :], f8[:, :, :, :], f8[:, :, :], "
@@ -81,3 +83,52 @@ def condense(a_m: np.ndarray, b_m: np.ndarray, c_v: np.ndarray, x_hat: np.ndarra
                 for col in range(nd):
                     term_g[s, r, col] = pred[n_h - 1, r, col]
     return finite
+
+
+@numba.njit("b1(f8[:, :], f8[:], i8, f8[:, :], f8[:], f8[:], f8[:, :], f8[:], f8[:])", cache=True, nogil=True)
+def free_minimizer(hess: np.ndarray, grad: np.ndarray, n_free: int, a_full: np.ndarray, lower: np.ndarray,
+                   upper: np.ndarray, factor: np.ndarray, work: np.ndarray, z: np.ndarray) -> bool:
+    """z = the minimizer of 0.5 z'Hz + f'z over the first n_free variables with the others at 0, if it satisfies
+    every row lower <= [I; G] z <= upper (a_full = [I; G]): then it is the QP's solution (see `mpc`'s docstring).
+    False when it violates a row, or H is not positive definite; work (n_free,) is scratch."""
+    for i in range(n_free):
+        work[i] = -grad[i]
+    x = z[:n_free]
+    if not cholesky_solve(hess[:n_free, :n_free], work[:n_free], n_free - 1, factor, x):
+        return False
+    z[n_free:] = 0.0
+    for row in range(a_full.shape[0]):
+        acc = 0.0
+        for col in range(n_free):
+            acc += a_full[row, col] * x[col]
+        if not (lower[row] <= acc <= upper[row]):
+            return False
+    return True
+
+
+@numba.njit("i8(f8[:], f8[:], f8[:, :], f8, f8[:, :])", cache=True, nogil=True)
+def lateral_rollout(x_hat: np.ndarray, plan: np.ndarray, cols: np.ndarray, h: float, bars: np.ndarray) -> int:
+    """The plan's Frenet errors to the centre line (`MPC._bound_lateral`): from e_0 = cols[0, :2], along the
+    states x_0 = x_hat, x_1.. of plan [u_0..u_{N-1}, x_1..x_N] with the rows' curvature cols[i, 2]; bars (N, 2)
+    gets e_0..e_{N-1}. 0: e_1..e_N within [cols[i, 3], cols[i, 4]]; 1: not; -1: the columns are not finite."""
+    n_h = bars.shape[0]
+    nd = 2 * n_h
+    total = 0.0
+    for i in range(n_h + 1):
+        total += cols[i, 2] + cols[i, 3] + cols[i, 4]
+    ey, ep = cols[0, 0], cols[0, 1]
+    if not np.isfinite(ey + ep + total):
+        return -1
+    inside = True
+    for i in range(n_h):
+        if i == 0:
+            vx, vy, om = x_hat[0], x_hat[1], x_hat[2]
+        else:
+            vx, vy, om = plan[nd + 3 * (i - 1)], plan[nd + 3 * (i - 1) + 1], plan[nd + 3 * (i - 1) + 2]
+        kappa = cols[i, 2]
+        bars[i, 0], bars[i, 1] = ey, ep
+        sp, cp = np.sin(ep), np.cos(ep)
+        ey, ep = (ey + h * (vx * sp + vy * cp),
+                  ep + h * (om - kappa * (vx * cp - vy * sp) / max(1.0 - kappa * ey, 0.1)))
+        inside = inside and cols[i + 1, 3] <= ey <= cols[i + 1, 4]
+    return 0 if inside else 1

@@ -89,7 +89,7 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.controller.condense import condense
+from testbench.controller.condense import condense, free_minimizer, lateral_rollout
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
 from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
 from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
@@ -216,22 +216,17 @@ class _Daqp:
 
     def __init__(self, options: Mapping[str, Any], a_full: np.ndarray, n_free: int):
         import daqp
-        from scipy.linalg.lapack import dposv
 
-        self._solve, self._dposv = daqp.solve, dposv
+        self._solve = daqp.solve
         self._options = dict(options)
-        self._a_free = a_full[:, :n_free]  # [I; G] (a view the MPC fills in place), the free variables' columns
+        self._a_full = a_full  # [I; G] (the MPC fills G in place)
         self._n_free = n_free
+        self._factor, self._work = np.zeros((n_free, n_free)), np.zeros(n_free)
 
     def __call__(self, H, f, G, lower, upper, z0) -> np.ndarray | None:
-        n_free = self._n_free
-        _, x, info = self._dposv(H[:n_free, :n_free], -f[:n_free])
-        if info == 0:
-            rows = self._a_free @ x
-            if (rows >= lower).all() and (rows <= upper).all():
-                z = np.zeros(len(f))
-                z[:n_free] = x
-                return z
+        z = np.empty(len(f))
+        if free_minimizer(H, f, self._n_free, self._a_full, lower, upper, self._factor, self._work, z):
+            return z
         z, _, flag, _ = self._solve(H, f, G, upper, lower, primal_start=z0, **self._options)
         return z if flag == 1 else None
 
@@ -376,6 +371,7 @@ class MPC:
             self._e_coef[:, 1, 2] = model.step  # d e_psi+ / d omega
             self._e_w = np.zeros((n_h, 2, nd + 1))
             self._lat_free = np.zeros((n_h, 2))
+            self._bars = np.zeros((n_h, 2))  # e_y, e_psi of e_0..e_{N-1} along the plan
         # the plan as one vector [u_0..u_{N-1}, x_1..x_N] = (the input and upper envelope rows of G) du + offsets
         self._g_plan = self._G[:nd + n_env, :nd]
         self._offsets = np.zeros(nd + n_env)
@@ -601,26 +597,11 @@ class MPC:
         if ref.shape[1] < 7:
             return solution
         cols = ref[:n_h + 1, 2:7]
-        rows = cols.tolist()  # per row: ey, epsi, kappa, ey_min, ey_max (plain floats: N is small)
-        ey, ep = rows[0][0], rows[0][1]
-        if not math.isfinite(ey + ep + sum(r[2] + r[3] + r[4] for r in rows)):
-            return solution
-        traj = solution[0]
-        states = [x_hat.tolist(), *traj[nd:nd + 3 * (n_h - 1)].reshape(n_h - 1, 3).tolist()]
-        bars = []  # e_y, e_psi of e_0..e_{N-1}
-        inside = True
-        for i in range(n_h):
-            vx, vy, om = states[i]
-            kappa = rows[i][2]
-            bars.append((ey, ep))
-            sp, cp = math.sin(ep), math.cos(ep)
-            ey, ep = (ey + h * (vx * sp + vy * cp),
-                      ep + h * (om - kappa * (vx * cp - vy * sp) / max(1.0 - kappa * ey, 0.1)))
-            inside = inside and rows[i + 1][3] <= ey <= rows[i + 1][4]
-        if inside:
+        if lateral_rollout(x_hat, solution[0], cols, h, self._bars) != 1:  # inside, or no finite bound
             return solution
         self.info["mpc_lateral"] = 1.0
-        e_bar, p_bar = np.array(bars).T
+        e_bar, p_bar = self._bars.T
+        states = [x_hat.tolist(), *solution[0][nd:nd + 3 * (n_h - 1)].reshape(n_h - 1, 3).tolist()]
         sp, cp = np.sin(p_bar), np.cos(p_bar)
         k_n = cols[:n_h, 2]
         scale = h * k_n / np.maximum(1.0 - k_n * e_bar, 0.1)  # h kappa / (1 - kappa e_y)

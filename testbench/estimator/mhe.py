@@ -27,13 +27,14 @@ form, w_i = x_{i+1} - A_i x_i - B_i u_i - C_i eliminated): the Hessian is block 
   noise covariances implied by the weights, Qn = Q^-1 and Rn = R^-1; the weight is W = P^-1. The covariance starts
   at `P0` (same units) around the x0 given to `reset`. Scaling Q, R, P0 together leaves the estimate unchanged.
   It is carried as W, in information form: the measurement update is (W + H' R H)^-1 (the same matrix), and the
-  3x3 inverses are closed-form in plain floats (cheaper than any numpy call on matrices this small).
+  3x3 inverses are closed-form.
 - X_d: hard bounds on every window state by default. They can never make the QP infeasible, because the process
   noises w are free (any trajectory inside X_d is reachable); `soft_penalty` makes them soft instead.
 - Speed: the window's samples live in one buffer (one copy slides them all); the block-tridiagonal Hessian is
-  filled block by block into preallocated buffers (scatter indices built once per window length). When the
-  unconstrained minimizer (one Cholesky solve, LAPACK dposv) already lies in X_d it is the solution; only
-  otherwise the box-constrained QP goes to the qpsolvers back-end, warm started from the last trajectory.
+  written in one compiled pass (`testbench.estimator.window`, as is the arrival weight's update). When the
+  unconstrained minimizer (one banded Cholesky solve, `testbench.linalg`) already lies in X_d it is the
+  solution; only otherwise the box-constrained QP goes to the qpsolvers back-end, warm started from the last
+  trajectory.
 - Failures never raise: a non-finite or impossible measurement (far outside X_d), a non-finite input or model
   output, or a solver failure make the step fall back to `model.predict(xhat_{k-1}, u_{k-1})` (the prior before any
   estimate), counted in `info["mhe_failed"]`. A rejected measurement stays out of later windows. The estimate is
@@ -49,12 +50,12 @@ from typing import Any
 
 import numpy as np
 import qpsolvers
-from scipy.linalg.lapack import dposv as _dposv
 
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
 from testbench.errors import InputError
 from testbench.estimator.window import normal_equations, slide_weight
+from testbench.linalg import cholesky_solve
 from testbench.model.base import PredictionModel
 
 MEASURED = (0, 2)
@@ -198,6 +199,7 @@ class TSMHE:
         self._lo_tol, self._hi_tol = self._lo - BOUND_TOL, self._hi + BOUND_TOL
         self._hess = [np.zeros((3 * i, 3 * i)) for i in range(n + 1)]  # per window length
         self._rhs = np.zeros(3 * n)
+        self._factor = np.zeros((3 * n, 3 * n))
         self.info: dict[str, float] = {}
         self.reset(0, _X_MID, np.zeros(2))
 
@@ -301,9 +303,9 @@ class TSMHE:
             b_d, h_dd, r_d = border
             hess = hess - (b_d / h_dd) @ b_d.T
             rhs_flat = rhs_flat - b_d @ (r_d / h_dd)
-        _, traj, info = _dposv(hess, rhs_flat)
-        if info != 0:
-            return None
+        traj = np.empty(m)
+        if not cholesky_solve(hess, rhs_flat, 5 if border is None else m - 1, self._factor[:m, :m], traj):
+            return None  # block tridiagonal (3 x 3 blocks: 5 entries off the diagonal) unless d couples them all
         if not ((traj >= self._lo_tol[:m]).all() and (traj <= self._hi_tol[:m]).all()):
             traj = self._solve_constrained(n, hess, -rhs_flat, self._lo[:m], self._hi[:m])
             if traj is None:

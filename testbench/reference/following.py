@@ -24,7 +24,7 @@ import numpy as np
 
 from testbench.envelope import X_MAX
 from testbench.plant.barc import BarcParameters
-from testbench.reference.preview import follow_rows, law_vector, sideslip
+from testbench.reference.preview import follow_rows, sideslip
 
 _CAR = BarcParameters()
 OMEGA_MAX = float(X_MAX[2])
@@ -78,3 +78,8 @@ def follow(speeds: Sequence[float], curvatures: Sequence[float], e_y: float, e_p
     follow_rows(np.asarray(speeds, dtype=float), np.asarray(curvatures, dtype=float), e_y, e_psi, h,
                 law_vector(law), out)
     return out.tolist()
+
+
+def law_vector(law: FollowingSettings) -> np.ndarray:
+    """The law's settings and the car's sideslip terms as `preview.follow_rows` takes them."""
+    return np.array([law.k_ey, law.k_epsi, float(law.sideslip), OMEGA_MAX, *SLIP_TERMS])

@@ -157,10 +157,3 @@ def path_tables(path) -> tuple[Table, Table, Table]:
                 Table.linear(path.sigma, path.s, path.length, lap=path.track.length))
     heading, curvature = track_tables(path.track)  # the centre line: sigma = s
     return heading, curvature, Table.identity()
-
-
-def law_vector(law) -> np.ndarray:
-    """`follow_rows`' law from `FollowingSettings` (the car's sideslip terms of `following`)."""
-    from testbench.reference.following import OMEGA_MAX, SLIP_TERMS
-
-    return np.array([law.k_ey, law.k_epsi, float(law.sideslip), OMEGA_MAX, *SLIP_TERMS])

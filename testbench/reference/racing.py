@@ -31,10 +31,11 @@ import numpy as np
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import U_MAX, X_MIN
 from testbench.errors import InputError, SimulationError
-from testbench.reference.following import FollowingSettings, follow, steady_sideslip  # noqa: F401 (its API)
+from testbench.reference.following import (FollowingSettings, follow, law_vector,  # noqa: F401 (its API)
+                                          steady_sideslip)
 from testbench.reference.laps import track_metrics
 from testbench.reference.line import CentreLine, Path, RacingLineSettings, plan_racing_line
-from testbench.reference.preview import law_vector, path_tables, profile_table, racing_rows, track_tables
+from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.plant.barc import BarcParameters

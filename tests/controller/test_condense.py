@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbench.controller.condense import condense
+from testbench.controller.condense import condense, free_minimizer, lateral_rollout
 
 N = 6
 
@@ -71,3 +71,55 @@ def test_a_non_finite_stage_is_reported():
                         np.zeros(nd), np.zeros((N, 3)), np.zeros((2, 1, 2)), np.zeros((2, N, 2)),
                         np.zeros((2, 1, 3)), np.zeros((2, N, 3, nd)), np.zeros((2, N, 3)), np.zeros((2, 0)),
                         np.zeros((2, 0, nd)), np.zeros((2, 0)))
+
+
+def test_free_minimizer_is_the_unconstrained_solution_when_every_row_holds():
+    rng = np.random.default_rng(5)
+    n, n_free = 8, 6
+    m = rng.standard_normal((n, n))
+    hess, grad = m @ m.T + n * np.eye(n), rng.standard_normal(n)
+    a_full = np.vstack([np.eye(n), rng.standard_normal((4, n))])  # [I; G]
+    x = np.linalg.solve(hess[:n_free, :n_free], -grad[:n_free])
+    rows = a_full[:, :n_free] @ x
+    work, factor, z = np.empty(n_free), np.empty((n_free, n_free)), np.full(n, np.nan)
+    assert free_minimizer(hess, grad, n_free, a_full, rows - 1e-9, rows + 1e-9, factor, work, z)
+    np.testing.assert_allclose(z, np.r_[x, np.zeros(n - n_free)], rtol=1e-10, atol=1e-12)
+    for row in (2, n + 3):  # a bound of the box, a row of G
+        upper = rows + 1e-9
+        upper[row] = rows[row] - 1e-6
+        assert not free_minimizer(hess, grad, n_free, a_full, rows - 1e-9, upper, factor, work, z)
+    indefinite = hess.copy()
+    indefinite[1, 1] = -1.0
+    assert not free_minimizer(indefinite, grad, n_free, a_full, rows - 1.0, rows + 1.0, factor, work, z)
+
+
+def plain_rollout(x_hat, plan, cols, h):
+    """The Frenet errors along the plan, written out (the MPC's earlier Python loop)."""
+    n_h = len(cols) - 1
+    states = [x_hat, *plan[2 * n_h:2 * n_h + 3 * (n_h - 1)].reshape(n_h - 1, 3)]
+    ey, ep, bars, inside = cols[0, 0], cols[0, 1], [], True
+    for i in range(n_h):
+        vx, vy, om = states[i]
+        kappa = cols[i, 2]
+        bars.append((ey, ep))
+        ey, ep = (ey + h * (vx * np.sin(ep) + vy * np.cos(ep)),
+                  ep + h * (om - kappa * (vx * np.cos(ep) - vy * np.sin(ep)) / max(1.0 - kappa * ey, 0.1)))
+        inside = inside and cols[i + 1, 3] <= ey <= cols[i + 1, 4]
+    return np.array(bars), inside
+
+
+@pytest.mark.parametrize("half_width", [0.5, 0.02])
+def test_lateral_rollout_is_the_frenet_recursion(half_width):
+    rng = np.random.default_rng(6)
+    x_hat = np.array([1.5, 0.05, 0.8])
+    plan = np.r_[rng.standard_normal(2 * N), np.tile(x_hat, N) + 0.1 * rng.standard_normal(3 * N)]
+    cols = np.column_stack([np.r_[0.01, np.zeros(N)], np.r_[0.05, np.zeros(N)], rng.uniform(0, 1.5, N + 1),
+                            np.full(N + 1, -half_width), np.full(N + 1, half_width)])
+    bars = np.full((N, 2), np.nan)
+    flag = lateral_rollout(x_hat, plan, cols, 1 / 30, bars)
+    want, inside = plain_rollout(x_hat, plan, cols, 1 / 30)
+    np.testing.assert_allclose(bars, want, rtol=1e-13, atol=1e-15)
+    assert flag == (0 if inside else 1)
+    assert inside == (half_width == 0.5)
+    cols[3, 4] = np.inf
+    assert lateral_rollout(x_hat, plan, cols, 1 / 30, bars) == -1

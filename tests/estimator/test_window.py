@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbench.estimator.window import normal_equations
+from testbench.estimator.window import normal_equations, slide_weight
 
 
 @pytest.mark.parametrize("n", [1, 2, 10])
@@ -47,3 +47,19 @@ def test_a_non_finite_transition_is_reported():
     a[1, 0, 2] = np.inf
     assert not normal_equations(np.eye(3), np.zeros(3), a, np.zeros((3, 3)), np.ones(3), np.ones((3, 2)),
                                 np.zeros((3, 2)), np.zeros((9, 9)), np.zeros(9))
+
+
+@pytest.mark.parametrize("accepted", [True, False])
+def test_slide_weight_is_one_ekf_step_of_the_covariance(accepted):
+    rng = np.random.default_rng(7)
+    m = rng.standard_normal((3, 3))
+    w0, a0 = m @ m.T + np.eye(3), np.eye(3) + 0.1 * rng.standard_normal((3, 3))
+    qn, rw0 = np.diag([1e-4, 4e-4, 9e-4]), np.array([2.0, 5.0]) if accepted else np.zeros(2)
+    h = np.eye(3)[[0, 2]]
+    p = a0 @ np.linalg.inv(w0 + h.T @ np.diag(rw0) @ h) @ a0.T + qn
+    out = np.full((3, 3), np.nan)
+    slide_weight(w0, rw0, a0, qn, out)
+    np.testing.assert_allclose(out, np.linalg.inv(p), rtol=1e-10)
+    np.testing.assert_array_equal(out, out.T)
+    slide_weight(w0.copy(), rw0, a0, qn, w0)  # in place, as the MHE calls it
+    np.testing.assert_allclose(w0, out, rtol=1e-14)
