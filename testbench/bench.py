@@ -1,17 +1,22 @@
 """`testbench bench`: the performance figures (docs/results.md), measured on this machine.
 
 A benchmark, not a test: machines are shared and noisy, so every figure is a median (and p99) over many samples.
-A figure that cannot be measured (e.g. its scenario does not exist yet) is reported as null with the reason.
+A figure that cannot be measured (e.g. its scenario does not exist yet) is reported as {"error": reason}.
+`against` measures the same figures for another git revision side by side (alternating rounds in fresh
+processes, medians over the rounds): speed is compared as ratios within one invocation, never across days.
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
 import re
 import subprocess
 import sys
+import tarfile
 import tempfile
+import tomllib
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -224,3 +229,112 @@ def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:
         except Exception as exc:  # a figure that cannot be measured is reported, the others still are
             out[name] = {"error": f"{type(exc).__name__}: {exc}"}
     return out
+
+
+AGAINST_FIGURES = ("closed_loop_realtime_factor", "mpc_step_ms", "mhe_step_ms", "fmu_step_us")
+"""What `against` measures unless figures are named: the closed loop's, cheap enough to repeat every round."""
+_MEASURE = """\
+import json, sys
+from testbench.bench import run_bench
+names = sys.argv[1:]
+try:
+    out = run_bench(names)
+except Exception:  # a revision that lacks one of the figures: measure those it has
+    out = {}
+    for name in names:
+        try:
+            out.update(run_bench([name]))
+        except Exception as exc:
+            out[name] = {"error": f"{type(exc).__name__}: {exc}"}
+print(json.dumps(out))
+"""
+"""Run in a fresh interpreter per round and revision: the figures of the `testbench` found first on sys.path."""
+
+
+def _checkout(rev: str, folder: Path) -> str:
+    """Extract revision `rev` of the git repository in the current folder into `folder` as an importable tree
+    (the pyproject's package-dir mappings, e.g. `testbench.plant.fmus` = `fmus`, linked into place as a wheel
+    would install them); returns the full commit id."""
+    from testbench.errors import InputError
+
+    def git(*args: str) -> bytes:
+        done = subprocess.run(["git", *args], capture_output=True)
+        if done.returncode:
+            raise InputError(f"--against {rev}: git {' '.join(args)}: {done.stderr.decode().strip()}")
+        return done.stdout
+
+    commit = git("rev-parse", "--verify", "--end-of-options", f"{rev}^{{commit}}").decode().strip()
+    with tarfile.open(fileobj=io.BytesIO(git("archive", "--format=tar", commit))) as tar:
+        tar.extractall(folder, filter="data")
+    pyproject = folder / "pyproject.toml"
+    config = tomllib.loads(pyproject.read_text(encoding="utf-8")) if pyproject.exists() else {}
+    for package, source in config.get("tool", {}).get("setuptools", {}).get("package-dir", {}).items():
+        target = folder / package.replace(".", "/")
+        if package and not target.exists():
+            target.symlink_to((folder / source).resolve(), target_is_directory=True)
+    return commit
+
+
+def _measure(names: list[str], tree: Path | None) -> dict[str, Any]:
+    """The figures measured in a fresh interpreter, of the `testbench` in `tree` (None: this one)."""
+    env = dict(os.environ)
+    first = tree if tree is not None else Path(__file__).resolve().parents[1]  # the folder holding `testbench`
+    env["PYTHONPATH"] = os.pathsep.join([str(first), *filter(None, [env.get("PYTHONPATH")])])
+    with tempfile.TemporaryDirectory() as tmp:  # a revision's bench may read paths relative to its checkout
+        done = subprocess.run([sys.executable, "-c", _MEASURE, *names], cwd=tree or tmp, env=env,
+                              capture_output=True, text=True)
+    try:
+        return json.loads(done.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        reason = (done.stderr.strip().splitlines() or [f"exit status {done.returncode}, no output"])[-1]
+        return {name: {"error": reason} for name in names}
+
+
+def _median_leaves(values: list[Any]) -> Any:
+    """The median over rounds of every number in same-shaped figures (an error or text: the first round's)."""
+    import numpy as np
+
+    first = values[0]
+    if isinstance(first, dict) and "error" not in first and all(isinstance(v, dict) for v in values):
+        return {key: _median_leaves([v.get(key) for v in values]) for key in first}
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return float(np.median(values))
+    return first
+
+
+def _ratio(this: Any, other: Any) -> Any:
+    """this / other for every number the two share (the speed-up of a real-time factor, the cost of a time)."""
+    if isinstance(this, dict) and isinstance(other, dict):
+        shared = {key: _ratio(this[key], other[key]) for key in this if key in other}
+        return {key: value for key, value in shared.items() if value is not None} or None
+    if isinstance(this, (int, float)) and isinstance(other, (int, float)) and other:
+        return this / other
+    return None
+
+
+def against(rev: str, names: Iterable[str] | None = None, rounds: int = 3) -> dict[str, Any]:
+    """The figures (default `AGAINST_FIGURES`) of this testbench and of git revision `rev` (of the repository in
+    the current folder, run with this interpreter and its packages), measured in alternating rounds (this, rev;
+    then rev, this; ...) so load changes hit both alike: per figure the medians over the rounds and their
+    ratio this / rev."""
+    from testbench.errors import InputError
+
+    wanted = list(names) if names else list(AGAINST_FIGURES)
+    unknown = [n for n in wanted if n not in FIGURES or n == "cores"]
+    if unknown:
+        raise InputError(f"unknown figure(s) {', '.join(unknown)}; known: {', '.join(FIGURES)}")
+    if rounds < 1:
+        raise InputError(f"--rounds {rounds}: at least one round")
+    samples: dict[str, list[dict[str, Any]]] = {"this": [], "against": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "tree"
+        tree.mkdir()
+        commit = _checkout(rev, tree)
+        for k in range(rounds):
+            order = [("this", None), ("against", tree)]
+            for side, folder in order if k % 2 == 0 else reversed(order):
+                samples[side].append(_measure(wanted, folder))
+    this, other = (_median_leaves(samples[side]) for side in ("this", "against"))
+    figures = {name: {"this": this.get(name), "against": other.get(name),
+                      "ratio": _ratio(this.get(name), other.get(name))} for name in wanted}
+    return {"against": {"rev": rev, "commit": commit}, "rounds": rounds, "figures": figures, "cores": cores()}

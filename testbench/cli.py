@@ -304,9 +304,9 @@ def _init(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from testbench.bench import run_bench
+    from testbench.bench import against, run_bench
 
-    figures = run_bench(args.figures or None)
+    figures = against(args.against, args.figures, args.rounds) if args.against else run_bench(args.figures or None)
     text = json.dumps(figures, indent=2)
     print(text)
     if args.out:
@@ -403,6 +403,11 @@ def parser() -> argparse.ArgumentParser:
                            epilog="figures:\n" + "\n".join(f"  {k:<{width}}  {v}" for k, v in FIGURES.items()))
     bench.add_argument("figures", nargs="*", help="only these figures (default all)")
     bench.add_argument("--out", help="also write the JSON to this file")
+    bench.add_argument("--against", metavar="REV", help="also measure git revision REV (of the repository in the "
+                       "current folder, with this Python's packages) in alternating rounds and report both and "
+                       "the ratio this/REV (default figures: closed_loop_realtime_factor, mpc_step_ms, "
+                       "mhe_step_ms, fmu_step_us)")
+    bench.add_argument("--rounds", type=int, default=3, help="rounds per side with --against (default 3)")
     bench.set_defaults(func=_bench)
     return p
 

@@ -1,7 +1,17 @@
-"""`testbench bench`'s per-kind FMU figure: every kind measured side by side, in the same units."""
+"""`testbench bench`: the per-kind FMU figure, every kind measured side by side in the same units; `--against`
+measures another git revision in the same invocation."""
 from __future__ import annotations
 
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
 from testbench.bench import FMU_KINDS, fmu_kinds_step_us
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTBENCH = str(Path(sys.executable).with_name("testbench"))
 
 
 def test_fmu_kinds_are_measured_side_by_side() -> None:
@@ -13,3 +23,43 @@ def test_fmu_kinds_are_measured_side_by_side() -> None:
     assert figures["fmi2_cs"]["ratio_to_fmi2_cs"] == 1.0
     # integrating 6 states with 10 RK4 sub-steps through ctypes costs far more than one compiled doStep
     assert figures["me_rk4"]["ratio_to_fmi2_cs"] > 3
+
+
+def _git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout.strip()
+
+
+def test_against_measures_another_revision_side_by_side(tmp_path: Path) -> None:
+    """`bench --against REV` runs REV's own code: a revision of this package whose FMU figure takes fewer samples
+    reports them, this package its own, and the ratio is this / REV."""
+    repo = tmp_path / "repo"
+    for part in ("testbench", "fmus", "models", "scenarios"):
+        shutil.copytree(ROOT / part, repo / part, ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
+    shutil.copy(ROOT / "pyproject.toml", repo)
+    bench = repo / "testbench" / "bench.py"
+    source = bench.read_text(encoding="utf-8")
+    assert "def fmu_step_us(steps: int = 20000)" in source
+    bench.write_text(source.replace("def fmu_step_us(steps: int = 20000)", "def fmu_step_us(steps: int = 700)"))
+    _git(tmp_path, "init", "-q", str(repo))
+    _git(repo, "add", "-A")
+    _git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "fewer samples")
+    out = tmp_path / "against.json"
+    # the installed command, as a user runs it in their checkout (`python -m` would import the checkout's copy)
+    done = subprocess.run([TESTBENCH, "bench", "fmu_step_us", "--against", "HEAD",
+                           "--rounds", "2", "--out", str(out)], cwd=repo, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(out.read_text())
+    assert result["against"] == {"rev": "HEAD", "commit": _git(repo, "rev-parse", "HEAD")}
+    assert result["rounds"] == 2
+    figure = result["figures"]["fmu_step_us"]
+    assert figure["this"]["samples"] == 20000 and figure["against"]["samples"] == 700
+    assert figure["ratio"]["median"] == figure["this"]["median"] / figure["against"]["median"]
+    assert 0 < figure["this"]["median"] <= figure["this"]["p99"]
+
+
+def test_against_a_revision_that_does_not_exist_is_an_input_error(tmp_path: Path) -> None:
+    for cwd, reason in ((ROOT, "nosuchrev"), (tmp_path, "not a git repository")):
+        done = subprocess.run([TESTBENCH, "bench", "--against", "nosuchrev"], cwd=cwd,
+                              capture_output=True, text=True)
+        assert done.returncode == 2 and "Traceback" not in done.stderr
+        assert done.stderr.startswith("error: --against nosuchrev: ") and reason in done.stderr
