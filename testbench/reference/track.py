@@ -17,12 +17,13 @@ equal to it within round-off.
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
+from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 
 from testbench.errors import InputError
@@ -82,7 +83,9 @@ class Track:
     """(start, start heading, curvature) per segment, for `heading` of one float."""
     _turn: float = field(init=False, repr=False)
     """Heading change over the whole centre line [rad] (2 pi for a closed loop turning left)."""
-    _laps: tuple[list[float], list[float], list[tuple[float, _Segment]]] = field(init=False, repr=False)
+    _laps: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False)
+    """The windowed search's candidates over the lap shifts -1, 0, 1 (closed) or 0: unwrapped starts, ends and
+    the segments' constants (`_LAP_COLUMNS`), in order."""
 
     def __post_init__(self) -> None:
         starts = np.concatenate([[0.0], np.cumsum(self.lengths)])
@@ -99,10 +102,11 @@ class Track:
         object.__setattr__(self, "_turn", float(poses[-1, 2]))
         gap, heading = self.closure_error()
         object.__setattr__(self, "closed", bool(gap <= CLOSE_TOL and heading <= CLOSE_TOL))
-        # the windowed search's candidates: (unwrapped start, segment) over the lap shifts -1, 0, 1 (closed) or 0
         shifts = (-1.0, 0.0, 1.0) if self.closed else (0.0,)
         laps = [(seg.start + self.length * shift, seg) for shift in shifts for seg in self._segments]
-        object.__setattr__(self, "_laps", ([a for a, _ in laps], [a + seg.length for a, seg in laps], laps))
+        object.__setattr__(self, "_laps", (np.array([a for a, _ in laps]), np.array([a + seg.length for a, seg in laps]),
+                                           np.array([[getattr(seg, c) for c in _LAP_COLUMNS] for _, seg in laps],
+                                                    dtype=float)))
 
     @classmethod
     def from_segments(cls, segments: Sequence[Sequence[float]], half_width: float, name: str = "track") -> Track:
@@ -313,39 +317,10 @@ class Track:
         return self.wrap(s), -ex * np.sin(psi) + ey * np.cos(psi), psi
 
     def _nearest1(self, x: float, y: float, lo_s: float, hi_s: float) -> tuple[float, float, float] | None:
-        """`_nearest` of one point in plain floats, searched over progress [lo_s, hi_s] (unwrapped): (s, e_y,
-        track heading), or None if no segment lies in the interval. The same candidates in the same order (lap
-        shift, then segment; the first of equal distances wins) as the vectorized search, but only those near
-        the interval are visited (`_laps`: the segments of the laps before, at and after the guess, in order)."""
-        starts, ends, laps = self._laps
-        best, best_d2 = None, math.inf
-        for k in range(max(bisect_left(ends, lo_s) - 1, 0), min(bisect_right(starts, hi_s) + 1, len(laps))):
-            start, seg = laps[k]
-            lo, hi = max(lo_s - start, 0.0), min(hi_s - start, seg.length)
-            if lo > hi:
-                continue
-            dx, dy = x - seg.x0, y - seg.y0
-            if seg.arc:
-                theta = (seg.sigma * (math.atan2(dy - seg.cy, dx - seg.cx) - seg.psi0) + _HALF_PI) % _TWO_PI
-                free = theta * seg.radius
-            else:
-                free = dx * seg.c0 + dy * seg.s0
-            if lo <= free <= hi:
-                t = free
-            else:  # the end that is nearer (circularly, on an arc)
-                gap_lo, gap_hi = free - lo, free - hi
-                if seg.arc:
-                    gap_lo, gap_hi = _wrap_angle1(gap_lo / seg.radius), _wrap_angle1(gap_hi / seg.radius)
-                t = lo if abs(gap_lo) <= abs(gap_hi) else hi
-            px, py, ppsi = _advance1(seg, t)
-            ex, ey = x - px, y - py
-            d2 = ex * ex + ey * ey
-            if d2 < best_d2:
-                best, best_d2 = (start + t, ex, ey, ppsi), d2
-        if best is None:
-            return None
-        s, ex, ey, ppsi = best
-        return self._wrap1(s), -ex * math.sin(ppsi) + ey * math.cos(ppsi), ppsi
+        """`_nearest` of one point, searched over progress [lo_s, hi_s] (unwrapped): (s, e_y, track heading), or
+        None if no segment lies in the interval (compiled: `_nearest_point`)."""
+        found, s, ey, psi = _nearest_point(x, y, lo_s, hi_s, *self._laps)
+        return (self._wrap1(s), ey, psi) if found else None
 
     # --------------------------------------------------------------------------------------- progress, laps
 
@@ -429,13 +404,47 @@ class _Segment(NamedTuple):
         return tuple(cls(*row) for row in zip(*(np.asarray(c).tolist() for c in columns)))
 
 
-def _advance1(seg: _Segment, t: float) -> tuple[float, float, float]:
-    """`_advance` from a segment's start pose, in plain floats (np.sinc's formula)."""
-    half = 0.5 * seg.kappa * t
-    y = math.pi * (half / math.pi if half != 0.0 else 1e-20)
-    chord = t * (math.sin(y) / y)
-    mid = seg.psi0 + half
-    return seg.x0 + chord * math.cos(mid), seg.y0 + chord * math.sin(mid), seg.psi0 + 2 * half
+_LAP_COLUMNS = ("length", "kappa", "x0", "y0", "psi0", "c0", "s0", "arc", "sigma", "radius", "cx", "cy")
+
+
+@numba.njit("Tuple((b1, f8, f8, f8))(f8, f8, f8, f8, f8[:], f8[:], f8[:, :])", cache=True, nogil=True)
+def _nearest_point(x: float, y: float, lo_s: float, hi_s: float, starts: np.ndarray, ends: np.ndarray,
+                   segs: np.ndarray) -> tuple[bool, float, float, float]:
+    """`Track._nearest` of one point over progress [lo_s, hi_s]: (found, unwrapped s, e_y, track heading). The same
+    candidates in the same order (lap shift, then segment; the first of equal distances wins) as the vectorized
+    search, but only those near the interval are visited (segments in `_LAP_COLUMNS` order)."""
+    best_d2, best_s, best_ex, best_ey, best_psi = math.inf, 0.0, 0.0, 0.0, 0.0
+    found = False
+    first = max(np.searchsorted(ends, lo_s, side="left") - 1, 0)
+    stop = min(np.searchsorted(starts, hi_s, side="right") + 1, starts.shape[0])
+    for k in range(first, stop):
+        start = starts[k]
+        length, kappa, x0, y0, psi0, c0, s0, arc, sigma, radius, cx, cy = segs[k]
+        lo, hi = max(lo_s - start, 0.0), min(hi_s - start, length)
+        if lo > hi:
+            continue
+        dx, dy = x - x0, y - y0
+        if arc:
+            free = ((sigma * (math.atan2(dy - cy, dx - cx) - psi0) + _HALF_PI) % _TWO_PI) * radius
+        else:
+            free = dx * c0 + dy * s0
+        if lo <= free <= hi:
+            t = free
+        else:  # the end that is nearer (circularly, on an arc)
+            gap_lo, gap_hi = free - lo, free - hi
+            if arc:
+                gap_lo = (gap_lo / radius + math.pi) % _TWO_PI - math.pi
+                gap_hi = (gap_hi / radius + math.pi) % _TWO_PI - math.pi
+            t = lo if abs(gap_lo) <= abs(gap_hi) else hi
+        half = 0.5 * kappa * t  # `_advance` from the segment's start (np.sinc's formula)
+        z = math.pi * (half / math.pi if half != 0.0 else 1e-20)
+        chord = t * (math.sin(z) / z)
+        mid = psi0 + half
+        ex, ey = x - (x0 + chord * math.cos(mid)), y - (y0 + chord * math.sin(mid))
+        d2 = ex * ex + ey * ey
+        if d2 < best_d2:
+            found, best_d2, best_s, best_ex, best_ey, best_psi = True, d2, start + t, ex, ey, psi0 + 2 * half
+    return found, best_s, -best_ex * math.sin(best_psi) + best_ey * math.cos(best_psi), best_psi
 
 
 def _advance(pose: np.ndarray, t: np.ndarray | float, kappa: np.ndarray | float) -> np.ndarray:
