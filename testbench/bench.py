@@ -135,7 +135,10 @@ def _run_command(target: Path, jobs: int, cwd: str) -> tuple[float, str]:
     out = Path(cwd) / f"out-{jobs}"
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "testbench", "run", str(target), "--out", str(out), "--jobs",
-                           str(jobs)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, check=True)
+                           str(jobs)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode not in (0, 1):  # 1: a run failed its criteria, which a wall time does not care about
+        raise RuntimeError(f"testbench run {target.name} --jobs {jobs} exited {done.returncode}: "
+                           f"{done.stderr.strip()[-500:]}")
     return time.perf_counter() - start, done.stderr
 
 
@@ -148,43 +151,43 @@ def suite_s() -> dict[str, float]:
     return {**times, "speedup": times["jobs1"] / times["jobs2"]}
 
 
-SWEEP_RUNS = 200
 SWEEP = """\
 name: bench_sweep
 extends: {base}
 duration: 5.0
-criteria: {{}}
+criteria: null
 sweep:
   grid:
     plant.parameters.mu: [0.08, 0.09, 0.10, 0.11, 0.12]
-  seeds: 40
+  seeds: {seeds}
 """
-"""200 short runs (5 s each) of the example TS-MHE + TS-MPC tracking scenario (its criteria left out)."""
+"""5 x `seeds` short runs (5 s each) of the example TS-MHE + TS-MPC tracking scenario, its criteria removed."""
 _RAN = re.compile(r"^ran (\d+) runs? in ([0-9.]+) s", re.M)
 
 
-def sweep_runs_per_s() -> dict[str, Any]:
-    """Runs per wall second of `testbench run` on a 200-run sweep of short runs with one and two worker
-    processes, and the speed-up; also the simulated seconds per wall second per worker, over the whole command
-    and over its run phase (dispatch to last result), beside a single run's real-time factor (the median of
-    the runs' own `realtime_factor`, with one worker): the gap is the per-run overhead."""
+def sweep_runs_per_s(seeds: int = 40) -> dict[str, Any]:
+    """Runs per wall second of `testbench run` on a sweep of 5 x `seeds` short runs (200 by default) with one
+    and two worker processes, and the speed-up; also the simulated seconds per wall second per worker, over the
+    whole command and over its run phase (dispatch to last result), beside a single run's real-time factor (the
+    median of the runs' own `realtime_factor`, with one worker): the gap is the per-run overhead."""
     import numpy as np
 
+    runs = 5 * seeds
     out: dict[str, Any] = {}
     per_worker: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         target = Path(tmp) / "bench_sweep.yaml"
-        target.write_text(SWEEP.format(base=examples() / "mpc_tracking.yaml"), encoding="utf-8")
+        target.write_text(SWEEP.format(base=examples() / "mpc_tracking.yaml", seeds=seeds), encoding="utf-8")
         for jobs in (1, 2):
             wall, log = _run_command(target, jobs, tmp)
-            out[f"jobs{jobs}"] = SWEEP_RUNS / wall
+            out[f"jobs{jobs}"] = runs / wall
             ran = _RAN.search(log)
             phase = float(ran.group(2)) if ran else math.nan
-            per_worker[f"jobs{jobs}"] = {"command": SWEEP_RUNS * 5.0 / wall / jobs,
-                                         "run_phase": SWEEP_RUNS * 5.0 / phase / jobs}
+            per_worker[f"jobs{jobs}"] = {"command": runs * 5.0 / wall / jobs,
+                                         "run_phase": runs * 5.0 / phase / jobs}
         factors = [json.loads(p.read_text())["metrics"]["realtime_factor"]
                    for p in (Path(tmp) / "out-1").glob("*/metrics.json")]
-    return {**out, "speedup": out["jobs2"] / out["jobs1"], "runs": SWEEP_RUNS,
+    return {**out, "speedup": out["jobs2"] / out["jobs1"], "runs": runs,
             "realtime_factor_per_worker": per_worker, "single_run_realtime_factor": float(np.median(factors))}
 
 

@@ -8,7 +8,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from testbench.bench import FMU_KINDS, fmu_kinds_step_us
+import pytest
+
+from testbench.bench import FMU_KINDS, _run_command, fmu_kinds_step_us, sweep_runs_per_s
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTBENCH = str(Path(sys.executable).with_name("testbench"))
@@ -63,3 +65,31 @@ def test_against_a_revision_that_does_not_exist_is_an_input_error(tmp_path: Path
                               capture_output=True, text=True)
         assert done.returncode == 2 and "Traceback" not in done.stderr
         assert done.stderr.startswith("error: --against nosuchrev: ") and reason in done.stderr
+
+
+def test_sweep_figure_runs_the_sweep_with_one_and_two_workers() -> None:
+    """The sweep's runs are measured whatever their criteria would say (the base scenario's are removed): every
+    run is counted, with both worker counts, and the per-worker figures follow from the same wall times."""
+    figure = sweep_runs_per_s(seeds=2)
+    assert "error" not in figure
+    assert figure["runs"] == 10
+    assert figure["speedup"] == figure["jobs2"] / figure["jobs1"]
+    for jobs in (1, 2):
+        per_worker = figure["realtime_factor_per_worker"][f"jobs{jobs}"]
+        assert per_worker["command"] == pytest.approx(figure[f"jobs{jobs}"] * 5.0 / jobs)
+        assert per_worker["command"] <= per_worker["run_phase"]
+    assert figure["single_run_realtime_factor"] > 1
+
+
+def test_sweep_of_failing_runs_is_still_measured(tmp_path: Path) -> None:
+    """Exit status 1 (a run failed its criteria) is a result the wall time does not care about; an input error
+    (exit 2) is not a figure."""
+    failing = tmp_path / "failing.yaml"
+    failing.write_text(f"extends: {ROOT / 'scenarios' / 'mpc_tracking.yaml'}\nname: failing\nduration: 5.0\n"
+                       "criteria:\n  rmse_vx: {max: 0.0}\n", encoding="utf-8")
+    wall, _ = _run_command(failing, 1, str(tmp_path))
+    assert wall > 0
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: broken\nduration: -1\n", encoding="utf-8")
+    with pytest.raises(RuntimeError, match="exited 2"):
+        _run_command(broken, 1, str(tmp_path))
