@@ -132,3 +132,16 @@ def lateral_rollout(x_hat: np.ndarray, plan: np.ndarray, cols: np.ndarray, h: fl
                   ep + h * (om - kappa * (vx * cp - vy * sp) / max(1.0 - kappa * ey, 0.1)))
         inside = inside and cols[i + 1, 3] <= ey <= cols[i + 1, 4]
     return 0 if inside else 1
+
+
+@numba.njit("void(f8[:, :], f8[:], f8[:])", cache=True, nogil=True)
+def clip_rows(z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """z[i] clipped into [lo, hi] in place, as np.minimum(np.maximum(z, lo), hi) (a NaN stays NaN): the
+    scheduling vectors into the model's range, in one call instead of two."""
+    for i in range(z.shape[0]):
+        for k in range(z.shape[1]):
+            v = z[i, k]
+            if v < lo[k]:
+                z[i, k] = lo[k]
+            elif v > hi[k]:
+                z[i, k] = hi[k]

@@ -89,7 +89,7 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.controller.condense import condense, free_minimizer, lateral_rollout
+from testbench.controller.condense import clip_rows, condense, free_minimizer, lateral_rollout
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
 from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
 from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
@@ -319,6 +319,7 @@ class MPC:
         self._H = np.zeros((n, n))
         self._H[nd:, nd:] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n_s)
         self._f = np.zeros(n)
+        self._H_du, self._f_du = self._H[:nd, :nd], self._f[:nd]  # the blocks in du (condense fills them)
         self._f[nd:] = s.soft_penalty
         # prediction x_{i+1} = M_i du + m_i as pred[i] = [M_i | m_i] (3, 2N + 1), built with the cost by `condense`
         self._pred = np.zeros((n_h, 3, nd + 1))
@@ -533,7 +534,8 @@ class MPC:
             zeta[:, 0], zeta[:, 1], zeta[:, 2] = ref[:n_h, 0], x_hat[1], ref[:n_h, 1]
             zeta[:, 3:] = self._u_prev
         zeta[0, :3] = x_hat
-        return np.minimum(np.maximum(zeta, _ZETA_LO, out=zeta), _ZETA_HI, out=zeta)
+        clip_rows(zeta, _ZETA_LO, _ZETA_HI)
+        return zeta
 
     def _solve(self, x_hat: np.ndarray, ref: np.ndarray, shift: int) -> np.ndarray | None:
         n_h = self._nh
@@ -552,7 +554,7 @@ class MPC:
         if solution is not None and self.settings.reschedule:
             zeta = solution[0][self._sched[0]]
             zeta[0, :3] = x_hat
-            zeta = np.minimum(np.maximum(zeta, _ZETA_LO, out=zeta), _ZETA_HI, out=zeta)
+            clip_rows(zeta, _ZETA_LO, _ZETA_HI)
             solution = self._solve_qp(x_hat, ref, zeta, solution[1])
         if solution is not None and self._lat:
             solution = self._bound_lateral(x_hat, ref, solution)
@@ -646,7 +648,7 @@ class MPC:
         target[:, ::2] = ref[1:, :2]
         target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], *ref[n_h, :2].tolist())
         if not condense(a_m, b_m, c_v, x_hat, u_prev, target, self._sqrt_q, self._chol_p, self._r2, self._pred,
-                        self._weighted, self._H[:nd, :nd], self._f[:nd], self._m_free, self._u_box,
+                        self._weighted, self._H_du, self._f_du, self._m_free, self._u_box,
                         self._in_bounds, self._x_box, self._g_env, self._env_bounds, self._term_box, self._g_term,
                         self._term_bounds):
             return None
@@ -661,7 +663,7 @@ class MPC:
         elapsed = time.perf_counter() - tic
         self._qp_s += elapsed
         limit = self.settings.time_limit_s
-        if z is None or not math.isfinite(z.sum()) or (limit is not None and elapsed > limit):
+        if z is None or not math.isfinite(sum(z.tolist())) or (limit is not None and elapsed > limit):
             return None
         traj = self._g_plan @ z[:nd]
         traj += self._offsets

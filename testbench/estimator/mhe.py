@@ -54,7 +54,7 @@ import qpsolvers
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
 from testbench.errors import InputError
-from testbench.estimator.window import normal_equations, slide_weight
+from testbench.estimator.window import inside, normal_equations, slide_weight
 from testbench.linalg import cholesky_solve
 from testbench.model.base import PredictionModel
 
@@ -246,7 +246,9 @@ class TSMHE:
             if self._count == self.settings.horizon:
                 self._slide()
             i = self._count - 1
-            self._a[i], self._c[i] = a, b @ u + c
+            self._a[i] = a
+            np.matmul(b, u, out=self._c[i])
+            self._c[i] += c
         n = self._count
         ok = plausible(y, self.settings.reject_margin)
         if ok:
@@ -306,12 +308,10 @@ class TSMHE:
         traj = np.empty(m)
         if not cholesky_solve(hess, rhs_flat, 5 if border is None else m - 1, self._factor[:m, :m], traj):
             return None  # block tridiagonal (3 x 3 blocks: 5 entries off the diagonal) unless d couples them all
-        if not ((traj >= self._lo_tol[:m]).all() and (traj <= self._hi_tol[:m]).all()):
+        if not inside(traj, self._lo_tol[:m], self._hi_tol[:m]):  # inside the (finite) box: finite
             traj = self._solve_constrained(n, hess, -rhs_flat, self._lo[:m], self._hi[:m])
-            if traj is None:
+            if traj is None or not math.isfinite(sum(traj.tolist())):
                 return None
-        if not math.isfinite(traj.sum()):
-            return None
         if border is not None:
             self._d = ((r_d - b_d.T @ traj) / h_dd).tolist()
         return traj.reshape(n, 3)

@@ -102,3 +102,13 @@ def slide_weight(w0: np.ndarray, rw0: np.ndarray, a0: np.ndarray, qn: np.ndarray
         for c in range(r + 1, 3):
             p[r, c] = p[c, r] = 0.5 * (p[r, c] + p[c, r])
     out[:, :] = _sym_inverse(p)
+
+
+@numba.njit("b1(f8[:], f8[:], f8[:])", cache=True, nogil=True)
+def inside(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether lo <= x <= hi everywhere (the window's unconstrained solution already in X_d); a NaN is never
+    inside (one pass, where numpy's comparisons and reductions are four calls)."""
+    for i in range(x.shape[0]):
+        if not lo[i] <= x[i] <= hi[i]:
+            return False
+    return True

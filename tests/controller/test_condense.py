@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbench.controller.condense import condense, free_minimizer, lateral_rollout
+from testbench.controller.condense import clip_rows, condense, free_minimizer, lateral_rollout
 
 N = 6
 
@@ -123,3 +123,14 @@ def test_lateral_rollout_is_the_frenet_recursion(half_width):
     assert inside == (half_width == 0.5)
     cols[3, 4] = np.inf
     assert lateral_rollout(x_hat, plan, cols, 1 / 30, bars) == -1
+
+
+def test_clip_rows_is_numpys_clip() -> None:
+    rng = np.random.default_rng(5)
+    lo, hi = np.array([0.1, -0.12, -1.96, -0.35, -1.0]), np.array([2.7, 0.12, 1.96, 0.35, 1.0])
+    z = rng.uniform(-3.0, 3.0, (6, 5))
+    z[2, 1] = np.nan
+    expected = np.minimum(np.maximum(z, lo), hi)
+    clip_rows(z, lo, hi)
+    np.testing.assert_array_equal(z, expected)  # NaN where numpy keeps it, the same numbers elsewhere
+    assert np.isnan(z[2, 1])

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbench.estimator.window import normal_equations, slide_weight
+from testbench.estimator.window import inside, normal_equations, slide_weight
 
 
 @pytest.mark.parametrize("n", [1, 2, 10])
@@ -63,3 +63,17 @@ def test_slide_weight_is_one_ekf_step_of_the_covariance(accepted):
     np.testing.assert_array_equal(out, out.T)
     slide_weight(w0.copy(), rw0, a0, qn, w0)  # in place, as the MHE calls it
     np.testing.assert_allclose(w0, out, rtol=1e-14)
+
+
+def test_inside_is_the_box_test_of_numpy() -> None:
+    rng = np.random.default_rng(3)
+    lo, hi = -np.ones(30), np.ones(30)
+    for _ in range(200):
+        x = rng.uniform(-1.05, 1.05, 30) * (rng.random(30) < 0.98)
+        assert inside(x, lo, hi) == bool(((x >= lo) & (x <= hi)).all())
+    on_bounds = np.where(np.arange(30) % 2 == 0, lo, hi)
+    assert inside(on_bounds, lo, hi)  # the bounds themselves are inside
+    for bad in (np.nan, np.inf, -np.inf):
+        x = np.zeros(30)
+        x[7] = bad
+        assert not inside(x, lo, hi)  # a non-finite entry never is
