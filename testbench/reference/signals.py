@@ -185,21 +185,45 @@ def make_signal(spec: Any, context: BlockContext, rng: np.random.Generator, hori
 CHANNELS = (("delta", "a"), ("vx", "omega"))
 
 
+CHUNK = 256
+"""Steps whose preview rows `SignalReference` evaluates in one call of each signal."""
+
+
 @dataclass
 class SignalReference:
-    """Reference source of two channels, each a time signal; the preview is the signals at t + i*h."""
+    """Reference source of two channels, each a time signal; the preview is the signals at t + i*h.
+
+    On the master's time grid (t = k h) the rows of `CHUNK` steps are evaluated at once, at the same times
+    (k h + i h) as one step's own call: the same numbers, for one vectorized call per signal and chunk instead of
+    a dozen small numpy calls per step (a `sum` of steps and sines cost 100 us a step). Any other t is evaluated
+    on its own."""
 
     names: tuple[str, str]
     channels: tuple[Signal, Signal]
     step: float
     info: dict[str, float] = field(default_factory=dict)
+    _rows: np.ndarray = field(default_factory=lambda: np.empty((0, 0, 2)), repr=False)
+    _first: int = field(default=0, repr=False)
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         pass
 
+    def _evaluate(self, times: np.ndarray) -> np.ndarray:
+        """Both channels at times (any shape) -> (*shape, 2)."""
+        flat = times.ravel()
+        return np.stack([self.channels[0](flat), self.channels[1](flat)], axis=1).reshape(*times.shape, 2)
+
     def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
-        times = t + self.step * np.arange(n)
-        return np.column_stack([self.channels[0](times), self.channels[1](times)])
+        k = round(t / self.step)
+        at = k - self._first
+        if k * self.step == t and 0 <= at < len(self._rows) and self._rows.shape[1] == n:
+            return self._rows[at].copy()
+        offsets = self.step * np.arange(n)
+        if k * self.step != t:  # off the grid
+            return self._evaluate(t + offsets)
+        self._first = k
+        self._rows = self._evaluate((np.arange(k, k + CHUNK) * self.step)[:, None] + offsets)
+        return self._rows[0].copy()
 
 
 def signals_reference(settings: Mapping[str, Any], context: BlockContext) -> SignalReference:

@@ -6,7 +6,7 @@ import pytest
 
 from testbench.blocks import BlockContext, check_block, resolve
 from testbench.errors import InputError
-from testbench.reference.signals import make_signal
+from testbench.reference.signals import CHUNK, make_signal
 
 T = np.linspace(0.0, 10.0, 1001)
 
@@ -89,6 +89,32 @@ def test_signals_reference_preview_and_checker():
     assert rows[:, 0] == pytest.approx(1 + np.arange(4) / 30) and np.all(rows[:, 1] == 0.3)
     with pytest.raises(InputError, match="channels"):
         resolve("reference", "signals")({"type": "signals", "vx": 1.0, "a": 1.0}, ctx)
+
+
+def test_signals_reference_rows_are_each_steps_own_evaluation():
+    """The rows served from a chunk are those of one step's own call at t + i h, bit for bit: on the grid, across
+    chunk boundaries, after a change of preview length, and off the grid."""
+    ctx = BlockContext(seed=4, duration=40.0)
+    spec = {"type": "signals",
+            "vx": {"type": "sum", "of": [{"type": "steps", "times": [1.0, 3.3], "values": [0.5, 1.5, 1.0]},
+                                         {"type": "sine", "amplitude": 0.1, "frequency": 0.7, "start": 2.0}]},
+            "omega": {"type": "random", "min": -1.0, "max": 1.0}}
+    ref = resolve("reference", "signals")(spec, ctx)
+    h = ref.step
+
+    def own(t, n):
+        times = t + h * np.arange(n)
+        return np.column_stack([ref.channels[0](times), ref.channels[1](times)])
+
+    steps = [*range(0, 2 * CHUNK + 5), 7, 3 * CHUNK, 3 * CHUNK - 1]  # forward, then back, then a jump
+    for k in steps:
+        np.testing.assert_array_equal(ref.make_step(k * h, {}, 7), own(k * h, 7))
+    np.testing.assert_array_equal(ref.make_step(10 * h, {}, 3), own(10 * h, 3))  # another preview length
+    np.testing.assert_array_equal(ref.make_step(0.0123, {}, 7), own(0.0123, 7))  # off the grid
+    for k in (5, 6):  # the first row of a new chunk, then one served from it
+        rows = ref.make_step(k * h, {}, 7)
+        rows[:] = -9.0  # the caller's copy: the rows served again are untouched
+        np.testing.assert_array_equal(ref.make_step(k * h, {}, 7), own(k * h, 7))
 
 
 def test_inherited_table_file_is_read_relative_to_the_file_that_names_it(tmp_path, barc_fmu):
