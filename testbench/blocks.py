@@ -82,12 +82,26 @@ def preview_selector(source: Any, controller: Any) -> Callable[[np.ndarray], np.
     if wanted is None or tuple(wanted) == given:
         return None
     wanted = tuple(wanted)
-    have = [i for i, name in enumerate(wanted) if name in given]
-    take = [given.index(wanted[i]) for i in have]
+    # (wanted column, given column, count) per run of columns that are adjacent on both sides: slices, which
+    # cost a fraction of a fancy index (this runs every step)
+    runs: list[list[int]] = []
+    for i, name in enumerate(wanted):
+        if name in given:
+            j = given.index(name)
+            if runs and runs[-1][0] + runs[-1][2] == i and runs[-1][1] + runs[-1][2] == j:
+                runs[-1][2] += 1
+            else:
+                runs.append([i, j, 1])
+    blank: dict[int, np.ndarray] = {}
 
     def select(rows: np.ndarray) -> np.ndarray:
-        out = np.full((len(rows), len(wanted)), np.nan)
-        out[:, have] = rows[:, take]
+        n = len(rows)
+        empty = blank.get(n)
+        if empty is None:
+            empty = blank[n] = np.full((n, len(wanted)), np.nan)
+        out = empty.copy()
+        for i, j, count in runs:
+            out[:, i:i + count] = rows[:, j:j + count]
         return out
 
     return select

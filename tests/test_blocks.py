@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from testbench.blocks import BlockContext, available, check_block, resolve, settings_from
+from testbench.blocks import BlockContext, available, check_block, preview_selector, resolve, settings_from
 from testbench.errors import InputError
 from testbench.run import run_scenario
 
@@ -133,3 +133,25 @@ except InputError as exc:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "cannot load estimator 'ekf'" in done.stdout and "filterpy" in done.stdout
+
+
+@pytest.mark.parametrize("given", [("vx_ref", "omega_ref"), ("omega_ref", "kappa", "vx_ref", "ey"),
+                                   ("a", "vx_ref", "omega_ref", "ey", "epsi", "b", "ey_max")])
+def test_preview_selector_picks_the_wanted_columns_by_name(given):
+    """Each wanted column is the given column of its name, NaN where the source lacks it, whatever the order."""
+
+    class Source:
+        columns = given
+
+    class Wants:
+        preview_columns = ("vx_ref", "omega_ref", "ey", "epsi", "kappa", "ey_min", "ey_max")
+
+    select = preview_selector(Source(), Wants())
+    for n in (7, 3, 7):
+        rows = np.random.default_rng(n).standard_normal((n, len(given)))
+        out = select(rows)
+        for i, name in enumerate(Wants.preview_columns):
+            expected = rows[:, given.index(name)] if name in given else np.full(n, np.nan)
+            np.testing.assert_array_equal(out[:, i], expected)
+        out[:] = 0.0  # the caller's own array: the next rows start from NaN again
+    assert preview_selector(Source(), type("Same", (), {"preview_columns": given})()) is None
