@@ -130,16 +130,23 @@ def identify_s() -> float:
         return _timed_command(["identify", "--out", str(Path(tmp) / "model.json"), "--report", tmp])
 
 
-def _run_command(target: Path, jobs: int, cwd: str) -> tuple[float, str]:
-    """Wall time and stderr of `testbench run TARGET --jobs N` into a fresh folder."""
+def _run_command(target: Path, jobs: int, cwd: str) -> tuple[float, str, list[dict[str, Any]]]:
+    """Wall time, stderr and the run records (summary.json) of `testbench run TARGET --jobs N` into a fresh
+    folder. Runs that fail their criteria count like the others (a wall time does not care); a run that ended in
+    `error`, or a command that did not finish its suite, makes the figure an error."""
     out = Path(cwd) / f"out-{jobs}"
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "testbench", "run", str(target), "--out", str(out), "--jobs",
                            str(jobs)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    if done.returncode not in (0, 1):  # 1: a run failed its criteria, which a wall time does not care about
-        raise RuntimeError(f"testbench run {target.name} --jobs {jobs} exited {done.returncode}: "
-                           f"{done.stderr.strip()[-500:]}")
-    return time.perf_counter() - start, done.stderr
+    wall = time.perf_counter() - start
+    summary = out / "summary.json"
+    finished = done.returncode in (0, 1) and summary.exists()
+    records = json.loads(summary.read_text(encoding="utf-8")) if finished else None
+    errors = [r["scenario"] for r in records or () if r["status"] == "error"]
+    if records is None or errors:
+        what = f"runs ended in error: {', '.join(errors[:5])}" if errors else f"exited {done.returncode}"
+        raise RuntimeError(f"testbench run {target.name} --jobs {jobs}: {what}: {done.stderr.strip()[-500:]}")
+    return wall, done.stderr, records
 
 
 def suite_s() -> dict[str, float]:
@@ -179,7 +186,9 @@ def sweep_runs_per_s(seeds: int = 40) -> dict[str, Any]:
         target = Path(tmp) / "bench_sweep.yaml"
         target.write_text(SWEEP.format(base=examples() / "mpc_tracking.yaml", seeds=seeds), encoding="utf-8")
         for jobs in (1, 2):
-            wall, log = _run_command(target, jobs, tmp)
+            wall, log, records = _run_command(target, jobs, tmp)
+            if len(records) != runs:
+                raise RuntimeError(f"the sweep made {len(records)} runs, expected {runs}")
             out[f"jobs{jobs}"] = runs / wall
             ran = _RAN.search(log)
             phase = float(ran.group(2)) if ran else math.nan

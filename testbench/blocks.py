@@ -95,6 +95,8 @@ def preview_selector(source: Any, controller: Any) -> Callable[[np.ndarray], np.
     blank: dict[int, np.ndarray] = {}
 
     def select(rows: np.ndarray) -> np.ndarray:
+        if rows.ndim != 2 or rows.shape[1] != len(given):
+            raise ValueError(f"the reference gave rows of shape {rows.shape}, its columns are {given}")
         n = len(rows)
         empty = blank.get(n)
         if empty is None:

@@ -68,10 +68,9 @@ def test_against_a_revision_that_does_not_exist_is_an_input_error(tmp_path: Path
 
 
 def test_sweep_figure_runs_the_sweep_with_one_and_two_workers() -> None:
-    """The sweep's runs are measured whatever their criteria would say (the base scenario's are removed): every
-    run is counted, with both worker counts, and the per-worker figures follow from the same wall times."""
+    """Every run of the sweep runs with both worker counts (the base scenario's criteria removed: all pass),
+    and the per-worker figures follow from the same wall times."""
     figure = sweep_runs_per_s(seeds=2)
-    assert "error" not in figure
     assert figure["runs"] == 10
     assert figure["speedup"] == figure["jobs2"] / figure["jobs1"]
     for jobs in (1, 2):
@@ -81,15 +80,22 @@ def test_sweep_figure_runs_the_sweep_with_one_and_two_workers() -> None:
     assert figure["single_run_realtime_factor"] > 1
 
 
-def test_sweep_of_failing_runs_is_still_measured(tmp_path: Path) -> None:
-    """Exit status 1 (a run failed its criteria) is a result the wall time does not care about; an input error
-    (exit 2) is not a figure."""
-    failing = tmp_path / "failing.yaml"
-    failing.write_text(f"extends: {ROOT / 'scenarios' / 'mpc_tracking.yaml'}\nname: failing\nduration: 5.0\n"
-                       "criteria:\n  rmse_vx: {max: 0.0}\n", encoding="utf-8")
-    wall, _ = _run_command(failing, 1, str(tmp_path))
-    assert wall > 0
+def _scenario(folder: Path, name: str, text: str) -> Path:
+    path = folder / f"{name}.yaml"
+    path.write_text(f"extends: {ROOT / 'scenarios' / 'mpc_tracking.yaml'}\nname: {name}\nduration: 5.0\n{text}",
+                    encoding="utf-8")
+    return path
+
+
+def test_wall_time_counts_runs_that_fail_their_criteria_not_runs_that_error(tmp_path: Path) -> None:
+    """Exit status 1 for a failed criterion is a result like any other; a run that ended in `error` (here its
+    time limit) or an input error (exit 2) is no figure."""
+    wall, _, records = _run_command(_scenario(tmp_path, "failing", "criteria:\n  rmse_vx: {max: 0.0}\n"), 1,
+                                    str(tmp_path / "a"))
+    assert wall > 0 and [r["status"] for r in records] == ["failed"]
+    with pytest.raises(RuntimeError, match="runs ended in error: slow"):
+        _run_command(_scenario(tmp_path, "slow", "time_limit: 0.000001\n"), 1, str(tmp_path / "b"))
     broken = tmp_path / "broken.yaml"
     broken.write_text("name: broken\nduration: -1\n", encoding="utf-8")
     with pytest.raises(RuntimeError, match="exited 2"):
-        _run_command(broken, 1, str(tmp_path))
+        _run_command(broken, 1, str(tmp_path / "c"))

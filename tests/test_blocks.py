@@ -155,3 +155,17 @@ def test_preview_selector_picks_the_wanted_columns_by_name(given):
             np.testing.assert_array_equal(out[:, i], expected)
         out[:] = 0.0  # the caller's own array: the next rows start from NaN again
     assert preview_selector(Source(), type("Same", (), {"preview_columns": given})()) is None
+
+
+def test_preview_selector_refuses_rows_narrower_than_the_sources_columns():
+    """A source whose rows do not match its `columns` is an error, not a silently broadcast column."""
+
+    class Source:
+        columns = ("vx_ref", "omega_ref", "kappa")
+
+    class Wants:
+        preview_columns = ("omega_ref", "kappa", "ey")
+
+    select = preview_selector(Source(), Wants())
+    with pytest.raises(ValueError, match=r"rows of shape \(2, 2\).*'kappa'"):
+        select(np.ones((2, 2)))

@@ -7,6 +7,7 @@ and `omega` (the references). Every signal is a vectorized function of time; `ra
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
@@ -206,7 +207,7 @@ class SignalReference:
     _first: int = field(default=0, repr=False)
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
-        pass
+        pass  # the rows are functions of time alone: those evaluated before a reset stay right
 
     def _evaluate(self, times: np.ndarray) -> np.ndarray:
         """Both channels at times (any shape) -> (*shape, 2)."""
@@ -214,16 +215,14 @@ class SignalReference:
         return np.stack([self.channels[0](flat), self.channels[1](flat)], axis=1).reshape(*times.shape, 2)
 
     def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
-        k = round(t / self.step)
+        k = round(t / self.step) if math.isfinite(t) else None
+        if k is None or k * self.step != t:  # off the grid
+            return self._evaluate(t + self.step * np.arange(n))
         at = k - self._first
-        if k * self.step == t and 0 <= at < len(self._rows) and self._rows.shape[1] == n:
-            return self._rows[at].copy()
-        offsets = self.step * np.arange(n)
-        if k * self.step != t:  # off the grid
-            return self._evaluate(t + offsets)
-        self._first = k
-        self._rows = self._evaluate((np.arange(k, k + CHUNK) * self.step)[:, None] + offsets)
-        return self._rows[0].copy()
+        if not (0 <= at < len(self._rows) and self._rows.shape[1] == n):
+            self._first, at = k, 0
+            self._rows = self._evaluate((np.arange(k, k + CHUNK) * self.step)[:, None] + self.step * np.arange(n))
+        return self._rows[at].copy()
 
 
 def signals_reference(settings: Mapping[str, Any], context: BlockContext) -> SignalReference:

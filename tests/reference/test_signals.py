@@ -111,6 +111,9 @@ def test_signals_reference_rows_are_each_steps_own_evaluation():
         np.testing.assert_array_equal(ref.make_step(k * h, {}, 7), own(k * h, 7))
     np.testing.assert_array_equal(ref.make_step(10 * h, {}, 3), own(10 * h, 3))  # another preview length
     np.testing.assert_array_equal(ref.make_step(0.0123, {}, 7), own(0.0123, 7))  # off the grid
+    with np.errstate(invalid="ignore"):  # sin(inf)
+        for t in (np.nan, np.inf, -5.0 * h):  # not a step time of a run: evaluated as given
+            np.testing.assert_array_equal(ref.make_step(t, {}, 7), own(t, 7))
     for k in (5, 6):  # the first row of a new chunk, then one served from it
         rows = ref.make_step(k * h, {}, 7)
         rows[:] = -9.0  # the caller's copy: the rows served again are untouched
