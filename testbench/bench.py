@@ -194,8 +194,8 @@ def sweep_runs_per_s(seeds: int = 40) -> dict[str, Any]:
             phase = float(ran.group(2)) if ran else math.nan
             per_worker[f"jobs{jobs}"] = {"command": runs * 5.0 / wall / jobs,
                                          "run_phase": runs * 5.0 / phase / jobs}
-        factors = [json.loads(p.read_text())["metrics"]["realtime_factor"]
-                   for p in (Path(tmp) / "out-1").glob("*/metrics.json")]
+            if jobs == 1:
+                factors = [r["metrics"]["realtime_factor"] for r in records]
     return {**out, "speedup": out["jobs2"] / out["jobs1"], "runs": runs,
             "realtime_factor_per_worker": per_worker, "single_run_realtime_factor": float(np.median(factors))}
 
