@@ -72,10 +72,11 @@ Solvers: `daqp` (default) is exact (active set) and solves this QP from a warm s
 percentile of its 142 calls in paper_racing, 2026-12-24). Before it, the `daqp` back-end tries the minimizer
 with no constraint active and the slacks at 0 (one 2N x 2N Cholesky solve, a few microseconds): when it
 satisfies every bound it is the solution (the slacks' L1 weight is positive and they enter only the constraint
-rows), which is where a dual active-set method stops with an empty active set; in paper_racing that is 96 % of the steps (99.9 % on the racing line, all of mpc_tracking's). Otherwise
-daqp runs as usual. `osqp-native` reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM
-iterations, or fails at its iteration limit, when several envelope rows are active at once (e.g. vy at its
-bound along the horizon) or a lateral row is barely active; each failure is a flagged fallback.
+rows), which is where a dual active-set method stops with an empty active set; in paper_racing that is 96 % of
+the steps (99.9 % on the racing line, all of mpc_tracking's). Otherwise daqp runs as usual. `osqp-native`
+reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM iterations, or fails at its
+iteration limit, when several envelope rows are active at once (e.g. vy at its bound along the horizon) or a
+lateral row is barely active; each failure is a flagged fallback.
 """
 from __future__ import annotations
 
@@ -603,7 +604,6 @@ class MPC:
             return solution
         self.info["mpc_lateral"] = 1.0
         e_bar, p_bar = self._bars.T
-        states = [x_hat.tolist(), *solution[0][nd:nd + 3 * (n_h - 1)].reshape(n_h - 1, 3).tolist()]
         sp, cp = np.sin(p_bar), np.cos(p_bar)
         k_n = cols[:n_h, 2]
         scale = h * k_n / np.maximum(1.0 - k_n * e_bar, 0.1)  # h kappa / (1 - kappa e_y)
@@ -619,7 +619,7 @@ class MPC:
         frenet[0, :, nd] = cols[0, :2]
         np.cumsum(w[:, 1], axis=0, out=frenet[1:, 1])
         frenet[1:, 1, nd] += cols[0, 1]
-        plan_x = np.array(states[:n_h])
+        plan_x = np.vstack([x_hat, solution[0][nd:nd + 3 * (n_h - 1)].reshape(n_h - 1, 3)])  # x_0..x_{N-1}
         f_psi = h * (plan_x[:, 0] * cp - plan_x[:, 1] * sp)  # h d(vx sin + vy cos)/d e_psi at the rollout
         w_y = w[:, 0]
         w_y += f_psi[:, None] * frenet[:-1, 1]

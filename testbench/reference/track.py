@@ -11,7 +11,7 @@ previous step's s) only the part of the track within `window` of the guess is se
 where the track comes close to itself.
 
 Scalars (a planner's one pose per step) take plain-float paths of the same formulas (`heading`, `curvature`,
-`mean_curvature`, `project` with a guess): 0.4 to 1.5 us where the vectorized numpy code takes 17 to 140 us
+`mean_curvature`, `project` with a guess): 0.4 to 1.7 us where the vectorized numpy code takes 17 to 140 us
 for one element (2026-12-24), equal to it within round-off.
 """
 from __future__ import annotations
@@ -47,8 +47,9 @@ def shipped_tracks() -> Path:
     return package_path("testbench.reference", "tracks")
 
 
+@numba.njit("f8(f8)", cache=True, nogil=True)
 def _wrap_angle1(a: float) -> float:
-    """`wrap_angle` of one float."""
+    """`wrap_angle` of one float (compiled: `_nearest_point` calls it too)."""
     return (a + math.pi) % _TWO_PI - math.pi
 
 
@@ -104,9 +105,9 @@ class Track:
         object.__setattr__(self, "closed", bool(gap <= CLOSE_TOL and heading <= CLOSE_TOL))
         shifts = (-1.0, 0.0, 1.0) if self.closed else (0.0,)
         laps = [(seg.start + self.length * shift, seg) for shift in shifts for seg in self._segments]
-        object.__setattr__(self, "_laps", (np.array([a for a, _ in laps]), np.array([a + seg.length for a, seg in laps]),
-                                           np.array([[getattr(seg, c) for c in _LAP_COLUMNS] for _, seg in laps],
-                                                    dtype=float)))
+        columns = np.array([[getattr(seg, c) for c in _LAP_COLUMNS] for _, seg in laps], dtype=float)
+        starts = np.array([a for a, _ in laps])
+        object.__setattr__(self, "_laps", (starts, starts + columns[:, 0], columns))  # column 0: the length
 
     @classmethod
     def from_segments(cls, segments: Sequence[Sequence[float]], half_width: float, name: str = "track") -> Track:
@@ -433,8 +434,7 @@ def _nearest_point(x: float, y: float, lo_s: float, hi_s: float, starts: np.ndar
         else:  # the end that is nearer (circularly, on an arc)
             gap_lo, gap_hi = free - lo, free - hi
             if arc:
-                gap_lo = (gap_lo / radius + math.pi) % _TWO_PI - math.pi
-                gap_hi = (gap_hi / radius + math.pi) % _TWO_PI - math.pi
+                gap_lo, gap_hi = _wrap_angle1(gap_lo / radius), _wrap_angle1(gap_hi / radius)
             t = lo if abs(gap_lo) <= abs(gap_hi) else hi
         half = 0.5 * kappa * t  # `_advance` from the segment's start (np.sinc's formula)
         z = math.pi * (half / math.pi if half != 0.0 else 1e-20)
