@@ -174,12 +174,24 @@ class BlockContext:
         return np.random.default_rng([self.seed, zlib.crc32(purpose.encode())])
 
     def model(self) -> Any:
-        """The scenario's learned TS model (loaded once, shared by the blocks of a run)."""
+        """The scenario's learned TS model (loaded once, shared by the blocks of a run; in a `reuse` scope, by
+        every run of the process that reads the same file, unchanged)."""
         if self._model is None:
+            from testbench import reuse
             from testbench.model.tsmodel import TSModel
             from testbench.resources import shipped_model_path
 
-            self._model = TSModel.load(self.read_file(self.model_path or shipped_model_path()))
+            path = self.read_file(self.model_path or shipped_model_path())
+            scope = reuse.current()
+            try:
+                stat = path.stat()
+            except OSError:  # TSModel.load says why
+                scope = None
+            if scope is None:
+                self._model = TSModel.load(path)
+            else:
+                key = ("model", str(path), stat.st_mtime_ns, stat.st_size)
+                self._model = scope.cached(key, lambda: TSModel.load(path))
         return self._model
 
 

@@ -2,6 +2,8 @@
 
 Inside a scope (`scope()`, or a worker's whole life: `start_worker_scope`):
 - the FMU file of each `plant.fmu` value is resolved once (resolving a builtin name hashes its sources);
+- a TS model file is loaded once while it is unchanged (same modification time and size), and the blocks of
+  every run share the model (blocks only read it);
 - a plant whose run ended without an error is kept idle under its configuration (FMU file, mapping,
   parameters, the rest of the scenario's `plant` section), and the next run with the same configuration gets it
   back reset (fmi2Reset restores the FMU's start values; the run's parameters and initial state are then set

@@ -25,6 +25,7 @@ from testbench.scenario.sweep import sweep_error
 
 if TYPE_CHECKING:
     from testbench.executor import Workers
+    from testbench.report.suite import Prepared
 
 RESULT_FILES = ("summary.json", "junit.xml", "index.html")
 
@@ -216,18 +217,20 @@ files (extracted FMUs) are in `<out>/.running/.tmp/`. Removed at the end."""
 
 @dataclass(frozen=True)
 class Staged:
-    """What a worker returns for a run whose files it wrote into the staging folder: the record (no trace) and
-    the text of its metrics.json."""
+    """What a worker returns for a run whose files it wrote into the staging folder: the record (no trace), the
+    text of its metrics.json and what the report shows of it (`report.suite.prepare`)."""
 
     record: RunRecord
     text: str
+    prepared: Prepared | None = None
 
 
 @dataclass(frozen=True)
 class RunInWorker:
     """The work of one run in a worker process: execute it, compare it with its baseline, write its files into
-    `staging/<scenario>/`; returns `Staged` (the trace stays in the file, the suite's process only moves the
-    folder: the workers, not the suite, pay for formatting and writing)."""
+    `staging/<scenario>/` and make its part of the report; returns `Staged` (the trace stays in the file, the
+    suite's process only moves the folder: the workers, not the suite, pay for formatting, writing and the
+    report's plots, in parallel)."""
 
     staging: Path
     baseline: Path | None = None
@@ -239,7 +242,19 @@ class RunInWorker:
         result = execute_safely(sc)
         if self.baseline is not None and result.status != Status.ERROR:
             _check_baseline(result, sc, self.baseline, self.staging)
-        return Staged(record_of(result), write_result(result, self.staging))
+        text = write_result(result, self.staging)
+        return Staged(record_of(result), text, prepare_report(result, self.staging))
+
+
+def prepare_report(result: RunResult, out_dir: Path) -> Prepared | None:
+    """What the report shows of a run whose files are in `out_dir/<scenario>/`, made from its trace in memory
+    (`report.suite.prepare`; None without a trace)."""
+    from testbench.report.suite import prepare
+
+    if result.trace is None:
+        return None
+    trace = {name: result.trace[name] for name in result.trace.columns}
+    return prepare(record_of(result), out_dir / result.scenario, trace)
 
 
 def record_of(result: RunRecord) -> RunRecord:
@@ -287,6 +302,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
     progress = progress_for(log)
     process_provenance()  # once here: the workers get it
     files = SuiteFiles(out_dir)
+    prepared: dict[str, Prepared] = {}
     todo = []
     compare = baseline if baseline is not None and not update_baseline else None
     with reuse.scope(kept_plants=reuse.KEPT_PLANTS if executor == "inline" else 0):
@@ -317,11 +333,14 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
                         i = todo[j]
                         if isinstance(result, Staged):
                             _commit(staging, out_dir, result.record.scenario)
-                            record, text = result.record, result.text
+                            record, text, part = result.record, result.text, result.prepared
                         else:  # run in this process, on Dask, or a run its worker could not finish
                             if compare is not None and result.status != Status.ERROR:
                                 _check_baseline(result, scenarios[i], compare, out_dir)
                             record, text = record_of(result), write_result(result, out_dir)
+                            part = prepare_report(result, out_dir)
+                        if part is not None:
+                            prepared[record.scenario] = part
                         files.add(i, record, text)
                         finished.add(i)
                         progress.finished(record)
@@ -344,19 +363,19 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
         from testbench.history import append_run
 
         append_run(history, out_dir, ordered, interrupted=stop.requested)
-    report = _write_report(out_dir, log)
+    report = _write_report(out_dir, log, prepared)
     if stop.requested:
         raise Interrupted(ordered, [scenarios[i].name for i in todo if i not in finished], stop.signal_name,
                           report)
     return ordered
 
 
-def _write_report(out_dir: Path, log: TextIO) -> bool:
+def _write_report(out_dir: Path, log: TextIO, prepared: Mapping[str, Prepared]) -> bool:
     """The report; a Ctrl-C while it is written (after an interrupt) leaves it out, the other files stay."""
     from testbench.report.suite import write_report
 
     try:
-        write_report(out_dir)
+        write_report(out_dir, prepared)
     except KeyboardInterrupt:
         print("interrupted while writing the report: index.html not written", file=log)
         return False

@@ -228,6 +228,36 @@ def test_plants_reused_in_a_scope_give_the_traces_of_new_ones(barc_fmu):
                 np.testing.assert_array_equal(reused[name][col], trace[col], err_msg=f"{name} {col}")
 
 
+def test_a_model_file_is_loaded_once_per_scope_while_it_is_unchanged(tmp_path, barc_fmu):
+    """Within a `reuse` scope the runs that read the same TS model file share one model and give the traces of
+    runs that load it afresh (no block writes into it); a model file that changed is loaded again."""
+    import shutil
+
+    from testbench import reuse
+    from testbench.blocks import BlockContext
+    from testbench.resources import shipped_model_path
+    from testbench.run import execute
+
+    model = tmp_path / "model.json"
+    shutil.copy(shipped_model_path(), model)
+    scs = [load_scenario({"name": f"ts{seed}", "duration": 1.0, "seed": seed, "model": str(model),
+                          "plant": {"initial": {"vx": 1.0}}, "reference": {"type": "signals", "vx": 1.2},
+                          "estimator": {"type": "ts-mhe"}, "controller": {"type": "ts-mpc"}, "noise": "paper"})
+           for seed in (1, 2)]
+    fresh = [execute(sc).trace for sc in scs]
+    with reuse.scope():
+        shared = [execute(sc).trace for sc in scs[::-1]][::-1]
+        first = BlockContext(model_path=model).model()
+        assert BlockContext(model_path=model).model() is first
+        model.write_text(model.read_text() + "\n")  # another size: another file
+        assert BlockContext(model_path=model).model() is not first
+    for a, b in zip(fresh, shared):
+        for col in a.columns:
+            if not col.endswith("_time_s") and not col.endswith("_us"):
+                np.testing.assert_array_equal(a[col], b[col], err_msg=col)
+    assert BlockContext(model_path=model).model() is not first  # outside a scope: loaded per run
+
+
 def test_very_short_runs_are_batched_long_ones_are_not():
     """Runs estimated (from finished runs of their kind) under BATCH_S go several per task; long runs, the first
     of a kind and the runs of a failed batch go one per task."""

@@ -77,3 +77,28 @@ def test_suite_files_are_not_rewritten_after_every_run(barc_fmu, tmp_path, monke
     elapsed = time.monotonic() - started
     assert writes[-1] == 8 and len(writes) <= 1 + elapsed / suite.SUITE_FILES_EVERY_S
     assert len(list(tmp_path.glob("*/metrics.json"))) == 8
+
+
+def test_the_report_of_a_suite_is_the_one_made_from_its_files(barc_fmu, tmp_path):
+    """The workers make each run's plots from the trace in memory (`prepare`); the page the suite writes is
+    the one `testbench report` makes afterwards from the result files alone: a comparison group, a track, a
+    regression against a baseline and a sweep included."""
+    from scenarios_data import SWEEP
+
+    from testbench.report import write_report
+    from testbench.scenario import expand, load_scenario
+
+    racing = {"name": "racing", "duration": 4.0, "plant": {"initial": {"vx": 0.5}}, "group": "g",
+              "reference": {"type": "racing", "track": "oval", "cruise_speed": 1.0}, "controller": {"type": "pi"}}
+    specs = [{**PI, "group": "g"}, racing, {**PI, "name": "tight", "criteria": {"rmse_vx": {"max": 1e-9}}}]
+    scenarios = [load_scenario(s) for s in specs] + expand(load_scenario({**SWEEP, "duration": 1.0}))[:3]
+    baseline = tmp_path / "baseline"
+    run_suite(scenarios, tmp_path / "accepted", baseline=baseline, update_baseline=True)
+    faster = {**specs[0], "reference": {**PI["reference"], "vx": 1.6}}
+    changed = [load_scenario(faster)] + scenarios[1:]  # pi_short regresses against its baseline
+    out = tmp_path / "out"
+    records = run_suite(changed, out, jobs=2, baseline=baseline)
+    assert any(c.metric.startswith("baseline_") and not c.passed for c in records[0].checks)
+    made = (out / "index.html").read_text(encoding="utf-8")
+    assert made.count('class="plots"') >= 4  # three runs' signals and the group's overlays
+    assert write_report(out).read_text(encoding="utf-8") == made

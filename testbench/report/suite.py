@@ -17,6 +17,7 @@ inputs). Every number shown has its unit (metrics: `testbench.metrics.unit_of`).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -44,7 +45,15 @@ from testbench.report.aggregate import (
     worst_index,
     worst_value,
 )
-from testbench.report.figures import DEFAULT_HALF_WIDTH, RunViews, overlay_figures, read_trace, run_figures
+from testbench.report.figures import (
+    DEFAULT_HALF_WIDTH,
+    OVERLAY_SIGNALS,
+    Columns,
+    RunViews,
+    overlay_figures,
+    read_trace,
+    run_figures,
+)
 from testbench.report.html import (
     Cell,
     Html,
@@ -60,7 +69,7 @@ from testbench.report.html import (
     table,
 )
 
-__all__ = ["read_trace", "write_report"]
+__all__ = ["Prepared", "prepare", "read_trace", "write_report"]
 
 SWEEP_FULL_RUNS = 3
 """Runs of a sweep shown with a full section (the worst ones); the others are rows of the sweep's run table."""
@@ -73,8 +82,10 @@ _KEY = {m.name: m for m in KEY_METRICS}
 _NONE = Html('<span class="none">—</span>')
 
 
-def write_report(results_dir: Path) -> Path:
-    """Write `results_dir/index.html` (atomically: temp file then rename) and return its path."""
+def write_report(results_dir: Path, prepared: Mapping[str, Prepared] | None = None) -> Path:
+    """Write `results_dir/index.html` (atomically: temp file then rename) and return its path. `prepared`: by
+    scenario name, what `prepare` made of the runs whose results are in the folder now (else read from their
+    files)."""
     results_dir = Path(results_dir)
     summary_path = results_dir / "summary.json"
     try:
@@ -89,6 +100,8 @@ def write_report(results_dir: Path) -> Path:
     scrub = _scrubber([results_dir.resolve(), Path.cwd().resolve()])
     folders = _folders(results_dir)
     records = [_Record(i, rec, folders, results_dir, scrub) for i, rec in enumerate(_records(summary))]
+    for r in records:
+        r.prepared = (prepared or {}).get(r.name)
     history = results_dir.parent / HISTORY_FILE
     if history.is_file():
         for r in records:
@@ -102,6 +115,55 @@ def write_report(results_dir: Path) -> Path:
     out = results_dir / "index.html"
     write_text(out, page)
     return out
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """What the report shows of a run outside a sweep, made where its trace is in memory (the worker that ran
+    it: the suite's process then neither reads the trace back nor encodes its plots): the Signals part of its
+    section, and the trace columns a comparison group overlays."""
+
+    signals: str
+    columns: Mapping[str, np.ndarray]
+
+
+OVERLAY_COLUMNS = ("time", *(signal for signal, _, _ in OVERLAY_SIGNALS))
+
+
+def prepare(record: RunRecord, folder: Path, trace: Columns) -> Prepared | None:
+    """`Prepared` of a run whose files are in `folder` (its trace: `trace`); None for a sweep run (only a
+    sweep's worst runs get a section: the report makes those once it knows them)."""
+    if _sweep_of(record.meta) is not None:
+        return None
+    return Prepared(_signals(record, folder, trace), {k: trace[k] for k in OVERLAY_COLUMNS if k in trace})
+
+
+def _sweep_of(meta: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    """A sweep run's `sweep` entry (its base and point), None outside a sweep."""
+    sweep = meta.get("sweep")
+    return sweep if isinstance(sweep, Mapping) and "base" in sweep else None
+
+
+def _views(rec: RunRecord, folder: Path) -> RunViews:
+    """What a run's figures show besides its trace: its folder's track, baseline, path and cones, and the
+    signals that regressed."""
+    hw = _num(rec.metrics.get("track_half_width"))
+    regressions = {c.metric.removeprefix("baseline_"): _num(c.at_time) for c in baseline_checks(rec)
+                   if not c.passed and c.metric.startswith("baseline_") and math.isfinite(_num(c.at_time))}
+    path = read_trace(folder / "path.csv")
+    half_width = hw if math.isfinite(hw) and hw > 0 else None if path else DEFAULT_HALF_WIDTH
+    return RunViews(track=read_trace(folder / "track.csv"), baseline=read_trace(folder / "baseline.csv"),
+                    regressions=regressions, half_width=half_width, path=path, cones=read_trace(folder / "cones.csv"))
+
+
+def _signals(rec: RunRecord, folder: Path, trace: Columns) -> str:
+    """The Signals part of a run's section. Its plots' cursor group is named after the run (names are unique
+    in a suite), so the same HTML serves wherever it is made."""
+    group = "g" + hashlib.sha1(rec.scenario.encode()).hexdigest()[:12]
+    figures = run_figures(trace, _views(rec, folder), group)
+    if not figures:
+        return '<p class="none">No trace to plot.</p>'
+    return "\n".join(["<h3>Signals</h3>", '<div class="plots">', *figures, "</div>"])
 
 
 def _records(summary: Sequence[Any]) -> Iterator[RunRecord]:
@@ -181,8 +243,7 @@ class _Record:
         self.anchor = f"s{index + 1}-" + slug(self.name)
         self.dir = folders.get(self.name, results_dir / self.name)
         self.href = quote(self.dir.name, safe="")
-        sweep = self.meta.get("sweep")
-        self.sweep: Mapping[str, Any] | None = sweep if isinstance(sweep, Mapping) and "base" in sweep else None
+        self.sweep = _sweep_of(self.meta)
         group = self.meta.get("group")
         self.group = str(group) if group not in (None, "") and self.sweep is None else None
         self.baseline = baseline_checks(rec)
@@ -243,15 +304,15 @@ class _Record:
     def wall_cell(self) -> float:
         return _num(self.metrics.get("wall_time_s"))
 
-    def views(self) -> RunViews:
-        hw = _num(self.metrics.get("track_half_width"))
-        regressions = {c.metric.removeprefix("baseline_"): _num(c.at_time) for c in self.regressions
-                       if c.metric.startswith("baseline_") and math.isfinite(_num(c.at_time))}
-        path = read_trace(self.dir / "path.csv")
-        half_width = hw if math.isfinite(hw) and hw > 0 else None if path else DEFAULT_HALF_WIDTH
-        return RunViews(track=read_trace(self.dir / "track.csv"), baseline=read_trace(self.dir / "baseline.csv"),
-                        regressions=regressions, half_width=half_width, path=path,
-                        cones=read_trace(self.dir / "cones.csv"))
+    def signals(self) -> str:
+        """The Signals part of the section: prepared where the run executed, else from its files."""
+        if self.prepared is not None:
+            return self.prepared.signals
+        return _signals(self.rec, self.dir, read_trace(self.dir / "trace.csv"))
+
+    def overlay_columns(self) -> Columns:
+        """The trace columns a comparison group overlays."""
+        return self.prepared.columns if self.prepared is not None else read_trace(self.dir / "trace.csv")
 
     def meta_line(self, files: bool = True) -> str:
         """Blocks, duration and step (and links to the run's files)."""
@@ -307,12 +368,7 @@ class _Record:
             row = ["time [s]", *(Cell(v, "best" if b else "") for v, b in zip(laps, best))]
             parts += ["<h3>Laps (best highlighted)</h3>", '<div class="scroll">',
                       table(["lap", *range(1, len(laps) + 1)], [row], table_class="compact laps"), "</div>"]
-        figures = run_figures(read_trace(self.dir / "trace.csv"), self.views(), f"g{self.index}")
-        if figures:
-            parts += ["<h3>Signals</h3>", '<div class="plots">', *figures, "</div>"]
-        else:
-            parts.append('<p class="none">No trace to plot.</p>')
-        parts.append("</section>")
+        parts += [self.signals(), "</section>"]
         return "\n".join(parts)
 
     def sections(self) -> str:
@@ -320,6 +376,8 @@ class _Record:
 
     history: Path | None = None
     """The results root's history database (set by `write_report` when there is one)."""
+    prepared: Prepared | None = None
+    """What `prepare` made of the run (set by `write_report` when it was given)."""
 
     def history_lines(self) -> list[str]:
         """The trend of each criterion metric over the runs in the history, as escaped sparkline text."""
@@ -671,7 +729,7 @@ class _Group:
             values = [r.value(m.name) for r in self.members]
             best = best_mask(values, m)
             rows.append([m.label, m.unit, *(Cell(v, "best" if b else "") for v, b in zip(values, best))])
-        traces = [(r.name, read_trace(r.dir / "trace.csv")) for r in self.members]
+        traces = [(r.name, r.overlay_columns()) for r in self.members]
         plots = overlay_figures(traces, f"cmp{self.number}")
         parts = [
             f'<section class="card compare" id="{escape(self.anchor)}" data-group="{escape(self.name)}">',
