@@ -128,17 +128,25 @@ def runs(db: Path, last: int | None = None) -> list[Run]:
     return out[::-1]
 
 
+def _series(db: Path, scenario: str, metric: str, last: int | None) -> list[tuple[int, str, float | None]]:
+    """(run id, status, value) of one scenario's metric over the runs that ran it, oldest first."""
+    con = _open(db)
+    try:
+        rows = con.execute(
+            "SELECT r.id, res.status, m.value FROM results res JOIN runs r ON r.id = res.run_id "
+            "LEFT JOIN metrics m ON m.run_id = res.run_id AND m.scenario = res.scenario AND m.metric = ? "
+            "WHERE res.scenario = ? ORDER BY r.id DESC" + (f" LIMIT {int(last)}" if last else ""),
+            (metric, scenario)).fetchall()
+    finally:
+        con.close()
+    return rows[::-1]
+
+
 def series(db: Path, scenario: str, metric: str, last: int | None = None) -> list[tuple[Run, str, float | None]]:
     """(run, status, value) of one scenario's metric over the runs that ran it, oldest first."""
-    con = _open(db)
-    rows = con.execute(
-        "SELECT r.id, res.status, m.value FROM results res JOIN runs r ON r.id = res.run_id "
-        "LEFT JOIN metrics m ON m.run_id = res.run_id AND m.scenario = res.scenario AND m.metric = ? "
-        "WHERE res.scenario = ? ORDER BY r.id DESC" + (f" LIMIT {int(last)}" if last else ""),
-        (metric, scenario)).fetchall()
-    con.close()
+    rows = _series(db, scenario, metric, last)
     by_id = {r.id: r for r in runs(db)}
-    return [(by_id[i], status, value) for i, status, value in rows[::-1]]
+    return [(by_id[i], status, value) for i, status, value in rows]
 
 
 def criteria_of(db: Path, scenario: str) -> list[str]:
@@ -227,7 +235,7 @@ def suite_trend(db: Path, last: int = 30) -> list[Run]:
 
 def scenario_trend(db: Path, scenario: str, metric: str, last: int = 30) -> list[float | None]:
     try:
-        return [v for _, _, v in series(db, scenario, metric, last)]
+        return [v for _, _, v in _series(db, scenario, metric, last)]
     except InputError:
         return []
 

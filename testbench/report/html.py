@@ -95,15 +95,14 @@ def encode_array(values: Any, rel_resolution: float = 1e-4) -> _RawJSON:
     fin = a[ok]
     span = float(fin.max() - fin.min()) or float(np.abs(fin).max()) or 1.0
     decimals = int(min(12, max(0, math.ceil(-math.log10(span * rel_resolution)))))
-    out = []
-    for v, good in zip(np.round(a, decimals).tolist(), ok.tolist()):
-        if not good:
-            out.append("null")
-        elif decimals == 0:
-            out.append(str(int(v)))
-        else:
-            s = f"{v:.{decimals}f}".rstrip("0").rstrip(".")
-            out.append("0" if s == "-0" else s)
+    rounded = np.where(ok, np.round(a, decimals), 0.0) + 0.0  # + 0.0: no "-0"
+    if decimals == 0:
+        out = list(map(str, rounded.astype(np.int64).tolist()))
+    else:
+        fmt = f"%.{decimals}f".__mod__
+        out = [fmt(v).rstrip("0").rstrip(".") for v in rounded.tolist()]
+    for i in np.flatnonzero(~ok).tolist():
+        out[i] = "null"
     return _RawJSON("[" + ",".join(out) + "]")
 
 
