@@ -248,13 +248,17 @@ class RunInWorker:
 
 def prepare_report(result: RunResult, out_dir: Path) -> Prepared | None:
     """What the report shows of a run whose files are in `out_dir/<scenario>/`, made from its trace in memory
-    (`report.suite.prepare`; None without a trace)."""
+    (`report.suite.prepare`; None without a trace, or when making it failed: the report then makes it from the
+    files, and fails there if it must, while the run keeps its status)."""
     from testbench.report.suite import prepare
 
     if result.trace is None:
         return None
     trace = {name: result.trace[name] for name in result.trace.columns}
-    return prepare(record_of(result), out_dir / result.scenario, trace)
+    try:
+        return prepare(record_of(result), out_dir / result.scenario, trace)
+    except Exception:  # noqa: BLE001 - a fault of the report is the report's, not the run's
+        return None
 
 
 def record_of(result: RunRecord) -> RunRecord:

@@ -81,8 +81,8 @@ def test_suite_files_are_not_rewritten_after_every_run(barc_fmu, tmp_path, monke
 
 def test_the_report_of_a_suite_is_the_one_made_from_its_files(barc_fmu, tmp_path):
     """The workers make each run's plots from the trace in memory (`prepare`); the page the suite writes is
-    the one `testbench report` makes afterwards from the result files alone: a comparison group, a track, a
-    regression against a baseline and a sweep included."""
+    the one `python -m testbench.report` makes afterwards from the result files alone: a comparison group, a
+    track, a regression against a baseline and a sweep included."""
     from scenarios_data import SWEEP
 
     from testbench.report import write_report
@@ -102,3 +102,18 @@ def test_the_report_of_a_suite_is_the_one_made_from_its_files(barc_fmu, tmp_path
     made = (out / "index.html").read_text(encoding="utf-8")
     assert made.count('class="plots"') >= 4  # three runs' signals and the group's overlays
     assert write_report(out).read_text(encoding="utf-8") == made
+
+
+def test_a_fault_in_making_a_runs_report_part_leaves_the_run_as_it_ended(barc_fmu, tmp_path, monkeypatch):
+    """`prepare` failing (a fault of the report's plots) does not change the run's status: the report makes
+    that run's section from its files."""
+    from testbench.report import suite as report_suite
+    from testbench.scenario import load_scenario
+
+    def broken(*args):
+        raise ValueError("a plotting bug")
+
+    monkeypatch.setattr(report_suite, "prepare", broken)
+    records = run_suite([load_scenario(PI)], tmp_path, executor="inline")
+    assert [r.status for r in records] == ["passed"]
+    assert 'class="plots"' in (tmp_path / "index.html").read_text(encoding="utf-8")

@@ -21,6 +21,8 @@ lateral and heading errors below are to that path, the progress its arc length):
 """
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -28,13 +30,14 @@ from typing import Any
 
 import numpy as np
 
+from testbench import reuse
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import U_MAX, X_MIN
 from testbench.errors import InputError, SimulationError
 from testbench.reference.following import (FollowingSettings, follow, law_vector,  # noqa: F401 (its API)
                                           steady_sideslip)
 from testbench.reference.laps import track_metrics
-from testbench.reference.line import CentreLine, Path, RacingLineSettings, plan_racing_line
+from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, plan_racing_line
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
@@ -97,6 +100,18 @@ class RacingSettings(FollowingSettings):
             raise ValueError(f"switch_ramp must be >= 0, got {self.switch_ramp!r}")
 
 
+def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float) -> RacingLine:
+    """`plan_racing_line` (0.3 to 0.4 s on the L-shaped track), once per `reuse` scope for the same track and
+    settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line
+    is not changed by its users."""
+    scope = reuse.current()
+    if scope is None:
+        return plan_racing_line(track, settings, kappa_max)
+    key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width,
+           json.dumps(dataclasses.asdict(settings), sort_keys=True), kappa_max)
+    return scope.cached(key, lambda: plan_racing_line(track, settings, kappa_max))
+
+
 class RacingPlanner:
     """The `racing` reference source; `track`, `path` and `profile` (along the path) are public for metrics and
     plots."""
@@ -116,7 +131,7 @@ class RacingPlanner:
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
             kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
                             line_settings.steer_margin * float(U_MAX[0]) / (_CAR.lf + _CAR.lr))
-            line = plan_racing_line(track, line_settings, kappa_max)
+            line = _planned_line(track, line_settings, kappa_max)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)

@@ -1,6 +1,7 @@
 """The suite report: `DIR/index.html` for a results folder of `testbench run` (docs/results.md).
 
-Reads `DIR/summary.json` and each `DIR/<scenario>/trace.csv`, and writes one offline page:
+Reads `DIR/summary.json` and each `DIR/<scenario>/trace.csv` (`testbench run` hands it instead what its workers
+`prepare`d of each run from the trace in memory: the same page, made in parallel), and writes one offline page:
 - a sticky header with the counts (and regressions against baselines);
 - a summary table: one row per scenario, and one aggregated row per sweep (passed/total, worst metrics);
 - per comparison group (metrics.json `group`, two or more scenarios outside sweeps): a table of the blocks

@@ -306,3 +306,18 @@ def test_scenario_errors_name_the_scenario_key_and_line(tmp_path, barc_fmu):
     with pytest.raises(InputError, match="k_ey must be >= 0") as err:
         validate(scenario)
     assert err.value.key == "reference" and err.value.line == 2
+
+
+def test_a_racing_line_is_planned_once_per_reuse_scope():
+    """In a `reuse` scope (a worker's life) planners of the same track and line settings share one planned
+    line, and plan the same preview as a planner that planned its own; other settings plan another line."""
+    from testbench import reuse
+
+    own = planner(line="racing")
+    with reuse.scope():
+        first, second = planner(line="racing"), planner(line="racing")
+        other = planner(line="racing", racing_line={"margin": 0.1})
+    assert second.path is first.path and other.path is not first.path and own.path is not first.path
+    seen = pose(own.track, 0.4, ey=0.05)
+    np.testing.assert_array_equal(second.make_step(0.0, seen, 7), own.make_step(0.0, seen, 7))
+    assert other.path.offset != pytest.approx(first.path.offset)
