@@ -1,9 +1,17 @@
 """What the worker processes' fork server imports once, before it forks any worker (`testbench.executor`): the
 suite's worker side and the built-in blocks, so no worker pays for these imports again; except `LAZY`, which
-a worker imports when one of its runs needs it."""
+a worker imports when one of its runs needs it.
+
+Imported by the fork server, it also makes the server's own end immediate: once its suite process is gone the
+server would tear down everything it imported (0.2 to 0.3 s), holding the suite's stdout and stderr open all
+the while, so a caller that reads them (a pipe, `subprocess.run(..., capture_output=True)`) waited for it."""
 from __future__ import annotations
 
+import atexit
 import importlib
+import multiprocessing.forkserver
+import os
+import sys
 
 from testbench.blocks import BUILTINS
 
@@ -16,3 +24,17 @@ for _module in ("testbench.suite", "testbench.plant.fmuplant",
         importlib.import_module(_module)
     except ImportError:  # a block whose optional dependency is missing: its runs report it
         pass
+
+
+def _imported_by_the_fork_server() -> bool:
+    """True when the import of this module runs inside `multiprocessing.forkserver.main` (its preload)."""
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_code is multiprocessing.forkserver.main.__code__:
+            return True
+        frame = frame.f_back
+    return False
+
+
+if _imported_by_the_fork_server():
+    atexit.register(os._exit, 0)  # registered last, so run first: nothing is left to flush or release

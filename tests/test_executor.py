@@ -304,3 +304,11 @@ def test_a_crash_inside_a_batch_ends_only_its_run(tmp_path):
     assert results.pop("crash").status == "error"
     assert sorted(results) == sorted(f"ok{i}" for i in range(12))
     assert all(r.status == "passed" for r in results.values())
+
+
+def test_the_preload_ends_only_the_fork_server_at_once():
+    """`testbench.preload` makes the fork server exit without tearing down its imports; imported anywhere else
+    it leaves the process's end alone (its exit status included)."""
+    done = subprocess.run([sys.executable, "-c", "import testbench.preload; raise SystemExit(3)"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 3, done.stderr
