@@ -30,6 +30,7 @@ CREATE TABLE IF NOT EXISTS metrics (
     run_id INTEGER NOT NULL REFERENCES runs(id), scenario TEXT NOT NULL, metric TEXT NOT NULL, value REAL,
     PRIMARY KEY (run_id, scenario, metric));
 CREATE INDEX IF NOT EXISTS metrics_of ON metrics (scenario, metric);
+CREATE INDEX IF NOT EXISTS results_of ON results (scenario, run_id);
 """
 HISTORY_FILE = "history.sqlite"
 """The history database of a results root (the parent of each run's folder: `reports/history.sqlite`)."""
@@ -128,23 +129,24 @@ def runs(db: Path, last: int | None = None) -> list[Run]:
     return out[::-1]
 
 
-def _series(db: Path, scenario: str, metric: str, last: int | None) -> list[tuple[int, str, float | None]]:
+def _series(con: sqlite3.Connection, scenario: str, metric: str,
+            last: int | None) -> list[tuple[int, str, float | None]]:
     """(run id, status, value) of one scenario's metric over the runs that ran it, oldest first."""
-    con = _open(db)
-    try:
-        rows = con.execute(
-            "SELECT r.id, res.status, m.value FROM results res JOIN runs r ON r.id = res.run_id "
-            "LEFT JOIN metrics m ON m.run_id = res.run_id AND m.scenario = res.scenario AND m.metric = ? "
-            "WHERE res.scenario = ? ORDER BY r.id DESC" + (f" LIMIT {int(last)}" if last else ""),
-            (metric, scenario)).fetchall()
-    finally:
-        con.close()
+    rows = con.execute(
+        "SELECT r.id, res.status, m.value FROM results res JOIN runs r ON r.id = res.run_id "
+        "LEFT JOIN metrics m ON m.run_id = res.run_id AND m.scenario = res.scenario AND m.metric = ? "
+        "WHERE res.scenario = ? ORDER BY res.run_id DESC" + (f" LIMIT {int(last)}" if last else ""),
+        (metric, scenario)).fetchall()
     return rows[::-1]
 
 
 def series(db: Path, scenario: str, metric: str, last: int | None = None) -> list[tuple[Run, str, float | None]]:
     """(run, status, value) of one scenario's metric over the runs that ran it, oldest first."""
-    rows = _series(db, scenario, metric, last)
+    con = _open(db)
+    try:
+        rows = _series(con, scenario, metric, last)
+    finally:
+        con.close()
     by_id = {r.id: r for r in runs(db)}
     return [(by_id[i], status, value) for i, status, value in rows]
 
@@ -233,9 +235,14 @@ def suite_trend(db: Path, last: int = 30) -> list[Run]:
         return []
 
 
-def scenario_trend(db: Path, scenario: str, metric: str, last: int = 30) -> list[float | None]:
+def scenario_trends(db: Path, scenario: str, metrics: Sequence[str], last: int = 30) -> dict[str, list[float | None]]:
+    """For the report: each metric's values over the scenario's last runs, oldest first (None where a run has
+    no such metric; {} when there is no history)."""
     try:
-        return [v for _, _, v in _series(db, scenario, metric, last)]
+        con = _open(db)
     except InputError:
-        return []
-
+        return {}
+    try:
+        return {metric: [v for _, _, v in _series(con, scenario, metric, last)] for metric in metrics}
+    finally:
+        con.close()

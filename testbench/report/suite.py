@@ -32,7 +32,7 @@ import numpy as np
 
 from testbench.atomic import write_text
 from testbench.errors import InputError
-from testbench.history import HISTORY_FILE, scenario_trend, sparkline, suite_trend
+from testbench.history import HISTORY_FILE, scenario_trends, sparkline, suite_trend
 from testbench.metrics import unit_of
 from testbench.results import Check, RunRecord
 from testbench.report.aggregate import (
@@ -382,14 +382,12 @@ class _Record:
 
     def history_lines(self) -> list[str]:
         """The trend of each criterion metric over the runs in the history, as escaped sparkline text."""
-        if self.history is None:
+        criteria = list(self.meta.get("criteria") or {})
+        if self.history is None or not criteria:
             return []
-        out = []
-        for metric in self.meta.get("criteria") or {}:
-            values = scenario_trend(self.history, self.name, metric)
-            if len(values) >= 2:
-                out.append(f"{escape(metric)} <code>{escape(sparkline(values))}</code>")
-        return out
+        trends = scenario_trends(self.history, self.name, criteria)
+        return [f"{escape(metric)} <code>{escape(sparkline(values))}</code>" for metric, values in trends.items()
+                if len(values) >= 2]
 
 
 def _violations(records: Sequence[_Record]) -> Html:
