@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import importlib
 import itertools
 import json
@@ -175,7 +176,7 @@ class BlockContext:
 
     def model(self) -> Any:
         """The scenario's learned TS model (loaded once, shared by the blocks of a run; in a `reuse` scope, by
-        every run of the process that reads the same file, unchanged)."""
+        every run of the process that reads the same file with the same content)."""
         if self._model is None:
             from testbench import reuse
             from testbench.model.tsmodel import TSModel
@@ -184,14 +185,13 @@ class BlockContext:
             path = self.read_file(self.model_path or shipped_model_path())
             scope = reuse.current()
             try:
-                stat = path.stat()
+                content = hashlib.sha256(path.read_bytes()).hexdigest() if scope is not None else None
             except OSError:  # TSModel.load says why
-                scope = None
-            if scope is None:
+                content = None
+            if content is None:
                 self._model = TSModel.load(path)
-            else:
-                key = ("model", str(path), stat.st_mtime_ns, stat.st_size)
-                self._model = scope.cached(key, lambda: TSModel.load(path))
+            else:  # by content (0.03 ms for the shipped model, a load 0.9 ms): a rewritten file is loaded again
+                self._model = scope.cached(("model", str(path), content), lambda: TSModel.load(path))
         return self._model
 
 

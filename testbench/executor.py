@@ -1,11 +1,12 @@
 """Where runs execute: in this process, in local worker processes (pebble), or on a Dask cluster.
 
 Tasks are plain data (a `Scenario`, picklable) given to a task function (default `execute_safely`; the suite
-gives one that also writes the run's files in the worker). Worker processes (`Workers`) are forked from a fork
-server that imported the bench and its blocks once (`start_fork_server`: started early, it imports while the
-suite is loaded; forking this process instead would copy whatever lock one of its threads holds at that moment,
-e.g. an import in progress, and deadlock the new worker). Each worker keeps a `reuse` scope (its plants are
-reset and reused between runs of the same configuration) and is replaced after `RECYCLE_AFTER` tasks, or when
+gives one that also writes the run's files and makes its part of the report in the worker). Worker processes
+(`Workers`) are forked from a fork server that imported the bench and its blocks once (`start_fork_server`:
+started early, it imports while the suite is loaded; forking this process instead would copy whatever lock one
+of its threads holds at that moment, e.g. an import in progress, and deadlock the new worker). Each worker keeps
+a `reuse` scope (its plants reset and reused between runs of the same configuration, its TS models and racing
+lines) and is replaced after `RECYCLE_AFTER` tasks, or when
 it crashed or was stopped; very short runs go several to a task (`Batches`). A run that crashes its process
 (even a segfault inside an FMU) or exceeds the per-run timeout ends as `error`, its worker is replaced and the
 others go on; on Dask the same (a timed-out run's worker is restarted by its nanny). Results are the same

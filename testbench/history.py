@@ -129,14 +129,16 @@ def runs(db: Path, last: int | None = None) -> list[Run]:
     return out[::-1]
 
 
+SERIES = ("SELECT r.id, res.status, m.value FROM results res JOIN runs r ON r.id = res.run_id "
+          "LEFT JOIN metrics m ON m.run_id = res.run_id AND m.scenario = res.scenario AND m.metric = ? "
+          "WHERE res.scenario = ? ORDER BY res.run_id DESC")
+"""One scenario's metric over the runs that ran it, newest first (index `results_of`: no scan of the history)."""
+
+
 def _series(con: sqlite3.Connection, scenario: str, metric: str,
             last: int | None) -> list[tuple[int, str, float | None]]:
     """(run id, status, value) of one scenario's metric over the runs that ran it, oldest first."""
-    rows = con.execute(
-        "SELECT r.id, res.status, m.value FROM results res JOIN runs r ON r.id = res.run_id "
-        "LEFT JOIN metrics m ON m.run_id = res.run_id AND m.scenario = res.scenario AND m.metric = ? "
-        "WHERE res.scenario = ? ORDER BY res.run_id DESC" + (f" LIMIT {int(last)}" if last else ""),
-        (metric, scenario)).fetchall()
+    rows = con.execute(SERIES + (f" LIMIT {int(last)}" if last else ""), (metric, scenario)).fetchall()
     return rows[::-1]
 
 

@@ -36,5 +36,14 @@ def _imported_by_the_fork_server() -> bool:
     return False
 
 
+def _end_the_fork_server(pid: int = os.getpid()) -> None:
+    """At the fork server's exit (registered last, so run first): flush, then end without tearing down. Only in
+    the server itself: its workers inherit the registration, and keep their own exit."""
+    if os.getpid() == pid:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+
+
 if _imported_by_the_fork_server():
-    atexit.register(os._exit, 0)  # registered last, so run first: nothing is left to flush or release
+    atexit.register(_end_the_fork_server)

@@ -2,8 +2,9 @@
 
 Inside a scope (`scope()`, or a worker's whole life: `start_worker_scope`):
 - the FMU file of each `plant.fmu` value is resolved once (resolving a builtin name hashes its sources);
-- a TS model file is loaded once while it is unchanged (same modification time and size), and the blocks of
-  every run share the model (blocks only read it);
+- a TS model file is loaded once while its content is the same, and the blocks of every run share the model;
+  a racing line is planned once per track and settings (`reference.racing`); blocks only read both. Such
+  values are kept for the `KEPT_VALUES` keys last used;
 - a plant whose run ended without an error is kept idle under its configuration (FMU file, mapping,
   parameters, the rest of the scenario's `plant` section), and the next run with the same configuration gets it
   back reset (fmi2Reset restores the FMU's start values; the run's parameters and initial state are then set
@@ -25,6 +26,9 @@ from typing import Any, Callable, Iterator, Mapping
 
 KEPT_PLANTS = 4
 """Idle plants a scope keeps (a sweep over a few plant parameter values keeps one per value)."""
+KEPT_VALUES = 32
+"""Values a scope's `cached` keeps, the least recently used dropped (a racing line is about 0.7 MB, and a sweep
+over its settings makes a new one per point)."""
 
 
 class Scope:
@@ -33,16 +37,20 @@ class Scope:
     def __init__(self, kept_plants: int = KEPT_PLANTS) -> None:
         self.kept_plants = kept_plants
         self.pid = os.getpid()
-        self._cache: dict[Any, Any] = {}
+        self._cache: OrderedDict[Any, Any] = OrderedDict()
         self._idle: OrderedDict[str, Any] = OrderedDict()
         self._lent: dict[int, str] = {}
 
     def cached(self, key: Any, make: Callable[[], Any]) -> Any:
-        """`make()` once per key in this scope (what does not change during a suite: an FMU's path, its model
-        description)."""
-        if key not in self._cache:
-            self._cache[key] = make()
-        return self._cache[key]
+        """`make()` once per key in this scope while the key is among the `KEPT_VALUES` last used (what does not
+        change during a suite: an FMU's path and model description, a TS model, a racing line)."""
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        value = self._cache[key] = make()
+        while len(self._cache) > KEPT_VALUES:
+            self._cache.popitem(last=False)
+        return value
 
     def plant(self, key: str, initial: Any, build: Callable[[], Any]) -> Any:
         """An idle plant of this configuration reset to `initial`, else a new one from `build`."""

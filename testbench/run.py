@@ -253,11 +253,13 @@ def _file_digest(path: Path | None) -> str | None:
     if path is None or not path.is_file():
         return None
     stat = path.stat()
-    return _digest_of(path.resolve(), stat.st_mtime_ns, stat.st_size)
+    return _digest_of(path.resolve(), (stat.st_mtime_ns, stat.st_ctime_ns, stat.st_size, stat.st_ino, stat.st_dev))
 
 
 @functools.lru_cache(maxsize=256)
-def _digest_of(path: Path, mtime_ns: int, size: int) -> str:
+def _digest_of(path: Path, identity: tuple[int, ...]) -> str:
+    """sha256 of a file, again when its identity (mtime, ctime, size, inode, device) changed: a rewrite with the
+    same size and modification time still changes the ctime, which tools that keep mtimes cannot set back."""
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime as _dt
 import itertools
 import json
+import logging
 import os
 import shutil
 import sys
@@ -254,10 +255,12 @@ def prepare_report(result: RunResult, out_dir: Path) -> Prepared | None:
 
     if result.trace is None:
         return None
-    trace = {name: result.trace[name] for name in result.trace.columns}
     try:
+        trace = {name: result.trace[name] for name in result.trace.columns}
         return prepare(record_of(result), out_dir / result.scenario, trace)
-    except Exception:  # noqa: BLE001 - a fault of the report is the report's, not the run's
+    except Exception as exc:  # noqa: BLE001 - a fault of the report is the report's, not the run's
+        logging.getLogger(__name__).warning("%s: its part of the report is made from its files (%s: %s)",
+                                            result.scenario, type(exc).__name__, exc)
         return None
 
 

@@ -230,7 +230,7 @@ def test_plants_reused_in_a_scope_give_the_traces_of_new_ones(barc_fmu):
 
 def test_a_model_file_is_loaded_once_per_scope_while_it_is_unchanged(tmp_path, barc_fmu):
     """Within a `reuse` scope the runs that read the same TS model file share one model and give the traces of
-    runs that load it afresh (no block writes into it); a model file that changed is loaded again."""
+    runs that load it afresh (no block writes into it); a model file whose content changed is loaded again."""
     import shutil
 
     from testbench import reuse
@@ -249,7 +249,11 @@ def test_a_model_file_is_loaded_once_per_scope_while_it_is_unchanged(tmp_path, b
         shared = [execute(sc).trace for sc in scs[::-1]][::-1]
         first = BlockContext(model_path=model).model()
         assert BlockContext(model_path=model).model() is first
-        model.write_text(model.read_text() + "\n")  # another size: another file
+        stat = model.stat()
+        text = model.read_text()
+        assert "\n " in text
+        model.write_text(text.replace("\n ", " \n", 1))  # the same size and modification time, another content
+        os.utime(model, ns=(stat.st_atime_ns, stat.st_mtime_ns))
         assert BlockContext(model_path=model).model() is not first
     for a, b in zip(fresh, shared):
         for col in a.columns:

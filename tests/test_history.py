@@ -8,7 +8,7 @@ import sys
 
 from scenarios_data import PI
 
-from testbench.history import sparkline
+from testbench.history import SERIES, sparkline
 
 GOOD = {**PI, "duration": 2.0, "name": "pi"}
 
@@ -43,8 +43,8 @@ def test_each_run_appends_and_history_prints_the_trend(barc_fmu, tmp_path):
     report = (tmp_path / "reports" / "latest" / "index.html").read_text()
     assert 'id="history"' in report and "../" in report  # the history plot and links to the earlier reports
     assert f"rmse_vx <code>{sparkline(stored)}</code>" in report  # the scenario's trend of each criterion
-    plan = con.execute("EXPLAIN QUERY PLAN SELECT run_id FROM results WHERE scenario = 'pi'").fetchall()
-    assert "USING COVERING INDEX results_of" in str(plan)  # a trend reads its scenario's rows, not the whole history
+    plan = str(con.execute("EXPLAIN QUERY PLAN " + SERIES, ("rmse_vx", "pi")).fetchall())
+    assert "USING INDEX results_of" in plan and "SCAN" not in plan  # a scenario's rows, not the whole history
     missing = cli("history", "--root", "elsewhere", cwd=tmp_path)
     assert missing.returncode == 2 and "no history here yet" in missing.stderr
 

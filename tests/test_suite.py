@@ -79,14 +79,23 @@ def test_suite_files_are_not_rewritten_after_every_run(barc_fmu, tmp_path, monke
     assert len(list(tmp_path.glob("*/metrics.json"))) == 8
 
 
-def test_the_report_of_a_suite_is_the_one_made_from_its_files(barc_fmu, tmp_path):
+def test_the_report_of_a_suite_is_the_one_made_from_its_files(barc_fmu, tmp_path, monkeypatch):
     """The workers make each run's plots from the trace in memory (`prepare`); the page the suite writes is
     the one `python -m testbench.report` makes afterwards from the result files alone: a comparison group, a
     track, a regression against a baseline and a sweep included."""
     from scenarios_data import SWEEP
 
+    from testbench.report import suite as report_suite
     from testbench.report import write_report
     from testbench.scenario import expand, load_scenario
+
+    given = {}
+
+    def keep(out_dir, prepared=None):
+        given.update(prepared or {})
+        return write_report(out_dir, prepared)
+
+    monkeypatch.setattr(report_suite, "write_report", keep)
 
     racing = {"name": "racing", "duration": 4.0, "plant": {"initial": {"vx": 0.5}}, "group": "g",
               "reference": {"type": "racing", "track": "oval", "cruise_speed": 1.0}, "controller": {"type": "pi"}}
@@ -97,7 +106,10 @@ def test_the_report_of_a_suite_is_the_one_made_from_its_files(barc_fmu, tmp_path
     faster = {**specs[0], "reference": {**PI["reference"], "vx": 1.6}}
     changed = [load_scenario(faster)] + scenarios[1:]  # pi_short regresses against its baseline
     out = tmp_path / "out"
+    given.clear()
     records = run_suite(changed, out, jobs=2, baseline=baseline)
+    assert set(given) == {"pi_short", "racing", "tight"}  # made in the workers; the sweep's runs by the report
+    assert given["tight"].columns is None and set(given["racing"].columns) == {"time", "vx", "omega", "vy_hat"}
     assert any(c.metric.startswith("baseline_") and not c.passed for c in records[0].checks)
     made = (out / "index.html").read_text(encoding="utf-8")
     assert made.count('class="plots"') >= 4  # three runs' signals and the group's overlays

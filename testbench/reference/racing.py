@@ -108,7 +108,7 @@ def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float) 
     if scope is None:
         return plan_racing_line(track, settings, kappa_max)
     key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width,
-           json.dumps(dataclasses.asdict(settings), sort_keys=True), kappa_max)
+           json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
     return scope.cached(key, lambda: plan_racing_line(track, settings, kappa_max))
 
 

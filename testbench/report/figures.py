@@ -208,6 +208,8 @@ def _xy(trace: Columns, views: RunViews, course: bool = False) -> Html:
 
 
 OVERLAY_SIGNALS = (("vx", "vx [m/s]", "m/s"), ("omega", "ω [rad/s]", "rad/s"), ("vy_hat", "v̂y [m/s]", "m/s"))
+OVERLAY_COLUMNS = ("time", *(signal for signal, _, _ in OVERLAY_SIGNALS))
+"""The trace columns `overlay_figures` reads."""
 
 
 def overlay_figures(traces: Sequence[tuple[str, Columns]], group: str) -> list[Html]:

@@ -96,8 +96,8 @@ def encode_array(values: Any, rel_resolution: float = 1e-4) -> _RawJSON:
     span = float(fin.max() - fin.min()) or float(np.abs(fin).max()) or 1.0
     decimals = int(min(12, max(0, math.ceil(-math.log10(span * rel_resolution)))))
     rounded = np.where(ok, np.round(a, decimals), 0.0) + 0.0  # + 0.0: no "-0"
-    if decimals == 0:
-        out = list(map(str, rounded.astype(np.int64).tolist()))
+    if decimals == 0:  # Python ints: a value may not fit int64 (a run that diverged)
+        out = list(map(str, map(int, rounded.tolist())))
     else:
         fmt = f"%.{decimals}f".__mod__
         out = [fmt(v).rstrip("0").rstrip(".") for v in rounded.tolist()]

@@ -48,7 +48,7 @@ from testbench.report.aggregate import (
 )
 from testbench.report.figures import (
     DEFAULT_HALF_WIDTH,
-    OVERLAY_SIGNALS,
+    OVERLAY_COLUMNS,
     Columns,
     RunViews,
     overlay_figures,
@@ -118,17 +118,14 @@ def write_report(results_dir: Path, prepared: Mapping[str, Prepared] | None = No
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Prepared:
     """What the report shows of a run outside a sweep, made where its trace is in memory (the worker that ran
     it: the suite's process then neither reads the trace back nor encodes its plots): the Signals part of its
-    section, and the trace columns a comparison group overlays."""
+    section, and for a run in a comparison group the trace columns the group overlays."""
 
     signals: str
-    columns: Mapping[str, np.ndarray]
-
-
-OVERLAY_COLUMNS = ("time", *(signal for signal, _, _ in OVERLAY_SIGNALS))
+    columns: Mapping[str, np.ndarray] | None
 
 
 def prepare(record: RunRecord, folder: Path, trace: Columns) -> Prepared | None:
@@ -136,7 +133,9 @@ def prepare(record: RunRecord, folder: Path, trace: Columns) -> Prepared | None:
     sweep's worst runs get a section: the report makes those once it knows them)."""
     if _sweep_of(record.meta) is not None:
         return None
-    return Prepared(_signals(record, folder, trace), {k: trace[k] for k in OVERLAY_COLUMNS if k in trace})
+    grouped = record.meta.get("group") not in (None, "")
+    return Prepared(_signals(record, folder, trace),
+                    {k: trace[k] for k in OVERLAY_COLUMNS if k in trace} if grouped else None)
 
 
 def _sweep_of(meta: Mapping[str, Any]) -> Mapping[str, Any] | None:
@@ -160,7 +159,7 @@ def _views(rec: RunRecord, folder: Path) -> RunViews:
 def _signals(rec: RunRecord, folder: Path, trace: Columns) -> str:
     """The Signals part of a run's section. Its plots' cursor group is named after the run (names are unique
     in a suite), so the same HTML serves wherever it is made."""
-    group = "g" + hashlib.sha1(rec.scenario.encode()).hexdigest()[:12]
+    group = "g" + hashlib.sha1(rec.scenario.encode(), usedforsecurity=False).hexdigest()[:12]
     figures = run_figures(trace, _views(rec, folder), group)
     if not figures:
         return '<p class="none">No trace to plot.</p>'
@@ -313,7 +312,9 @@ class _Record:
 
     def overlay_columns(self) -> Columns:
         """The trace columns a comparison group overlays."""
-        return self.prepared.columns if self.prepared is not None else read_trace(self.dir / "trace.csv")
+        if self.prepared is not None and self.prepared.columns is not None:
+            return self.prepared.columns
+        return read_trace(self.dir / "trace.csv")
 
     def meta_line(self, files: bool = True) -> str:
         """Blocks, duration and step (and links to the run's files)."""

@@ -77,6 +77,9 @@ def test_encode_array_makes_gaps_and_keeps_resolution():
     decoded = np.array(_strict_json(encode_array(values)))
     assert np.max(np.abs(decoded - values)) <= 0.24 * 1e-4  # within 1e-4 of the span
     assert _strict_json(encode_array([-1e-9, 0.0, 5.0])) == [0, 0, 5]  # no "-0" artefacts
+    # the last samples of a run that diverged: integers beyond int64, exactly
+    assert encode_array([1e19, -2e19, math.nan]) == "[10000000000000000000,-20000000000000000000,null]"
+    assert _strict_json(encode_array([1e300, 3.0])) == [int(1e300), 3]
 
 
 def test_downsample_keeps_each_buckets_min_and_max():
