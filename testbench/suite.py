@@ -257,7 +257,7 @@ def prepare_report(result: RunResult, out_dir: Path) -> Prepared | None:
         return None
     try:
         trace = {name: result.trace[name] for name in result.trace.columns}
-        return prepare(record_of(result), out_dir / result.scenario, trace)
+        return prepare(result, out_dir / result.scenario, trace)
     except Exception as exc:  # noqa: BLE001 - a fault of the report is the report's, not the run's
         logging.getLogger(__name__).warning("%s: its part of the report is made from its files (%s: %s)",
                                             result.scenario, type(exc).__name__, exc)

@@ -310,7 +310,7 @@ def test_a_crash_inside_a_batch_ends_only_its_run(tmp_path):
     assert all(r.status == "passed" for r in results.values())
 
 
-def test_the_preload_ends_only_the_fork_server_at_once():
+def test_importing_the_preload_outside_the_fork_server_keeps_the_exit_status():
     """`testbench.preload` makes the fork server exit without tearing down its imports; imported anywhere else
     it leaves the process's end alone (its exit status included)."""
     done = subprocess.run([sys.executable, "-c", "import testbench.preload; raise SystemExit(3)"],

@@ -133,7 +133,7 @@ def prepare(record: RunRecord, folder: Path, trace: Columns) -> Prepared | None:
     sweep's worst runs get a section: the report makes those once it knows them)."""
     if _sweep_of(record.meta) is not None:
         return None
-    grouped = record.meta.get("group") not in (None, "")
+    grouped = _group_of(record.meta) is not None
     return Prepared(_signals(record, folder, trace),
                     {k: trace[k] for k in OVERLAY_COLUMNS if k in trace} if grouped else None)
 
@@ -144,12 +144,23 @@ def _sweep_of(meta: Mapping[str, Any]) -> Mapping[str, Any] | None:
     return sweep if isinstance(sweep, Mapping) and "base" in sweep else None
 
 
+def _group_of(meta: Mapping[str, Any]) -> str | None:
+    """The comparison group of a run outside a sweep, None when it has none."""
+    group = meta.get("group")
+    return str(group) if group not in (None, "") and _sweep_of(meta) is None else None
+
+
+def _regressions(rec: RunRecord) -> list[Check]:
+    """The run's failed checks against its baseline."""
+    return [c for c in baseline_checks(rec) if not c.passed]
+
+
 def _views(rec: RunRecord, folder: Path) -> RunViews:
     """What a run's figures show besides its trace: its folder's track, baseline, path and cones, and the
     signals that regressed."""
     hw = _num(rec.metrics.get("track_half_width"))
-    regressions = {c.metric.removeprefix("baseline_"): _num(c.at_time) for c in baseline_checks(rec)
-                   if not c.passed and c.metric.startswith("baseline_") and math.isfinite(_num(c.at_time))}
+    regressions = {c.metric.removeprefix("baseline_"): _num(c.at_time) for c in _regressions(rec)
+                   if c.metric.startswith("baseline_") and math.isfinite(_num(c.at_time))}
     path = read_trace(folder / "path.csv")
     half_width = hw if math.isfinite(hw) and hw > 0 else None if path else DEFAULT_HALF_WIDTH
     return RunViews(track=read_trace(folder / "track.csv"), baseline=read_trace(folder / "baseline.csv"),
@@ -244,10 +255,9 @@ class _Record:
         self.dir = folders.get(self.name, results_dir / self.name)
         self.href = quote(self.dir.name, safe="")
         self.sweep = _sweep_of(self.meta)
-        group = self.meta.get("group")
-        self.group = str(group) if group not in (None, "") and self.sweep is None else None
+        self.group = _group_of(self.meta)
         self.baseline = baseline_checks(rec)
-        self.regressions = [c for c in self.baseline if not c.passed]
+        self.regressions = _regressions(rec)
         self.full = self.sweep is None
         """Shown with a full section (every scenario outside a sweep, and a sweep's worst runs)."""
         self.note: Html | str = ""
