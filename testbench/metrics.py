@@ -77,6 +77,12 @@ METRICS: dict[str, MetricInfo] = {
     "max_abs_vy": MetricInfo("m/s", "largest true |vy|"),
     "max_abs_omega": MetricInfo("rad/s", "largest true |omega|"),
     "distance_m": MetricInfo("m", "distance driven (length of the X, Y path)"),
+    "final_lateral_offset_m": MetricInfo("m", "|distance| of the last position from the line through the first "
+                                              "along the first heading (a straight run's drift to the side)"),
+    "max_abs_lateral_offset_m": MetricInfo("m", "largest |distance| of a position from the line through the first "
+                                                "position along the first heading"),
+    "final_heading_error_rad": MetricInfo("rad", "|psi - psi_0 - integral of omega_ref| at the last row (the "
+                                                 "heading the reference's yaw rate gives; psi_0 on a straight)"),
     "stop_time_s": MetricInfo("s", "time the run ended on its stop_when condition (NaN: it ran its duration)"),
     "wall_time_s": MetricInfo("s", "wall time of the run"),
     "realtime_factor": MetricInfo("×", "simulated time / wall time"),
@@ -201,6 +207,21 @@ def step_responses(trace: Trace) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------------------------ metrics
 
+def heading_drift(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
+                  omega_ref: np.ndarray) -> dict[str, float]:
+    """How far a run drifts from its first heading: the signed distance of each position from the line through
+    the first one along psi_0, and the last heading against psi_0 plus the reference yaw rate's integral (held
+    over each step). NaN where a value is not finite (no reference yaw rate: no heading error)."""
+    nan = float("nan")
+    if not len(t) or not np.isfinite([x[0], y[0], psi[0]]).all():
+        return dict.fromkeys(("final_lateral_offset_m", "max_abs_lateral_offset_m", "final_heading_error_rad"), nan)
+    offset = np.abs(np.cos(psi[0]) * (y - y[0]) - np.sin(psi[0]) * (x - x[0]))
+    turned = float(np.sum(omega_ref[:-1] * np.diff(t)))
+    return {"final_lateral_offset_m": float(offset[-1]) if np.isfinite(offset[-1]) else nan,
+            "max_abs_lateral_offset_m": _extreme(offset, np.max),
+            "final_heading_error_rad": abs(float(psi[-1] - psi[0] - turned)) if math.isfinite(turned) else nan}
+
+
 def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: float | None = None,
                     step: float | None = None) -> dict[str, Any]:
     """All metrics that apply to this trace (NaN where a quantity is absent, e.g. no reference)."""
@@ -231,6 +252,7 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
     path = np.hypot(np.diff(trace["X"]), np.diff(trace["Y"]))
     if len(trace) and np.isfinite(path).all():
         m["distance_m"] = float(np.sum(path))
+    m.update(heading_drift(t, trace["X"], trace["Y"], trace["psi"], trace["omega_ref"]))
     for sig in ("vx", "omega"):
         meas = m[f"rmse_{sig}_meas"]
         m[f"{sig}_hat_over_meas"] = m[f"rmse_{sig}_hat"] / meas if meas > 0 else float("nan")

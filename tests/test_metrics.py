@@ -162,3 +162,21 @@ def test_steady_state_error_and_estimates_against_the_measurement():
     assert m["steady_error_vx"] == pytest.approx(0.05)
     assert m["rmse_vx_meas"] == pytest.approx(0.002) and m["vx_hat_over_meas"] == pytest.approx(0.5)
     assert m["omega_hat_over_meas"] == pytest.approx(2.0)
+
+
+def test_lateral_offset_and_heading_error_against_the_first_heading():
+    # start at (1, 2) heading 30 deg; drive 3 m along it, then 0.4 m to its left and 0.1 m back toward it
+    psi0 = np.pi / 6
+    along, left = np.array([0.0, 1.0, 3.0, 3.0, 3.5]), np.array([0.0, 0.0, 0.0, 0.4, 0.3])
+    x = 1.0 + along * np.cos(psi0) - left * np.sin(psi0)
+    y = 2.0 + along * np.sin(psi0) + left * np.cos(psi0)
+    psi = psi0 + np.array([0.0, 0.01, 0.05, 0.2, 0.12])
+    m = compute_metrics(trace(X=x, Y=y, psi=psi, omega_ref=np.zeros(5)))
+    assert m["final_lateral_offset_m"] == pytest.approx(0.3, abs=1e-12)
+    assert m["max_abs_lateral_offset_m"] == pytest.approx(0.4, abs=1e-12)
+    assert m["final_heading_error_rad"] == pytest.approx(0.12, abs=1e-12)
+    # a reference yaw rate of 0.9 rad/s held over the 4 steps of 1/30 s turns the reference heading by 0.12 rad
+    turning = compute_metrics(trace(X=x, Y=y, psi=psi, omega_ref=[0.9, 0.9, 0.9, 0.9, 5.0]))
+    assert turning["final_heading_error_rad"] == pytest.approx(0.0, abs=1e-12)  # the last row's rate is not held
+    assert np.isnan(compute_metrics(trace(X=x, Y=y, psi=psi))["final_heading_error_rad"])  # no reference yaw rate
+    assert np.isnan(compute_metrics(trace(vx=[1.0, 1.0]))["final_lateral_offset_m"])  # no pose
