@@ -21,5 +21,10 @@ criteria:
   distance_m: {max: 3.45}             # measured 3.34 m: 2 m at 2 m/s, then 1.33 m along the ramp
   min_vx: {min: 0.0}                  # it never reverses
   rmse_vx: {max: 0.05, to: 2.5}       # tracking the ramp down
+  # it stops straight (omega_ref 0): measured 8e-4 rad/s, 3e-4 m and 1e-5 rad
+  max_abs_omega: {max: 0.01}
+  max_abs_lateral_offset_m: {max: 0.01}
+  final_lateral_offset_m: {max: 0.01}
+  final_heading_error_rad: {max: 0.005}
   rate_violations: {max: 0}
   mpc_failures: {max: 0}

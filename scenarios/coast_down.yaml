@@ -19,3 +19,5 @@ criteria:
   distance_m: {min: 2.035, max: 2.043}   # v0^2 / (2 mu g) = 2.0387 m
   stop_time_s: {min: 3.03, max: 3.10}    # 2.0387 s to the stop, then 1 s at rest
   min_vx: {min: 0.0}
+  max_abs_omega: {max: 1.0e-9}           # straight: no steering, no yaw, no drift to the side
+  max_abs_lateral_offset_m: {max: 1.0e-9}

@@ -17,10 +17,16 @@ estimator: {type: ts-mhe}
 controller: {type: ts-mpc}
 criteria:
   vx_rise_time_s: {max: 0.8}          # 10-90 % of the 2 m/s step; measured 0.55 s
-  vx_overshoot_pct: {max: 2.0}        # measured 0.87 %
+  vx_overshoot_pct: {max: 2.0}        # measured 0.82 %
   vx_settling_time_s: {max: 1.5}      # within 2 % (0.04 m/s) of 2 m/s; measured 0.95 s
   rmse_vx: {max: 0.005, from: 4.0}    # after the launch; measured 3e-4 m/s
   max_vx: {max: 2.05}
+  # it launches straight (omega_ref 0): measured 0.014 rad/s, 0.040 m and 0.0033 rad (the TS model's small
+  # lateral-longitudinal coupling); the MPC that steered to buy speed gave 0.60 rad/s, 1.32 m and 0.10 rad
+  max_abs_omega: {max: 0.03}
+  max_abs_lateral_offset_m: {max: 0.1}
+  final_lateral_offset_m: {max: 0.1}
+  final_heading_error_rad: {max: 0.01}
   input_violations: {max: 0}
   rate_violations: {max: 0}
   mpc_failures: {max: 0}

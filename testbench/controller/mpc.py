@@ -23,6 +23,12 @@ Problem (docs/model.md), solved at every step k from x_hat_k and the last applie
   the largest-proportional box inside the ellipsoid (`TerminalIngredients.box`, an inner polytopic
   approximation: 6 linear rows), soft with its own slacks because a far reference cannot reach it in N steps.
   `terminal="none"`: P = Q and no terminal rows.
+- Terminal set out of reach: when the solve needs a terminal slack (a speed step the horizon cannot complete
+  with the input at its bound), the set's exact penalty prices the terminal error at rho, far above every stage
+  cost, and the box leaves the other components free up to its half-widths: the plan buys the missing speed
+  with whatever lateral-longitudinal coupling the model has (the TS model's spurious one, the physics' steering
+  drag when braking) and steers. The step is then solved as the plain problem (P = Q, no terminal rows), and so
+  are the following ones until the plain plan ends inside the box; then the set applies again (`_plain_qp`).
 - Lateral bound (`lateral`, the paper's y_e in [y_lo, y_hi]): when the reference gives the columns
   `LATERAL_COLUMNS` (the racing planner does: the errors to the centre line now, the curvature and the bounds
   along the preview), the lateral error e_y is predicted along the plan with the Frenet kinematics and bounded
@@ -65,8 +71,9 @@ Failures (solver status, non-finite estimate, reference, data or solution, an ex
 while it lasts, then holds the last input (mpc_fallback = 2). Every output is clipped to U_MIN..U_MAX and to
 u_{k-1} +- DU_MAX. `info` after each step: mpc_failed (0/1), mpc_fallback (0/1/2), mpc_qp_us (solver wall
 time, all passes), mpc_slack (largest slack of the solution: a predicted envelope, terminal-set or lateral
-violation; NaN on failure), mpc_lateral (1 when the lateral bound was active), mpc_d_vx and mpc_d_omega (the
-disturbance, with `offset_free`).
+violation, or how far the plan ends outside the terminal box while the set is out of reach; NaN on failure),
+mpc_lateral (1 when the lateral bound was active), mpc_d_vx and mpc_d_omega (the disturbance, with
+`offset_free`).
 
 Solvers: `daqp` (default) is exact (active set) and solves this QP from a warm start in 32-86 us (10th to 90th
 percentile of its 142 calls in paper_racing, 2026-12-24). Before it, the `daqp` back-end tries the minimizer
@@ -93,7 +100,7 @@ from testbench.blocks import BlockContext, settings_from
 from testbench.controller.condense import clip_rows, condense, free_minimizer, lateral_rollout
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
 from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
-from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.envelope import BOUND_TOL, DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.model.base import PredictionModel
 
 log = logging.getLogger(__name__)
@@ -316,6 +323,7 @@ class MPC:
         p_mat = np.diag(q) if self.terminal is None else self.terminal.P
         self._sqrt_q = np.sqrt(2.0 * q)
         self._chol_p = math.sqrt(2.0) * np.linalg.cholesky(p_mat).T
+        self._chol_q = np.diag(self._sqrt_q)  # the terminal weight of the plain problem (the set out of reach)
         self._r2 = np.tile(2.0 * np.asarray(s.R), n_h)
         self._H = np.zeros((n, n))
         self._H[nd:, nd:] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n_s)
@@ -357,6 +365,7 @@ class MPC:
             self._g_term = _view(self._G[t0:t0 + 6, :nd], (2, 3, nd))  # both sides: the rows of x_N in M
             self._term_bounds = _pair(self._bounds, n + t0 + 3, n + t0, (3,))  # lower of term_lo, upper of term_hi
             self._term_box = np.stack([-self._box, self._box])
+            self._no_box = np.stack([np.full(3, -_INF), np.full(3, _INF)])  # the terminal rows left unbounded
         else:  # no terminal rows: `condense` gets empty ones
             self._g_term, self._term_bounds, self._term_box = np.zeros((2, 0, nd)), np.zeros((2, 0)), np.zeros((2, 0))
         if s.lateral:  # 2N rows: e_y_1..e_y_N - s <= ey_max, e_y_1..e_y_N + s >= ey_min (s the last variable)
@@ -454,6 +463,10 @@ class MPC:
         self._traj_x0 = np.zeros(3)
         self._z = np.zeros(self._n)
         self._age = 0
+        self._out_of_reach = False
+        """The terminal set was out of reach at the last solve: solve the plain problem until it is reached."""
+        self._terminal_gap = 0.0
+        """How far the plan ends outside the terminal box while the set is out of reach, else 0."""
         self._warned = False
         self._disturbance = [0.0, 0.0]
         self._last_stage: tuple[np.ndarray, ...] | None = None
@@ -563,7 +576,7 @@ class MPC:
             return None
         self._traj, self._z = solution
         self._traj_x0[:] = x_hat
-        self.info["mpc_slack"] = max(self._z[self._nd:].tolist())
+        self.info["mpc_slack"] = max(self._z[self._nd:].tolist() + [self._terminal_gap])
         return self._traj[:2]
 
     def _terminal_vy(self, a_n: np.ndarray, b_n: np.ndarray, c_n: np.ndarray, vx: float, om: float) -> float:
@@ -647,12 +660,37 @@ class MPC:
         target = self._target
         target[:, ::2] = ref[1:, :2]
         target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], *ref[n_h, :2].tolist())
-        if not condense(a_m, b_m, c_v, x_hat, u_prev, target, self._sqrt_q, self._chol_p, self._r2, self._pred,
+        self._off_u[...] = u_prev
+        self._terminal_gap = 0.0
+        if self._box is not None and self._out_of_reach:
+            return self._plain_qp(a_m, b_m, c_v, x_hat, target, z0)
+        solution = self._condensed_qp(a_m, b_m, c_v, x_hat, target, self._chol_p, self._term_box, z0)
+        if solution is None or self._box is None:
+            return solution
+        gap = max(solution[1][nd + 3:nd + 6].tolist())
+        if gap <= BOUND_TOL:  # reached (a solver's round-off aside)
+            return solution
+        self._out_of_reach = True
+        return self._plain_qp(a_m, b_m, c_v, x_hat, target, solution[1])
+
+    def _plain_qp(self, a_m, b_m, c_v, x_hat, target, z0) -> tuple[np.ndarray, np.ndarray] | None:
+        """The terminal set out of reach in N steps: its exact penalty and its local cost P would price the terminal
+        error far above the stage costs (the plan then buys speed with any lateral coupling of the model). Solve
+        the plain problem (P = Q, no terminal rows) until its own plan ends inside the set's box."""
+        solution = self._condensed_qp(a_m, b_m, c_v, x_hat, target, self._chol_q, self._no_box, z0)
+        if solution is not None:
+            outside = np.abs(solution[0][-3:] - target[-1]) - self._box
+            self._terminal_gap = max(max(outside.tolist()), 0.0)
+            self._out_of_reach = self._terminal_gap > 0.0
+        return solution
+
+    def _condensed_qp(self, a_m, b_m, c_v, x_hat, target, chol_p, term_box, z0) -> tuple[np.ndarray, np.ndarray] | None:
+        """Condense the stage models with the terminal weight chol_p and box term_box, and solve."""
+        if not condense(a_m, b_m, c_v, x_hat, self._u_prev, target, self._sqrt_q, chol_p, self._r2, self._pred,
                         self._weighted, self._H_du, self._f_du, self._m_free, self._u_box,
-                        self._in_bounds, self._x_box, self._g_env, self._env_bounds, self._term_box, self._g_term,
+                        self._in_bounds, self._x_box, self._g_env, self._env_bounds, term_box, self._g_term,
                         self._term_bounds):
             return None
-        self._off_u[...] = u_prev
         return self._qp(z0)
 
     def _qp(self, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

@@ -1,11 +1,18 @@
 """The low-speed handover: the PI law below a controller's `min_speed`, the controller above it (+ hysteresis)."""
 from __future__ import annotations
 
-import numpy as np
+from pathlib import Path
 
+import numpy as np
+import pytest
+import yaml
+
+from testbench import run_scenario
 from testbench.controller.handover import HYSTERESIS, LowSpeedHandover
 from testbench.controller.pi import PIController, PISettings
 from testbench.envelope import DU_MAX, STEP, U_MIN
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 
 class _Recorder:
@@ -61,3 +68,19 @@ def test_a_zero_reference_holds_the_car_with_the_brake_at_the_rate_bound():
     np.testing.assert_allclose(a, np.maximum(0.981 - DU_MAX[1] * np.arange(1, 7), U_MIN[1]))
     launch = guard.make_step(np.zeros(3), _ref(1.0))  # the reference rises: the PI law from the held brake
     assert launch[1] == U_MIN[1] + DU_MAX[1]
+
+
+@pytest.mark.parametrize("estimator", ["ts-mhe", "measured"])
+def test_the_shipped_straight_launch_drives_straight_with_either_estimator(estimator):
+    """launch_from_rest (omega_ref 0): the TS-MPC takes the loop at 0.17 m/s with the 2 m/s reference out of its
+    horizon's reach. It used to steer to 0.24 rad there (0.60 rad/s, 1.32 m to the side, 0.10 rad off)."""
+    doc = yaml.safe_load((SCENARIOS / "launch_from_rest.yaml").read_text())
+    doc["estimator"] = {"type": estimator}
+    if estimator == "measured":
+        del doc["criteria"]["mhe_failures"]
+    result = run_scenario(doc)
+    m = result.metrics
+    assert result.status == "passed", [c for c in result.checks if not c.passed]
+    assert m["ctrl_low_speed_steps"] > 0  # the PI law launched it, then the MPC took over
+    assert m["max_abs_omega"] < 0.03 and m["max_abs_lateral_offset_m"] < 0.1 and m["final_heading_error_rad"] < 0.01
+    assert abs(m["max_vx"] - 2.0) < 0.05 and m["vx_settling_time_s"] < 1.5

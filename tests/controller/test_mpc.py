@@ -53,8 +53,10 @@ def _cases(n: int, seed: int = 0):
         yield x, u0, ref
 
 
-def _uncondensed(mpc: MPC, zeta: np.ndarray, x_hat: np.ndarray, u_prev: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """The module docstring's QP written out with states as variables (cvxpy + Clarabel): optimal u (N, 2)."""
+def _uncondensed(mpc: MPC, zeta: np.ndarray, x_hat: np.ndarray, u_prev: np.ndarray, ref: np.ndarray,
+                 plain: bool = False) -> np.ndarray:
+    """The module docstring's QP written out with states as variables (cvxpy + Clarabel): optimal u (N, 2). When
+    the terminal set is out of reach (a terminal slack above 1e-6) the plain problem (P = Q, no terminal rows)."""
     import cvxpy as cp
 
     s, n_h = mpc.settings, mpc.settings.horizon
@@ -66,7 +68,8 @@ def _uncondensed(mpc: MPC, zeta: np.ndarray, x_hat: np.ndarray, u_prev: np.ndarr
     x_s = np.array([ref[n_h, 0], np.clip(w[0], X_MIN[1], X_MAX[1]), ref[n_h, 1]])
     du = cp.Variable((n_h, 2))
     s_env, s_term = cp.Variable(3, nonneg=True), cp.Variable(3, nonneg=True)
-    p_mat = mpc.terminal.P if mpc.terminal is not None else np.diag(s.Q)
+    boxed = not plain and mpc.terminal is not None and not math.isinf(mpc.terminal.level)
+    p_mat = mpc.terminal.P if mpc.terminal is not None and not plain else np.diag(s.Q)
     x, u, cost, cons = x_hat, u_prev, 0, []
     for i in range(n_h):
         u = u + du[i]
@@ -78,12 +81,14 @@ def _uncondensed(mpc: MPC, zeta: np.ndarray, x_hat: np.ndarray, u_prev: np.ndarr
             cost += cp.quad_form(x - np.array([ref[i + 1, 0], 0.0, ref[i + 1, 1]]), np.diag(s.Q))
     cost += cp.quad_form(x - x_s, p_mat)
     slacks = [s_env]
-    if mpc.terminal is not None and not math.isinf(mpc.terminal.level):
+    if boxed:
         cons += [cp.abs(x - x_s) <= mpc.terminal.box() + s_term]
         slacks.append(s_term)
     for sl in slacks:
         cost += s.soft_penalty * cp.sum(sl) + 1e-3 * s.soft_penalty * cp.sum_squares(sl)
     cp.Problem(cp.Minimize(cost), cons).solve(solver="CLARABEL")
+    if boxed and s_term.value.max() > BOUND_TOL:
+        return _uncondensed(mpc, zeta, x_hat, u_prev, ref, plain=True)
     return u_prev + np.cumsum(du.value, axis=0)
 
 
@@ -122,6 +127,34 @@ def test_terminal_set_constraint_is_enforced_when_reachable():
     x_n = mpc.plan[0][-1]
     assert mpc.info["mpc_slack"] < 1e-9
     assert np.all(np.abs(x_n[[0, 2]] - ref[-1]) <= mpc.terminal.box()[[0, 2]] + 1e-9)
+
+
+def test_a_terminal_set_out_of_reach_gives_the_plain_problem_until_its_plan_reaches_the_set(shipped_model):
+    """The launch's hand-over: from 0.17 m/s to a 2 m/s reference the horizon cannot bring vx within the terminal
+    box (a is at its bound). The set's exact penalty priced the missing speed at rho per m/s and the plan steered
+    to 0.15 rad for the few mm/s the model's lateral coupling gives; the plain problem (P = Q, no terminal rows)
+    drives straight. Plain until the plain plan ends inside the box, then the terminal set again."""
+    mpc, plain = MPC(shipped_model, MPCSettings()), MPC(shipped_model, MPCSettings(terminal="none"))
+    x, u0, ref = np.array([0.1686, 0.0, -0.0002]), np.array([0.0, 3.0]), np.tile([2.0, 0.0], (7, 1))
+    for block in (mpc, plain):
+        block.reset(0, x, u0)
+    gaps, inside = [], []
+    for _ in range(40):
+        u = mpc.make_step(x, ref)
+        u_plain = plain.make_step(x, ref)
+        gaps.append(mpc.info["mpc_slack"])
+        x_n = mpc.plan[0][-1]
+        inside.append(bool(np.all(np.abs(x_n - [2.0, x_n[1], 0.0]) <= mpc._box + 1e-9)))
+        assert np.abs(mpc.plan[1][:, 0]).max() < 0.02  # no steering planned (0.15 rad before)
+        if gaps[-1] > 0.0:  # out of reach: the plain problem, the same as terminal "none" from the same state
+            np.testing.assert_allclose(mpc.plan[1], plain.plan[1], atol=1e-7)
+            np.testing.assert_allclose(u, u_plain, atol=1e-7)
+        x = mpc.plan[0][1]  # the model's own next state
+    assert gaps[0] > 1.0  # 2 - 0.76 m/s reachable, minus the box's 0.155
+    first_reached = gaps.index(0.0)
+    assert 5 < first_reached < 20 and all(g == 0.0 for g in gaps[first_reached:])
+    assert all(inside[first_reached:])  # with the set reached, the terminal box holds again
+    assert not np.allclose(mpc.plan[1], plain.plan[1], atol=1e-4)  # and the problem is the one with P again
 
 
 def test_plan_is_the_affine_rollout_and_scheduling_follows_the_docstring():

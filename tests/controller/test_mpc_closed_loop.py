@@ -16,25 +16,29 @@ STEPS = [(1.0, 0.0), (1.8, 0.0), (1.8, 1.2), (1.2, -0.8), (2.4, 0.6)]
 """(vx_ref, omega_ref) held for SEGMENT_S each: speed-ups, cornering both ways (within the paper's range)."""
 
 
-def _reference(t: np.ndarray) -> np.ndarray:
-    idx = np.minimum((t / SEGMENT_S + 1e-9).astype(int), len(STEPS) - 1)
-    return np.asarray(STEPS)[idx]
+STRAIGHT_STEPS = [(0.5, 0.0), (2.5, 0.0), (0.3, 0.0), (2.0, 0.0)]
+"""Speed steps on a straight as large as the envelope allows: each saturates the acceleration or the brake."""
 
 
-def _run(mpc: MPC, seed: int = 0) -> dict[str, np.ndarray]:
+def _reference(t: np.ndarray, steps: list[tuple[float, float]]) -> np.ndarray:
+    idx = np.minimum((t / SEGMENT_S + 1e-9).astype(int), len(steps) - 1)
+    return np.asarray(steps)[idx]
+
+
+def _run(mpc: MPC, seed: int = 0, steps: list[tuple[float, float]] = STEPS) -> dict[str, np.ndarray]:
     """The paper's loop without estimator: noisy vx, omega (the paper's variances), true vy."""
     rng = np.random.default_rng(seed)
     std = np.sqrt([PAPER_NOISE_VARIANCE["vx"], 0.0, PAPER_NOISE_VARIANCE["omega"]])
-    plant = BarcPlant(initial={"vx": STEPS[0][0]})
+    plant = BarcPlant(initial={"vx": steps[0][0]})
     u = np.array([0.0, 0.981])
-    mpc.reset(seed, np.array([STEPS[0][0], 0.0, 0.0]), u)
-    n = round(len(STEPS) * SEGMENT_S / STEP)
+    mpc.reset(seed, np.array([steps[0][0], 0.0, 0.0]), u)
+    n = round(len(steps) * SEGMENT_S / STEP)
     out = {k: [] for k in ("x", "ref", "u", "failed")}
     for k in range(n):
         t = k * STEP
         o = plant.outputs()
         x = np.array([o["vx"], o["vy"], o["omega"]])
-        ref = _reference(t + STEP * np.arange(mpc.preview))
+        ref = _reference(t + STEP * np.arange(mpc.preview), steps)
         u = mpc.make_step(x + std * rng.standard_normal(3), ref)
         plant.do_step(t, STEP, u)
         for key, val in (("x", x), ("ref", ref[0]), ("u", u), ("failed", mpc.info["mpc_failed"])):
@@ -76,3 +80,22 @@ def test_ts_mpc_tracks_step_references_with_the_shipped_model(settings):
     mpc = ts_mpc(settings, BlockContext())
     assert mpc.terminal_method == settings.get("terminal", MPCSettings().terminal)
     _check(_run(mpc), tol_vx=0.02, tol_omega=0.02)
+
+
+@pytest.mark.parametrize("block, settings", [("ts", {}), ("ts", {"terminal": "vertices"}), ("ts", {"terminal": "dare"}),
+                                             ("ts", {"linearization": "taylor"}), ("ltv", {})])
+def test_large_speed_steps_on_a_straight_drive_straight(block, settings):
+    """A speed step the horizon cannot complete puts the terminal set out of reach: the MPC then solves the plain
+    problem (docs/model.md, Terminal set out of reach). With the terminal set's exact penalty the MPC steered to
+    buy speed through the model's lateral-longitudinal coupling: up to 1.96 rad/s of yaw on the 2.5 -> 0.3 m/s
+    step (1.49 with the physics model, whose steering drag is real)."""
+    mpc = (ts_mpc if block == "ts" else ltv_mpc)(settings, BlockContext())
+    run = _run(mpc, steps=STRAIGHT_STEPS)
+    x, u = run["x"], run["u"]
+    assert run["failed"].sum() == 0
+    assert np.abs(x[:, 2]).max() < 0.03 and np.abs(u[:, 0]).max() < 0.02, (np.abs(x[:, 2]).max(), np.abs(u[:, 0]).max())
+    assert np.abs(x[:, 1]).max() < 0.005
+    per_segment = round(SEGMENT_S / STEP)
+    for j, (vx_ref, _) in enumerate(STRAIGHT_STEPS):  # and the speeds are still reached
+        end = (j + 1) * per_segment - round(0.25 / STEP)
+        assert abs(x[end - 1, 0] - vx_ref) < 0.02, (vx_ref, x[end - 1, 0])
