@@ -186,16 +186,27 @@ def step_response(t: np.ndarray, y: np.ndarray, r0: float, r1: float) -> dict[st
             "steady_state_error": abs(r1 - float(np.nanmean(tail)))}
 
 
-def step_responses(trace: Trace) -> dict[str, Any]:
+def response_end(k: int, end: int, rows: int, preview: int) -> int:
+    """The end of the rows that show the response to the step at row k: `end`, the next change of the
+    reference, less the rows a controller that previews `preview` rows (t_j .. t_j + (preview - 1) h) may already
+    have spent on that change: it sees row `end` at step end - preview + 1, and its input then moves the state of
+    the next row. A step held to the end of the run is not cut; at least two rows are kept."""
+    if end >= rows:
+        return end
+    return max(k + 2, end - max(preview - 2, 0))
+
+
+def step_responses(trace: Trace, preview: int = 1) -> dict[str, Any]:
     """Per signal of STEP_SIGNALS with reference steps: their count and the worst of each step measure over
     them (the longest rise and settling time, NaN if one never rose or settled; the largest overshoot and
-    steady-state error)."""
+    steady-state error). Each step's response ends before a controller previewing `preview` reference rows could
+    act on the next change (`response_end`)."""
     t = trace.time
     out: dict[str, Any] = {}
     for signal in STEP_SIGNALS:
         ref, y = trace[f"{signal}_ref"], trace[signal]
-        found = [step_response(t[k:end], y[k:end], float(ref[k - 1]), float(ref[k]))
-                 for k, end in reference_steps(t, ref)]
+        found = [step_response(t[k:stop], y[k:stop], float(ref[k - 1]), float(ref[k]))
+                 for k, end in reference_steps(t, ref) for stop in [response_end(k, end, len(t), preview)]]
         if not found:
             continue
         out[f"{signal}_steps"] = len(found)
@@ -223,8 +234,9 @@ def heading_drift(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
 
 
 def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: float | None = None,
-                    step: float | None = None) -> dict[str, Any]:
-    """All metrics that apply to this trace (NaN where a quantity is absent, e.g. no reference)."""
+                    step: float | None = None, preview: int = 1) -> dict[str, Any]:
+    """All metrics that apply to this trace (NaN where a quantity is absent, e.g. no reference); `preview`: the
+    reference rows the controller saw per step (its step responses end before it could see the next change)."""
     t = trace.time
     win = t >= evaluate_from - 1e-9
     u = np.column_stack([trace["delta"], trace["a"]])
@@ -266,7 +278,7 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
                          ("ctrl_low_speed", "ctrl_low_speed_steps"), ("est_low_speed", "est_low_speed_steps")):
         if column in trace:
             m[name] = int(np.nansum(trace[column]))
-    m.update(step_responses(trace))
+    m.update(step_responses(trace, preview))
     if wall_time_s is not None:
         m["wall_time_s"] = float(wall_time_s)
         if step is not None and wall_time_s > 0:

@@ -400,7 +400,7 @@ def execute(sc: Scenario) -> RunResult:
 
 def run_metrics(trace: Any, sc: Scenario, loop: Loop) -> dict[str, Any]:
     """The metrics of a trace (or part of one) and those its blocks report (`metrics(trace, evaluate_from)`)."""
-    metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from)
+    metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, preview=int(loop.controller.preview))
     for block in (loop.reference, loop.estimator, loop.controller):
         reported = getattr(block, "metrics", None)
         if callable(reported):

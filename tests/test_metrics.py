@@ -180,3 +180,49 @@ def test_lateral_offset_and_heading_error_against_the_first_heading():
     assert turning["final_heading_error_rad"] == pytest.approx(0.0, abs=1e-12)  # the last row's rate is not held
     assert np.isnan(compute_metrics(trace(X=x, Y=y, psi=psi))["final_heading_error_rad"])  # no reference yaw rate
     assert np.isnan(compute_metrics(trace(vx=[1.0, 1.0]))["final_lateral_offset_m"])  # no pose
+
+
+# ------------------------------------------------------------------------------------------------- preview
+
+def test_a_step_response_ends_before_a_previewing_controller_can_act_on_the_next_change():
+    """Steps 0.5 -> 1.0 at 1 s (row 30) and 1.0 -> 1.5 at 3 s (row 90); vx a first-order lag (tau 0.4 s) on
+    each, and a controller with a 7-row preview starting the second manoeuvre early: it sees row 90 at step 84,
+    so vx ramps away from row 85 on. The first step's response is rows 30..84: settled tau ln 50 after it."""
+    from testbench.metrics import response_end
+
+    t = np.arange(150) / 30
+    ref = np.select([t < 1 - 1e-9, t < 3 - 1e-9], [0.5, 1.0], 1.5)
+    vx = np.where(t < 1, 0.5, 1.0 - 0.5 * np.exp(-(t - 1) / 0.4))
+    vx = np.where(t >= 85 / 30 - 1e-9, vx + 0.5 * (t - 84 / 30), vx)  # the anticipation
+    start = vx[90]  # 1.0966: the second step starts 0.403 below its reference
+    vx = np.where(t >= 3 - 1e-9, 1.5 - (1.5 - start) * np.exp(-(t - 3) / 0.4), vx)
+    tr = trace(vx=vx, vx_ref=ref)
+    assert response_end(30, 90, 150, 7) == 85 and response_end(30, 90, 150, 1) == 90
+    assert response_end(90, 150, 150, 7) == 150  # held to the end of the run: nothing to cut
+    m = compute_metrics(tr, preview=7)
+    first, second = 0.4 * np.log(50), 0.4 * np.log((1.5 - start) / (0.02 * 0.5))
+    assert m["vx_steps"] == 2 and second < first
+    assert m["vx_settling_time_s"] == pytest.approx(first, abs=2e-3)
+    assert np.isnan(compute_metrics(tr)["vx_settling_time_s"])  # without the preview: "never settled"
+    assert np.isnan(compute_metrics(tr, preview=6)["vx_settling_time_s"])  # a 6-row preview would not see row 90
+    # at step 84, so row 85 belongs to the first step's response: it has left the band there
+
+
+def test_the_settling_time_of_a_real_preview_controller_is_measured_up_to_its_preview():
+    """TS-MPC (preview 7 rows) on vx steps 1.0 -> 1.5 at 1 s, -> 2.0 at 3.5 s: it accelerates from row 100, five
+    rows before the second change (row 105), so the first step never settled within the rows up to that change."""
+    from testbench import run_scenario
+    from testbench.metrics import step_response
+
+    doc = {"name": "steps", "duration": 6.0, "seed": 1, "plant": {"initial": {"vx": 1.0}}, "noise": "paper",
+           "reference": {"type": "signals", "omega": 0.0,
+                         "vx": {"type": "steps", "times": [1.0, 3.5], "values": [1.0, 1.5, 2.0]}},
+           "estimator": {"type": "measured"}, "controller": {"type": "ts-mpc"}}
+    result = run_scenario(doc)
+    tr, m = result.trace, result.metrics
+    t, vx = tr.time, tr["vx"]
+    assert m["vx_steps"] == 2 and abs(vx[100] - 1.5) > 0.01 >= abs(vx[99] - 1.5)  # row 100 already moves
+    by_hand = max(step_response(t[30:100], vx[30:100], 1.0, 1.5)["settling_time_s"],
+                  step_response(t[105:], vx[105:], 1.5, 2.0)["settling_time_s"])
+    assert 0.1 < by_hand < 0.5 and m["vx_settling_time_s"] == by_hand
+    assert np.isnan(compute_metrics(tr)["vx_settling_time_s"])  # what it was: "never settled"
