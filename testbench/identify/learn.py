@@ -15,11 +15,14 @@ not the sensor (the noisy-data figures are reported too).
 from __future__ import annotations
 
 import dataclasses
+import platform
 import time
+from importlib.metadata import version
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from testbench.envelope import STATE_NAMES
 from testbench.identify.dataset import Dataset, PlantFactory, generate_dataset
@@ -31,6 +34,26 @@ from testbench.model import anfis
 from testbench.model.anfis import AnfisSettings
 from testbench.model.tsmodel import TSModel
 from testbench.version import VERSION
+
+
+LIBRARIES = ("numpy", "scipy", "numba", "cvxpy", "clarabel", "fmpy")
+"""The packages whose arithmetic makes the model file's numbers (the plant simulation, training, the SDPs)."""
+_THREADPOOL_KEYS = ("user_api", "internal_api", "prefix", "version", "threading_layer", "architecture")
+"""What identifies a BLAS/OpenMP library's arithmetic (its kernels are chosen per CPU architecture), with its file
+(`file`: the folder it ships in and its name, e.g. numpy's or scipy's copy); the full path and the thread count
+(pinned to one) say nothing about the numbers."""
+
+
+def library_versions() -> dict[str, Any]:
+    """The Python and package versions and the BLAS/OpenMP libraries loaded (threadpoolctl's info) that
+    identification computes with: the same inputs give the same model file byte for byte only with these."""
+    import scipy.linalg  # noqa: F401 -- loads scipy's own BLAS, which the training uses
+
+    pools = sorted(({**{k: str(info.get(k)) for k in _THREADPOOL_KEYS},
+                     "file": "/".join(Path(str(info.get("filepath"))).parts[-2:])} for info in threadpool_info()),
+                   key=lambda pool: tuple(pool.values()))
+    return {"python": platform.python_version(), **{name: version(name) for name in LIBRARIES},
+            "threadpools": pools}
 
 
 def _train(data: Dataset, settings: IdentifySettings, anfis_settings: AnfisSettings) -> tuple[list, dict]:
@@ -53,9 +76,10 @@ def identify(settings: IdentifySettings | None = None, plant: PlantFactory | Non
     check its consistency. Returns (model, report). (`testbench identify` then stores the MPC's terminal
     designs in the model: `testbench.controller.terminal.design_terminals`.)
 
-    Reproducible: the same settings and plant give the same model file, byte for byte. Everything runs with one
-    BLAS/OpenMP thread (a reduction split over another number of threads rounds differently), nothing stops on
-    time, and the file holds no timestamp (the times are in the report only)."""
+    Reproducible: the same settings and plant give the same model file, byte for byte, with the same library
+    versions (recorded in its provenance, `library_versions`: another numpy, scipy or BLAS rounds differently).
+    Everything runs with one BLAS/OpenMP thread (a reduction split over another number of threads rounds
+    differently), nothing stops on time, and the file holds no timestamp (the times are in the report only)."""
     with threadpool_limits(1):
         return _identify(settings or IdentifySettings(), plant, plant_info, dataset)
 
@@ -88,6 +112,7 @@ def _identify(settings: IdentifySettings, plant: PlantFactory | None, plant_info
         "training": {"method": settings.anfis.method, "target": "change" if change else "state",
                      "epochs": {s: training[s]["epochs"] for s in STATE_NAMES},
                      "best_epoch": {s: training[s]["best_epoch"] for s in STATE_NAMES}},
+        "libraries": library_versions(),
     }
     if vertices is not None:
         provenance["vertices"] = vertices

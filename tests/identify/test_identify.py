@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import platform
 from dataclasses import replace
 
 import numpy as np
@@ -156,6 +157,26 @@ def test_identification_is_byte_for_byte_reproducible(small_runs):
     assert "created" not in doc["provenance"] and doc["provenance"]["consistency"]["passed"]
     assert doc["provenance"]["vertices"]["vertex_contraction"] <= 0.999 + 1e-5
     assert set(doc["terminal"]["blend"]) == {"sampled", "vertices"} and set(doc["terminal"]["taylor"]) == {"sampled"}
+    libraries = doc["provenance"]["libraries"]  # what the byte identity also needs: the same library versions
+    assert libraries["numpy"] == np.__version__ and libraries["python"] == platform.python_version()
+    assert any(pool["user_api"] == "blas" and pool["version"] != "None" for pool in libraries["threadpools"])
+
+
+def test_the_library_versions_are_those_installed_and_loaded():
+    """numpy, scipy and the others from the installed distributions; the BLAS libraries threadpoolctl finds
+    (numpy's and scipy's own copies), without their paths or thread counts."""
+    import scipy
+    from threadpoolctl import threadpool_info
+
+    from testbench.identify.learn import LIBRARIES, library_versions
+
+    found = library_versions()
+    assert found["numpy"] == np.__version__ and found["scipy"] == scipy.__version__
+    assert set(found) == {"python", *LIBRARIES, "threadpools"}
+    loaded = {(info["internal_api"], info["version"]) for info in threadpool_info()}
+    assert {(pool["internal_api"], pool["version"]) for pool in found["threadpools"]} == loaded
+    assert all("num_threads" not in pool and not pool["file"].startswith("/") for pool in found["threadpools"])
+    assert found == library_versions()  # deterministic: a file holding it stays byte-identical
 
 
 def test_consistency_check_fails_on_a_model_trained_without_the_term(small_runs):
