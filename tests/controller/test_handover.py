@@ -73,7 +73,8 @@ def test_a_zero_reference_holds_the_car_with_the_brake_at_the_rate_bound():
 @pytest.mark.parametrize("estimator", ["ts-mhe", "measured"])
 def test_the_shipped_straight_launch_drives_straight_with_either_estimator(estimator):
     """launch_from_rest (omega_ref 0): the TS-MPC takes the loop at 0.17 m/s with the 2 m/s reference out of its
-    horizon's reach. It used to steer to 0.24 rad there (0.60 rad/s, 1.32 m to the side, 0.10 rad off)."""
+    horizon's reach. It used to steer there, to buy speed through the model's lateral coupling, and ended far to
+    the side (docs/model.md, Terminal set out of reach)."""
     doc = yaml.safe_load((SCENARIOS / "launch_from_rest.yaml").read_text())
     doc["estimator"] = {"type": estimator}
     if estimator == "measured":

@@ -132,8 +132,8 @@ def test_terminal_set_constraint_is_enforced_when_reachable():
 def test_a_terminal_set_out_of_reach_gives_the_plain_problem_until_its_plan_reaches_the_set(shipped_model):
     """The launch's hand-over: from 0.17 m/s to a 2 m/s reference the horizon cannot bring vx within the terminal
     box (a is at its bound). The set's exact penalty priced the missing speed at rho per m/s and the plan steered
-    to 0.15 rad for the few mm/s the model's lateral coupling gives; the plain problem (P = Q, no terminal rows)
-    drives straight. Plain until the plain plan ends inside the box, then the terminal set again."""
+    three rate steps for the little speed the model's lateral coupling gives; the plain problem (P = Q, no
+    terminal rows) drives straight. Plain until the plain plan ends inside the box, then the terminal set again."""
     mpc, plain = MPC(shipped_model, MPCSettings()), MPC(shipped_model, MPCSettings(terminal="none"))
     x, u0, ref = np.array([0.1686, 0.0, -0.0002]), np.array([0.0, 3.0]), np.tile([2.0, 0.0], (7, 1))
     for block in (mpc, plain):
@@ -145,7 +145,7 @@ def test_a_terminal_set_out_of_reach_gives_the_plain_problem_until_its_plan_reac
         gaps.append(mpc.info["mpc_slack"])
         x_n = mpc.plan[0][-1]
         inside.append(bool(np.all(np.abs(x_n - [2.0, x_n[1], 0.0]) <= mpc._box + 1e-9)))
-        assert np.abs(mpc.plan[1][:, 0]).max() < 0.02  # no steering planned (0.15 rad before)
+        assert np.abs(mpc.plan[1][:, 0]).max() < 0.02  # no steering planned (three rate steps before)
         if gaps[-1] > 0.0:  # out of reach: the plain problem, the same as terminal "none" from the same state
             np.testing.assert_allclose(mpc.plan[1], plain.plan[1], atol=1e-7)
             np.testing.assert_allclose(u, u_plain, atol=1e-7)

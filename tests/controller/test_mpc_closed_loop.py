@@ -87,8 +87,8 @@ def test_ts_mpc_tracks_step_references_with_the_shipped_model(settings):
 def test_large_speed_steps_on_a_straight_drive_straight(block, settings):
     """A speed step the horizon cannot complete puts the terminal set out of reach: the MPC then solves the plain
     problem (docs/model.md, Terminal set out of reach). With the terminal set's exact penalty the MPC steered to
-    buy speed through the model's lateral-longitudinal coupling: up to 1.96 rad/s of yaw on the 2.5 -> 0.3 m/s
-    step (1.49 with the physics model, whose steering drag is real)."""
+    buy speed through the model's lateral-longitudinal coupling and yawed near the envelope's bound on the
+    2.5 -> 0.3 m/s step (with the physics model too, whose steering drag is real)."""
     mpc = (ts_mpc if block == "ts" else ltv_mpc)(settings, BlockContext())
     run = _run(mpc, steps=STRAIGHT_STEPS)
     x, u = run["x"], run["u"]
