@@ -119,7 +119,9 @@ def build_plant(sc: Scenario) -> Any:
     try:
         return new() if scope is None else scope.plant(reuse.plant_key(sc, fmu, mapping, parameters), sc.initial,
                                                        new)
-    except (InputError, FMUBuildError) as exc:
+    except InputError as exc:  # located at the plant key it names (parameters.m, mapping.delta), else plant.fmu
+        raise sc.error(str(InputError(exc.message, file=exc.file)), f"plant.{exc.key}" if exc.key else key) from None
+    except FMUBuildError as exc:
         raise sc.error(str(exc), key) from None
 
 

@@ -7,7 +7,10 @@ not (declared without dependencies on the inputs) answers a step late, as it wou
 FMUs only (FMI 2.0 or 3.0): a controller exported from a tool is a discrete-time system with its own solver.
 
 Names: the scenario maps each block input and output (bench names, e.g. `vx_hat`, `vx_ref[2]`) to an FMU variable;
-a name it does not map connects to the FMU variable of the same name if there is one.
+a name it does not map connects to the FMU variable of the same name if there is one and neither a mapping nor a
+parameter names that variable. Each connection must suit its role (`testbench.plant.variables`: a scalar Real /
+Float64 input, output or parameter), and one FMU variable has one writer: two mapped inputs, or an input and a
+parameter, on one variable are refused.
 """
 from __future__ import annotations
 
@@ -20,8 +23,9 @@ from typing import Any
 from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 
 from testbench.errors import InputError, SimulationError
-from testbench.plant.check import REAL_TYPES, inspect_fmu
+from testbench.plant.check import inspect_fmu
 from testbench.plant.fmi import CO_SIMULATION, FMUInstance
+from testbench.plant.variables import problem, shared_target
 
 
 @dataclass
@@ -60,19 +64,24 @@ class SteppedFMU:
             raise InputError("; ".join(found.problems), file=str(path), key=f"{where}.fmu")
         md = found.model_description
         self.path, self.h, self._where = path, step, where
-        variables = {v.name: v for v in md.modelVariables}
+        self._md, self._variables = md, {v.name: v for v in md.modelVariables}
         self._check_names(settings.inputs, inputs, "inputs")
         self._check_names(settings.outputs, [*outputs, *optional_outputs], "outputs")
-        self.inputs = [(name, self._var(variables, settings.inputs, name, ("input",), "inputs"))
-                       for name in inputs]
-        self.inputs = [(name, v) for name, v in self.inputs if v is not None]
-        self.outputs = [(name, self._var(variables, settings.outputs, name, ("output",), "outputs",
-                                         required=name not in optional_outputs)) for name in (*outputs, *optional_outputs)]
-        self.outputs = [(name, v) for name, v in self.outputs if v is not None]
-        unknown = sorted(set(settings.parameters) - set(variables))
+        unknown = sorted(set(settings.parameters) - set(self._variables))
         if unknown:
             raise InputError(f"the FMU has no parameter {unknown[0]!r}", key=f"{where}.parameters.{unknown[0]}")
-        params = [self._var(variables, {}, name, ("parameter", "input"), "parameters") for name in settings.parameters]
+        params = [self._var({}, name, "parameter", "parameters", required=True) for name in settings.parameters]
+        mapped = [(f"inputs.{name}", target) for name, target in settings.inputs.items()]
+        clash = shared_target([*mapped, *((f"parameters.{name}", name) for name in settings.parameters)])
+        if clash is not None:
+            raise InputError(clash[1], key=f"{where}.{clash[0]}")
+        claimed = {target for _, target in mapped} | set(settings.parameters)
+        self.inputs = [(name, self._var(settings.inputs, name, "input", "inputs")) for name in inputs
+                       if name in settings.inputs or name not in claimed]  # a same-named one yields to a mapping
+        self.inputs = [(name, v) for name, v in self.inputs if v is not None]
+        self.outputs = [(name, self._var(settings.outputs, name, "output", "outputs",
+                                         required=name not in optional_outputs)) for name in (*outputs, *optional_outputs)]
+        self.outputs = [(name, v) for name, v in self.outputs if v is not None]
         self._param_vr = (fmi2ValueReference * len(params))(*(v.valueReference for v in params))
         self._param_values = (fmi2Real * len(params))(*settings.parameters.values())
         self._in_vr = (fmi2ValueReference * len(self.inputs))(*(v.valueReference for _, v in self.inputs))
@@ -125,20 +134,21 @@ class SteppedFMU:
             raise InputError(f"unknown block {what[:-1]} {unknown[0]!r}; known: {', '.join(allowed)}",
                              key=f"{self._where}.{what}.{unknown[0]}")
 
-    def _var(self, variables: Mapping, mapping: Mapping[str, str], name: str, causalities: tuple[str, ...],
-             what: str, required: bool = False):
-        """The FMU variable for block name `name`: mapped ones must exist; unmapped ones are optional unless
-        `required` (then the FMU must have a variable of that name)."""
+    def _var(self, mapping: Mapping[str, str], name: str, role: str, what: str, required: bool = False) -> Any:
+        """The FMU variable for block name `name` in `role` (`testbench.plant.variables`): mapped ones must exist
+        and fit; unmapped ones are optional unless `required` (a same-named variable that does not fit the role
+        is then no connection)."""
         target = mapping.get(name, name)
-        var = variables.get(target)
-        key = f"{self._where}.{what}.{name}" if name in mapping else f"{self._where}.{what}"
+        var = self._variables.get(target)
+        explicit = name in mapping or required
+        key = f"{self._where}.{what}.{name}" if name in mapping or what == "parameters" else f"{self._where}.{what}"
         if var is None:
-            if name in mapping or required:
+            if explicit:
                 raise InputError(f"the FMU has no variable {target!r} (for {what[:-1]} {name!r})", key=key)
             return None
-        if var.causality not in causalities or var.type not in REAL_TYPES:
-            if name not in mapping and not required:
-                return None  # a same-named variable of another kind is not a connection
-            raise InputError(f"FMU variable {target!r} (for {what[:-1]} {name!r}) is a {var.type} {var.causality}, "
-                             f"expected a Real {' or '.join(causalities)}", key=key)
-        return var
+        why = problem(self._md, var, role)
+        if why is None:
+            return var
+        if not explicit:
+            return None
+        raise InputError(why + (f" (for block {what[:-1]} {name!r})" if target != name else ""), key=key)

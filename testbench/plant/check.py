@@ -26,13 +26,12 @@ from fmpy.validation import validate_fmu
 
 from testbench.envelope import INPUT_NAMES, POSE_NAMES, STATE_NAMES
 from testbench.plant.fmi import CO_SIMULATION, INTERFACES, binary_path, interfaces
+from testbench.plant.variables import problem, shared_target
 
 REQUIRED_SIGNALS = INPUT_NAMES + STATE_NAMES
 """Signals every plant FMU must have: inputs delta, a; outputs vx, vy, omega."""
 SIGNALS = REQUIRED_SIGNALS + POSE_NAMES
 """All bench signals; the pose X, Y, psi is optional (NaN when the FMU lacks it)."""
-REAL_TYPES = ("Real", "Float64")
-"""The variable types the bench reads and writes (FMI 2.0 Real, FMI 3.0 Float64)."""
 
 
 @dataclass
@@ -68,13 +67,12 @@ def check_fmu(path: Path, required: Iterable[str] = REQUIRED_SIGNALS, mapping: M
             if sig in required:
                 check.problems.append(f"required variable {name!r} (bench signal {sig!r}) is missing")
             continue
-        want = "input" if sig in INPUT_NAMES else "output"
-        if var.causality != want:
-            check.problems.append(f"variable {name!r} (bench signal {sig!r}) has causality {var.causality!r}, "
-                                  f"expected {want!r}")
-        if var.type not in REAL_TYPES:
-            check.problems.append(f"variable {name!r} (bench signal {sig!r}) is {var.type}, expected "
-                                  f"{REAL_TYPES[md.fmiVersion.startswith('3')]}")
+        why = problem(md, var, "input" if sig in INPUT_NAMES else "output", check.interface)
+        if why is not None:
+            check.problems.append(f"{why} (bench signal {sig!r})")
+    clash = shared_target((sig, mapping.get(sig, sig)) for sig in sorted(INPUT_NAMES, key=lambda s: s in mapping))
+    if clash is not None:
+        check.problems.append(clash[1])
     return check
 
 

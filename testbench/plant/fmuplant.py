@@ -20,9 +20,10 @@ from fmpy.model_description import ModelDescription
 from testbench.envelope import INPUT_NAMES, POSE_NAMES
 from testbench.errors import InputError, SimulationError
 from testbench.plant.barc import STATE
-from testbench.plant.check import REAL_TYPES, SIGNALS, inspect_fmu
+from testbench.plant.check import SIGNALS, inspect_fmu
 from testbench.plant.fmi import MODEL_EXCHANGE, FMUInstance
 from testbench.plant.solver import ModelExchange, SolverSettings
+from testbench.plant.variables import problem, shared_target
 
 INITIAL_KEYS = STATE
 """Names in `initial` (the plant outputs); the FMU start variable of `s` is `mapping.get(s + "0", s + "0")`."""
@@ -59,14 +60,15 @@ class FMUPlant:
         if unknown:
             raise InputError(f"mapping key(s) {sorted(unknown)} are not bench signals ({', '.join(SIGNALS)}), "
                              f"initial-state names (vx0, ...) or given parameters", file=str(self.path))
-        self._in_vr = (fmi2ValueReference * 2)(*(self._variable(s, ("input",)).valueReference for s in INPUT_NAMES))
-        outs = [(s, self._variable(s, ("output",), optional=s in POSE_NAMES)) for s in STATE]
+        self._in_vr = (fmi2ValueReference * 2)(*(self._variable(s, "input").valueReference for s in INPUT_NAMES))
+        outs = [(s, self._variable(s, "output", optional=s in POSE_NAMES)) for s in STATE]
         self._out_names = tuple(s for s, v in outs if v is not None)
         self._out_vr = (fmi2ValueReference * len(self._out_names))(*(v.valueReference for _, v in outs if v))
         self._y = (fmi2Real * len(self._out_names))()
         self._u = (fmi2Real * 2)()
         self._nan = {s: float("nan") for s in STATE}
-        self._param_vr = [self._variable(k, ("parameter", "input")).valueReference for k in self._parameters]
+        self._param_vr = [self._variable(k, "parameter", key=f"parameters.{k}").valueReference
+                          for k in self._parameters]
         self._start_vr, self._start_values = self._starts(initial or {})
         self._me: ModelExchange | None = None
         self._fmu = FMUInstance(self.path, self.model_description, self.interface, self.path.stem)
@@ -150,28 +152,41 @@ class FMUPlant:
         vr, values = [], []
         for state, value in initial.items():
             value = self._number(value, f"initial.{state}")
-            var = self._variable(f"{state}0", ("parameter",), optional=state in POSE_NAMES)
+            var = self._variable(f"{state}0", "start", optional=state in POSE_NAMES, key=f"initial.{state}")
             if var is None and state in self._out_names:
                 raise InputError(f"the FMU has output {state!r} but no start parameter "
                                  f"{self._mapping.get(state + '0', state + '0')!r}", file=str(self.path))
             if var is not None:
                 vr.append(var.valueReference)
                 values.append(value)
+        self._one_writer(initial)
         return vr, values
 
-    def _variable(self, key: str, causalities: tuple[str, ...], optional: bool = False):
-        """The FMU variable for bench name `key` (through the mapping); None if optional, absent and unmapped."""
-        name = self._mapping.get(key, key)
-        var = self._vars.get(name)
+    def _variable(self, name: str, role: str, optional: bool = False, key: str | None = None) -> Any:
+        """The FMU variable for bench name `name` (through the mapping) in `role` (`testbench.plant.variables`);
+        None if optional, absent and unmapped. Errors are located at `key` (relative to `plant`), else at the
+        mapping entry that named the variable."""
+        target = self._mapping.get(name, name)
+        key = key or (f"mapping.{name}" if name in self._mapping else None)
+        var = self._vars.get(target)
         if var is None:
-            if optional and key not in self._mapping:
+            if optional and name not in self._mapping:
                 return None
-            raise InputError(f"the FMU has no variable {name!r} (for {key!r})", file=str(self.path))
-        if var.causality not in causalities or var.type not in REAL_TYPES:
-            raise InputError(f"variable {name!r} (for {key!r}) is a {var.type} {var.causality}, expected a "
-                             f"{REAL_TYPES[self.model_description.fmiVersion.startswith('3')]} "
-                             f"{' or '.join(causalities)}", file=str(self.path))
+            raise InputError(f"the FMU has no variable {target!r} (for {name!r})", file=str(self.path), key=key)
+        why = problem(self.model_description, var, role, self.interface)
+        if why is not None:
+            raise InputError(why + (f" (for {name!r})" if target != name else ""), file=str(self.path), key=key)
         return var
+
+    def _one_writer(self, initial: Mapping[str, float]) -> None:
+        """Each FMU variable the plant writes (inputs, parameters, initial-state starts) written by one name."""
+        m = self._mapping
+        inputs = sorted(INPUT_NAMES, key=lambda s: s in m)  # a same-named input first: the error names the mapping
+        clash = shared_target([*((f"mapping.{s}", m.get(s, s)) for s in inputs),
+                               *((f"parameters.{k}", m.get(k, k)) for k in self._parameters),
+                               *((f"initial.{s}", m.get(f"{s}0", f"{s}0")) for s in initial)])
+        if clash is not None:
+            raise InputError(clash[1], file=str(self.path), key=clash[0])
 
     def _number(self, value: object, key: str) -> float:
         try:

@@ -12,6 +12,8 @@ from collections.abc import Iterator, Mapping
 
 from fmpy.model_description import ModelDescription
 
+from testbench.plant.variables import inherited
+
 
 def _meaning(description: str | None, name: str) -> str:
     """The variable's description as a phrase ('Vehicle mass' -> 'vehicle mass'; acronyms kept)."""
@@ -27,8 +29,8 @@ def range_problems(md: ModelDescription, values: Mapping[str, float],
         var = by_name.get(variables.get(key, key))
         if var is None or not isinstance(value, (int, float)):
             continue
-        unit = f" {var.unit}" if var.unit else ""
-        low, high = (float(b) if b is not None else None for b in (var.min, var.max))
+        unit = f" {inherited(var, 'unit')}" if inherited(var, "unit") else ""
+        low, high = (float(b) if b is not None else None for b in (inherited(var, "min"), inherited(var, "max")))
         for bound, op, outside in ((low, ">=", low is not None and value < low),
                                    (high, "<=", high is not None and value > high)):
             if outside:

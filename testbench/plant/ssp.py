@@ -101,6 +101,7 @@ def write_ssv(md: Any, out: str | os.PathLike) -> int:
     """Write the parameters of an FMU's model description (causality parameter, with a start value) as an SSP
     1.0 parameter set, atomically; returns how many were written."""
     from testbench.atomic import write_text
+    from testbench.plant.variables import inherited
 
     element = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer", "Int32": "Integer",
                "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
@@ -110,8 +111,9 @@ def write_ssv(md: Any, out: str | os.PathLike) -> int:
         if v.causality != "parameter" or v.start is None or kind is None:
             continue
         value = str(v.start).lower() if kind == "Boolean" else str(v.start)
-        unit = f" unit={quoteattr(v.unit)}" if kind == "Real" and v.unit else ""
-        units.update([v.unit] if unit else [])
+        declared = inherited(v, "unit")
+        unit = f" unit={quoteattr(declared)}" if kind == "Real" and declared else ""
+        units.update([declared] if unit else [])
         rows.append(f"    <ssv:Parameter name={quoteattr(v.name)}><ssv:{kind} value={quoteattr(value)}{unit}/>"
                     f"</ssv:Parameter>")
     definitions = {u.name: u for u in md.unitDefinitions}

@@ -99,3 +99,25 @@ def third_party_fmu(name: str) -> Path:
         pytest.skip(message)
     assert path.is_file(), path
     return path
+
+
+def rewritten_fmu(fmu: Path, out: Path, edit=None, library=None) -> Path:
+    """A copy of `fmu` at `out` with its modelDescription.xml passed through `edit(text) -> text` and each shared
+    library through `library(bytes) -> bytes` (a valid zip either way): the same binary under another
+    description, or a damaged binary under the same one."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml" and edit is not None:
+                data = edit(data.decode("utf-8")).encode("utf-8")
+            elif info.filename.startswith("binaries/") and library is not None and not info.is_dir():
+                data = library(data)
+            zout.writestr(info, data)
+    return out
+
+
+def truncated(data: bytes) -> bytes:
+    """The first half of a file: a library whose segments reach past its end (mapping it faults with SIGBUS)."""
+    return data[:len(data) // 2]

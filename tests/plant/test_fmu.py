@@ -177,7 +177,7 @@ def test_bad_initial_state_and_names_are_input_errors(barc_fmu) -> None:
     assert err.value.file == str(barc_fmu)
     with pytest.raises(InputError, match="no variable 'nope'"):
         FMUPlant(barc_fmu, parameters={"nope": 1.0})
-    with pytest.raises(InputError, match="is a Real output, expected a Real parameter or input"):
+    with pytest.raises(InputError, match="FMU variable .vx. is a Real continuous output; a parameter must be a scalar Real parameter or input"):
         FMUPlant(barc_fmu, parameters={"vx": 1.0})
     with pytest.raises(InputError, match="unknown initial state"):
         FMUPlant(barc_fmu, initial={"speed": 1.0})
