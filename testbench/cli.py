@@ -165,7 +165,7 @@ def _fmu_build(args: argparse.Namespace) -> int:
     return 0
 
 
-_NOT_AN_FMU = ("no such file", "not an FMU", "cannot read modelDescription.xml", "not an SSP")
+_NOT_AN_FMU = ("no such file", "not an FMU", "cannot read modelDescription.xml", "not an SSP", "cannot load the shared library")
 
 
 def _fmu_file(spec: str) -> Path:

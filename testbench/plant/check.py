@@ -25,7 +25,7 @@ from fmpy.model_description import ModelDescription
 from fmpy.validation import validate_fmu
 
 from testbench.envelope import INPUT_NAMES, POSE_NAMES, STATE_NAMES
-from testbench.plant.fmi import CO_SIMULATION, INTERFACES, binary_path, interfaces
+from testbench.plant.fmi import CO_SIMULATION, INTERFACES, binary_path, interfaces, library_problem
 from testbench.plant.variables import problem, shared_target
 
 REQUIRED_SIGNALS = INPUT_NAMES + STATE_NAMES
@@ -112,4 +112,8 @@ def inspect_fmu(path: Path, interface: str | None = None) -> FMUCheck:
         found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
         return FMUCheck([f"no binary for this platform: {library} is missing (binaries for: {found or 'none'})"],
                         model_description=md, interface=chosen)
+    why = library_problem(path, library)
+    if why is not None:
+        return FMUCheck([f"cannot load the shared library {library}: {why}"], model_description=md,
+                        interface=chosen)
     return FMUCheck(model_description=md, interface=chosen)

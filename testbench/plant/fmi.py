@@ -18,6 +18,9 @@ import ctypes
 import itertools
 import logging
 import shutil
+import signal
+import subprocess
+import sys
 import tempfile
 import weakref
 import zipfile
@@ -69,6 +72,51 @@ def _log_fmi2(env: int | None, instance: bytes, status: int, category: bytes, me
 _LOGGER = fmi2CallbackLoggerTYPE(_log_fmi2)
 _ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
+
+
+_PROBE = """
+import ctypes, pathlib, sys, tempfile, zipfile
+fmu, member = sys.argv[1], sys.argv[2]
+folder = member.rsplit("/", 1)[0] + "/"
+with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(fmu) as zf:
+    zf.extractall(tmp, [n for n in zf.namelist() if n.startswith(folder) and ".." not in n])
+    try:
+        ctypes.CDLL(str(pathlib.Path(tmp, member)))
+    except OSError as exc:
+        print(exc, file=sys.stderr)
+        sys.exit(3)
+"""
+"""Load an FMU's shared library (with the other files of its binaries folder, which it may link to) and exit."""
+PROBE_TIMEOUT = 60.0
+_PROBED: dict[tuple[str, int, int], str | None] = {}
+"""Probe outcomes by library (archive path, CRC-32, size): each library is loaded in a child once per process."""
+
+
+def library_problem(path: Path, member: str) -> str | None:
+    """Why the FMU's shared library `member` cannot be loaded (None: it loads). Found in a child process first:
+    a corrupt or foreign binary can kill the process that maps it (a truncated one with a bus error) before any
+    error can be reported, and that process must not be the bench's."""
+    with zipfile.ZipFile(path) as zf:
+        info = zf.getinfo(member)
+    key = (member, info.CRC, info.file_size)
+    if key not in _PROBED:
+        _PROBED[key] = _probe(path, member)
+    return _PROBED[key]
+
+
+def _probe(path: Path, member: str) -> str | None:
+    try:
+        done = subprocess.run([sys.executable, "-I", "-S", "-c", _PROBE, str(path), member], capture_output=True,
+                              text=True, timeout=PROBE_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        return f"loading it did not finish within {PROBE_TIMEOUT:g} s"
+    if done.returncode == 0:
+        return None
+    if done.returncode < 0:
+        name = signal.Signals(-done.returncode).name
+        return f"loading it crashed the process that tried ({name}): the file is corrupt or not a library for " \
+               f"this system"
+    return done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit status {done.returncode}"
 
 
 def _closed(*_: object) -> int:
@@ -281,6 +329,10 @@ class FMUInstance:
         cls = {(2, CO_SIMULATION): FMU2Slave, (2, MODEL_EXCHANGE): FMU2Model, (3, CO_SIMULATION): FMU3Slave,
                (3, MODEL_EXCHANGE): FMU3Model}[(v, self.interface)]
         token = md.guid if v == 2 else (md.instantiationToken or md.guid)
+        library = binary_path(md, self.interface)
+        why = library_problem(self.path, library)
+        if why is not None:
+            raise InputError(f"cannot load the FMU's shared library {library}: {why}", file=str(self.path))
         try:
             fmpy.extract(str(self.path), self._dir)
             self._fmu = cls(guid=token, unzipDirectory=self._dir, modelIdentifier=self.element.modelIdentifier,

@@ -139,6 +139,25 @@ def test_model_exchange_refuses_a_discrete_input_in_check_validate_and_run(tmp_p
     assert cli("run", "s.yaml", "--out", "out", "--executor", "inline", cwd=tmp_path).returncode == 0
 
 
+@pytest.mark.parametrize("kind", ["plant", "controller"])
+def test_a_truncated_shared_library_is_an_input_error_not_a_crash(tmp_path, kind) -> None:
+    """Half a library inside a valid zip: mapping it kills the process that loads it with SIGBUS. The bench
+    loads it in a child first: every command says so and exits 2."""
+    source = "BARC" if kind == "plant" else "PI_Controller"
+    fmu = rewritten_fmu(ensure_built(builtin_fmus()[source]), tmp_path / "broken.fmu", library=truncated)
+    scenario(tmp_path, "controller: {type: pi}\nplant: {fmu: broken.fmu}\n" if kind == "plant" else
+             "controller: {type: fmu, fmu: broken.fmu}\n")
+    message = f"cannot load the shared library binaries/{fmpy.platform}/{source}{fmpy.sharedLibraryExtension}: " \
+              f"loading it crashed the process that tried (SIGBUS)"
+    refused(tmp_path, f"{kind}.fmu", 5 if kind == "plant" else 4, message)
+    for args in (("fmu", "check", "broken.fmu"), ("fmu", "check", "broken.fmu", "--scenario", "s.yaml"),
+                 ("fmu", "info", "broken.fmu")):
+        done = cli(*args, cwd=tmp_path)
+        assert done.returncode == 2, (args, done.returncode, done.stderr)
+        assert done.stderr.strip() == f"error: broken.fmu: {message}: the file is corrupt or not a library for " \
+            f"this system", done.stderr
+
+
 def _declared_units(text: str) -> str:
     """vx's unit moved to a declared type (FMI 2.0 SimpleType / FMI 3.0 Float64Type); no default step size."""
     text = text.replace(' stepSize="0.03333333333333333"', "")
