@@ -7,7 +7,7 @@ the highest row it maps. Outputs: `delta, a` (required). Timing: see `testbench.
 
 ```yaml
 controller: {type: fmu, fmu: PI_Controller, parameters: {kp_speed: 2.0}}
-controller: {type: fmu, fmu: my_mpc.fmu, inputs: {vx_hat: v_est, vx_ref[5]: v_target_5}, outputs: {delta: steer}}
+controller: {type: fmu, fmu: my_mpc.fmu, inputs: {vx_hat: v_est, "vx_ref[5]": v_target_5}, outputs: {delta: steer}}
 ```
 """
 from __future__ import annotations
