@@ -332,7 +332,7 @@ class FMUInstance:
         library = binary_path(md, self.interface)
         why = library_problem(self.path, library)
         if why is not None:
-            raise InputError(f"cannot load the FMU's shared library {library}: {why}", file=str(self.path))
+            raise InputError(f"cannot load the shared library {library}: {why}", file=str(self.path))
         try:
             fmpy.extract(str(self.path), self._dir)
             self._fmu = cls(guid=token, unzipDirectory=self._dir, modelIdentifier=self.element.modelIdentifier,
