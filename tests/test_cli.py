@@ -55,7 +55,7 @@ def test_validate_ok_and_schema(tmp_path, barc_fmu):
                                   "must be >= 0 (got -0.1)")),
     (lambda t: t.replace("  omega: 0.2", "  omega: 0.2\n  a: 1"), ":4 [reference]", "channels"),
     (lambda t: t + "plant:\n  fmu: missing.fmu\n", ":11 [plant]", ""),
-    (lambda t: t.replace("plant:\n", "plant:\n  mapping: {vx: speed}\n"), ":2 [plant]", "speed"),
+    (lambda t: t.replace("plant:\n", "plant:\n  mapping: {vx: speed}\n"), ":3 [plant.mapping.vx]", "speed"),
     (lambda t: t.replace("reference:", "reference: [\n"), ":", "YAML syntax error"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, barc_fmu, edit, where, message):

@@ -88,17 +88,17 @@ with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(fmu) as zf:
 """
 """Load an FMU's shared library (with the other files of its binaries folder, which it may link to) and exit."""
 PROBE_TIMEOUT = 60.0
-_PROBED: dict[tuple[str, int, int], str | None] = {}
-"""Probe outcomes by library (archive path, CRC-32, size): each library is loaded in a child once per process."""
+_PROBED: dict[tuple[str, int, int, int, int], str | None] = {}
+"""Probe outcomes by library and FMU file (device, inode, size, mtime): each is loaded in a child once per
+process."""
 
 
 def library_problem(path: Path, member: str) -> str | None:
     """Why the FMU's shared library `member` cannot be loaded (None: it loads). Found in a child process first:
     a corrupt or foreign binary can kill the process that maps it (a truncated one with a bus error) before any
     error can be reported, and that process must not be the bench's."""
-    with zipfile.ZipFile(path) as zf:
-        info = zf.getinfo(member)
-    key = (member, info.CRC, info.file_size)
+    stat = path.stat()
+    key = (member, stat.st_dev, stat.st_ino, stat.st_size, stat.st_mtime_ns)
     if key not in _PROBED:
         _PROBED[key] = _probe(path, member)
     return _PROBED[key]

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import fmpy
 import pytest
-from fmus import rewritten_fmu, third_party_fmu, truncated
 
+from fmus import rewritten_fmu, third_party_fmu, truncated
 from testbench.plant.build import builtin_fmus, ensure_built
 
 
@@ -144,7 +144,7 @@ def test_a_truncated_shared_library_is_an_input_error_not_a_crash(tmp_path, kind
     """Half a library inside a valid zip: mapping it kills the process that loads it with SIGBUS. The bench
     loads it in a child first: every command says so and exits 2."""
     source = "BARC" if kind == "plant" else "PI_Controller"
-    fmu = rewritten_fmu(ensure_built(builtin_fmus()[source]), tmp_path / "broken.fmu", library=truncated)
+    rewritten_fmu(ensure_built(builtin_fmus()[source]), tmp_path / "broken.fmu", library=truncated)
     scenario(tmp_path, "controller: {type: pi}\nplant: {fmu: broken.fmu}\n" if kind == "plant" else
              "controller: {type: fmu, fmu: broken.fmu}\n")
     message = f"cannot load the shared library binaries/{fmpy.platform}/{source}{fmpy.sharedLibraryExtension}: " \
