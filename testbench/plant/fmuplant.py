@@ -59,7 +59,8 @@ class FMUPlant:
         unknown = set(self._mapping) - set(SIGNALS) - {f"{s}0" for s in INITIAL_KEYS} - set(self._parameters)
         if unknown:
             raise InputError(f"mapping key(s) {sorted(unknown)} are not bench signals ({', '.join(SIGNALS)}), "
-                             f"initial-state names (vx0, ...) or given parameters", file=str(self.path))
+                             f"initial-state names (vx0, ...) or given parameters", file=str(self.path),
+                             key=f"mapping.{sorted(unknown)[0]}")
         self._in_vr = (fmi2ValueReference * 2)(*(self._variable(s, "input").valueReference for s in INPUT_NAMES))
         outs = [(s, self._variable(s, "output", optional=s in POSE_NAMES)) for s in STATE]
         self._out_names = tuple(s for s, v in outs if v is not None)
@@ -148,14 +149,15 @@ class FMUPlant:
         unknown = set(initial) - set(INITIAL_KEYS)
         if unknown:
             raise InputError(f"unknown initial state(s) {sorted(unknown)}; allowed: {', '.join(INITIAL_KEYS)}",
-                             file=str(self.path))
+                             file=str(self.path), key=f"initial.{sorted(unknown)[0]}")
         vr, values = [], []
         for state, value in initial.items():
             value = self._number(value, f"initial.{state}")
             var = self._variable(f"{state}0", "start", optional=state in POSE_NAMES, key=f"initial.{state}")
             if var is None and state in self._out_names:
                 raise InputError(f"the FMU has output {state!r} but no start parameter "
-                                 f"{self._mapping.get(state + '0', state + '0')!r}", file=str(self.path))
+                                 f"{self._mapping.get(state + '0', state + '0')!r}", file=str(self.path),
+                                 key=f"initial.{state}")
             if var is not None:
                 vr.append(var.valueReference)
                 values.append(value)
