@@ -3,7 +3,8 @@ blocks (`block.py`), so the same mistake gets the same message wherever it is ma
 
 A bench connection has a role: an `input` the bench sets every step, an `output` it reads, a `parameter` it sets
 before initialization (causality parameter, or an input used as a start value) or a `start` value of the initial
-state (causality parameter). Each must be a scalar of the FMU's real type (FMI 2.0 Real, FMI 3.0 Float64). Under
+state (causality parameter). Each must be a scalar of the FMU's real type (FMI 2.0 Real, FMI 3.0 Float64), not
+an array and not clocked (the bench drives no FMI 3.0 clocks). Under
 model exchange the bench sets its inputs in continuous-time mode, where the standard lets a tool set continuous
 inputs only: a discrete input is refused there (co-simulation sets it at the communication points). One FMU
 variable may have one writer only: two bench names mapped to one FMU input would overwrite each other.
@@ -51,10 +52,13 @@ def type_text(md: ModelDescription, var: ModelVariable) -> str:
 
 
 def describe(md: ModelDescription, var: ModelVariable) -> str:
-    """What the variable is, in its FMI version's terms: 'a Float64 discrete output', 'an array Float64[3] input'."""
+    """What the variable is, in its FMI version's terms: 'a Float64 discrete output', 'an array Float64[3]
+    continuous input', 'a clocked Float64 discrete input (clocks: tick)'."""
     dims = dimensions(md, var)
-    words = ["array" if dims else "", type_text(md, var), var.variability or "", var.causality or ""]
-    text = " ".join(w for w in words if w)
+    clocks = [c.name for c in getattr(var, "clocks", None) or ()]
+    words = ["clocked" if clocks else "", "array" if dims else "", type_text(md, var), var.variability or "",
+             var.causality or ""]
+    text = " ".join(w for w in words if w) + (f" (clocks: {', '.join(clocks)})" if clocks else "")
     return f"{'an' if text[0] in 'aeiouAEIOU' else 'a'} {text}"
 
 
@@ -74,6 +78,9 @@ def problem(md: ModelDescription, var: ModelVariable, role: str, interface: str 
     name = repr(var.name)
     if var.causality not in ROLES[role] or var.type not in REAL_TYPES or var.dimensions:
         return f"FMU variable {name} is {describe(md, var)}; {_role_text(role)} must be {allowed(md, role)}"
+    if getattr(var, "clocks", None):
+        return (f"FMU variable {name} is {describe(md, var)}: the bench drives no clocks, so "
+                f"{_role_text(role)} must be unclocked")
     if role == "input" and interface == MODEL_EXCHANGE and var.variability == "discrete":
         return (f"FMU variable {name} is {describe(md, var)}: under model exchange the bench sets inputs in "
                 f"continuous-time mode, where a discrete input cannot be set; map a continuous input or use the "

@@ -181,3 +181,22 @@ def test_info_shows_units_of_declared_types_and_only_the_given_experiment(tmp_pa
     rows = {line.split()[0]: line.split() for line in done.stdout.splitlines()[8:] if line.strip()}
     assert rows["vx"][:5] == ["vx", "output", "continuous", "Float64" if source == "BARC_FMI3" else "Real", "m/s"]
     assert "default experiment: start 0, stop 10\n" in done.stdout and "None" not in done.stdout
+
+
+def _clocked_delta(text: str) -> str:
+    """BARC_FMI3 with a triggered input clock that ticks its steering input."""
+    text = text.replace("<ModelVariables>", '<ModelVariables>\n    <Clock name="tick" valueReference="900" '
+                        'causality="input" variability="discrete" intervalVariability="triggered"/>', 1)
+    return text.replace('<Float64 name="delta" valueReference="0" causality="input" variability="continuous"',
+                        '<Float64 name="delta" valueReference="0" causality="input" variability="discrete" '
+                        'clocks="900"', 1)
+
+
+def test_a_clocked_input_is_refused(tmp_path) -> None:
+    fmu = rewritten_fmu(ensure_built(builtin_fmus()["BARC_FMI3"]), tmp_path / "clocked.fmu", edit=_clocked_delta)
+    done = cli("fmu", "check", str(fmu), cwd=tmp_path)
+    assert done.returncode == 1 and "rejected: FMU variable 'delta' is a clocked Float64 discrete input (clocks: " \
+        "tick): the bench drives no clocks, so a bench input must be unclocked (bench signal 'delta')" in done.stdout, \
+        done.stdout
+    scenario(tmp_path, "controller: {type: pi}\nplant: {fmu: clocked.fmu}\n")
+    refused(tmp_path, "plant.fmu", 5, "FMU variable 'delta' is a clocked Float64 discrete input", commands=("validate",))
