@@ -156,6 +156,18 @@ def test_a_truncated_shared_library_is_an_input_error_not_a_crash(tmp_path, kind
         assert done.returncode == 2, (args, done.returncode, done.stderr)
         assert done.stderr.strip() == f"error: broken.fmu: {message}: the file is corrupt or not a library for " \
             f"this system", done.stderr
+    opened = subprocess.run([sys.executable, "-c", textwrap.dedent("""\
+        from pathlib import Path
+
+        import fmpy
+        from testbench.errors import InputError
+        from testbench.plant.fmi import FMUInstance
+        try:
+            FMUInstance(Path("broken.fmu"), fmpy.read_model_description("broken.fmu"), "co-simulation", "broken")
+        except InputError as exc:
+            print(exc)
+        """)], cwd=tmp_path, capture_output=True, text=True, timeout=300)  # the FMI layer itself, as an API user
+    assert opened.returncode == 0 and message in opened.stdout, (opened.returncode, opened.stderr)
 
 
 def _declared_units(text: str) -> str:
