@@ -80,10 +80,11 @@ fmu, member = sys.argv[1], sys.argv[2]
 folder = member.rsplit("/", 1)[0] + "/"
 with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(fmu) as zf:
     zf.extractall(tmp, [n for n in zf.namelist() if n.startswith(folder) and ".." not in n])
+    library = str(pathlib.Path(tmp, member))
     try:
-        ctypes.CDLL(str(pathlib.Path(tmp, member)))
+        ctypes.CDLL(library)
     except OSError as exc:
-        print(exc, file=sys.stderr)
+        print(str(exc).replace(library + ": ", ""), file=sys.stderr)
         sys.exit(3)
 """
 """Load an FMU's shared library (with the other files of its binaries folder, which it may link to) and exit."""

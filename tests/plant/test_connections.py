@@ -212,3 +212,12 @@ def test_a_clocked_input_is_refused(tmp_path) -> None:
         done.stdout
     scenario(tmp_path, "controller: {type: pi}\nplant: {fmu: clocked.fmu}\n")
     refused(tmp_path, "plant.fmu", 5, "FMU variable 'delta' is a clocked Float64 discrete input", commands=("validate",))
+
+
+def test_a_library_that_is_no_library_is_named_with_the_loader_s_reason(tmp_path) -> None:
+    """Not an ELF file at all: the dynamic loader's own reason, without the probe's temporary path."""
+    rewritten_fmu(ensure_built(builtin_fmus()["PI_Controller"]), tmp_path / "text.fmu", library=lambda _: b"text")
+    done = cli("fmu", "check", "text.fmu", cwd=tmp_path)
+    assert done.returncode == 2 and done.stderr == (
+        f"error: text.fmu: cannot load the shared library binaries/{fmpy.platform}/PI_Controller"
+        f"{fmpy.sharedLibraryExtension}: file too short\n"), done.stderr
