@@ -165,7 +165,8 @@ def _fmu_build(args: argparse.Namespace) -> int:
     return 0
 
 
-_NOT_AN_FMU = ("no such file", "not an FMU", "cannot read modelDescription.xml", "not an SSP", "cannot load the shared library")
+_NOT_AN_FMU = ("no such file", "not an FMU", "cannot read modelDescription.xml", "not an SSP",
+               "cannot load the shared library")
 
 
 def _fmu_file(spec: str) -> Path:

@@ -4,10 +4,10 @@ blocks (`block.py`), so the same mistake gets the same message wherever it is ma
 A bench connection has a role: an `input` the bench sets every step, an `output` it reads, a `parameter` it sets
 before initialization (causality parameter, or an input used as a start value) or a `start` value of the initial
 state (causality parameter). Each must be a scalar of the FMU's real type (FMI 2.0 Real, FMI 3.0 Float64), not
-an array and not clocked (the bench drives no FMI 3.0 clocks). Under
-model exchange the bench sets its inputs in continuous-time mode, where the standard lets a tool set continuous
-inputs only: a discrete input is refused there (co-simulation sets it at the communication points). One FMU
-variable may have one writer only: two bench names mapped to one FMU input would overwrite each other.
+an array and not clocked (the bench drives no FMI 3.0 clocks). Under model exchange the bench sets its inputs in
+continuous-time mode, where the standard lets a tool set continuous inputs only: a discrete input is refused
+there (co-simulation sets it at the communication points). One FMU variable may have one writer only: two bench
+names mapped to one FMU input would overwrite each other.
 
 Messages use the terms of the FMU's own FMI version and say what the variable is and what the role allows.
 """
