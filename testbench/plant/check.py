@@ -2,8 +2,10 @@
 rule of the standard but runs).
 
 Rejections: not a file, not a zip, no or an unreadable modelDescription.xml, an FMI version other than 2.0 or
-3.0, no co-simulation or model-exchange interface (or not the one asked for), no binary for this platform, a
-required signal missing (through the mapping) or of the wrong causality or type. Warnings: whatever fmpy's
+3.0, no co-simulation or model-exchange interface (or not the one asked for), no binary for this platform or one
+that cannot be loaded (`testbench.plant.fmi.library_problem`), a required signal missing (through the mapping)
+or not fit for its role (`testbench.plant.variables`: causality, type, array, clocked, a discrete input under
+model exchange), two input signals on one FMU variable. Warnings: whatever fmpy's
 validation finds besides (schema violations, a missing ModelStructure/InitialUnknowns as in FMUs made with
 pythonfmu 0.7, variable names, start values, units), since fmpy runs such FMUs regardless.
 
