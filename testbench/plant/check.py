@@ -2,8 +2,10 @@
 rule of the standard but runs).
 
 Rejections: not a file, not a zip, no or an unreadable modelDescription.xml, an FMI version other than 2.0 or
-3.0, no co-simulation or model-exchange interface (or not the one asked for), no binary for this platform, a
-required signal missing (through the mapping) or of the wrong causality or type. Warnings: whatever fmpy's
+3.0, no co-simulation or model-exchange interface (or not the one asked for), no binary for this platform or one
+that cannot be loaded (`testbench.plant.fmi.library_problem`), a required signal missing (through the mapping)
+or not fit for its role (`testbench.plant.variables`: causality, type, array, clocked, a discrete input under
+model exchange), two input signals on one FMU variable. Warnings: whatever fmpy's
 validation finds besides (schema violations, a missing ModelStructure/InitialUnknowns as in FMUs made with
 pythonfmu 0.7, variable names, start values, units), since fmpy runs such FMUs regardless.
 
@@ -25,14 +27,13 @@ from fmpy.model_description import ModelDescription
 from fmpy.validation import validate_fmu
 
 from testbench.envelope import INPUT_NAMES, POSE_NAMES, STATE_NAMES
-from testbench.plant.fmi import CO_SIMULATION, INTERFACES, binary_path, interfaces
+from testbench.plant.fmi import CO_SIMULATION, INTERFACES, binary_path, interfaces, library_problem
+from testbench.plant.variables import problem, shared_target
 
 REQUIRED_SIGNALS = INPUT_NAMES + STATE_NAMES
 """Signals every plant FMU must have: inputs delta, a; outputs vx, vy, omega."""
 SIGNALS = REQUIRED_SIGNALS + POSE_NAMES
 """All bench signals; the pose X, Y, psi is optional (NaN when the FMU lacks it)."""
-REAL_TYPES = ("Real", "Float64")
-"""The variable types the bench reads and writes (FMI 2.0 Real, FMI 3.0 Float64)."""
 
 
 @dataclass
@@ -68,13 +69,12 @@ def check_fmu(path: Path, required: Iterable[str] = REQUIRED_SIGNALS, mapping: M
             if sig in required:
                 check.problems.append(f"required variable {name!r} (bench signal {sig!r}) is missing")
             continue
-        want = "input" if sig in INPUT_NAMES else "output"
-        if var.causality != want:
-            check.problems.append(f"variable {name!r} (bench signal {sig!r}) has causality {var.causality!r}, "
-                                  f"expected {want!r}")
-        if var.type not in REAL_TYPES:
-            check.problems.append(f"variable {name!r} (bench signal {sig!r}) is {var.type}, expected "
-                                  f"{REAL_TYPES[md.fmiVersion.startswith('3')]}")
+        why = problem(md, var, "input" if sig in INPUT_NAMES else "output", check.interface)
+        if why is not None:
+            check.problems.append(f"{why} (bench signal {sig!r})")
+    clash = shared_target((sig, mapping.get(sig, sig)) for sig in sorted(INPUT_NAMES, key=lambda s: s in mapping))
+    if clash is not None:
+        check.problems.append(clash[1])
     return check
 
 
@@ -114,4 +114,8 @@ def inspect_fmu(path: Path, interface: str | None = None) -> FMUCheck:
         found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
         return FMUCheck([f"no binary for this platform: {library} is missing (binaries for: {found or 'none'})"],
                         model_description=md, interface=chosen)
+    why = library_problem(path, library)
+    if why is not None:
+        return FMUCheck([f"cannot load the shared library {library}: {why}"], model_description=md,
+                        interface=chosen)
     return FMUCheck(model_description=md, interface=chosen)
