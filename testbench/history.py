@@ -35,6 +35,9 @@ CREATE INDEX IF NOT EXISTS results_of ON results (scenario, run_id);
 HISTORY_FILE = "history.sqlite"
 """The history database of a results root (the parent of each run's folder: `reports/history.sqlite`)."""
 SPARKS = "▁▂▃▄▅▆▇█"
+SPARK_MIN_SPAN = 0.1
+"""The least range of a sparkline's scale, as a fraction of its values' magnitude (each of the 8 levels then
+stands for at least 1.25 % of it)."""
 
 
 @dataclass(frozen=True)
@@ -170,16 +173,41 @@ def scenarios_with(db: Path, metric: str) -> list[str]:
     return names
 
 
-def sparkline(values: Iterable[float | None]) -> str:
-    """Values as a line of block characters (lowest ▁, highest █; a gap for a missing value)."""
+def sparkline(values: Iterable[float | None], min_span: float = SPARK_MIN_SPAN) -> str:
+    """Values as a line of block characters (a gap for a missing value) on a scale from their lowest (▁) to
+    their highest (█) value that spans at least `min_span` times their largest magnitude: a narrower set of
+    values keeps the first one in the middle of ▄ (as far as the others fit), so a change of a fraction of a
+    percent stays a flat line, one of 100 % fills the height."""
     vals = list(values)
     finite = [v for v in vals if v is not None and math.isfinite(v)]
     if not finite:
         return " " * len(vals)
     lo, hi = min(finite), max(finite)
+    least = min_span * max(abs(lo), abs(hi))
+    if hi - lo < least:
+        middle = (len(SPARKS) // 2 - 0.5) / len(SPARKS)
+        lo = min(lo, max(finite[0] - middle * least, hi - least))
+        hi = lo + least
     span = hi - lo
     return "".join(" " if v is None or not math.isfinite(v) else
                    SPARKS[0 if span == 0 else min(len(SPARKS) - 1, int((v - lo) / span * len(SPARKS)))] for v in vals)
+
+
+def change(values: Iterable[float | None]) -> str:
+    """The change from the first to the last value: relative ('+0.4%'), absolute when the first is 0 ('±0' when
+    none), '' with fewer than two values."""
+    finite = [v for v in values if v is not None and math.isfinite(v)]
+    if len(finite) < 2:
+        return ""
+    first, last = finite[0], finite[-1]
+    if last == first:
+        return "±0"
+    return f"{(last - first) / abs(first):+.1%}" if first != 0 else f"{last - first:+.4g}"
+
+
+def trend(values: Sequence[float | None]) -> str:
+    """A sparkline with the change beside it ('▄▄▅ +0.4%'), the text `testbench history` and the report show."""
+    return " ".join(p for p in (sparkline(values), change(values)) if p)
 
 
 def _fmt(value: float | None) -> str:
@@ -210,8 +238,7 @@ def history_text(db: Path, scenario: str | None = None, metrics: Sequence[str] =
             finite = [v for v in vals if v is not None]
             if not finite:
                 continue
-            change = "" if len(finite) < 2 or finite[0] == 0 else f"{(finite[-1] - finite[0]) / abs(finite[0]):+.1%}"
-            rows.append([name, str(len(vals)), _fmt(finite[0]), _fmt(finite[-1]), change, _fmt(min(finite)),
+            rows.append([name, str(len(vals)), _fmt(finite[0]), _fmt(finite[-1]), change(vals), _fmt(min(finite)),
                          _fmt(max(finite)), sparkline(vals)])
         if not rows:
             raise InputError(f"no scenario has the metric {metric!r} in the history", file=str(db))
@@ -224,9 +251,9 @@ def history_text(db: Path, scenario: str | None = None, metrics: Sequence[str] =
         raise InputError(f"no scenario {scenario!r} in the history", file=str(db))
     rows = [[str(run.id), run.finished.replace("T", " ")[:19], run.commit, status,
              *(_fmt(columns[m][k][2]) for m in names)] for k, (run, status, _) in enumerate(first)]
-    trend = "\n".join(f"{m}: {sparkline(v for _, _, v in columns[m])}" for m in names)
+    trends = "\n".join(f"{m}: {trend([v for _, _, v in columns[m]])}" for m in names)
     return (f"{scenario} over the last {len(first)} runs of {db}\n"
-            + _table(["run", "finished", "commit", "status", *names], rows) + "\n" + trend)
+            + _table(["run", "finished", "commit", "status", *names], rows) + "\n" + trends)
 
 
 def suite_trend(db: Path, last: int = 30) -> list[Run]:
