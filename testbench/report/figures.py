@@ -30,6 +30,9 @@ BASE, BASE_HAT = "#6e7781", "#ff8182"
 STATE_LABELS = {"vx": ("vx", "m/s"), "vy": ("vy", "m/s"), "omega": ("ω", "rad/s")}
 INPUT_LABELS = {"delta": ("δ", "rad"), "a": ("a", "m/s²")}
 FAILURE_FLAGS = (("mpc_failed", "MPC", "#cf222e"), ("mhe_failed", "MHE", "#8250df"), ("kf_failed", "KF", "#bc4c00"))
+TRACKED = ("vx", "omega")
+"""The states with a reference whose tracking error gets its own plot (on the state's axis, which spans the
+envelope, the error is too small to see)."""
 LOW_SPEED_FLAGS = (("ctrl_low_speed", "PI law drives", "#1a7f37"), ("est_low_speed", "kinematic estimate", "#bc4c00"))
 CONE, CONE_HIT = "#d4a72c", "#cf222e"
 DEFAULT_HALF_WIDTH = 0.4
@@ -106,7 +109,8 @@ class RunViews:
 
 
 def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -> list[Html]:
-    """The figures of one run, in order: (a) states, (b) inputs and their per-step changes, (c) controller and
+    """The figures of one run, in order: (a) states and the tracking errors of vx and ω (the state minus its
+    reference, the baseline's too), (b) inputs and their per-step changes, (c) controller and
     estimator time per step (the paper's figures), then lateral error and progress on a track, solver
     fallbacks when any occurred, and the XY path. Racing mode is shaded in every time plot."""
     if not has(trace, "time"):
@@ -141,6 +145,17 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
             "estimation error" if estimated else "")
         figs.append(plot(title, series=series, ylabel=unit, bands=bands, bounds={"max": X_MAX[j], "min": X_MIN[j]},
                          markers=markers(state, f"{state}_hat")))
+    for state in TRACKED:
+        if not (has(trace, state) and has(trace, f"{state}_ref")):
+            continue
+        label, unit = STATE_LABELS[state]
+        error = trace[state] - trace[f"{state}_ref"]
+        series = {f"{state} − {state}_ref": Line(error, color=TRUE, idle=_worst(error))}
+        if has(base, state) and has(base, f"{state}_ref"):
+            base_error = on_grid(t, base, state) - on_grid(t, base, f"{state}_ref")
+            series["baseline"] = Line(base_error, color=BASE, dash=True, idle=_worst(base_error))
+        figs.append(plot(f"tracking error {label} − {label}_ref [{unit}]{racing}", series=series, ylabel=unit,
+                         markers=markers(state), idle_label="largest |error|"))
     inputs = [(j, name, *INPUT_LABELS[name]) for j, name in enumerate(INPUT_NAMES) if has(trace, name)]
     for j, name, label, unit in inputs:
         series = {name: Line(trace[name], color=TRUE, style="steps")}
@@ -177,6 +192,12 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
         if has(views.cones, "X"):
             figs.append(_xy(trace, views, course=True))
     return figs
+
+
+def _worst(error: np.ndarray) -> float | None:
+    """The error of the largest magnitude, with its sign (None when there is none)."""
+    fin = error[np.isfinite(error)]
+    return float(fin[np.argmax(np.abs(fin))]) if fin.size else None
 
 
 def _xy(trace: Columns, views: RunViews, course: bool = False) -> Html:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import html
 import json
 import math
+import re
 from dataclasses import dataclass
 from importlib.resources import files
 from typing import Any, Iterable, Mapping, Sequence
@@ -36,12 +37,20 @@ def escape(value: Any) -> Html:
     return Html(html.escape(value if isinstance(value, str) else format_number(value), quote=True))
 
 
+NAME_PIECE = 16
+"""The longest piece of a name between separators that `breakable` shows whole (its CSS class `cut` fits it)."""
+
+
 def breakable(text: Any) -> Html:
-    """Escaped text that may wrap after '_', '-', '.' and '/' (long scenario names in narrow table columns)."""
-    out = escape(text)
-    for ch in ("_", "-", ".", "/"):
-        out = out.replace(ch, ch + "<wbr>")
-    return Html(out)
+    """A name (a scenario's, in a narrow table column) that wraps after '_', '-', '.' and '/' and never inside a
+    word: a piece longer than `NAME_PIECE` characters is cut with '…' (the page keeps the whole text, and the
+    full name is the tooltip), so one long word cannot widen its table beyond the page."""
+    name = "" if text is None else str(text)
+    pieces = re.split(r"(?<=[_\-./])", name)
+    cut = any(len(p) > NAME_PIECE for p in pieces)
+    inner = "<wbr>".join(f'<span class="cut">{escape(p)}</span>' if len(p) > NAME_PIECE else escape(p)
+                         for p in pieces if p)
+    return Html(f'<span class="name" title="{escape(name)}">{inner}</span>' if cut else inner)
 
 
 def slug(text: str, length: int = 60) -> str:
@@ -205,6 +214,9 @@ class Line:
     style: str = "line"
     """"line"; "steps": a staircase held from each x to the next (sampled inputs); "points": markers only
     (one value per run of a sweep); "bars": bars from zero (counts per bin)."""
+    idle: float | None = None
+    """The value the legend shows while the cursor is off the plot (default: the series' last finite value;
+    the plot's `idle_label` says which it is)."""
 
     def __post_init__(self) -> None:
         if self.style not in LINE_STYLES:
@@ -233,6 +245,7 @@ def line_plot(
     spans: Sequence[tuple[float, float]] = (),
     group: str | None = None,
     max_points: int = MAX_POINTS,
+    idle_label: str = "end",
 ) -> Html:
     """An interactive plot of named series over x: drag to zoom, double click to reset, click legend to toggle.
 
@@ -244,10 +257,15 @@ def line_plot(
     NaN values make gaps; more than `max_points` rows are reduced by `downsample_minmax`; a uniform x (a time
     axis) is sent as a grid of four numbers. A plot with bars includes zero in its y range and half a bar
     beyond the first and last x.
+    The legend shows each series' value at the cursor, and off the plot its `Line.idle` value (by default the
+    last finite one) under the x label `idle_label`. An axis of integers (counts, run indices, flags; on y at
+    least two distinct values) gets integer ticks only.
     """
     lines = {name: s if isinstance(s, Line) else Line(s) for name, s in series.items()}
     names = list(lines)
     ys = np.column_stack([np.asarray(lines[n].values, dtype=float) for n in names]) if names else np.empty((len(x), 0))
+    idle = [lines[n].idle if lines[n].idle is not None else _last_finite(ys[:, i]) for i, n in enumerate(names)]
+    integer = {"x": _integral(x, 1), "y": _integral(ys, 2)}
     _, ys = downsample_minmax(x, ys, max_points)
     spec = {
         "kind": "line",
@@ -258,9 +276,11 @@ def line_plot(
         "x": _axis(np.asarray(x, dtype=float), max_points),
         "series": [
             {"name": n, "values": encode_array(ys[:, i]), "color": lines[n].color, "dash": lines[n].dash,
-             "style": lines[n].style}
+             "style": lines[n].style, "idle": idle[i]}
             for i, n in enumerate(names)
         ],
+        "idle_label": idle_label,
+        "integer": integer,
         "bounds": {k: float(v) for k, v in (bounds or {}).items()},
         "bands": [[names.index(a), names.index(b)] for a, b in bands],
         "markers": {k: float(v) for k, v in (markers or {}).items() if math.isfinite(v)},
@@ -268,6 +288,20 @@ def line_plot(
         "bars": any(line.style == "bars" for line in lines.values()),
     }
     return _figure(title, spec, height + 40)
+
+
+def _last_finite(values: np.ndarray) -> float | None:
+    """The last finite value of a series (None when it has none)."""
+    fin = np.flatnonzero(np.isfinite(values))
+    return float(values[fin[-1]]) if fin.size else None
+
+
+def _integral(values: Any, distinct: int) -> bool:
+    """Whether the finite values are integers, at least `distinct` different ones (an axis of counts or run
+    numbers; a y axis of zeros alone keeps its fractional ticks, e.g. for its limit lines)."""
+    a = np.asarray(values, dtype=float)
+    fin = a[np.isfinite(a)]
+    return bool(fin.size) and bool(np.all(fin == np.round(fin))) and np.unique(fin).size >= distinct
 
 
 def xy_plot(
@@ -418,10 +452,16 @@ def colormap(t: float) -> tuple[int, int, int]:
     return tuple(round(a[k] + f * (b[k] - a[k])) for k in range(3))  # type: ignore[return-value]
 
 
+HEAT_NARROW = 6
+"""A heat map with more columns than this spans its card's width (not one cell of the plot grid)."""
+
+
 def heat_map(title: str, row_label: str, col_label: str, rows: Sequence[Any], cols: Sequence[Any],
              values: np.ndarray, *, outside: np.ndarray | None = None, limit: str = "", unit: str = "") -> Html:
     """A table of values[i, j] for rows[i] x cols[j], each cell coloured by its value (VIRIDIS over the finite
-    values); cells where `outside` is True (the pass limit is not met) are marked ✗. NaN cells stay blank."""
+    values); cells where `outside` is True (the pass limit is not met) are marked ✗ and their columns named
+    under the map. NaN cells stay blank. A map of more than `HEAT_NARROW` columns takes the width of its card;
+    one still wider scrolls sideways, and the page's runtime says how many failing columns are out of view."""
     values = np.asarray(values, dtype=float)
     finite = values[np.isfinite(values)]
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
@@ -441,9 +481,12 @@ def heat_map(title: str, row_label: str, col_label: str, rows: Sequence[Any], co
     body = "".join(f"<tr><th>{escape(r)}</th>" + "".join(cell(values[i, j], outside[i, j]) for j in range(len(cols)))
                    + "</tr>" for i, r in enumerate(rows))
     lo_rgb, hi_rgb = colormap(0.0), colormap(1.0)
+    failing = [escape(c) for j, c in enumerate(cols) if (outside[:, j] & np.isfinite(values[:, j])).any()]
     legend = (f'<span style="color:rgb{lo_rgb}">■</span> {escape(format_number(lo))} … '
               f'<span style="color:rgb{hi_rgb}">■</span> {escape(format_number(hi))} {escape(unit)}'
-              + (f" · pass limit {escape(limit)} (✗: outside)" if limit else ""))
-    return Html(f'<figure class="tb-heat" data-title="{escape(title)}"><figcaption>{escape(title)}</figcaption>'
+              + (f" · pass limit {escape(limit)} (✗: outside)" if limit else "")
+              + (f" · ✗ in {escape(col_label)} = {', '.join(failing)}" if failing else ""))
+    wide = " wide" if len(cols) > HEAT_NARROW else ""
+    return Html(f'<figure class="tb-heat{wide}" data-title="{escape(title)}"><figcaption>{escape(title)}</figcaption>'
                 f'<div class="scroll"><table class="tb compact heat"><thead>{head}</thead><tbody>{body}</tbody>'
                 f'</table></div><div class="hint">{legend}</div></figure>')

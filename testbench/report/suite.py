@@ -32,7 +32,7 @@ import numpy as np
 
 from testbench.atomic import write_text
 from testbench.errors import InputError
-from testbench.history import HISTORY_FILE, scenario_trends, sparkline, suite_trend
+from testbench.history import HISTORY_FILE, SPARK_MIN_SPAN, scenario_trends, suite_trend, trend
 from testbench.metrics import unit_of
 from testbench.results import Check, RunRecord
 from testbench.report.aggregate import (
@@ -370,7 +370,9 @@ class _Record:
             parts += ["<h3>Metrics</h3>", _metrics_grid(self.metrics)]
         trends = self.history_lines()
         if trends:
-            parts += ['<div class="meta">history over the runs of this results root (oldest → newest; ▁ low … █ high): ' + " · ".join(trends) + "</div>"]
+            parts += [f'<div class="meta">history over the runs of this results root (oldest → newest; ▁ low … '
+                      f'█ high on a range of at least {SPARK_MIN_SPAN:.0%} of the values; then the change from the '
+                      f'first to the last): {" · ".join(trends)}</div>']
         prov = self.meta.get("provenance")
         if isinstance(prov, Mapping):
             parts += ["<details><summary>Provenance</summary>", _provenance_table(prov, scrub=self.scrub), "</details>"]
@@ -397,7 +399,7 @@ class _Record:
         if self.history is None or not criteria:
             return []
         trends = scenario_trends(self.history, self.name, criteria)
-        return [f"{escape(metric)} <code>{escape(sparkline(values))}</code>" for metric, values in trends.items()
+        return [f"{escape(metric)} <code>{escape(trend(values))}</code>" for metric, values in trends.items()
                 if len(values) >= 2]
 
 
@@ -618,8 +620,9 @@ class _Sweep:
                     series = {f"median over {', '.join(others)}": [distribution(v)["median"] for v in at],
                               "worst": [worst_value(v, m) for v in at]}
                 bounds = {f"{c.op} {format_number(c.limit)}": _num(c.limit) for c in limits}
-                plots.append(line_plot(f"{m.label} against {k}{rep}", [float(x) for x in xs], series, xlabel=k,
-                                       ylabel=m.unit, height=170, bounds=bounds))
+                lines = {name: Line(v, idle=worst_value(v, m)) for name, v in series.items()}
+                plots.append(line_plot(f"{m.label} against {k}{rep}", [float(x) for x in xs], lines, xlabel=k,
+                                       ylabel=m.unit, height=170, bounds=bounds, idle_label="worst"))
         return plots
 
     def _strip_plots(self) -> list[Html]:
@@ -636,12 +639,13 @@ class _Sweep:
             fin = v[np.isfinite(v)]
             if fin.size < 2 or np.ptp(fin) == 0:
                 continue
-            series = {s: Line(np.where(statuses == s, v, np.nan), color=c, style="points")
+            series = {s: Line(np.where(statuses == s, v, np.nan), color=c, style="points",
+                              idle=worst_value(v[statuses == s], m))
                       for s, c in colours.items() if np.isfinite(v[statuses == s]).any()}
             bounds = {f"{c.op} {format_number(c.limit)}": _num(c.limit)  # the criteria
                       for r in self.runs for c in r.checks if c.metric == m.name and math.isfinite(_num(c.limit))}
             plots.append(line_plot(f"{m.label} per run", x, series, xlabel="run index", ylabel=m.unit, height=150,
-                                   bounds=bounds))
+                                   bounds=bounds, idle_label="worst"))
         return plots
 
     def _runs_table(self) -> Html:
@@ -889,9 +893,10 @@ def _history(db: Path, results_dir: Path) -> str:
               "failed": Line([r.failed for r in runs], color="#cf222e"),
               "error": Line([r.errors for r in runs], color="#9a6700")}
     here = [r.id for r in runs if r.folder == results_dir.name]
-    plot = line_plot(f"runs of the last {len(runs)} testbench runs in this results root", x, series,
-                     xlabel="run (history id)", ylabel="runs", height=150,
-                     markers={"this run": float(here[-1])} if here else None)
+    title = (f"runs of the last {len(runs)} testbench runs in this results root" if len(runs) > 1 else
+             "runs of the one testbench run so far in this results root")
+    plot = line_plot(title, x, series, xlabel="run (history id)", ylabel="runs", height=150,
+                     markers={"this run": float(here[-1])} if here else None, idle_label="latest")
     rows = [[r.id, r.finished.replace("T", " ")[:16], r.commit, r.passed, r.failed, r.errors,
              _link(f"../{quote(r.folder)}/index.html", r.folder) if not Path(r.folder).is_absolute() else "—"]
             for r in runs[::-1][:10]]

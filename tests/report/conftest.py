@@ -1,10 +1,12 @@
 """Shared fixtures of the report tests: a results folder of simulated BARC runs (scenarios, a comparison group,
-a baseline regression, a track run and a 6-run sweep), a 200-run sweep folder made from it, a 2000-run sweep
+a baseline regression, a track run and a 6-run sweep); made from it, a 200-run sweep folder, a sweep whose heat
+map is wider than the page, runs with long names and a results root with a one-run history; a 2000-run sweep
 folder made from real runs, and the page of a small real identification."""
 from __future__ import annotations
 
 import copy
 import io
+import itertools
 import json
 import os
 import time
@@ -15,6 +17,7 @@ import pytest
 from report_fixtures import PARAMS, SWEEP_BASE, build_results
 
 from testbench.atomic import write_json
+from testbench.history import HISTORY_FILE, append_run
 from testbench.metrics import check_criteria
 from testbench.model.anfis import AnfisSettings
 from testbench.identify import IdentifySettings, identify
@@ -70,6 +73,87 @@ def large_sweep(results, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path
     (out / "summary.json").write_text(json.dumps(records))
     write_report(out)
     return out, records
+
+
+def _copy_run(src: Path, out: Path, rec: dict) -> None:
+    """The folder of run `rec` in `out`: hard links to the files of run folder `src` (its trace, baseline,
+    track), and rec as its metrics.json."""
+    dst = out / rec["scenario"]
+    dst.mkdir()
+    for file in src.iterdir():
+        if file.is_file() and file.name != "metrics.json":
+            os.link(file, dst / file.name)
+    (dst / "metrics.json").write_text(json.dumps(rec))
+
+
+WIDE_SWEEP = "wide"
+WIDE_ROWS = [0.05, 0.1, 0.15]
+WIDE_COLUMNS = [round(0.01 * j, 2) for j in range(24)]
+WIDE_LIMIT = 0.0315
+"""A 3 x 24 sweep whose rmse_omega, 0.01 * (1 + j / 10) in column j, fails its limit in the last two columns."""
+
+
+@pytest.fixture(scope="session")
+def wide_sweep(results, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder with a 72-run sweep over two keys (a heat map of 24 columns), made from the fixture's sweep runs
+    (run i reuses the trace of sweep run i % 6), its rmse_omega failing only in the last two columns."""
+    src, summary = results
+    runs = [r for r in summary if (r.get("sweep") or {}).get("base") == SWEEP_BASE]
+    out = tmp_path_factory.mktemp("wide")
+    records = []
+    for i, (mu, gain) in enumerate(itertools.product(WIDE_ROWS, WIDE_COLUMNS)):
+        rec = copy.deepcopy(runs[i % len(runs)])
+        value = 0.01 * (1 + WIDE_COLUMNS.index(gain) / 10)
+        rec["metrics"]["rmse_omega"] = value
+        rec["checks"] = [{"metric": "rmse_omega", "op": "<=", "limit": WIDE_LIMIT, "value": value,
+                          "passed": value <= WIDE_LIMIT}]
+        rec.update(scenario=f"{WIDE_SWEEP}--{i:03d}", status="passed" if value <= WIDE_LIMIT else "failed",
+                   sweep={"base": WIDE_SWEEP, "index": i, "repetition": 0,
+                          "point": {"plant.parameters.mu": mu, "controller.kp_yaw": gain}})
+        _copy_run(src / runs[i % len(runs)]["scenario"], out, rec)
+        records.append(rec)
+    (out / "summary.json").write_text(json.dumps(records))
+    write_report(out)
+    return out
+
+
+LONG_NAMES = {
+    "open_loop_steering_steps": "openloopsteeringstepswithaverylongnamethathasnoseparatorsatall",
+    "pi_tracking_observer": "pi_tracking_with_the_vy_observer_and_an_inexactmodelofthetyreforces_a",
+    "pi_tracking_exact_observer": "pi_tracking_with_the_vy_observer_and_an_exactmodelofthetyreforces-b",
+}
+"""Scenarios of the fixture under long names: one word of 62 letters; words of 30 and 28 between separators."""
+
+
+@pytest.fixture(scope="session")
+def long_names(results, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder with three of the fixture's runs (two of them a comparison group) renamed to `LONG_NAMES`."""
+    src, summary = results
+    out = tmp_path_factory.mktemp("long")
+    records = []
+    for rec in summary:
+        if rec["scenario"] in LONG_NAMES:
+            renamed = {**copy.deepcopy(rec), "scenario": LONG_NAMES[rec["scenario"]]}
+            _copy_run(src / rec["scenario"], out, renamed)
+            records.append(renamed)
+    (out / "summary.json").write_text(json.dumps(records))
+    write_report(out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def one_run_history(results, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A results folder (one of the fixture's runs) in a results root whose history holds that one run."""
+    src, summary = results
+    root = tmp_path_factory.mktemp("root")
+    out = root / "only"
+    out.mkdir()
+    rec = summary[0]
+    _copy_run(src / rec["scenario"], out, rec)
+    (out / "summary.json").write_text(json.dumps([rec]))
+    append_run(root / HISTORY_FILE, out, [RunRecord.from_json(rec)])
+    write_report(out)
+    return out
 
 
 @pytest.fixture(scope="session")

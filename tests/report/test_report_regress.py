@@ -108,4 +108,4 @@ def test_history_section_plots_the_runs_of_the_root(barc_fmu, tmp_path):
     spec = page.sections["history"].plot("passed")
     assert [s["name"] for s in spec["series"]] == ["passed", "failed", "error"]
     assert np.allclose([v for v in spec["series"][0]["values"]], [1, 0]) and spec["markers"] == {"this run": 2.0}
-    assert 'href="../a/index.html"' in html and "rmse_vx <code>▁█</code>" in html
+    assert 'href="../a/index.html"' in html and "rmse_vx <code>▁█ +100.0%</code>" in html  # and the change

@@ -100,7 +100,7 @@ def test_summary_header_and_failing_checks(results, page):
 def test_figures_follow_the_paper_with_the_envelope(results, page):
     out = results[0]
     figs = _scenario(page[1], "pi_tracking_observer")
-    assert [f["kind"] for f in figs.figures] == ["line"] * 8 + ["xy"]  # its all-zero kf_failed is not plotted
+    assert [f["kind"] for f in figs.figures] == ["line"] * 10 + ["xy"]  # its all-zero kf_failed is not plotted
     for j, state in enumerate(("vx", "vy", "omega")):
         spec = figs.plot(state)
         expected = [state, f"{state}_hat"] if state == "vy" else [state, f"{state}_ref", f"{state}_hat"]  # no vy_ref
@@ -116,6 +116,14 @@ def test_figures_follow_the_paper_with_the_envelope(results, page):
         got = values(rate["series"][0])
         span = du.max() - du.min()
         assert _near(np.nanmax(got), du.max(), span) and _near(np.nanmin(got), du.min(), span)
+    for state in ("vx", "omega"):  # the tracking errors: the state minus its reference, the largest in the legend
+        error = trace[state] - trace[f"{state}_ref"]
+        spec = figs.plot(f"{state} − {state}_ref")
+        assert spec["_title"].startswith("tracking error") and [s["name"] for s in spec["series"]] == [
+            f"{state} − {state}_ref"]
+        shown = downsample_minmax(trace["time"], error[:, None], 1000)[1][:, 0]
+        assert values(spec["series"][0]) == pytest.approx(shown, abs=1e-4 * np.ptp(error))
+        assert spec["series"][0]["idle"] == error[np.argmax(np.abs(error))] and spec["idle_label"] == "largest |error|"
     times = figs.plot("controller")
     assert [s["name"] for s in times["series"]] == ["controller", "estimator"]
     slowest = np.nanmax(values(times["series"][1]))  # min/max keeps the slowest step
@@ -149,7 +157,7 @@ def test_track_laps_lateral_error_mode_and_fallbacks(results, page):
     racing = np.flatnonzero(trace["mode"] == 1)
     span = [trace["time"][racing[0]], trace["time"][racing[-1]] + trace["time"][1]]  # held over the last step
     lines = [f for f in section.figures if f["kind"] == "line"]
-    assert len(lines) == 11 and all(len(f["spans"]) == 1 and f["spans"][0] == pytest.approx(span) for f in lines)
+    assert len(lines) == 13 and all(len(f["spans"]) == 1 and f["spans"][0] == pytest.approx(span) for f in lines)
     fallbacks = section.plot("MPC")
     assert [s["name"] for s in fallbacks["series"]] == ["MPC"]  # the circle run has no KF
     assert np.nansum(values(fallbacks["series"][0])) > 0 and np.nanmax(values(fallbacks["series"][0])) == 1
@@ -314,11 +322,11 @@ def test_minimal_trace_and_missing_summary(tmp_path):
 
 
 def test_page_size_budget(results):
-    """11 runs (4 of 120 s), a group, a baseline and a sweep stay under a megabyte thanks to min/max downsampling
-    and showing only the sweep's worst runs in full."""
+    """11 runs (4 of 120 s), a group, a baseline and a sweep stay under 1.2 MB (13 plots a run on a track) thanks to
+    min/max downsampling and showing only the sweep's worst runs in full."""
     size = (results[0] / "index.html").stat().st_size
     trace_bytes = sum(p.stat().st_size for p in results[0].glob("*/*.csv"))
-    assert size < 1_000_000 and size < trace_bytes / 3
+    assert size < 1_200_000 and size < trace_bytes / 3
     assert re.search(r"uPlot \(v1\.\d+\.\d+\)", (results[0] / "index.html").read_text())
 
 
@@ -326,7 +334,7 @@ def test_large_sweep_is_one_summary_row_and_stays_small(large_sweep):
     out, records = large_sweep
     html = (out / "index.html").read_text(encoding="utf-8")
     parsed = Page(html)
-    assert len(html.encode()) < 600_000  # 3 runs in full, 200 table rows
+    assert len(html.encode()) < 650_000  # 3 runs in full (with their tracking errors), 200 table rows
     rows = parsed.sections["summary"].tables[0][1:]
     assert [r[0].text for r in rows] == [records[0]["scenario"], f"{LARGE_SWEEP}sweep · {LARGE_RUNS} runs · worst values"]
     assert len(parsed.with_attr("data-scenario")) == 1 + SWEEP_FULL_RUNS

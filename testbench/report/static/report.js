@@ -133,11 +133,41 @@
     });
   }
 
+  /* a value for the legend: 4 significant digits, exponents below 1e-3 and from 1e6 (as format_number) */
+  function num(v) {
+    if (!finite(v)) return "--";
+    if (v === 0) return "0";
+    var a = Math.abs(v);
+    if (a < 1e-3 || a >= 1e6) return v.toExponential(2);
+    return a >= 1e4 ? v.toFixed(0) : String(+v.toPrecision(4));
+  }
+
+  /* a series' legend value: at the cursor, or (cursor off the plot) the value the report chose to show */
+  function legendValue(idle) {
+    return function (u, raw, si, idx) { return idx === null || idx === undefined ? idle : num(raw); };
+  }
+
+  /* the indices of a series' values that have no finite neighbour: a line through them draws nothing, so
+     they are drawn as dots (a history of one run, a lone sample between gaps) */
+  function isolated(u, si) {
+    var v = u.data[si], out = [];
+    for (var i = 0; i < v.length; i++)
+      if (finite(v[i]) && !(i > 0 && finite(v[i - 1])) && !(i + 1 < v.length && finite(v[i + 1]))) out.push(i);
+    return out.length ? out : null;
+  }
+
+  /* an x range that is not empty when every x is the same (one run) */
+  function widen(u, lo, hi) { return lo === hi ? [lo - 1, hi + 1] : [lo, hi]; }
+
+  var INT_INCRS = [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1e3, 2e3, 2.5e3, 5e3, 1e4, 2e4, 5e4, 1e5, 1e6, 1e7, 1e8, 1e9];
+
   function renderLine(fig, s, box) {
-    var series = [{ label: s.xlabel || "x" }];
+    var integer = s.integer || {};
+    var series = [{ label: s.xlabel || "x", value: legendValue(s.idle_label || "") }];
     s.series.forEach(function (line, i) {
       var color = line.color || PALETTE[i % PALETTE.length];
-      var opts = { label: line.name, stroke: color, width: 1.25, spanGaps: false, points: { show: false } };
+      var opts = { label: line.name, stroke: color, width: 1.25, spanGaps: false, value: legendValue(num(line.idle)),
+                   points: { show: false, filter: isolated, size: 7, width: 1, stroke: color, fill: color } };
       if (line.dash === "dot") { opts.dash = [1.5, 2.5]; opts.width = 2; }
       else if (line.dash) opts.dash = [5, 3];
       if (line.style === "steps") opts.paths = uPlot.paths.stepped({ align: 1 });
@@ -160,12 +190,12 @@
       height: s.height,
       series: series,
       bands: bands,
-      scales: { x: s.bars ? { time: false, range: padHalfBar } : { time: false }, y: { range: yRange(s.bounds, s.bars) } },
+      scales: { x: { time: false, range: s.bars ? padHalfBar : widen }, y: { range: yRange(s.bounds, s.bars) } },
       axes: [
         { label: s.xlabel, size: 34, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" },
-          values: tickLabels },
+          values: tickLabels, incrs: integer.x ? INT_INCRS : undefined },
         { label: s.ylabel, size: 52, labelSize: 14, labelFont: "11px system-ui", font: "11px system-ui", grid: { stroke: "#eaeef2" },
-          values: tickLabels }
+          values: tickLabels, incrs: integer.y ? INT_INCRS : undefined }
       ],
       legend: { live: true },
       cursor: { sync: s.group ? { key: s.group } : undefined, drag: { x: true, y: false } },
@@ -173,6 +203,7 @@
       plugins: [overlayPlugin(s)]
     };
     var u = new uPlot(opts, [axis(s.x)].concat(s.series.map(function (l) { return l.values; })), box);
+    u.setLegend({ idx: null });  /* the idle values, before the cursor first enters */
     if (s.group) {
       var peers = groups[s.group] = groups[s.group] || [];
       var zoomed = peers.find(function (o) { return o.scales.x.min > o.data[0][0] || o.scales.x.max < o.data[0][o.data[0].length - 1]; });
@@ -341,6 +372,45 @@
     return { resize: draw, view: function () { return view.slice(); } };
   }
 
+  /* ---------- heat maps: failing columns out of view ---------- */
+
+  /* a heat map too wide for its card scrolls sideways: a note above it says how many columns with a failing
+     cell (td.outside) are out of view on either side, and a click on it scrolls to the nearest one */
+  function watchHeat(fig) {
+    var box = fig.querySelector(".scroll"), cells = fig.querySelectorAll("td.outside"), note;
+    if (!box || !cells.length) return;
+    note = document.createElement("div");
+    note.className = "heat-off";
+    box.parentNode.insertBefore(note, box);
+    function hidden() {
+      var b = box.getBoundingClientRect(), left = {}, right = {};
+      Array.prototype.forEach.call(cells, function (td) {
+        var r = td.getBoundingClientRect();
+        if (r.left < b.left - 0.5) left[td.cellIndex] = td;
+        else if (r.right > b.right + 0.5) right[td.cellIndex] = td;
+      });
+      return { left: Object.keys(left).map(function (k) { return left[k]; }),
+               right: Object.keys(right).map(function (k) { return right[k]; }) };
+    }
+    function plural(n) { return n + " failing column" + (n > 1 ? "s" : ""); }
+    function update() {
+      var h = hidden(), parts = [];
+      if (h.left.length) parts.push("← " + plural(h.left.length) + " out of view");
+      if (h.right.length) parts.push(plural(h.right.length) + " out of view →");
+      note.textContent = parts.length ? "✗ " + parts.join(" · ") + " (scroll the map or click here)" : "";
+      note.hidden = !parts.length;
+    }
+    note.addEventListener("click", function () {
+      var h = hidden(), b = box.getBoundingClientRect(), td = h.right.length ? h.right[0] : h.left[h.left.length - 1];
+      if (!td) return;
+      var r = td.getBoundingClientRect();
+      box.scrollLeft += r.right > b.right ? r.right - b.right + 8 : r.left - b.left - 8;
+    });
+    box.addEventListener("scroll", update);
+    window.addEventListener("resize", update);
+    update();
+  }
+
   /* ---------- lazy rendering and self-check ---------- */
 
   function render(entry) {
@@ -396,6 +466,7 @@
       clearTimeout(timer);
       timer = setTimeout(function () { figures.forEach(function (f) { if (f.chart) f.chart.resize(); }); }, 150);
     });
+    Array.prototype.forEach.call(document.querySelectorAll("figure.tb-heat"), watchHeat);
     reveal();
     selfcheck();
   }
