@@ -107,7 +107,7 @@ def build_plant(sc: Scenario) -> Any:
     try:
         fmu = fmu_path(sc)
     except (InputError, FMUBuildError) as exc:
-        raise sc.error(str(exc), key) from None
+        raise _plant_error(sc, None, exc, key) from None
     mapping = plant_mapping(sc)
     check_plant_values(sc, fmu, mapping)
 
@@ -120,7 +120,25 @@ def build_plant(sc: Scenario) -> Any:
         return new() if scope is None else scope.plant(reuse.plant_key(sc, fmu, mapping, parameters), sc.initial,
                                                        new)
     except (InputError, FMUBuildError) as exc:
-        raise sc.error(str(exc), key) from None
+        raise _plant_error(sc, fmu, exc, key) from None
+
+
+def plant_name(sc: Scenario) -> str:
+    """The plant FMU as the scenario names it (a builtin's name, or the path as written): messages name it so,
+    never by the per-user cache folder a builtin or a source folder is built into."""
+    from testbench.plant.build import DEFAULT_PLANT
+
+    plant = sc.data.get("plant")
+    written = plant.get("fmu") if isinstance(plant, Mapping) else None
+    return str(written) if written is not None else sc.fmu or DEFAULT_PLANT
+
+
+def _plant_error(sc: Scenario, fmu: Path | None, exc: Exception, key: str) -> InputError:
+    """A plant error located in the scenario: at the key it names (`plant.parameters.m`), the FMU named as
+    the scenario names it (`plant_name`) where the error gives the FMU file."""
+    if isinstance(exc, InputError) and fmu is not None and exc.file is not None and Path(exc.file) == fmu:
+        return sc.error(f"{plant_name(sc)}: {exc.message}", f"plant.{exc.key}" if exc.key else key)
+    return sc.error(str(exc), key)
 
 
 def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
@@ -191,10 +209,25 @@ def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str]) -> N
         md = _model_description(fmu)
     except Exception:  # noqa: BLE001 - not a readable FMU: FMUPlant reports it with its reason
         return
+    variables = {v.name: v for v in md.modelVariables}
+    for key in sc.parameters:
+        if mapping.get(key, key) not in variables:
+            raise sc.error(_unknown_parameter(md, key, mapping.get(key, key), plant_name(sc)),
+                           ("plant", "parameters", key))
     initial = {f"{k}0": v for k, v in sc.initial.items()}
     for section, values in (("parameters", sc.parameters), ("initial", initial)):
         for key, message in range_problems(md, values, {k: mapping.get(k, k) for k in values}):
             raise sc.error(message, ("plant", section, key.removesuffix("0") if section == "initial" else key))
+
+
+def _unknown_parameter(md: Any, key: str, target: str, fmu: str) -> str:
+    """'the FMU BARC has no parameter 'mass'; did you mean 'm' (vehicle mass)? its parameters: m, I, ...': the
+    closest parameter by name and by the FMU's descriptions, and the parameters there are."""
+    params = {v.name: v.description or "" for v in md.modelVariables if v.causality == "parameter"}
+    mapped = f" (plant.mapping maps {key!r} to it)" if target != key else ""
+    hint = suggestion(target, params, params, listed="its parameters", more=f": testbench fmu info {fmu}") \
+        if params else "; it has no parameters"
+    return f"the FMU {fmu} has no parameter {target!r}{mapped}{hint}"
 
 
 def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:
@@ -208,7 +241,8 @@ def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:
     modes = tuple(getattr(blocks[0], "modes", ()))
     for metric, spec in sc.criteria.items():
         if metric not in declared and not undeclared:
-            raise sc.error(f"unknown metric {metric!r}{suggestion(metric, declared)}", ("criteria", metric))
+            raise sc.error(f"unknown metric {metric!r}{suggestion(metric, declared, KNOWN_METRICS)}",
+                           ("criteria", metric))
         for i, item in enumerate(spec if isinstance(spec, list) else [spec]):
             mode = item.get("mode")
             if mode is not None and mode not in modes:

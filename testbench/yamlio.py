@@ -35,11 +35,15 @@ def format_path(path: KeyPath) -> str:
 def load_yaml(path: Path) -> tuple[Any, Origins]:
     """Load one YAML document with the safe loader; returns the data and the origin of every key path."""
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise InputError("file not found", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise InputError(f"cannot read file: {exc}", file=str(path)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise not_utf8(raw, exc, str(path)) from None
     try:
         node = yaml.compose(text, Loader=Loader)
         if node is None:
@@ -54,6 +58,18 @@ def load_yaml(path: Path) -> tuple[Any, Origins]:
     origins: Origins = {(): (str(path), node.start_mark.line + 1)}
     _walk(node, (), str(path), origins)
     return data, origins
+
+
+def not_utf8(raw: bytes, exc: UnicodeDecodeError, file: str) -> InputError:
+    """A file that is not UTF-8, located at the line and column (in characters) of its first bad byte, with
+    the byte and the text before it."""
+    before = raw[:exc.start]
+    line = before.count(b"\n") + 1
+    start = before.rfind(b"\n") + 1
+    shown = before[start:].decode("utf-8", errors="replace")
+    column = len(shown) + 1
+    return InputError(f"byte 0x{raw[exc.start]:02x} at line {line}, column {column} is not valid UTF-8 (after "
+                      f"{shown[-30:]!r}); save the file as UTF-8", file=file, line=line, column=column)
 
 
 def _walk(node: yaml.Node, path: KeyPath, file: str, origins: Origins) -> None:

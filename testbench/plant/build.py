@@ -36,7 +36,7 @@ import fmpy
 import yaml
 from fmpy.model_description import read_build_description
 
-from testbench.errors import InputError
+from testbench.errors import InputError, suggestion
 from testbench.resources import cache_dir, fmu_sources
 
 CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
@@ -106,6 +106,8 @@ def plant_fmu(spec: str | os.PathLike | None = None) -> Path:
     if is_builtin(spec):
         return ensure_built(builtin_fmus()[str(spec)])
     path = Path(spec)
+    if not path.exists():
+        raise _no_such_fmu(path)
     if path.is_dir() and (path / "modelDescription.xml").is_file():
         return ensure_built(path)
     if path.suffix.lower() == ".ssp":
@@ -113,6 +115,19 @@ def plant_fmu(spec: str | os.PathLike | None = None) -> Path:
 
         return read_ssp(path).fmu
     return path
+
+
+def _no_such_fmu(path: Path) -> InputError:
+    """An FMU that is not there: the closest built-in FMU (for a bare name like `BARK`) or FMU beside it, and
+    the built-in FMUs."""
+    beside = sorted(p.name for p in path.parent.glob("*") if p.suffix.lower() in (".fmu", ".ssp")) \
+        if path.parent.is_dir() else []
+    if path.suffix:
+        return InputError("no such file" + (suggestion(path.name, beside, listed="FMUs there") if beside else ""),
+                          file=str(path))
+    return InputError("no such file or built-in FMU" + suggestion(path.name, [*builtin_fmus(), *beside],
+                                                                   listed="built-in FMUs" if not beside else
+                                                                   "built-in FMUs and FMUs there"), file=str(path))
 
 
 def default_fmu_path() -> Path:

@@ -197,7 +197,8 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
                            sc.resolve_path(("plant", "parameter_mapping"), plant["parameter_mapping"]))
     object.__setattr__(sc, "model", sc.resolve_path(("model",), data["model"]) if "model" in data else None)
     if sc.evaluate_from >= sc.duration:
-        raise sc.error("evaluate_from must be earlier than the end of the run", ("evaluate_from",))
+        raise sc.error(f"evaluate_from ({sc.evaluate_from:g} s) must be earlier than the end of the run (duration "
+                       f"{sc.duration:g} s)", ("evaluate_from",))
     _check_stop_when(sc)
     _check_criteria(sc)
     return sc

@@ -142,7 +142,7 @@ def test_errors_name_key_and_line(tmp_path, text, key, line, message):
     ("duration: 1\nreference: {type: signals, vx: {type: step, finl: 1}, omega: 0}\ncontroller: {type: pi}\n",
      "reference.vx.finl", 2, "unknown setting 'finl' of a step signal; did you mean 'final'?"),
     ("duration: 1\ncriteria:\n  rmse_vxx: {max: 1}\n", "criteria.rmse_vxx", 3,
-     "unknown metric 'rmse_vxx'; did you mean 'rmse_vx'?"),
+     "unknown metric 'rmse_vxx'; did you mean 'rmse_vx' (RMS of vx - vx_ref (steps from evaluate_from on))?"),
     ("duration: 1\ncriteria:\n  rmse_vx: {max: 1, mode: racing}\n", "criteria.rmse_vx.mode", 3,
      "unknown mode 'racing' of the reference 'signals' (it has none)"),
     ("duration: 1\nreference: {type: racing}\ncontroller: {type: pi}\ncriteria:\n  rmse_vx: [{max: 1, mode: race}]\n",
