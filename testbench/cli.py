@@ -138,7 +138,7 @@ def _compare(args: argparse.Namespace) -> int:
     from testbench.compare import compare_main
 
     text, regressed = compare_main(Path(args.old), Path(args.new), Path(args.out) if args.out else None,
-                                   args.rtol, args.atol)
+                                   args.rtol, args.atol, args.allow_missing)
     print(text)
     return 1 if regressed else 0
 
@@ -357,6 +357,8 @@ def parser() -> argparse.ArgumentParser:
                      help="relative tolerance: a metric regresses when it gets worse by more than atol + rtol*|old| "
                           f"(default {DEFAULT_RTOL:g})")
     cmp.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
+    cmp.add_argument("--allow-missing", action="store_true", help="scenarios of OLD that NEW lacks are listed but "
+                     "are no regression (default: a missing scenario is a regression, exit 1)")
     cmp.set_defaults(func=_compare)
     hist = sub.add_parser("history", help="the trend of metrics over earlier runs (the results root's history)")
     hist.add_argument("--scenario", help="one scenario: its status and metrics per run")

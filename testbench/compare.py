@@ -5,8 +5,10 @@ Runs are matched by name (sweep runs by their sweep, swept values and repetition
 metric that has a better direction got worse by more than the tolerance `atol + rtol * |old|`: the key metrics
 of the report (tracking and estimation errors, violations, failures, lap time) and every metric the scenario's
 criteria bound (a `max` criterion: lower is better; `min`: higher). Timing metrics (wall time, solver time per
-step, realtime factor) are shown but never flagged: they measure the machine. Scenarios only in NEW are new,
-only in OLD missing (listed, not regressions: a selection may differ).
+step, realtime factor) are shown but never flagged: they measure the machine. Scenarios only in NEW are new;
+those only in OLD are missing, and a missing scenario is a regression (a CI gate must not pass because the
+suite shrank or stopped early: the runs an interrupted NEW did not finish are missing) unless `allow_missing`
+(`--allow-missing`: a selection that differs on purpose).
 """
 from __future__ import annotations
 
@@ -96,10 +98,16 @@ class Comparison:
     missing: list[str]
     rtol: float
     atol: float
+    allow_missing: bool = False
 
     @property
     def regressions(self) -> list[Change]:
         return [c for c in self.changes if c.regressed]
+
+    @property
+    def regressed(self) -> bool:
+        """What the command's exit status says: a scenario regressed, or one is missing (unless allowed)."""
+        return bool(self.regressions) or (bool(self.missing) and not self.allow_missing)
 
     @property
     def improvements(self) -> list[Change]:
@@ -112,7 +120,8 @@ class Comparison:
 
 def load_results(folder: Path) -> dict[str, RunRecord]:
     """The records of a results folder by scenario name: its `*/metrics.json` (summary.json when a folder
-    has none); InputError when it holds neither."""
+    has none; the runs an interrupted suite did not finish, `skipped` there, are no results); InputError when it
+    holds neither."""
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError("no such results folder", file=str(folder))
@@ -127,7 +136,8 @@ def load_results(folder: Path) -> dict[str, RunRecord]:
         try:
             for entry in json.loads((folder / "summary.json").read_text(encoding="utf-8")):
                 record = RunRecord.from_json(entry)
-                records[record.scenario] = record
+                if record.status != Status.SKIPPED:
+                    records[record.scenario] = record
         except (ValueError, TypeError) as exc:
             raise InputError(f"not a summary of testbench run: {exc}", file=str(folder / "summary.json")) from None
     if not records:
@@ -153,7 +163,8 @@ def _number(value: Any) -> float | None:
     return float(value)
 
 
-def compare(old_dir: Path, new_dir: Path, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> Comparison:
+def compare(old_dir: Path, new_dir: Path, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+            allow_missing: bool = False) -> Comparison:
     """Compare two results folders (see the module docstring)."""
     if rtol < 0 or atol < 0:
         raise InputError("--rtol and --atol must be >= 0")
@@ -176,7 +187,7 @@ def compare(old_dir: Path, new_dir: Path, rtol: float = DEFAULT_RTOL, atol: floa
         label = str(sweep.get("label") or "") if isinstance(sweep, Mapping) else ""
         changes.append(Change(n.scenario, label, o, n, deltas))
     return Comparison(Path(old_dir), Path(new_dir), changes, [_shown(r) for k, r in new.items() if k not in old],
-                      [_shown(r) for k, r in old.items() if k not in new], rtol, atol)
+                      [_shown(r) for k, r in old.items() if k not in new], rtol, atol, allow_missing)
 
 
 def _key(record: RunRecord) -> str:
@@ -234,6 +245,9 @@ def console_text(cmp: Comparison, page: Path | None = None) -> str:
     if cmp.missing:
         lines.append("missing: " + ", ".join(cmp.missing[:CONSOLE_ROWS])
                      + (" ..." if len(cmp.missing) > CONSOLE_ROWS else ""))
+        lines.append(f"{len(cmp.missing)} missing scenario{'s' if len(cmp.missing) != 1 else ''} in NEW: "
+                     + ("allowed (--allow-missing)" if cmp.allow_missing else
+                        "a regression (pass --allow-missing when NEW leaves them out on purpose)"))
     if page is not None:
         lines.append(f"page: {page}")
     return "\n".join(lines)
@@ -267,7 +281,8 @@ def write_compare_page(cmp: Comparison, out_dir: Path) -> Path:
     parts = ['<section class="card" id="summary"><h2>Scenarios in both</h2><div class="scroll">',
              table(["scenario", "swept values", "status", "verdict", "changed metrics (old → new)"], rows),
              "</div></section>"]
-    for title, names in (("New scenarios (only in NEW)", cmp.new), ("Missing scenarios (only in OLD)", cmp.missing)):
+    missing = "Missing scenarios (only in OLD)" + (": allowed" if cmp.allow_missing else ": a regression")
+    for title, names in (("New scenarios (only in NEW)", cmp.new), (missing, cmp.missing)):
         if names:
             parts.append(f'<section class="card"><h2>{escape(title)}</h2><p>{escape(", ".join(names))}</p></section>')
     for i, c in enumerate(ordered[:OVERLAYS]):
@@ -291,10 +306,11 @@ def write_compare_page(cmp: Comparison, out_dir: Path) -> Path:
     return out
 
 
-def compare_main(old: Path, new: Path, out: Path | None, rtol: float, atol: float) -> tuple[str, bool]:
+def compare_main(old: Path, new: Path, out: Path | None, rtol: float, atol: float,
+                 allow_missing: bool = False) -> tuple[str, bool]:
     """The command: compare, write the page (into `out`, default NEW), return the console text and whether
-    anything regressed."""
-    cmp = compare(old, new, rtol, atol)
+    anything regressed (a missing scenario too, unless `allow_missing`)."""
+    cmp = compare(old, new, rtol, atol, allow_missing)
     page = write_compare_page(cmp, out if out is not None else Path(new))
-    return console_text(cmp, page), bool(cmp.regressions)
+    return console_text(cmp, page), cmp.regressed
 

@@ -18,11 +18,14 @@ from testbench.trace import Trace
 
 
 class Status(enum.StrEnum):
-    """How a run ended (a `str`, so it compares and serializes as its value)."""
+    """How a run ended (a `str`, so it compares and serializes as its value). `skipped`: a run of an
+    interrupted suite that never finished; it appears only in the suite files (summary.json, junit.xml, the
+    report), never as a run's metrics.json."""
 
     PASSED = "passed"
     FAILED = "failed"
     ERROR = "error"
+    SKIPPED = "skipped"
 
     @classmethod
     def of(cls, error: str | None, checks: Iterable[Check]) -> Status:
@@ -119,6 +122,11 @@ class RunResult(RunRecord):
     """Extra result files by name -> text."""
 
 
+def not_run(name: str, reason: str, meta: Mapping[str, Any] | None = None) -> RunRecord:
+    """The record of a run the suite did not finish (`skipped`, with why in `error`)."""
+    return RunRecord(name, Status.SKIPPED, reason, meta=dict(meta or {}))
+
+
 def counts(records: Iterable[RunRecord]) -> dict[Status, int]:
     """How many records ended in each status."""
     out = dict.fromkeys(Status, 0)
@@ -134,7 +142,8 @@ def junit_xml(records: Sequence[RunRecord], cases: Sequence[str] | None = None) 
     finish: each case is serialized once)."""
     n = counts(records)
     suite = ET.Element("testsuite", name="testbench", tests=str(len(records)), failures=str(n[Status.FAILED]),
-                       errors=str(n[Status.ERROR]), time=f"{sum(r.wall_time_s for r in records):.3f}")
+                       errors=str(n[Status.ERROR]), skipped=str(n[Status.SKIPPED]),
+                       time=f"{sum(r.wall_time_s for r in records):.3f}")
     head = ET.tostring(suite, encoding="unicode", xml_declaration=True).removesuffix(" />") + ">"
     body = "".join(cases if cases is not None else map(junit_case, records))
     return f"{head}{body}</testsuite>\n"
@@ -150,7 +159,9 @@ def junit_case(r: RunRecord) -> str:
         props = ET.SubElement(case, "properties")
         for key, value in {**sweep["point"], "repetition": sweep.get("repetition")}.items():
             ET.SubElement(props, "property", name=str(key), value=str(value))
-    if r.status == Status.ERROR:
+    if r.status == Status.SKIPPED:
+        ET.SubElement(case, "skipped", message=r.error or "not run")
+    elif r.status == Status.ERROR:
         ET.SubElement(case, "error", message=r.error or "error").text = r.error
     elif r.failed_checks:
         text = "; ".join(c.describe() for c in r.failed_checks)

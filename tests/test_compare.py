@@ -46,6 +46,7 @@ def test_compare_flags_regressions_and_lists_new_and_missing(barc_fmu, tmp_path)
     assert done.returncode == 1, done.stderr
     assert "1 regressed" in done.stdout and "passed -> failed" in done.stdout and "REGRESSED" in done.stdout
     assert "new: added" in done.stdout and "missing: gone" in done.stdout
+    assert cmp.regressed and compare(old, new, allow_missing=True).regressed  # 'worse' regressed either way
     page = (tmp_path / "cmp" / "compare.html").read_text()
     assert 'data-scenario="worse"' in page and '"name":"old"' in page and '"name":"new"' in page  # overlays
     # the other way round its status improved; against itself nothing changed
@@ -68,3 +69,21 @@ def test_bad_input_exits_2(tmp_path):
     for args in ((tmp_path / "nope", tmp_path / "empty"), (tmp_path / "empty", tmp_path / "empty")):
         done = cli(*args)
         assert done.returncode == 2 and "Traceback" not in done.stderr and done.stderr.startswith("error: ")
+
+
+def test_a_missing_scenario_is_a_regression_unless_allowed(barc_fmu, tmp_path):
+    """A CI gate must not pass because the suite shrank: OLD's runs that NEW lacks fail the comparison, unless
+    --allow-missing says NEW leaves them out on purpose; new scenarios are no regression."""
+    one, two = {**BASE, "name": "one"}, {**BASE, "name": "two"}
+    old = results(tmp_path, "old", [one, two])
+    new = results(tmp_path, "new", [one])
+    shrunk = cli(old, new, "--out", tmp_path / "c1")
+    assert shrunk.returncode == 1, shrunk.stdout + shrunk.stderr
+    assert "1 missing; 0 regressed" in shrunk.stdout and "missing: two" in shrunk.stdout
+    assert "1 missing scenario in NEW: a regression (pass --allow-missing" in shrunk.stdout
+    assert "Missing scenarios (only in OLD): a regression" in (tmp_path / "c1" / "compare.html").read_text()
+    allowed = cli(old, new, "--out", tmp_path / "c2", "--allow-missing")
+    assert allowed.returncode == 0, allowed.stdout + allowed.stderr
+    assert "missing: two" in allowed.stdout and "allowed (--allow-missing)" in allowed.stdout
+    grown = cli(new, old, "--out", tmp_path / "c3")  # a scenario added is no regression
+    assert grown.returncode == 0 and "1 new, 0 missing" in grown.stdout, grown.stdout
