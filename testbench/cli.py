@@ -32,6 +32,10 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--update-baseline needs --baseline DIR (where the accepted results are kept)")
     if args.resume and not args.out:
         raise InputError("--resume needs --out DIR (the folder of the run to resume)")
+    if args.executor == "dask":  # before anything is validated, printed or created
+        from testbench.executor import require_dask
+
+        require_dask()
     if args.executor != "process":
         return _run_with(args, None)
     start_fork_server()  # first: its workers' imports happen while the suite is loaded

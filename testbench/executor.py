@@ -361,15 +361,29 @@ TIMEOUT_POLL_S = 1.0
 """How often the Dask executor asks the workers how long their runs have been executing [s]."""
 
 
-def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeout: float | None, stop: Stop,
-          heartbeat: float | None, task: Task) -> Iterator[Item]:
+def require_dask() -> None:
+    """Refuse `--executor dask` where dask.distributed is not installed (an InputError with the install command
+    that fits this installation)."""
+    import importlib.util
+
     from testbench.errors import InputError
+    from testbench.resources import install_command
 
     try:
-        from distributed import Client, LocalCluster, as_completed
-    except ImportError:
-        raise InputError("--executor dask needs dask.distributed: pip install -e '.[dask]'") from None
+        found = importlib.util.find_spec("distributed") is not None
+    except (ImportError, ValueError):  # a broken or blocked install
+        found = False
+    if not found:
+        raise InputError(f"--executor dask needs dask.distributed, which is not installed: {install_command('dask')}")
+
+
+def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeout: float | None, stop: Stop,
+          heartbeat: float | None, task: Task) -> Iterator[Item]:
+    require_dask()
     import dask
+    from distributed import Client, LocalCluster, as_completed
+
+    from testbench.errors import InputError
 
     from testbench.run import failed
 

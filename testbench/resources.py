@@ -46,3 +46,21 @@ def cache_dir() -> Path:
     import platformdirs
 
     return Path(platformdirs.user_cache_dir("testbench", appauthor=False))
+
+
+def install_command(extra: str) -> str:
+    """The command that adds the optional dependencies `extra`, fitting how this testbench was installed: from
+    a source checkout (an editable install, or run from the repository) `pip install -e 'CHECKOUT[extra]'`
+    (`.` when the working folder is the checkout), else `pip install 'testbench[extra]'`."""
+    import shlex
+
+    root = Path(__file__).resolve().parent.parent
+    pyproject = root / "pyproject.toml"
+    try:
+        checkout = pyproject.is_file() and 'name = "testbench"' in pyproject.read_text(encoding="utf-8")
+    except OSError:
+        checkout = False
+    if not checkout:
+        return f"pip install {shlex.quote(f'testbench[{extra}]')}"
+    where = "." if root == Path.cwd().resolve() else str(root)
+    return f"pip install -e {shlex.quote(f'{where}[{extra}]')}"

@@ -76,3 +76,35 @@ def test_init_then_run_from_another_folder(installed, tmp_path):
     cached = sorted(p.name for p in (Path(env["TESTBENCH_CACHE_DIR"]) / "fmus").glob("*/*.fmu"))
     assert cached == ["BARC.fmu", "BARC_HiFi.fmu"]  # built on first use into the cache, not into the package
     assert not list((Path(env["PYTHONPATH"].split(os.pathsep)[0])).rglob("*.fmu"))
+
+
+NO_DASK = ("import sys; sys.modules['distributed'] = None  # as where dask.distributed is not installed\n"
+           "from testbench.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
+def _without_dask(python_args: list[str], env: dict[str, str] | None, cwd: Path, *args: str):
+    return subprocess.run([sys.executable, *python_args, "-c", NO_DASK, *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("where", ["installed", "checkout"])
+def test_dask_missing_is_refused_first_with_the_install_command_that_fits(installed, tmp_path, where):
+    """Refused before the suite is validated, before "running ... on Dask" and before the results folder is
+    made; the wheel's user is told `pip install 'testbench[dask]'`, a checkout's the editable form."""
+    _, env = installed
+    (tmp_path / "scenarios").mkdir()
+    (tmp_path / "scenarios" / "s.yaml").write_text("name: s\nduration: 1\n")
+    args = ("run", "--executor", "dask", "--jobs", "2", "--out", "results")
+    done = _without_dask(["-S"], env, tmp_path, *args) if where == "installed" else \
+        _without_dask([], None, tmp_path, *args)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --executor dask needs dask.distributed"), done.stderr
+    assert "running" not in done.stderr + done.stdout and not (tmp_path / "results").exists()
+    assert not (tmp_path / "reports").exists()
+    if where == "installed":
+        assert lines[0].endswith(": pip install 'testbench[dask]'")
+    else:
+        assert lines[0].endswith(f": pip install -e '{REPO}[dask]'")
+        here = _without_dask([], None, REPO, "run", "--executor", "dask", "--out", str(tmp_path / "r2"))
+        assert here.stderr.strip().endswith(": pip install -e '.[dask]'"), here.stderr
