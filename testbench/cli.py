@@ -19,6 +19,20 @@ if TYPE_CHECKING:
 DEFAULT_SCENARIOS = Path("scenarios")
 
 
+INIT_HINT = "write a starter suite with `testbench init DIR`"
+
+
+def scenario_paths(paths: Sequence[str]) -> list[str | Path]:
+    """The scenario files and folders a command works on: those given, else `scenarios/` of the working folder
+    (a folder without one is bad input that names `testbench init`)."""
+    if paths:
+        return list(paths)
+    if not DEFAULT_SCENARIOS.is_dir():
+        raise InputError(f"no {DEFAULT_SCENARIOS}/ folder in the working folder ({Path.cwd()}): give scenario files "
+                         f"or folders, or {INIT_HINT}")
+    return [DEFAULT_SCENARIOS]
+
+
 def _run(args: argparse.Namespace) -> int:
     from testbench.executor import Workers, start_fork_server
 
@@ -49,7 +63,8 @@ def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
     from testbench.selection import select
     from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
 
-    scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS], workers)
+    scenarios = load_suite(scenario_paths(args.paths), workers)
+    selected_from = len(scenarios)
     if args.keyword is not None or args.tag:
         scenarios = select(scenarios, args.keyword, args.tag or ())
     out = Path(args.out) if args.resume else prepare_out_dir(args.out, args.overwrite)
@@ -59,7 +74,7 @@ def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
                             timeout=args.timeout, resume=args.resume,
                             baseline=Path(args.baseline) if args.baseline else None,
                             update_baseline=args.update_baseline, history=out.parent / HISTORY_FILE,
-                            workers=workers)
+                            workers=workers, selected_from=selected_from)
     except Interrupted as stopped:
         print(_interrupted(stopped, args, out), file=sys.stderr)
         return 130
@@ -114,11 +129,12 @@ def _validate(args: argparse.Namespace) -> int:
     if args.schema:
         print(json.dumps(schema(), indent=2))
         return 0
-    if not args.paths:
-        raise InputError("give scenario files or folders to validate (or --schema)")
+    paths = scenario_paths(args.paths)
     errors, runs = 0, []
-    explicit = {Path(p).resolve() for p in args.paths if Path(p).is_file()}
-    files = collect(args.paths)
+    explicit = {Path(p).resolve() for p in paths if Path(p).is_file()}
+    files = collect(paths)
+    if not files:
+        raise InputError(f"no scenario files (*.yaml) in {', '.join(map(str, paths))}: add some, or {INIT_HINT}")
     for file in files:
         try:
             made = load_file(file, skip_abstract=file.resolve() not in explicit)
@@ -350,7 +366,7 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--tag", action="append", metavar="T", help="only runs with this tag (repeat: any of them)")
     run.set_defaults(func=_run)
     val = sub.add_parser("validate", help="check scenario files without running them")
-    val.add_argument("paths", nargs="*")
+    val.add_argument("paths", nargs="*", help="scenario files or folders (default: scenarios/)")
     val.add_argument("--schema", action="store_true", help="print the scenario JSON Schema (for editors)")
     val.set_defaults(func=_validate)
     cmp = sub.add_parser("compare", help="what changed between two results folders: status, metrics, traces")

@@ -126,7 +126,8 @@ def load_suite(paths: Sequence[str | Path], workers: Workers | None = None) -> l
         note_files_read(variant.run, read)
     check_names(scenarios)
     if not scenarios:
-        raise InputError(f"no scenarios found in {', '.join(map(str, paths))}")
+        raise InputError(f"no scenarios found in {', '.join(map(str, paths))}: add some, or write a starter suite "
+                         "with `testbench init DIR`")
     return scenarios
 
 
@@ -289,7 +290,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
               scheduler: str | None = None, timeout: float | None = None, resume: bool = False,
               baseline: Path | None = None, update_baseline: bool = False, log: TextIO = sys.stderr,
               history: Path | None = None, stop: Stop | None = None,
-              workers: Workers | None = None) -> list[RunRecord]:
+              workers: Workers | None = None, selected_from: int | None = None) -> list[RunRecord]:
     """Run scenarios, writing each result as it finishes, then the suite files and the report; returns the
     records in suite order (the traces are in the result files).
 
@@ -299,6 +300,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
     `update_baseline` then makes the new results (except errors) the accepted ones.
     With `history` (an SQLite file), the run's provenance and metrics are appended to it. `workers`: the process
     executor's worker processes when the caller keeps them (`load_suite` validated with them), else new ones.
+    `selected_from`: the number of runs `-k` / `--tag` selected `scenarios` from (the console says both).
     SIGINT / SIGTERM (testbench.interrupt) stop it: every finished run is kept, the suite files and the report
     are written for them, and `Interrupted` is raised.
     """
@@ -322,8 +324,8 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
                 todo.append(i)
         where = {"inline": "in this process", "process": f"in {jobs} worker process{'es' if jobs > 1 else ''}",
                  "dask": f"on Dask ({scheduler or f'local cluster, {jobs} workers'})"}[executor]
-        progress.start(len(scenarios), len(scenarios) - len(todo),
-                       f"running {len(todo)} of {len(scenarios)} scenario runs {where}; results in {out_dir}")
+        progress.start(len(scenarios), len(scenarios) - len(todo), _running(len(todo), len(scenarios), selected_from,
+                                                                          where, out_dir))
         staging = out_dir / STAGING
         shutil.rmtree(staging, ignore_errors=True)  # what a killed suite left
         task = RunInWorker(staging, compare) if executor == "process" else None
@@ -375,6 +377,14 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
         raise Interrupted(ordered, [scenarios[i].name for i in todo if i not in finished], stop.signal_name,
                           report)
     return ordered
+
+
+def _running(todo: int, runs: int, selected_from: int | None, where: str, out_dir: Path) -> str:
+    """'running 3 of 20 scenario runs (3 selected by -k/--tag, 0 kept) in 1 worker process; results in DIR'."""
+    notes = [f"{runs} selected by -k/--tag"] if selected_from not in (None, runs) else []
+    notes += [f"{runs - todo} kept from the earlier run"] if todo < runs else []
+    return (f"running {todo} of {selected_from or runs} scenario runs" + (f" ({', '.join(notes)})" if notes else "")
+            + f" {where}; results in {out_dir}")
 
 
 def _write_report(out_dir: Path, log: TextIO, prepared: Mapping[str, Prepared]) -> bool:

@@ -111,8 +111,33 @@ def test_usage_errors_exit_2(tmp_path):
         assert done.returncode == 2 and done.stderr.endswith(message) and "Traceback" not in done.stderr
     for args in (["identify", "--settings", "no/such.yaml"], ["bench", "warp_speed"], ["validate"],
                  ["init", str(tmp_path / "afile")], ["validate", str(tmp_path / "afile")]):
-        done = cli(*args)
+        done = cli(*args, cwd=tmp_path)
         assert done.returncode == 2 and done.stderr.startswith("error: ") and "Traceback" not in done.stderr, args
+
+
+def test_validate_and_run_default_to_scenarios_and_hint_at_init(tmp_path, barc_fmu):
+    """Both commands work on ./scenarios/ by default; without one they say how to start (testbench init); a
+    -k selection says how many runs it kept of how many."""
+    for command in ("validate", "run"):
+        done = cli(command, cwd=tmp_path)
+        assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+        assert done.stderr == (f"error: no scenarios/ folder in the working folder ({tmp_path}): give scenario files "
+                               "or folders, or write a starter suite with `testbench init DIR`\n")
+    assert list(tmp_path.iterdir()) == []  # nothing made
+    (tmp_path / "scenarios").mkdir()
+    done = cli("validate", cwd=tmp_path)
+    assert done.returncode == 2 and "no scenario files (*.yaml) in scenarios: add some, or write a starter suite " \
+        "with `testbench init DIR`" in done.stderr, done.stderr
+    mu = ", ".join(f"{0.01 * (i + 1):.2f}" for i in range(20))
+    (tmp_path / "scenarios" / "s.yaml").write_text(f"name: s\nduration: 0.5\nsweep:\n  grid:\n"
+                                                   f"    plant.parameters.mu: [{mu}]\n")
+    done = cli("validate", cwd=tmp_path)
+    assert done.returncode == 0 and done.stdout.splitlines() == ["scenarios/s.yaml: ok (20 runs)",
+                                                                 "1 file, 0 invalid, 20 runs"], done.stdout
+    done = cli("run", "-k", "s--003 or s--007 or s--011", "--executor", "inline", "--out", "out", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "running 3 of 20 scenario runs (3 selected by -k/--tag) in this process; results in out" in done.stderr
+    assert done.stdout.startswith("3 passed, 0 failed, 0 error")
 
 
 @pytest.mark.parametrize("reader, status", [("head -1", (0, 141)), ("true", (141,))])
