@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Sequence
 
 from testbench.errors import InputError
 from testbench.executor import EXECUTORS
+from testbench.interrupt import Aborted, abort_on_signals
 
 if TYPE_CHECKING:
     from testbench.executor import Workers
@@ -52,21 +53,23 @@ def _run(args: argparse.Namespace) -> int:
         require_dask()
     if args.executor != "process":
         return _run_with(args, None)
-    start_fork_server()  # first: its workers' imports happen while the suite is loaded
+    with abort_on_signals():
+        start_fork_server()  # first: its workers' imports happen while the suite is loaded
     with Workers(args.jobs) as workers:  # they validate the suite, then run it
         return _run_with(args, workers)
 
 
 def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
-    from testbench.history import HISTORY_FILE
-    from testbench.results import Status, counts
-    from testbench.selection import select
-    from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
+    with abort_on_signals():  # a signal now stops the command: nothing has run or been written yet
+        from testbench.history import HISTORY_FILE
+        from testbench.results import Status, counts
+        from testbench.selection import select
+        from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
 
-    scenarios = load_suite(scenario_paths(args.paths), workers)
-    selected_from = len(scenarios)
-    if args.keyword is not None or args.tag:
-        scenarios = select(scenarios, args.keyword, args.tag or ())
+        scenarios = load_suite(scenario_paths(args.paths), workers)
+        selected_from = len(scenarios)
+        if args.keyword is not None or args.tag:
+            scenarios = select(scenarios, args.keyword, args.tag or ())
     out = Path(args.out) if args.resume else prepare_out_dir(args.out, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
     try:
@@ -90,15 +93,17 @@ KEPT_NAMES_SHOWN = 20
 
 def _interrupted(stopped: Interrupted, args: argparse.Namespace, out: Path) -> str:
     """What was kept, what was not, and the exact command that finishes the run."""
-    from testbench.results import counts
+    from testbench.results import Status, counts
 
     kept, n = stopped.records, counts(stopped.records)
     files = "summary.json, junit.xml" + (", index.html" if stopped.report else "")
     names = ", ".join(r.scenario for r in kept[:KEPT_NAMES_SHOWN]) + (", ..." if len(kept) > KEPT_NAMES_SHOWN else "")
+    tally = ", ".join(f"{n[s]} {s}" for s in (Status.PASSED, Status.FAILED, Status.ERROR))
     lines = [f"interrupted ({stopped.signal_name}): kept {len(kept)} finished run{'s' if len(kept) != 1 else ''} "
-             f"({', '.join(f'{v} {k}' for k, v in n.items())}) in {out} ({files})" + (f": {names}" if kept else ""),
+             f"({tally}) in {out} ({files})" + (f": {names}" if kept else ""),
              f"not finished: {len(stopped.stopped)} run{'s' if len(stopped.stopped) != 1 else ''} (stopped or "
-             "never started)",
+             f"never started): skipped in summary.json and junit.xml"
+             + (", named at the top of index.html" if stopped.report else ""),
              f"resume with: {resume_command(args, out)}"]
     return "\n".join(lines)
 
@@ -453,6 +458,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except Aborted as exc:
+        print(exc, file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -104,6 +104,35 @@ def handle_signals(stop: Stop, log: TextIO) -> Iterator[Stop]:
             signal.signal(s, h)
 
 
+class Aborted(BaseException):
+    """SIGINT or SIGTERM before the suite started (while its scenarios were validated): nothing ran and nothing
+    was written. Not an `Exception`: no error handling on the way swallows it."""
+
+    def __init__(self, signal_name: str) -> None:
+        super().__init__(f"interrupted ({signal_name}) while validating the scenarios: nothing ran and nothing was "
+                         "written (no results folder, no history)")
+        self.signal_name = signal_name
+
+
+@contextlib.contextmanager
+def abort_on_signals() -> Iterator[None]:
+    """While the block runs (the suite is loaded and validated, no run has started and no result folder is
+    made), SIGINT and SIGTERM raise `Aborted` at once (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Aborted(signal.Signals(signum).name)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
 def _writer(log: TextIO) -> Callable[[str], None]:
     """Write from a signal handler: straight to the file descriptor when there is one (a buffered stream may
     be in the middle of a write in the interrupted code), else to the stream."""

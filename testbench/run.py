@@ -272,14 +272,19 @@ def validate(source: str | Path | Mapping[str, Any] | Scenario) -> Scenario:
     return sc
 
 
-def meta(sc: Scenario, context: BlockContext | None = None, files: Sequence[Path] | None = None) -> dict[str, Any]:
-    """What metrics.json records about the scenario besides the outcome (`context`: of the run's built loop)."""
-    files = tuple(context.files) if context is not None else files_read(sc) if files is None else files
+def scenario_meta(sc: Scenario) -> dict[str, Any]:
+    """What a result records of the scenario itself (also for a run that never ran: `results.not_run`)."""
     return {"description": sc.description, "tags": list(sc.tags), "group": sc.group,
             "plant": Path(sc.fmu).name if sc.fmu else "BARC", "reference": str(sc.reference.get("type")),
             "estimator": str(sc.estimator.get("type")), "controller": str(sc.controller.get("type")),
             "duration": sc.duration, "step": sc.step, "seed": sc.seed, "criteria": sc.criteria,
-            "sweep": sc.sweep_point, "input_hash": input_hash(sc, files),
+            "sweep": sc.sweep_point}
+
+
+def meta(sc: Scenario, context: BlockContext | None = None, files: Sequence[Path] | None = None) -> dict[str, Any]:
+    """What metrics.json records about the scenario besides the outcome (`context`: of the run's built loop)."""
+    files = tuple(context.files) if context is not None else files_read(sc) if files is None else files
+    return {**scenario_meta(sc), "input_hash": input_hash(sc, files),
             "provenance": provenance(sc, files, context.settings if context is not None else None)}
 
 

@@ -18,9 +18,9 @@ from testbench import reuse
 from testbench.atomic import json_text, write_text
 from testbench.errors import InputError
 from testbench.interrupt import Stop, handle_signals
-from testbench.results import RunRecord, RunResult, Status, junit_case, junit_xml
+from testbench.results import RunRecord, RunResult, Status, junit_case, junit_xml, not_run
 from testbench.run import (build_loop, build_spec, close, execute_safely, input_hash, note_files_read,
-                           process_provenance, write_result)
+                           process_provenance, scenario_meta, write_result)
 from testbench.scenario import Scenario, expand, load_scenario
 from testbench.scenario.sweep import sweep_error
 
@@ -168,12 +168,25 @@ SUITE_FILES_EVERY_S = 5.0
 once); always at the end and on an interrupt."""
 
 
+STILL_RUNNING = ("not finished: the suite was still running when this file was written (a suite that was killed "
+                 "leaves it so; testbench run --resume finishes it)")
+"""Why a run is `skipped` in suite files written while the suite runs."""
+
+
+def interrupted_reason(signal_name: str) -> str:
+    """Why a run is `skipped` in the suite files of a suite stopped by a signal."""
+    return f"not run: the suite was interrupted ({signal_name}) before this run finished; --resume runs it"
+
+
 class SuiteFiles:
     """summary.json and junit.xml of a suite, rewritten from each run's parts kept as it finishes (its
-    metrics.json text, its junit testcase): a rewrite joins N texts instead of serializing N records again."""
+    metrics.json text, its junit testcase): a rewrite joins N texts instead of serializing N records again.
+    The runs of `planned` not finished when they are written are in them as `skipped`, with the reason: files
+    read while the suite runs, or left by a suite that was interrupted or killed, never look complete."""
 
-    def __init__(self, out_dir: Path) -> None:
+    def __init__(self, out_dir: Path, planned: Sequence[Scenario] = ()) -> None:
         self.out_dir = out_dir
+        self.planned = planned
         self._parts: dict[int, tuple[RunRecord, str, str]] = {}
 
     def add(self, index: int, record: RunRecord, text: str | None = None) -> None:
@@ -184,11 +197,18 @@ class SuiteFiles:
         """The finished runs' records in suite order."""
         return [self._parts[k][0] for k in sorted(self._parts)]
 
-    def write(self) -> None:
-        parts = [self._parts[k] for k in sorted(self._parts)]
+    def write(self, unfinished: str = STILL_RUNNING) -> None:
+        """Both files, the runs not finished as `skipped` because `unfinished`."""
+        parts = [self._parts[k] if k in self._parts else self._not_run(k, unfinished)
+                 for k in sorted({*self._parts, *range(len(self.planned))})]
         write_text(self.out_dir / "summary.json", "[\n" + ",\n".join(p[1] for p in parts) + "\n]\n" if parts
                    else "[]\n")
         write_text(self.out_dir / "junit.xml", junit_xml([p[0] for p in parts], [p[2] for p in parts]))
+
+
+    def _not_run(self, index: int, reason: str) -> tuple[RunRecord, str, str]:
+        record = not_run(self.planned[index].name, reason, scenario_meta(self.planned[index]))
+        return record, json_text(record.to_json()).rstrip("\n"), junit_case(record)
 
 
 def load_record(folder: Path) -> tuple[RunRecord, str] | None:
@@ -302,7 +322,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
     executor's worker processes when the caller keeps them (`load_suite` validated with them), else new ones.
     `selected_from`: the number of runs `-k` / `--tag` selected `scenarios` from (the console says both).
     SIGINT / SIGTERM (testbench.interrupt) stop it: every finished run is kept, the suite files and the report
-    are written for them, and `Interrupted` is raised.
+    are written for them (the runs not finished in them as `skipped`), and `Interrupted` is raised.
     """
     from testbench.executor import DEFAULT_TIMEOUT_S, iter_results
     from testbench.progress import progress_for
@@ -310,7 +330,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
     stop = stop or Stop()
     progress = progress_for(log)
     process_provenance()  # once here: the workers get it
-    files = SuiteFiles(out_dir)
+    files = SuiteFiles(out_dir, scenarios)
     prepared: dict[str, Prepared] = {}
     todo = []
     compare = baseline if baseline is not None and not update_baseline else None
@@ -367,7 +387,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
         from testbench.baseline import accept
 
         accept(out_dir, [r.scenario for r in ordered if r.status != Status.ERROR], baseline)
-    files.write()
+    files.write(interrupted_reason(stop.signal_name) if stop.requested else STILL_RUNNING)
     if history is not None:
         from testbench.history import append_run
 

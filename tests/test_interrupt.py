@@ -80,6 +80,31 @@ def result_folders(out: Path) -> set[str]:
     return {p.parent.name for p in out.glob("*/metrics.json")}
 
 
+def assert_marked_interrupted(out: Path, finished: list[str], unfinished: list[str], signal_name: str) -> None:
+    """The suite files of an interrupted suite say so, a CI dashboard shows it incomplete: summary.json lists
+    every run, the unfinished as `skipped` with the reason; junit.xml has them as skipped testcases; the report
+    opens with a banner naming them."""
+    reason = f"not run: the suite was interrupted ({signal_name}) before this run finished; --resume runs it"
+    summary = {s["scenario"]: s for s in json.loads((out / "summary.json").read_text())}
+    assert sorted(summary) == sorted(finished + unfinished)
+    assert all(summary[n]["status"] == "passed" for n in finished)
+    assert all(summary[n]["status"] == "skipped" and summary[n]["error"] == reason for n in unfinished)
+    assert all(summary[n]["sweep"]["base"] == "long" for n in unfinished)  # what the run would have been
+    junit = ET.parse(out / "junit.xml").getroot()
+    assert (junit.get("tests"), junit.get("skipped"), junit.get("failures")) == (str(len(summary)),
+                                                                                 str(len(unfinished)), "0")
+    skipped = {c.get("name").split(" ")[0]: c.find("skipped") for c in junit.iter("testcase")}
+    assert sorted(skipped) == sorted(summary)
+    assert all((skipped[n] is None) == (n in finished) for n in summary)
+    assert all(skipped[n].get("message") == reason for n in unfinished)
+    page = (out / "index.html").read_text()
+    assert all(n in page for n in finished)
+    start = page.index('id="unfinished"')
+    banner = page[start:page.index("</section>", start)]
+    assert f"{len(unfinished)} of {len(summary)} runs did not finish" in banner and reason in banner
+    assert all(n in banner for n in unfinished) and f"{len(unfinished)} not run" in page
+
+
 @pytest.mark.parametrize("executor, sig, group", [
     ("process", signal.SIGINT, True),
     ("inline", signal.SIGINT, True),
@@ -102,11 +127,9 @@ def test_interrupt_keeps_every_finished_run_and_resumes(barc_fmu, tmp_path, exec
     assert 2 <= len(finished) < 8, text  # some finished, some were stopped or never started
     # every run the console reported finished is kept, and nothing else
     assert result_folders(out) == set(finished), text
-    assert sorted(s["scenario"] for s in json.loads((out / "summary.json").read_text())) == sorted(finished)
-    junit = ET.parse(out / "junit.xml").getroot()
-    assert int(junit.get("tests")) == len(finished)
-    assert all(f"long--{r.split('--')[1]}" in (out / "index.html").read_text() for r in finished)
     name = signal.Signals(sig).name
+    unfinished = sorted({f"long--{i:03d}" for i in range(8)} - set(finished))
+    assert_marked_interrupted(out, finished, unfinished, name)
     assert f"{name}: interrupting: no new runs start" in text
     assert re.search(rf"interrupted \({name}\): kept {len(finished)} finished runs .* in {re.escape(str(out))}", text)
     command = next(line for line in run.lines if line.startswith("resume with: ")).removeprefix("resume with: ")
@@ -138,4 +161,64 @@ def test_second_interrupt_stops_the_runs_now(barc_fmu, tmp_path):
     assert code == 130 and "SIGINT again: stopping the runs in progress now" in text, text
     assert ended - second < GRACE_S, text  # without the second signal the runs would get the whole grace
     assert run.finished() == [] and result_folders(out) == set()
-    assert json.loads((out / "summary.json").read_text()) == [] and "kept 0 finished runs" in text
+    assert "kept 0 finished runs" in text
+    assert_marked_interrupted(out, [], [f"long--{i:03d}" for i in range(8)], "SIGINT")
+
+
+def grandchildren(pid: int) -> list[int]:
+    """The processes whose parent's parent is `pid` (from /proc): a suite's worker processes, forked by its fork
+    server."""
+    parents = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):
+            continue
+    return [p for p, parent in parents.items() if parents.get(parent) == pid]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_while_validating_says_nothing_ran_and_writes_nothing(barc_fmu, tmp_path, sig):
+    """A signal while the suite is still being validated (its workers build every sweep variant): the command
+    says nothing ran and nothing was written, and that is so: no results folder, no reports/, no history."""
+    mu = ", ".join(f"{0.01 + 1e-5 * i:.5f}" for i in range(400))  # 400 plant variants to build: many seconds
+    (tmp_path / "scenarios").mkdir()
+    (tmp_path / "scenarios" / "big.yaml").write_text(f"name: big\nduration: 0.5\nsweep:\n  grid:\n"
+                                                     f"    plant.parameters.mu: [{mu}]\n")
+    run = Run("--jobs", "2", cwd=tmp_path)
+    deadline = time.monotonic() + 120
+    while not grandchildren(run.proc.pid):  # a worker process: validation has started
+        assert time.monotonic() < deadline and run.proc.poll() is None, "\n".join(run.lines)
+        time.sleep(0.05)
+    time.sleep(0.5)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scenarios"], "the test sent its signal too late"
+    sent = run.signal(sig, group=sig == signal.SIGINT)
+    code, ended = run.end()
+    text = "\n".join(run.lines)
+    assert code == 130 and ended - sent < EXIT_WITHIN_S, text
+    name = signal.Signals(sig).name
+    assert run.lines == [f"interrupted ({name}) while validating the scenarios: nothing ran and nothing was written "
+                         "(no results folder, no history)"], text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scenarios"]
+
+
+def test_a_killed_suite_leaves_files_that_show_it_unfinished(barc_fmu, tmp_path):
+    """The suite files written while a suite runs list the runs not finished yet as skipped: a suite killed
+    outright (SIGKILL: no handler runs) leaves a summary.json and junit.xml that do not look complete."""
+    (tmp_path / "suite.yaml").write_text(SUITE.format(duration=600.0))
+    out = tmp_path / "out"
+    run = Run("suite.yaml", "--out", str(out), "--jobs", "1", cwd=tmp_path)
+    deadline = time.monotonic() + 240
+    while not (out / "summary.json").is_file():  # written SUITE_FILES_EVERY_S after the first run finished
+        assert time.monotonic() < deadline and run.proc.poll() is None, "\n".join(run.lines)
+        time.sleep(0.05)
+    os.killpg(run.proc.pid, signal.SIGKILL)
+    run.end()
+    summary = json.loads((out / "summary.json").read_text())
+    done = [s["scenario"] for s in summary if s["status"] == "passed"]
+    pending = [s for s in summary if s["status"] == "skipped"]
+    assert len(summary) == 8 and done and pending and len(done) + len(pending) == 8
+    assert all(s["error"].startswith("not finished: the suite was still running when this file was written")
+               for s in pending)
+    junit = ET.parse(out / "junit.xml").getroot()
+    assert junit.get("tests") == "8" and junit.get("skipped") == str(len(pending))

@@ -34,7 +34,7 @@ from testbench.atomic import write_text
 from testbench.errors import InputError
 from testbench.history import HISTORY_FILE, scenario_trends, sparkline, suite_trend
 from testbench.metrics import unit_of
-from testbench.results import Check, RunRecord
+from testbench.results import Check, RunRecord, Status
 from testbench.report.aggregate import (
     KEY_METRICS,
     KeyMetric,
@@ -100,7 +100,10 @@ def write_report(results_dir: Path, prepared: Mapping[str, Prepared] | None = No
 
     scrub = _scrubber([results_dir.resolve(), Path.cwd().resolve()])
     folders = _folders(results_dir)
-    records = [_Record(i, rec, folders, results_dir, scrub) for i, rec in enumerate(_records(summary))]
+    listed = list(_records(summary))
+    not_run = [rec for rec in listed if rec.status == Status.SKIPPED]
+    records = [_Record(i, rec, folders, results_dir, scrub)
+               for i, rec in enumerate(rec for rec in listed if rec.status != Status.SKIPPED)]
     for r in records:
         r.prepared = (prepared or {}).get(r.name)
     history = results_dir.parent / HISTORY_FILE
@@ -110,9 +113,10 @@ def write_report(results_dir: Path, prepared: Mapping[str, Prepared] | None = No
     items = list(_items(records))
     groups = _groups(records)
     finished = datetime.fromtimestamp(summary_path.stat().st_mtime).astimezone().strftime("%Y-%m-%d %H:%M %Z")
-    body = "\n".join([_summary(items), _suite_provenance(records), _history(history, results_dir),
-                      *(g.section() for g in groups), *(item.sections() for item in items)])
-    page = render_page("Test bench report", Html(body), subtitle=_header(records, items, finished))
+    body = "\n".join([_unfinished(not_run, len(listed)), _summary(items), _suite_provenance(records),
+                      _history(history, results_dir), *(g.section() for g in groups),
+                      *(item.sections() for item in items)])
+    page = render_page("Test bench report", Html(body), subtitle=_header(records, items, finished, len(not_run)))
     out = results_dir / "index.html"
     write_text(out, page)
     return out
@@ -764,10 +768,31 @@ def _groups(records: Sequence[_Record]) -> list[_Group]:
 
 # ---------------------------------------------------------------------------------------- header, summary
 
-def _header(records: Sequence[_Record], items: Sequence[_Record | _Sweep], finished: str) -> Html:
+UNFINISHED_SHOWN = 50
+"""The banner of an interrupted suite names at most this many of the runs it did not finish."""
+
+
+def _unfinished(not_run: Sequence[RunRecord], listed: int) -> str:
+    """The banner of a suite that did not finish: how many of its runs are missing from this report, which, and
+    why (the reason summary.json gives); empty for a complete suite."""
+    if not not_run:
+        return ""
+    names = ", ".join(r.scenario for r in not_run[:UNFINISHED_SHOWN]) + (", …" if len(not_run) > UNFINISHED_SHOWN
+                                                                         else "")
+    reasons = "; ".join(dict.fromkeys(str(r.error or "not run") for r in not_run))
+    return ('<section class="card" id="unfinished" role="alert" style="border: 2px solid var(--fail); '
+            'background: var(--fail-bg)"><h2>Incomplete: '
+            f'{len(not_run)} of {listed} run{"s" if listed != 1 else ""} did not finish</h2>'
+            f'<p>{escape(reasons)}.</p><p>Not in this report (skipped in summary.json and junit.xml): '
+            f'{escape(names)}</p></section>')
+
+
+def _header(records: Sequence[_Record], items: Sequence[_Record | _Sweep], finished: str, not_run: int = 0) -> Html:
     counts = {s: sum(1 for r in records if r.status == s) for s in ("passed", "failed", "error")}
     wall = sum(v for r in records if math.isfinite(v := _num(r.metrics.get("wall_time_s"))))
     pills = " ".join(badge(s, f"{n} {s}") for s, n in counts.items())
+    if not_run:
+        pills += " " + badge("failed", f"{not_run} not run")
     regressed = sum(bool(r.regressions) for r in records)
     if regressed:
         pills += " " + badge("failed", f"{regressed} regression{'s' if regressed > 1 else ''}")
