@@ -47,7 +47,7 @@ def _words(text: str) -> set[str]:
 
 
 def _matches(word: str, words: set[str]) -> bool:
-    """A word in `words`, or (4 letters or more) spelled nearly like one ('massx' ~ 'mass', 'rms' ~ 'rmse')."""
+    """A word in `words`, or (3 letters or more) spelled nearly like one ('massx' ~ 'mass', 'rms' ~ 'rmse')."""
     if word in words:
         return True
     return len(word) >= 3 and any(len(w) >= 3 and difflib.SequenceMatcher(None, word, w).ratio() >= 0.8

@@ -203,6 +203,7 @@ def _model_description(fmu: Path) -> Any:
 
 def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str]) -> None:
     """`plant.parameters` and `plant.initial` inside the ranges the FMU declares (an input error at the key)."""
+    from testbench.plant.info import unknown_parameter
     from testbench.plant.ranges import range_problems
 
     try:
@@ -212,22 +213,13 @@ def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str]) -> N
     variables = {v.name: v for v in md.modelVariables}
     for key in sc.parameters:
         if mapping.get(key, key) not in variables:
-            raise sc.error(_unknown_parameter(md, key, mapping.get(key, key), plant_name(sc)),
+            via = f" (plant.mapping maps {key!r} to it)" if mapping.get(key, key) != key else ""
+            raise sc.error(unknown_parameter(md, mapping.get(key, key), plant_name(sc), via),
                            ("plant", "parameters", key))
     initial = {f"{k}0": v for k, v in sc.initial.items()}
     for section, values in (("parameters", sc.parameters), ("initial", initial)):
         for key, message in range_problems(md, values, {k: mapping.get(k, k) for k in values}):
             raise sc.error(message, ("plant", section, key.removesuffix("0") if section == "initial" else key))
-
-
-def _unknown_parameter(md: Any, key: str, target: str, fmu: str) -> str:
-    """'the FMU BARC has no parameter 'mass'; did you mean 'm' (vehicle mass)? its parameters: m, I, ...': the
-    closest parameter by name and by the FMU's descriptions, and the parameters there are."""
-    params = {v.name: v.description or "" for v in md.modelVariables if v.causality == "parameter"}
-    mapped = f" (plant.mapping maps {key!r} to it)" if target != key else ""
-    hint = suggestion(target, params, params, listed="its parameters", more=f": testbench fmu info {fmu}") \
-        if params else "; it has no parameters"
-    return f"the FMU {fmu} has no parameter {target!r}{mapped}{hint}"
 
 
 def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:

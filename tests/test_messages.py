@@ -90,3 +90,18 @@ def test_evaluate_from_past_the_end_states_both_values(tmp_path):
     line = validate(tmp_path, "name: s\nduration: 2.5\nevaluate_from: 4\n")
     assert line == ("error: s.yaml:3 [evaluate_from]: evaluate_from (4 s) must be earlier than the end of the run "
                     "(duration 2.5 s)")
+
+
+def test_an_unknown_parameter_of_a_controller_fmu_gets_the_closest_and_the_list(tmp_path, barc_fmu):
+    line = validate(tmp_path, "name: s\nduration: 1\nplant: {initial: {vx: 1.0}}\n"
+                              "reference: {type: signals, vx: 1.0, omega: 0.0}\n"
+                              "controller: {type: fmu, fmu: PI_Controller, parameters: {proportional_yaw: 1}}\n")
+    assert "[controller.parameters.proportional_yaw]: the FMU PI_Controller has no parameter 'proportional_yaw'; did you mean " \
+           "'kp_yaw' (proportional gain of the yaw-rate loop" in line
+    assert "its parameters: kp_speed, ki_speed, kp_yaw, ki_yaw," in line
+
+
+def test_a_mapped_parameter_the_fmu_lacks_says_where_the_name_came_from(tmp_path, barc_fmu):
+    line = validate(tmp_path, "name: s\nduration: 1\nplant:\n  mapping: {weight: masse}\n  parameters: {weight: 2}\n")
+    assert "s.yaml:5 [plant.parameters.weight]: the FMU BARC has no parameter 'masse' (plant.mapping maps " \
+           "'weight' to it); did you mean 'm' (vehicle mass)?" in line

@@ -71,7 +71,8 @@ def test_suite_files_are_not_rewritten_after_every_run(barc_fmu, tmp_path, monke
 
     writes = []
     real = suite.SuiteFiles.write
-    monkeypatch.setattr(suite.SuiteFiles, "write", lambda self: (writes.append(len(self.records())), real(self)))
+    monkeypatch.setattr(suite.SuiteFiles, "write",
+                        lambda self, *why: (writes.append(len(self.records())), real(self, *why)))
     started = time.monotonic()
     run_suite(expand(load_scenario({**SWEEP, "duration": 1.0})), tmp_path, jobs=2)
     elapsed = time.monotonic() - started

@@ -22,6 +22,7 @@ from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 from testbench.errors import InputError, SimulationError
 from testbench.plant.check import REAL_TYPES, inspect_fmu
 from testbench.plant.fmi import CO_SIMULATION, FMUInstance
+from testbench.plant.info import unknown_parameter
 
 
 @dataclass
@@ -71,7 +72,7 @@ class SteppedFMU:
         self.outputs = [(name, v) for name, v in self.outputs if v is not None]
         unknown = sorted(set(settings.parameters) - set(variables))
         if unknown:
-            raise InputError(f"the FMU has no parameter {unknown[0]!r}", key=f"{where}.parameters.{unknown[0]}")
+            raise InputError(unknown_parameter(md, unknown[0], settings.fmu), key=f"{where}.parameters.{unknown[0]}")
         params = [self._var(variables, {}, name, ("parameter", "input"), "parameters") for name in settings.parameters]
         self._param_vr = (fmi2ValueReference * len(params))(*(v.valueReference for v in params))
         self._param_values = (fmi2Real * len(params))(*settings.parameters.values())

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from testbench.errors import suggestion
 from testbench.plant.fmi import interfaces
 
 _COLUMNS = ("name", "causality", "variability", "type", "start", "unit", "description")
@@ -28,6 +29,16 @@ def describe(path: Path, md: Any) -> str:
     parameters = [_row(v) for v in md.modelVariables if v.causality == "parameter"]
     return "\n".join([*head, "", f"variables ({len(variables)}):", *_table(variables), "",
                       f"parameters ({len(parameters)}):", *(_table(parameters) if parameters else ["  (none)"])]) + "\n"
+
+
+def unknown_parameter(md: Any, name: str, fmu: str, via: str = "") -> str:
+    """"the FMU BARC has no parameter 'mass'; did you mean 'm' (vehicle mass)? its parameters: m, I, ...": the
+    closest parameter by name and by the FMU's descriptions, and the parameters there are (`fmu`: the FMU as
+    the user named it; `via`: how the name was reached, e.g. through a mapping)."""
+    params = {v.name: v.description or "" for v in md.modelVariables if v.causality == "parameter"}
+    hint = suggestion(name, params, params, listed="its parameters", more=f": testbench fmu info {fmu}") \
+        if params else "; it has no parameters"
+    return f"the FMU {fmu} has no parameter {name!r}{via}{hint}"
 
 
 def _row(v: Any) -> tuple[str, ...]:
