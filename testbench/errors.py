@@ -37,7 +37,8 @@ SYNONYMS = {
 """Words people use for the bench's signals: a name written with them (`rmse_speed`, `yaw_error`) is matched
 to the names and descriptions written with the signals (`rmse_vx`, `omega`)."""
 
-_STOP_WORDS = frozenset("a an the of at in on to from for by with per and or is be its this that as".split())
+_STOP_WORDS = frozenset({"a", "an", "the", "of", "at", "in", "on", "to", "from", "for", "by", "with", "per", "and",
+                         "or", "is", "be", "its", "this", "that", "as"})
 
 
 def _words(text: str) -> set[str]:

@@ -384,7 +384,6 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeo
     from distributed import Client, LocalCluster, as_completed
 
     from testbench.errors import InputError
-
     from testbench.run import failed
 
     cluster = None

@@ -197,8 +197,8 @@ def test_interrupt_while_validating_says_nothing_ran_and_writes_nothing(barc_fmu
     text = "\n".join(run.lines)
     assert code == 130 and ended - sent < EXIT_WITHIN_S, text
     name = signal.Signals(sig).name
-    assert run.lines == [f"interrupted ({name}) while validating the scenarios: nothing ran and nothing was written "
-                         "(no results folder, no history)"], text
+    assert run.lines == [(f"interrupted ({name}) while validating the scenarios: nothing ran and nothing was "
+                          "written (no results folder, no history)")], text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scenarios"]
 
 
