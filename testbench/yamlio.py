@@ -34,16 +34,7 @@ def format_path(path: KeyPath) -> str:
 
 def load_yaml(path: Path) -> tuple[Any, Origins]:
     """Load one YAML document with the safe loader; returns the data and the origin of every key path."""
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("file not found", file=str(path)) from None
-    except OSError as exc:
-        raise InputError(f"cannot read file: {exc}", file=str(path)) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise not_utf8(raw, exc, str(path)) from None
+    text = read_text(path)
     try:
         node = yaml.compose(text, Loader=Loader)
         if node is None:
@@ -58,6 +49,21 @@ def load_yaml(path: Path) -> tuple[Any, Origins]:
     origins: Origins = {(): (str(path), node.start_mark.line + 1)}
     _walk(node, (), str(path), origins)
     return data, origins
+
+
+def read_text(path: Path) -> str:
+    """A user's text file (scenario, settings, table) decoded as UTF-8; an InputError naming the file when it
+    is missing or unreadable, and the line and column of the first byte that is not UTF-8."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError("file not found", file=str(path)) from None
+    except OSError as exc:
+        raise InputError(f"cannot read file: {exc.strerror or exc}", file=str(path)) from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise not_utf8(raw, exc, str(path)) from None
 
 
 def not_utf8(raw: bytes, exc: UnicodeDecodeError, file: str) -> InputError:

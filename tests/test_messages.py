@@ -105,3 +105,14 @@ def test_a_mapped_parameter_the_fmu_lacks_says_where_the_name_came_from(tmp_path
     line = validate(tmp_path, "name: s\nduration: 1\nplant:\n  mapping: {weight: masse}\n  parameters: {weight: 2}\n")
     assert "s.yaml:5 [plant.parameters.weight]: the FMU BARC has no parameter 'masse' (plant.mapping maps " \
            "'weight' to it); did you mean 'm' (vehicle mass)?" in line
+
+
+def test_a_table_file_that_is_not_utf8_is_located_too(tmp_path, barc_fmu):
+    """Every text file a scenario names is read the same way: a table CSV in Latin-1 is bad input at its line
+    and column, not a traceback."""
+    (tmp_path / "speed.csv").write_bytes("t,v\n0,1.0\n# caf".encode() + b"\xe9\n1,1.2\n")
+    line = validate(tmp_path, "name: s\nduration: 1\nplant: {initial: {vx: 1.0}}\ncontroller: {type: pi}\n"
+                              "reference:\n  type: signals\n  vx: {type: table, file: speed.csv}\n  omega: 0\n")
+    assert line.startswith("error: s.yaml:7 [reference.vx.file]: ") and line.endswith(
+        "speed.csv: cannot read table file: byte 0xe9 at line 3, column 6 is not valid UTF-8 (after '# caf'); save the file as "
+        "UTF-8")

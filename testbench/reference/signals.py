@@ -15,6 +15,7 @@ import numpy as np
 
 from testbench.blocks import BlockContext
 from testbench.errors import InputError, suggestion
+from testbench.yamlio import read_text
 
 Signal = Callable[[np.ndarray], np.ndarray]
 
@@ -78,10 +79,9 @@ def _table(spec: Mapping[str, Any], context: BlockContext, where: str) -> Signal
     elif "file" in spec:
         path = context.read_file(str(spec["file"]), f"{where}.file")
         try:
-            with path.open(newline="") as fh:
-                rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
-        except OSError as exc:
-            raise InputError(f"cannot read table file: {exc.strerror}", file=str(path), key=f"{where}.file") from None
+            rows = [r for r in csv.reader(read_text(path).splitlines()) if r and not r[0].lstrip().startswith("#")]
+        except InputError as exc:
+            raise InputError(f"cannot read table file: {exc.message}", file=str(path), key=f"{where}.file") from None
         column = spec.get("column", 1)
         try:
             header = rows[0]
