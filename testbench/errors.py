@@ -60,8 +60,8 @@ def closest(name: str, names: Iterable[str], meanings: Mapping[str, str] | None 
 
     By meaning first: the candidate that shares the most words with `name` (its own words and, with
     `meanings`, those of its description; a word also matches through `SYNONYMS` and when nearly spelled the
-    same), then the one whose name and description both have them, then the closest spelling; without a
-    shared word, the closest spelling (difflib, ratio >= 0.6)."""
+    same), then the one whose name and description both have them, then the closest spelling (ignoring case);
+    without a shared word, the closest spelling (difflib, ratio >= 0.6)."""
     names = sorted(map(str, names))
     wanted = [{w, *SYNONYMS.get(w, ())} for w in _words(name)]
     best: tuple[int, int, float] | None = None
@@ -71,7 +71,8 @@ def closest(name: str, names: Iterable[str], meanings: Mapping[str, str] | None 
         in_name = [any(_matches(w, own) for w in group) for group in wanted]
         in_text = [any(_matches(w, described) for w in group) for group in wanted]
         shared = sum(a or b for a, b in zip(in_name, in_text))
-        score = (shared, sum(in_name) + sum(in_text), difflib.SequenceMatcher(None, str(name), candidate).ratio())
+        spelling = difflib.SequenceMatcher(None, str(name).lower(), candidate.lower()).ratio()
+        score = (shared, sum(in_name) + sum(in_text), spelling)
         if shared and (best is None or score > best):
             best, found = score, candidate
     if found is not None:

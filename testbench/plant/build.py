@@ -36,7 +36,7 @@ import fmpy
 import yaml
 from fmpy.model_description import read_build_description
 
-from testbench.errors import InputError, suggestion
+from testbench.errors import InputError, closest, listing
 from testbench.resources import cache_dir, fmu_sources
 
 CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
@@ -118,16 +118,15 @@ def plant_fmu(spec: str | os.PathLike | None = None) -> Path:
 
 
 def _no_such_fmu(path: Path) -> InputError:
-    """An FMU that is not there: the closest built-in FMU (for a bare name like `BARK`) or FMU beside it, and
-    the built-in FMUs."""
+    """An FMU that is not there: the closest FMU file beside it, else the closest built-in FMU (`BARK`,
+    `BARC.fmu` mean BARC), and the built-in FMUs and those files."""
     beside = sorted(p.name for p in path.parent.glob("*") if p.suffix.lower() in (".fmu", ".ssp")) \
         if path.parent.is_dir() else []
-    if path.suffix:
-        return InputError("no such file" + (suggestion(path.name, beside, listed="FMUs there") if beside else ""),
-                          file=str(path))
-    return InputError("no such file or built-in FMU" + suggestion(path.name, [*builtin_fmus(), *beside],
-                                                                   listed="built-in FMUs" if not beside else
-                                                                   "built-in FMUs and FMUs there"), file=str(path))
+    found = (closest(path.name, beside) if beside else None) or closest(path.stem, builtin_fmus())
+    what = "no such file" if path.suffix else "no such file or built-in FMU"
+    hint = f"; did you mean {found!r}? " if found else "; "
+    names = listing([*builtin_fmus(), *beside])
+    return InputError(f"{what}{hint}built-in FMUs{' and FMUs there' if beside else ''}: {names}", file=str(path))
 
 
 def default_fmu_path() -> Path:
