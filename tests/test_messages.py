@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-from testbench.errors import closest
 from testbench.metrics import KNOWN_METRICS
 from testbench.resources import cache_dir
 
@@ -72,6 +71,8 @@ def test_parameters_of_a_third_party_fmu_are_suggested_by_their_descriptions(tmp
     ("max_yaw_rate", "max_abs_omega"), ("rmse_vxx", "rmse_vx"), ("lap_time", "lap_times_s"),
 ])
 def test_metric_names_are_suggested_by_meaning(wrong, right):
+    from testbench.errors import closest
+
     assert closest(wrong, KNOWN_METRICS, KNOWN_METRICS) == right
 
 
