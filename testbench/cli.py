@@ -140,16 +140,17 @@ def _validate(args: argparse.Namespace) -> int:
     files = collect(paths)
     if not files:
         raise InputError(f"no scenario files (*.yaml) in {', '.join(map(str, paths))}: add some, or {INIT_HINT}")
-    for file in files:
-        try:
-            made = load_file(file, skip_abstract=file.resolve() not in explicit)
-        except InputError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            errors += 1
-            continue
-        runs.extend(made)
-        print(f"{file}: ok ({len(made)} run{'s' if len(made) != 1 else ''})" if made else
-              f"{file}: ok (abstract: a base for extends, no runs)")
+    with abort_on_signals():  # Ctrl-C: the one line that says nothing was written, not a traceback
+        for file in files:
+            try:
+                made = load_file(file, skip_abstract=file.resolve() not in explicit)
+            except InputError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                errors += 1
+                continue
+            runs.extend(made)
+            print(f"{file}: ok ({len(made)} run{'s' if len(made) != 1 else ''})" if made else
+                  f"{file}: ok (abstract: a base for extends, no runs)")
     try:
         check_names(runs)
     except InputError as exc:
