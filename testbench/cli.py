@@ -11,12 +11,27 @@ from typing import TYPE_CHECKING, Sequence
 
 from testbench.errors import InputError
 from testbench.executor import EXECUTORS
+from testbench.interrupt import Aborted, abort_on_signals
 
 if TYPE_CHECKING:
     from testbench.executor import Workers
     from testbench.suite import Interrupted
 
 DEFAULT_SCENARIOS = Path("scenarios")
+
+
+INIT_HINT = "write a starter suite with `testbench init DIR`"
+
+
+def scenario_paths(paths: Sequence[str]) -> list[str | Path]:
+    """The scenario files and folders a command works on: those given, else `scenarios/` of the working folder
+    (a folder without one is bad input that names `testbench init`)."""
+    if paths:
+        return list(paths)
+    if not DEFAULT_SCENARIOS.is_dir():
+        raise InputError(f"no {DEFAULT_SCENARIOS}/ folder in the working folder ({Path.cwd()}): give scenario files "
+                         f"or folders, or {INIT_HINT}")
+    return [DEFAULT_SCENARIOS]
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -32,22 +47,29 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--update-baseline needs --baseline DIR (where the accepted results are kept)")
     if args.resume and not args.out:
         raise InputError("--resume needs --out DIR (the folder of the run to resume)")
+    if args.executor == "dask":  # before anything is validated, printed or created
+        from testbench.executor import require_dask
+
+        require_dask()
     if args.executor != "process":
         return _run_with(args, None)
-    start_fork_server()  # first: its workers' imports happen while the suite is loaded
+    with abort_on_signals():
+        start_fork_server()  # first: its workers' imports happen while the suite is loaded
     with Workers(args.jobs) as workers:  # they validate the suite, then run it
         return _run_with(args, workers)
 
 
 def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
-    from testbench.history import HISTORY_FILE
-    from testbench.results import Status, counts
-    from testbench.selection import select
-    from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
+    with abort_on_signals():  # a signal now stops the command: nothing has run or been written yet
+        from testbench.history import HISTORY_FILE
+        from testbench.results import Status, counts
+        from testbench.selection import select
+        from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
 
-    scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS], workers)
-    if args.keyword is not None or args.tag:
-        scenarios = select(scenarios, args.keyword, args.tag or ())
+        scenarios = load_suite(scenario_paths(args.paths), workers)
+        selected_from = len(scenarios)
+        if args.keyword is not None or args.tag:
+            scenarios = select(scenarios, args.keyword, args.tag or ())
     out = Path(args.out) if args.resume else prepare_out_dir(args.out, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
     try:
@@ -55,7 +77,7 @@ def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
                             timeout=args.timeout, resume=args.resume,
                             baseline=Path(args.baseline) if args.baseline else None,
                             update_baseline=args.update_baseline, history=out.parent / HISTORY_FILE,
-                            workers=workers)
+                            workers=workers, selected_from=selected_from)
     except Interrupted as stopped:
         print(_interrupted(stopped, args, out), file=sys.stderr)
         return 130
@@ -71,15 +93,17 @@ KEPT_NAMES_SHOWN = 20
 
 def _interrupted(stopped: Interrupted, args: argparse.Namespace, out: Path) -> str:
     """What was kept, what was not, and the exact command that finishes the run."""
-    from testbench.results import counts
+    from testbench.results import Status, counts
 
     kept, n = stopped.records, counts(stopped.records)
     files = "summary.json, junit.xml" + (", index.html" if stopped.report else "")
     names = ", ".join(r.scenario for r in kept[:KEPT_NAMES_SHOWN]) + (", ..." if len(kept) > KEPT_NAMES_SHOWN else "")
+    tally = ", ".join(f"{n[s]} {s}" for s in (Status.PASSED, Status.FAILED, Status.ERROR))
     lines = [f"interrupted ({stopped.signal_name}): kept {len(kept)} finished run{'s' if len(kept) != 1 else ''} "
-             f"({', '.join(f'{v} {k}' for k, v in n.items())}) in {out} ({files})" + (f": {names}" if kept else ""),
+             f"({tally}) in {out} ({files})" + (f": {names}" if kept else ""),
              f"not finished: {len(stopped.stopped)} run{'s' if len(stopped.stopped) != 1 else ''} (stopped or "
-             "never started)",
+             f"never started): skipped in summary.json and junit.xml"
+             + (", named at the top of index.html" if stopped.report else ""),
              f"resume with: {resume_command(args, out)}"]
     return "\n".join(lines)
 
@@ -110,21 +134,23 @@ def _validate(args: argparse.Namespace) -> int:
     if args.schema:
         print(json.dumps(schema(), indent=2))
         return 0
-    if not args.paths:
-        raise InputError("give scenario files or folders to validate (or --schema)")
+    paths = scenario_paths(args.paths)
     errors, runs = 0, []
-    explicit = {Path(p).resolve() for p in args.paths if Path(p).is_file()}
-    files = collect(args.paths)
-    for file in files:
-        try:
-            made = load_file(file, skip_abstract=file.resolve() not in explicit)
-        except InputError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            errors += 1
-            continue
-        runs.extend(made)
-        print(f"{file}: ok ({len(made)} run{'s' if len(made) != 1 else ''})" if made else
-              f"{file}: ok (abstract: a base for extends, no runs)")
+    explicit = {Path(p).resolve() for p in paths if Path(p).is_file()}
+    files = collect(paths)
+    if not files:
+        raise InputError(f"no scenario files (*.yaml) in {', '.join(map(str, paths))}: add some, or {INIT_HINT}")
+    with abort_on_signals():  # Ctrl-C: the one line that says nothing was written, not a traceback
+        for file in files:
+            try:
+                made = load_file(file, skip_abstract=file.resolve() not in explicit)
+            except InputError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                errors += 1
+                continue
+            runs.extend(made)
+            print(f"{file}: ok ({len(made)} run{'s' if len(made) != 1 else ''})" if made else
+                  f"{file}: ok (abstract: a base for extends, no runs)")
     try:
         check_names(runs)
     except InputError as exc:
@@ -138,7 +164,7 @@ def _compare(args: argparse.Namespace) -> int:
     from testbench.compare import compare_main
 
     text, regressed = compare_main(Path(args.old), Path(args.new), Path(args.out) if args.out else None,
-                                   args.rtol, args.atol)
+                                   args.rtol, args.atol, args.allow_missing)
     print(text)
     return 1 if regressed else 0
 
@@ -347,7 +373,7 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--tag", action="append", metavar="T", help="only runs with this tag (repeat: any of them)")
     run.set_defaults(func=_run)
     val = sub.add_parser("validate", help="check scenario files without running them")
-    val.add_argument("paths", nargs="*")
+    val.add_argument("paths", nargs="*", help="scenario files or folders (default: scenarios/)")
     val.add_argument("--schema", action="store_true", help="print the scenario JSON Schema (for editors)")
     val.set_defaults(func=_validate)
     cmp = sub.add_parser("compare", help="what changed between two results folders: status, metrics, traces")
@@ -358,6 +384,8 @@ def parser() -> argparse.ArgumentParser:
                      help="relative tolerance: a metric regresses when it gets worse by more than atol + rtol*|old| "
                           f"(default {DEFAULT_RTOL:g})")
     cmp.add_argument("--atol", type=float, default=DEFAULT_ATOL, help=f"absolute tolerance (default {DEFAULT_ATOL:g})")
+    cmp.add_argument("--allow-missing", action="store_true", help="scenarios of OLD that NEW lacks are listed but "
+                     "are no regression (default: a missing scenario is a regression, exit 1)")
     cmp.set_defaults(func=_compare)
     hist = sub.add_parser("history", help="the trend of metrics over earlier runs (the results root's history)")
     hist.add_argument("--scenario", help="one scenario: its status and metrics per run")
@@ -432,6 +460,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except Aborted as exc:
+        print(exc, file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

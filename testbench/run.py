@@ -107,7 +107,7 @@ def build_plant(sc: Scenario) -> Any:
     try:
         fmu = fmu_path(sc)
     except (InputError, FMUBuildError) as exc:
-        raise sc.error(str(exc), key) from None
+        raise _plant_error(sc, None, exc, key) from None
     mapping = plant_mapping(sc)
     check_plant_values(sc, fmu, mapping)
 
@@ -119,10 +119,29 @@ def build_plant(sc: Scenario) -> Any:
     try:
         return new() if scope is None else scope.plant(reuse.plant_key(sc, fmu, mapping, parameters), sc.initial,
                                                        new)
-    except InputError as exc:  # located at the plant key it names (parameters.m, mapping.delta), else plant.fmu
-        raise sc.error(str(InputError(exc.message, file=exc.file)), f"plant.{exc.key}" if exc.key else key) from None
-    except FMUBuildError as exc:
-        raise sc.error(str(exc), key) from None
+    except (InputError, FMUBuildError) as exc:
+        raise _plant_error(sc, fmu, exc, key) from None
+
+
+def plant_name(sc: Scenario) -> str:
+    """The plant FMU as the scenario names it (a builtin's name, or the path as written): messages name it so,
+    never by the per-user cache folder a builtin or a source folder is built into."""
+    from testbench.plant.build import DEFAULT_PLANT
+
+    plant = sc.data.get("plant")
+    written = plant.get("fmu") if isinstance(plant, Mapping) else None
+    return str(written) if written is not None else sc.fmu or DEFAULT_PLANT
+
+
+def _plant_error(sc: Scenario, fmu: Path | None, exc: Exception, key: str) -> InputError:
+    """A plant error located in the scenario: at the key it names (`plant.parameters.m`), the FMU named as
+    the scenario names it (`plant_name`) where the error gives the FMU file."""
+    if isinstance(exc, InputError):
+        where = f"plant.{exc.key}" if exc.key else key  # located at the plant key it names, else plant.fmu
+        if fmu is not None and exc.file is not None and Path(exc.file) == fmu:
+            return sc.error(f"{plant_name(sc)}: {exc.message}", where)
+        return sc.error(str(InputError(exc.message, file=exc.file)), where)
+    return sc.error(str(exc), key)
 
 
 def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
@@ -187,12 +206,19 @@ def _model_description(fmu: Path) -> Any:
 
 def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str]) -> None:
     """`plant.parameters` and `plant.initial` inside the ranges the FMU declares (an input error at the key)."""
+    from testbench.plant.info import unknown_parameter
     from testbench.plant.ranges import range_problems
 
     try:
         md = _model_description(fmu)
     except Exception:  # noqa: BLE001 - not a readable FMU: FMUPlant reports it with its reason
         return
+    variables = {v.name: v for v in md.modelVariables}
+    for key in sc.parameters:
+        if mapping.get(key, key) not in variables:
+            via = f" (plant.mapping maps {key!r} to it)" if mapping.get(key, key) != key else ""
+            raise sc.error(unknown_parameter(md, mapping.get(key, key), plant_name(sc), via),
+                           ("plant", "parameters", key))
     initial = {f"{k}0": v for k, v in sc.initial.items()}
     for section, values in (("parameters", sc.parameters), ("initial", initial)):
         for key, message in range_problems(md, values, {k: mapping.get(k, k) for k in values}):
@@ -210,7 +236,8 @@ def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:
     modes = tuple(getattr(blocks[0], "modes", ()))
     for metric, spec in sc.criteria.items():
         if metric not in declared and not undeclared:
-            raise sc.error(f"unknown metric {metric!r}{suggestion(metric, declared)}", ("criteria", metric))
+            raise sc.error(f"unknown metric {metric!r}{suggestion(metric, declared, KNOWN_METRICS)}",
+                           ("criteria", metric))
         for i, item in enumerate(spec if isinstance(spec, list) else [spec]):
             mode = item.get("mode")
             if mode is not None and mode not in modes:
@@ -240,14 +267,19 @@ def validate(source: str | Path | Mapping[str, Any] | Scenario) -> Scenario:
     return sc
 
 
-def meta(sc: Scenario, context: BlockContext | None = None, files: Sequence[Path] | None = None) -> dict[str, Any]:
-    """What metrics.json records about the scenario besides the outcome (`context`: of the run's built loop)."""
-    files = tuple(context.files) if context is not None else files_read(sc) if files is None else files
+def scenario_meta(sc: Scenario) -> dict[str, Any]:
+    """What a result records of the scenario itself (also for a run that never ran: `results.not_run`)."""
     return {"description": sc.description, "tags": list(sc.tags), "group": sc.group,
             "plant": Path(sc.fmu).name if sc.fmu else "BARC", "reference": str(sc.reference.get("type")),
             "estimator": str(sc.estimator.get("type")), "controller": str(sc.controller.get("type")),
             "duration": sc.duration, "step": sc.step, "seed": sc.seed, "criteria": sc.criteria,
-            "sweep": sc.sweep_point, "input_hash": input_hash(sc, files),
+            "sweep": sc.sweep_point}
+
+
+def meta(sc: Scenario, context: BlockContext | None = None, files: Sequence[Path] | None = None) -> dict[str, Any]:
+    """What metrics.json records about the scenario besides the outcome (`context`: of the run's built loop)."""
+    files = tuple(context.files) if context is not None else files_read(sc) if files is None else files
+    return {**scenario_meta(sc), "input_hash": input_hash(sc, files),
             "provenance": provenance(sc, files, context.settings if context is not None else None)}
 
 

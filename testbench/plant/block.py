@@ -25,6 +25,7 @@ from fmpy.fmi2 import fmi2Real, fmi2ValueReference
 from testbench.errors import InputError, SimulationError
 from testbench.plant.check import inspect_fmu
 from testbench.plant.fmi import CO_SIMULATION, FMUInstance
+from testbench.plant.info import unknown_parameter
 from testbench.plant.variables import problem, shared_target
 
 
@@ -69,7 +70,7 @@ class SteppedFMU:
         self._check_names(settings.outputs, [*outputs, *optional_outputs], "outputs")
         unknown = sorted(set(settings.parameters) - set(self._variables))
         if unknown:
-            raise InputError(f"the FMU has no parameter {unknown[0]!r}", key=f"{where}.parameters.{unknown[0]}")
+            raise InputError(unknown_parameter(md, unknown[0], settings.fmu), key=f"{where}.parameters.{unknown[0]}")
         params = [self._var({}, name, "parameter", "parameters", required=True) for name in settings.parameters]
         mapped = [(f"inputs.{name}", target) for name, target in settings.inputs.items()]
         clash = shared_target([*mapped, *((f"parameters.{name}", name) for name in settings.parameters)])
