@@ -251,34 +251,21 @@ def _fmu_info(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    """Learn the model, design the MPC's terminal ingredients for it (stored with the model), save it, write the
-    identification report, print the main figures; exit 1 when the model fails the consistency check its
-    blended form needs (it is saved anyway, for inspection)."""
-    import time
-
-    from threadpoolctl import threadpool_limits
-
+    """Learn the complete model (`identify_model`), save it, write the identification report, print the main
+    figures; exit 1 when the model fails the consistency check its blended form needs (it is saved anyway, for
+    inspection)."""
     from testbench.atomic import write_json
-    from testbench.controller.mpc import MPCSettings
-    from testbench.controller.terminal import design_terminals
     from testbench.errors import SimulationError
-    from testbench.identify import IdentifySettings, identify
+    from testbench.identify import IdentifySettings, identify_model
     from testbench.plant.barc import PlantError
     from testbench.report.identification import write_identification_report
 
     settings = IdentifySettings.load(args.settings)
     try:
-        model, report = identify(settings)
+        model, report = identify_model(settings)
     except (PlantError, SimulationError) as exc:
         print(f"identification failed: {exc}", file=sys.stderr)
         return 1
-    mpc = MPCSettings()
-    started = time.perf_counter()
-    with threadpool_limits(1):  # as identification: the file must not depend on the machine's thread count
-        model.terminal, missing = design_terminals(model, mpc.Q, mpc.R, vertices="vertices" in model.provenance)
-    report["timing"]["terminal_s"] = time.perf_counter() - started
-    report["terminal"] = {lin: sorted(designs) for lin, designs in model.terminal.items()}
-    report["terminal_missing"] = missing
     out = Path(args.out)
     model.save(out)
     report_dir = Path(args.report)

@@ -50,8 +50,8 @@ def _train(data: Dataset, settings: IdentifySettings, anfis_settings: AnfisSetti
 def identify(settings: IdentifySettings | None = None, plant: PlantFactory | None = None,
              plant_info: dict | None = None, dataset: Dataset | None = None) -> tuple[TSModel, dict]:
     """Generate data (unless `dataset` is given), learn the TS model, constrain its vertex systems, score it and
-    check its consistency. Returns (model, report). (`testbench identify` then stores the MPC's terminal
-    designs in the model: `testbench.controller.terminal.design_terminals`.)
+    check its consistency. Returns (model, report), the model without the MPC's terminal ingredients
+    (`identify_model` adds them: the model `testbench identify` writes).
 
     Reproducible: the same settings and plant give the same model file, byte for byte. Everything runs with one
     BLAS/OpenMP thread (a reduction split over another number of threads rounds differently), nothing stops on

@@ -158,6 +158,23 @@ def test_identification_is_byte_for_byte_reproducible(small_runs):
     assert set(doc["terminal"]["blend"]) == {"sampled", "vertices"} and set(doc["terminal"]["taylor"]) == {"sampled"}
 
 
+def test_the_python_api_gives_the_model_the_command_line_writes(small_runs, tmp_path):
+    """`identify_model` is the whole workflow: its model carries the MPC's terminal ingredients (both LMI designs
+    for the blended form, the sampled one for the Taylor form) and is, byte for byte, the file `testbench
+    identify` writes for the same settings."""
+    from testbench.identify import identify_model
+
+    settings_file = tmp_path / "one.yaml"
+    settings_file.write_text(SMALL_SETTINGS.format(vertex="0.999", consistency=1e-5))
+    model, report = identify_model(IdentifySettings.load(settings_file))
+    assert set(model.terminal["blend"]) == {"sampled", "vertices"} and set(model.terminal["taylor"]) == {"sampled"}
+    assert report["terminal"] == {"blend": ["sampled", "vertices"], "taylor": ["sampled"]}
+    assert report["terminal_missing"] == {} and report["timing"]["terminal_s"] > 0
+    model.save(tmp_path / "api.json")
+    assert (tmp_path / "api.json").read_bytes() == small_runs["one"][1]
+    assert json.loads(small_runs["one"][1])["terminal"]["blend"]["vertices"]["P"]  # the CLI's file has them too
+
+
 def test_consistency_check_fails_on_a_model_trained_without_the_term(small_runs):
     """Plain ANFIS (no consistency term): the model predicts as well, but its blended steering gain is not its own
     slope: `testbench identify` saves it, says so and exits 1; with the term the same run passes."""
