@@ -26,6 +26,8 @@ uses them, so one block's missing dependency affects that block alone); third-pa
 points in the groups `testbench.estimators`, `testbench.controllers`, `testbench.references` (each pointing to
 a factory); a scenario may also name an explicit dotted path `package.module:factory`.
 A factory is called as `factory(settings: dict, context: BlockContext)` and returns the block.
+From Python, a scenario mapping may also give a block object or a factory itself instead of a name
+(`supplied_blocks`).
 """
 from __future__ import annotations
 
@@ -134,6 +136,9 @@ class ReferenceSource(Protocol):
         ((n, len(columns)) for a source that declares `columns`).
 
         `plant` holds the measured plant signals at t (vx, omega and the pose X, Y, psi where available)."""
+
+
+_PROTOCOLS: dict[str, type] = {"estimator": Estimator, "controller": Controller, "reference": ReferenceSource}
 
 
 @dataclass
@@ -250,6 +255,57 @@ def resolve(kind: str, name: str, where: str = "") -> Factory:
     raise InputError(f"unknown {kind} {name!r}{suggestion(name, available(kind))}", key=where)
 
 
+SUPPLIED_PREFIX = "python:"
+"""The `type` a block given as a Python object is recorded under: `python:` and its factory's or class's name."""
+
+
+def supplied_blocks(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Factory]]:
+    """Split the blocks given as Python objects out of a scenario mapping (the notebook API).
+
+    For each kind, the scenario may give a block object (an instance of its protocol), a factory, or a mapping
+    whose `type` is either, the rest of it being the factory's settings. Returns the mapping with each such
+    `type` replaced by a name (`SUPPLIED_PREFIX` + the object's qualified name: what the scenario's files record)
+    and the factories by kind. A supplied block, and what a supplied factory makes, is checked with `check_block`
+    when the loop is built; one that fails is an input error naming the kind."""
+    out, factories = dict(data), {}
+    for kind in KINDS:
+        value = out.get(kind)
+        spec = dict(value) if isinstance(value, Mapping) else {"type": value}
+        given = spec.get("type")
+        if value is None or isinstance(given, str):
+            continue
+        if isinstance(given, _PROTOCOLS[kind]) and not isinstance(given, type):
+            if len(spec) > 1:
+                raise InputError(f"a {kind} given as an object takes no settings, got "
+                                 f"{sorted(k for k in spec if k != 'type')}", key=kind)
+            factory, named = functools.partial(_given, given), type(given)
+        elif callable(given):
+            factory, named = given, given
+        else:
+            raise InputError(f"expected a block name, a factory or an object implementing the {kind} protocol, got "
+                             f"{type(given).__name__}",
+                             key=f"{kind}.type" if isinstance(value, Mapping) else kind)
+        name = f"{getattr(named, '__module__', '')}.{getattr(named, '__qualname__', type(named).__name__)}"
+        out[kind] = {**spec, "type": SUPPLIED_PREFIX + name}
+        factories[kind] = functools.partial(_checked, factory, kind)
+    return out, factories
+
+
+def _given(block: Any, settings: Mapping[str, Any], context: BlockContext) -> Any:
+    """The factory of a block given as an object: the object itself."""
+    return block
+
+
+def _checked(factory: Factory, kind: str, settings: Mapping[str, Any], context: BlockContext) -> Any:
+    """The block `factory` makes, checked with `check_block` (a violation is an input error naming the kind)."""
+    block = factory(settings, context)
+    try:
+        check_block(block, kind, context.step)
+    except AssertionError as exc:
+        raise InputError(f"the {kind} given is not a usable block: {exc}", key=kind) from None
+    return block
+
+
 @functools.lru_cache(maxsize=None)
 def _adapter(cls: type) -> TypeAdapter:
     return TypeAdapter(cls)
@@ -306,7 +362,7 @@ def _at(values: Any, loc: list[Any]) -> Any:
 
 def check_block(block: Any, kind: str, step: float = STEP) -> None:
     """Checker for third-party blocks (like Gymnasium's env checker): raises AssertionError on a violation."""
-    protocol = {"estimator": Estimator, "controller": Controller, "reference": ReferenceSource}[kind]
+    protocol = _PROTOCOLS[kind]
     assert isinstance(block, protocol), f"{type(block).__name__} does not implement the {kind} protocol"
     x0, u0 = np.array([1.0, 0.0, 0.0]), np.zeros(2)
     block.reset(0, x0, u0)

@@ -19,7 +19,7 @@ import numpy as np
 
 from testbench import reuse
 from testbench.atomic import write_json, write_text
-from testbench.blocks import BlockContext, resolve
+from testbench.blocks import BlockContext, resolve, supplied_blocks
 from testbench.errors import InputError, suggestion
 from testbench.metrics import KNOWN_METRICS, Criterion, check_criteria, compute_metrics, parse_criteria
 from testbench.results import RunResult, Status
@@ -30,7 +30,8 @@ from testbench.version import VERSION
 
 def _block(sc: Scenario, kind: str, spec: Mapping[str, Any], context: BlockContext) -> Any:
     try:
-        return resolve(kind, str(spec["type"]), where=f"{kind}.type")(spec, context)
+        factory = sc.blocks.get(kind) or resolve(kind, str(spec["type"]), where=f"{kind}.type")
+        return factory(spec, context)
     except InputError as exc:
         message = exc.message if exc.file in (None, sc.source) else f"{exc.file}: {exc.message}"
         raise sc.error(message, exc.key or kind) from None
@@ -467,8 +468,13 @@ def write_result(result: RunResult, out_dir: Path) -> str:
 
 
 def run_scenario(source: str | Path | Mapping[str, Any], out_dir: str | Path | None = None) -> RunResult:
-    """Python API: run one scenario (file or mapping); with `out_dir`, write its result files there."""
-    result = execute(load_scenario(source))
+    """Python API: run one scenario (file or mapping, whose blocks may be Python objects: `supplied_blocks`);
+    with `out_dir`, write its result files there."""
+    if isinstance(source, Mapping):
+        data, blocks = supplied_blocks(source)
+        result = execute(dataclasses.replace(load_scenario(data), blocks=blocks))
+    else:
+        result = execute(load_scenario(source))
     if out_dir is not None:
         write_result(result, Path(out_dir))
     return result

@@ -107,6 +107,56 @@ def test_dotted_path_block_and_its_settings_errors(user_package, barc_fmu):
         run_scenario({**scenario, "controller": {"type": "userblocks:nothing"}})
 
 
+def test_blocks_given_as_objects_run_as_the_named_ones(user_package, barc_fmu):
+    """A scenario mapping may give a block object, a factory, or a mapping whose `type` is a factory: each run
+    equals the run of the same block by its `module:factory` name, and the run records the object's name."""
+    import userblocks
+
+    scenario = {"duration": 1.0, "plant": {"initial": {"vx": 1.0}},
+                "reference": {"type": "signals", "vx": 1.3, "omega": 0.0}}
+    named = run_scenario({**scenario, "controller": {"type": "userblocks:make", "accel": 2.0}})
+    block = userblocks.BangBang(userblocks.BangBangSettings(accel=2.0))
+    measured = resolve("estimator", "measured")({"type": "measured"}, BlockContext())
+    runs = {"object": run_scenario({**scenario, "controller": block, "estimator": measured}),
+            "factory": run_scenario({**scenario, "controller": {"type": userblocks.make, "accel": 2.0}}),
+            "bare factory": run_scenario({**scenario, "controller": lambda settings, context: userblocks.BangBang(
+                userblocks.BangBangSettings(accel=2.0))})}
+    assert named.status == "passed" and named.trace["bang_calls"][-1] == 30
+    for name, result in runs.items():
+        assert result.status == "passed", name
+        for column in named.trace.columns:
+            if not column.endswith("_time_s"):
+                assert np.array_equal(result.trace[column], named.trace[column], equal_nan=True), (name, column)
+    assert runs["object"].meta["controller"] == "python:userblocks.BangBang"
+    assert runs["object"].meta["estimator"] == "python:testbench.estimator.measured.Measured"
+    assert runs["factory"].meta["controller"] == "python:userblocks.make"
+
+
+def test_blocks_given_as_objects_are_checked(user_package, barc_fmu):
+    class Broken:
+        info: dict = {}
+        preview = 1
+
+        def reset(self, seed, x0, u0):
+            pass
+
+        def make_step(self, x_hat, ref):
+            return np.array([np.nan, 0.0])
+
+    scenario = {"duration": 1.0, "reference": {"type": "signals", "vx": 1.3, "omega": 0.0}}
+    with pytest.raises(InputError, match="controller given is not a usable block: .*finite") as err:
+        run_scenario({**scenario, "controller": Broken()})
+    assert err.value.key == "controller"
+    with pytest.raises(InputError, match="not a usable block: .*does not implement the controller protocol"):
+        run_scenario({**scenario, "controller": lambda settings, context: object()})
+    with pytest.raises(InputError, match="expected a block name, a factory or an object implementing the estimator protocol, got int"):
+        run_scenario({**scenario, "estimator": 3})
+    with pytest.raises(InputError, match="takes no settings"):
+        import userblocks
+        run_scenario({**scenario, "controller": {"type": userblocks.BangBang(userblocks.BangBangSettings()),
+                                                 "accel": 1.0}})
+
+
 def test_settings_are_type_checked():
     from testbench.controller.pi import PISettings
 

@@ -69,6 +69,9 @@ class Scenario:
     data: Mapping[str, Any] = field(default_factory=dict, repr=False)
     """The merged scenario as plain data (after `extends:`), e.g. for hashing a run's inputs."""
     origins: Origins = field(default_factory=dict, repr=False, compare=False)
+    blocks: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    """Blocks given as Python objects (`run_scenario` with a mapping, `testbench.blocks.supplied_blocks`): kind
+    -> factory, used instead of the one the spec's `type` names."""
     sweep_point: Mapping[str, Any] | None = None
     """For a run expanded from a sweep: the base scenario's name, the run index and the values it set."""
 
