@@ -15,6 +15,9 @@ COLUMNS = (
 )
 """The columns every trace has (NaN where a quantity does not apply); blocks' `info` keys follow them."""
 
+REPR_EXTRA = 8
+"""A trace's repr names up to this many of the columns beyond `COLUMNS`."""
+
 
 class Trace:
     """Columns of equal length by name; `trace["vx"]` is a numpy array, `trace.time` the step times."""
@@ -33,6 +36,16 @@ class Trace:
 
     def __len__(self) -> int:
         return len(next(iter(self._cols.values()))) if self._cols else 0
+
+    def __repr__(self) -> str:
+        """Rows, time span and columns (the info columns the blocks added after the standard ones)."""
+        rows = len(self)
+        span = f", t = {self.time[0]:g} .. {self.time[-1]:g} s" if rows and "time" in self._cols else ""
+        extra = [c for c in self._cols if c not in COLUMNS]
+        standard = len(self._cols) - len(extra)
+        shown = ", ".join(extra[:REPR_EXTRA]) + (", ..." if len(extra) > REPR_EXTRA else "")
+        added = f" + {len(extra)} more: {shown}" if extra else ""
+        return f"<Trace {rows} rows x {len(self._cols)} columns{span}; {standard} standard columns{added}>"
 
     @property
     def columns(self) -> list[str]:

@@ -48,7 +48,7 @@ def test_the_wheel_carries_what_a_run_needs(installed):
                    "testbench/plant/fmus/barc_hifi/mapping.yaml", "testbench/model/shipped/barc_ts.json",
                    "testbench/model/shipped/identify.yaml", "testbench/reference/tracks/l_shape.yaml",
                    "testbench/scenario/scenario.schema.json", "testbench/examples/paper_racing.yaml",
-                   "testbench/report/static/uPlot.iife.min.js"):
+                   "testbench/report/static/uPlot.iife.min.js", "testbench/py.typed"):
         assert needed in names
     assert not [n for n in names if n.endswith((".fmu", ".so"))]  # nothing built is shipped
 
