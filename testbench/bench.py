@@ -4,13 +4,17 @@ A benchmark, not a test: machines are shared and noisy, so every figure is a med
 A figure that cannot be measured (e.g. its scenario does not exist yet) is reported as {"error": reason}.
 `against` measures the same figures for another git revision side by side (alternating rounds in fresh
 processes, medians over the rounds): speed is compared as ratios within one invocation, never across days.
+`write_markdown` puts a set of figures, with the date and the machine, into a Markdown file
+(docs/performance.md): the figures the documentation quotes come from this command, not from prose.
 """
 from __future__ import annotations
 
+import datetime
 import io
 import json
 import math
 import os
+import platform
 import re
 import subprocess
 import sys
@@ -350,3 +354,97 @@ def against(rev: str, names: Iterable[str] | None = None, rounds: int = 3) -> di
     figures = {name: {"this": this.get(name), "against": other.get(name),
                       "ratio": _ratio(this.get(name), other.get(name))} for name in wanted}
     return {"against": {"rev": rev, "commit": commit}, "rounds": rounds, "figures": figures, "cores": cores()}
+
+
+MARKDOWN_BEGIN = "<!-- testbench bench --markdown: begin (generated, do not edit) -->"
+MARKDOWN_END = "<!-- testbench bench --markdown: end -->"
+"""The markers of the block `write_markdown` replaces; the rest of the file is left as it is."""
+
+
+def _cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo; elsewhere what `platform` knows)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def machine() -> dict[str, Any]:
+    """Where and when figures are measured: UTC time, cores, CPU model, load average, Python and the versions of
+    the libraries the closed loop runs on."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(package: str) -> str:
+        try:
+            return version(package)
+        except PackageNotFoundError:
+            return "not installed"
+
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    return {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "cores": cores(), "cpu": _cpu_model(), "load_average": list(load) if load else None,
+            "python": platform.python_version(), "platform": platform.platform(),
+            "numpy": of("numpy"), "numba": of("numba"), "fmpy": of("fmpy"), "testbench": of("testbench")}
+
+
+def _cell(value: Any, nested: bool = False) -> str:
+    """A figure as table text: numbers to three significant digits, a figure's parts as `key value`, a part
+    with parts of its own as `key: (key value, ...)`."""
+    if isinstance(value, bool) or value is None or isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    if isinstance(value, dict):
+        if "error" in value:
+            return f"not measured ({value['error']})"
+        parts = [f"{key}: ({_cell(item, True)})" if isinstance(item, dict) and "error" not in item
+                 else f"{key} {_cell(item, True)}" for key, item in value.items()]
+        return (", " if nested else "; ").join(parts)
+    return str(value)
+
+
+def markdown(figures: dict[str, Any], where: dict[str, Any], command: str) -> str:
+    """The block `write_markdown` writes: how and where the figures were measured, then one row per figure."""
+    load = where.get("load_average")
+    rows = [f"Measured {where['date']} by `{command}` on {where['cpu']} ({where['cores']} cores"
+            + (f", load average {load[0]:.2f}" if load else "") + f"), Python {where['python']}, numpy "
+            f"{where['numpy']}, numba {where['numba']}, fmpy {where['fmpy']}, testbench {where['testbench']}.",
+            "", "| figure | value | what |", "|---|---|---|"]
+    for name, value in figures.items():
+        rows.append(f"| `{name}` | {_cell(value).replace('|', '/')} | {FIGURES.get(name, '')} |")
+    return "\n".join(rows)
+
+
+def markdown_text(path: Path) -> str:
+    """The Markdown file's text ('' for a missing file), checked for a complete generated block (checked before
+    measuring: a bad file is an input error, not minutes of measurement lost)."""
+    from testbench.errors import InputError
+
+    try:
+        text = path.read_text(encoding="utf-8") if path.exists() else ""
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the Markdown file: {exc}", file=str(path)) from None
+    begin, end = text.find(MARKDOWN_BEGIN), text.find(MARKDOWN_END)
+    if (begin < 0) != (end < 0) or end < begin:
+        raise InputError(f"the generated block's markers are incomplete ({MARKDOWN_BEGIN!r} ... {MARKDOWN_END!r})",
+                         file=str(path))
+    return text
+
+
+def write_markdown(path: Path, figures: dict[str, Any], command: str, where: dict[str, Any] | None = None) -> None:
+    """Replace the generated block of the Markdown file `path` (between `MARKDOWN_BEGIN` and `MARKDOWN_END`)
+    with these figures; a file without the block gets it at its end, a missing file is created."""
+    from testbench.atomic import write_text
+
+    text = markdown_text(path)
+    block = f"{MARKDOWN_BEGIN}\n{markdown(figures, where or machine(), command)}\n{MARKDOWN_END}"
+    begin, end = text.find(MARKDOWN_BEGIN), text.find(MARKDOWN_END)
+    if begin < 0:
+        text = (text.rstrip("\n") + "\n\n" if text.strip() else "") + block + "\n"
+    else:
+        text = text[:begin] + block + text[end + len(MARKDOWN_END):]
+    write_text(path, text)

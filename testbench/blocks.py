@@ -195,7 +195,7 @@ class BlockContext:
                 content = None
             if content is None:
                 self._model = TSModel.load(path)
-            else:  # by content (0.03 ms for the shipped model, a load 0.9 ms): a rewritten file is loaded again
+            else:  # by content (hashing is far cheaper than a load): a rewritten file is loaded again
                 self._model = scope.cached(("model", str(path), content), lambda: TSModel.load(path))
         return self._model
 

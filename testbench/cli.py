@@ -291,8 +291,12 @@ def _init(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from testbench.bench import against, run_bench
+    from testbench.bench import against, markdown_text, run_bench, write_markdown
 
+    if args.markdown and args.against:
+        raise InputError("--markdown writes this code's figures: use it without --against")
+    if args.markdown:
+        markdown_text(Path(args.markdown))
     figures = against(args.against, args.figures, args.rounds) if args.against else run_bench(args.figures or None)
     text = json.dumps(figures, indent=2)
     print(text)
@@ -300,6 +304,9 @@ def _bench(args: argparse.Namespace) -> int:
         from testbench.atomic import write_text
 
         write_text(Path(args.out), text + "\n")
+    if args.markdown:
+        command = " ".join(["testbench bench", *args.figures, "--markdown", args.markdown])
+        write_markdown(Path(args.markdown), figures, command)
     return 0
 
 
@@ -390,6 +397,8 @@ def parser() -> argparse.ArgumentParser:
                            epilog="figures:\n" + "\n".join(f"  {k:<{width}}  {v}" for k, v in FIGURES.items()))
     bench.add_argument("figures", nargs="*", help="only these figures (default all)")
     bench.add_argument("--out", help="also write the JSON to this file")
+    bench.add_argument("--markdown", metavar="FILE", help="also write the figures as a table, with the date and the "
+                       "machine, into the generated block of this Markdown file (docs/performance.md)")
     bench.add_argument("--against", metavar="REV", help="also measure git revision REV (of the repository in the "
                        "current folder, with this Python's packages) in alternating rounds and report both and "
                        "the ratio this/REV (default figures: closed_loop_realtime_factor, mpc_step_ms, "

@@ -204,7 +204,7 @@ of its blocks (simulated steps x measured time per step, plus `RUN_OVERHEAD_S`);
 alone."""
 RUN_OVERHEAD_S = 0.005
 """A run's cost besides its simulation (building its blocks, metrics, writing its files) [s], for the estimate
-(3.6 ms of CPU for a 0.5 s PI run on the project's machine, measured in one process under load)."""
+(a rounded-up measurement: docs/performance.md)."""
 AHEAD = 2
 """Tasks queued per worker beyond the one it runs (the rest wait here: they can still be batched or not sent)."""
 

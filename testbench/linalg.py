@@ -1,8 +1,8 @@
 """Compiled dense linear algebra for the blocks' small systems (numba, cached on disk).
 
 The MPC and the MHE solve one symmetric positive definite system per step (12 x 12 and 30 x 30). LAPACK's
-dposv through scipy costs 1.9 and 4.7 us there, mostly in the call; this Cholesky solve 1.4 and 2.2 us
-(2026-12-24), and it skips the zeros outside a band (the MHE's block-tridiagonal Hessian).
+dposv through scipy spends most of its time there in the call; this Cholesky solve is cheaper
+(docs/performance.md), and it skips the zeros outside a band (the MHE's block-tridiagonal Hessian).
 """
 from __future__ import annotations
 

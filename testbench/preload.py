@@ -3,7 +3,7 @@ suite's worker side and the built-in blocks, so no worker pays for these imports
 a worker imports when one of its runs needs it.
 
 Imported by the fork server, it also makes the server's own end immediate: once its suite process is gone the
-server would tear down everything it imported (0.2 to 0.3 s), holding the suite's stdout and stderr open all
+server would tear down everything it imported, holding the suite's stdout and stderr open all
 the while, so a caller that reads them (a pipe, `subprocess.run(..., capture_output=True)`) waited for it."""
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ Inside a scope (`scope()`, or a worker's whole life: `start_worker_scope`):
   parameters, the rest of the scenario's `plant` section), and the next run with the same configuration gets it
   back reset (fmi2Reset restores the FMU's start values; the run's parameters and initial state are then set
   and the FMU initialized, exactly as for a new instance) instead of extracting, loading and instantiating the
-  FMU again (about 10 ms of a 70 ms run). At most `KEPT_PLANTS` idle plants, the least recently used closed.
+  FMU again (a large part of a short run's cost, docs/performance.md). At most `KEPT_PLANTS` idle plants, the least recently used closed.
 
 Outside a scope every call resolves and builds afresh, as a single `run_scenario` does. A scope belongs to the
 process that opened it: a forked worker starts its own (`start_worker_scope`) and never touches the plants

@@ -109,9 +109,8 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
     """Run `steps` communication steps of size `step` (fewer when `stop` ends the run on its condition); raises
     RunAborted (with the partial trace) on failure.
 
-    The loop itself stays cheap next to the blocks (in paper_racing about 11 us of a 170 us step, and 4 us per
-    step for the columns at the end, 2026-12-24): rows are collected as tuples of Python floats and the blocks'
-    info as dict copies, both turned into columns once at the end."""
+    The loop itself stays cheap next to the blocks (docs/performance.md): rows are collected as tuples of Python
+    floats and the blocks' info as dict copies, both turned into columns once at the end."""
     plant, est, ctrl, ref_src = loop.plant, loop.estimator, loop.controller, loop.reference
     out = plant.outputs()
     x0 = np.array([out["vx"], out["vy"], out["omega"]])

@@ -99,3 +99,52 @@ def test_wall_time_counts_runs_that_fail_their_criteria_not_runs_that_error(tmp_
     broken.write_text("name: broken\nduration: -1\n", encoding="utf-8")
     with pytest.raises(RuntimeError, match="exited 2"):
         _run_command(broken, 1, str(tmp_path / "c"))
+
+
+def test_markdown_table_is_written_with_the_machine_and_replaced_in_place(tmp_path: Path) -> None:
+    """`bench --markdown FILE` writes the figures it printed, with the date, cores, CPU model and library
+    versions, into the file's generated block; a second run replaces that block and keeps the prose around it."""
+    import platform
+
+    import numpy
+
+    from testbench.bench import MARKDOWN_BEGIN, MARKDOWN_END, _cpu_model, cores
+
+    doc = tmp_path / "performance.md"
+    doc.write_text(f"# Performance\n\nbefore\n\n{MARKDOWN_BEGIN}\nold figures\n{MARKDOWN_END}\n\nafter\n")
+    for _ in range(2):
+        done = subprocess.run([TESTBENCH, "bench", "cores", "--markdown", str(doc)], capture_output=True, text=True,
+                              timeout=120)
+        assert done.returncode == 0, done.stderr
+    text = doc.read_text()
+    assert text.startswith("# Performance\n\nbefore\n\n") and text.endswith("\n\nafter\n")
+    assert text.count(MARKDOWN_BEGIN) == 1 and text.count(MARKDOWN_END) == 1 and "old figures" not in text
+    assert f"| `cores` | {cores()} |" in text and json.loads(done.stdout) == {"cores": cores()}
+    assert f"on {_cpu_model()} ({cores()} cores" in text
+    assert f"Python {platform.python_version()}, numpy {numpy.__version__}" in text
+    assert f"by `testbench bench cores --markdown {doc}`" in text
+
+
+def test_markdown_cells_and_bad_files(tmp_path: Path) -> None:
+    from testbench.bench import MARKDOWN_BEGIN, _cell, markdown, write_markdown
+    from testbench.errors import InputError
+
+    assert _cell({"median": 0.06012, "p99": 0.1234, "samples": 3600}) == "median 0.0601; p99 0.123; samples 3600"
+    assert _cell({"error": "RuntimeError: no FMU"}) == "not measured (RuntimeError: no FMU)"
+    assert _cell({"fmi2_cs": {"median": 16.0, "ratio": 1.0}, "me_rk4": {"median": 149.2, "ratio": 9.38}}) == \
+        "fmi2_cs: (median 16, ratio 1); me_rk4: (median 149, ratio 9.38)"
+    where = {"date": "D", "cores": 2, "cpu": "C", "load_average": [0.5, 0, 0], "python": "P", "numpy": "N",
+             "numba": "B", "fmpy": "F", "testbench": "T"}
+    table = markdown({"identify_s": 25.04}, where, "testbench bench identify_s")
+    assert "on C (2 cores, load average 0.50), Python P, numpy N, numba B, fmpy F, testbench T." in table
+    assert table.splitlines()[-1].startswith("| `identify_s` | 25 | wall time of `testbench identify`")
+    fresh = tmp_path / "new.md"
+    write_markdown(fresh, {"cores": 2}, "testbench bench cores", where)
+    assert fresh.read_text().startswith(MARKDOWN_BEGIN) and "| `cores` | 2 |" in fresh.read_text()
+    broken = tmp_path / "broken.md"
+    broken.write_text(f"{MARKDOWN_BEGIN}\nno end\n")
+    with pytest.raises(InputError, match="markers are incomplete"):
+        write_markdown(broken, {"cores": 2}, "testbench bench cores", where)
+    done = subprocess.run([TESTBENCH, "bench", "cores", "--markdown", str(broken)], capture_output=True, text=True)
+    assert done.returncode == 2 and "broken.md" in done.stderr and "Traceback" not in done.stderr
+    assert done.stdout == ""  # refused before measuring

@@ -1,8 +1,8 @@
 """The condensed QP of the MPC from its stage models, as one compiled loop (numba, cached on disk).
 
 Building the QP takes about thirty small array operations in numpy (a few microseconds each, for matrices of
-6 x 12); this loop does the same arithmetic, in the same buffers, in one call (6 us per step in paper_racing,
-2026-12-24). The problem it builds is `testbench.controller.mpc`'s (its docstring): x_{i+1} = M_i du + m_i from
+6 x 12); this loop does the same arithmetic, in the same buffers, in one call (docs/performance.md). The
+problem it builds is `testbench.controller.mpc`'s (its docstring): x_{i+1} = M_i du + m_i from
 x_0 = x_hat and u_i = u_{-1} + du_0 + ... + du_i, the cost's Hessian and gradient in du, and the rows and bounds
 that depend on the step.
 """

@@ -68,12 +68,12 @@ time, all passes), mpc_slack (largest slack of the solution: a predicted envelop
 violation; NaN on failure), mpc_lateral (1 when the lateral bound was active), mpc_d_vx and mpc_d_omega (the
 disturbance, with `offset_free`).
 
-Solvers: `daqp` (default) is exact (active set) and solves this QP from a warm start in 32-86 us (10th to 90th
-percentile of its 142 calls in paper_racing, 2026-12-24). Before it, the `daqp` back-end tries the minimizer
-with no constraint active and the slacks at 0 (one 2N x 2N Cholesky solve, a few microseconds): when it
+Solvers: `daqp` (default) is exact (active set) and solves this QP from a warm start (its cost in
+paper_racing: docs/performance.md). Before it, the `daqp` back-end tries the minimizer
+with no constraint active and the slacks at 0 (one 2N x 2N Cholesky solve): when it
 satisfies every bound it is the solution (the slacks' L1 weight is positive and they enter only the constraint
-rows), which is where a dual active-set method stops with an empty active set; in paper_racing that is 96 % of
-the steps (99.9 % on the racing line, all of mpc_tracking's). Otherwise daqp runs as usual. `osqp-native`
+rows), which is where a dual active-set method stops with an empty active set; in paper_racing that is most of
+the steps (docs/performance.md). Otherwise daqp runs as usual. `osqp-native`
 reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM iterations, or fails at its
 iteration limit, when several envelope rows are active at once (e.g. vy at its bound along the horizon) or a
 lateral row is barely active; each failure is a flagged fallback.
@@ -724,7 +724,7 @@ def ltv_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     s = settings_from(MPCSettings, settings, "controller")
     try:
         # RK4 with 4 sub-steps per 1/30 s step (LTV_INTERNAL_STEP) unless model_params says otherwise: it
-        # tracks as the plant's 1 ms integration does and linearizes 8x faster
+        # tracks as the plant's 1 ms integration does and linearizes faster
         params = BarcParameters().with_values({"max_internal_step": LTV_INTERNAL_STEP, **s.model_params})
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(str(exc), key="controller.model_params") from None

@@ -1,10 +1,9 @@
 """Compiled inner loop of the TS model: its blended matrices, which the MPC and the MHE instantiate every step.
 
 In numpy (`TSModel.weights` and an einsum: a dozen small array calls) a blend of 3 sub-systems x 32 rules
-costs 22 us for one scheduling point and 38 us for the MPC's six; `TSModel.matrices` through this loop 4.4 and
-11 us (2026-12-24, one core of the project's machine), most of it the memberships' logarithms and exponentials.
-numba compiles it on first use and caches the machine code on disk (next to this file, or under NUMBA_CACHE_DIR
-when that is not writable), so only the first run on a machine pays the compilation (about a second).
+costs several times what this loop does (docs/performance.md), most of it the memberships' logarithms and
+exponentials. numba compiles it on first use and caches the machine code on disk (next to this file, or under
+NUMBA_CACHE_DIR when that is not writable), so only the first run on a machine pays the compilation.
 """
 from __future__ import annotations
 

@@ -2,8 +2,8 @@
 
 Every step the racing planner evaluates, for each of the controller's preview rows, its velocity profile, the
 path's heading and curvature and the centre line's curvature, then the path-following law along the rows. In
-plain Python, dominated by function calls, the planner's step took 69 us in paper_racing; with these rows (4 us)
-and the compiled projection, 16 us (2026-12-24). Everything the rows read is a `Table`: a
+plain Python that step is dominated by function calls; compiled, the rows cost a fraction of it
+(docs/performance.md). Everything the rows read is a `Table`: a
 piecewise-linear function of progress, y0[j] + dy[j] (u - x[j]) / dx[j] on x[j] <= u < x[j + 1] (dx = 1 holds
 the slope in dy), with the lookups' own wrapping, so the numbers are those of `Track`, `RacingLine` and
 `Profile` in plain floats.

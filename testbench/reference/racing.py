@@ -101,7 +101,7 @@ class RacingSettings(FollowingSettings):
 
 
 def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float) -> RacingLine:
-    """`plan_racing_line` (0.3 to 0.4 s on the L-shaped track), once per `reuse` scope for the same track and
+    """`plan_racing_line` (an optimization, costly next to a run's loop), once per `reuse` scope for the same track and
     settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line
     is not changed by its users."""
     scope = reuse.current()

@@ -52,7 +52,7 @@ def _random(spec: Mapping[str, Any], rng: np.random.Generator, horizon: float, w
         raise InputError("'max' must be greater than 'min'", key=f"{where}.max")
     bandwidth = _num(spec, "bandwidth", 0.5, where)  # Hz
     rate = _num(spec, "rate", np.inf, where)  # per second
-    from scipy.signal import lfilter  # imported on use: scipy.signal costs ~0.7 s to import
+    from scipy.signal import lfilter  # imported on use: scipy.signal is slow to import
 
     dt = 0.01
     n = int(np.ceil(horizon / dt)) + 2
@@ -196,7 +196,7 @@ class SignalReference:
 
     On the master's time grid (t = k h) the rows of `CHUNK` steps are evaluated at once, at the same times
     (k h + i h) as one step's own call: the same numbers, for one vectorized call per signal and chunk instead of
-    a dozen small numpy calls per step (a `sum` of steps and sines cost 100 us a step). Any other t is evaluated
+    a dozen small numpy calls per step (docs/performance.md). Any other t is evaluated
     on its own."""
 
     names: tuple[str, str]

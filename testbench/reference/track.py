@@ -11,8 +11,8 @@ previous step's s) only the part of the track within `window` of the guess is se
 where the track comes close to itself.
 
 Scalars (a planner's one pose per step) take plain-float paths of the same formulas (`heading`, `curvature`,
-`mean_curvature`, `project` with a guess): 0.4 to 1.7 us where the vectorized numpy code takes 17 to 140 us
-for one element (2026-12-24), equal to it within round-off.
+`mean_curvature`, `project` with a guess), much cheaper than the vectorized numpy code for one element
+(docs/performance.md) and equal to it within round-off.
 """
 from __future__ import annotations
 
