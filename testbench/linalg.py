@@ -9,6 +9,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from testbench.kernelcache import note_compiling
+
+note_compiling(__file__)  # before numba compiles (or loads) this module's kernels
+
 
 @numba.njit("b1(f8[:, :], f8[:], i8, f8[:, :], f8[:])", cache=True, nogil=True)
 def cholesky_solve(a: np.ndarray, b: np.ndarray, band: int, factor: np.ndarray, x: np.ndarray) -> bool:

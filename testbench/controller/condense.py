@@ -11,7 +11,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from testbench.kernelcache import note_compiling
 from testbench.linalg import cholesky_solve
+
+note_compiling(__file__)  # before numba compiles (or loads) this module's kernels
 
 
 @numba.njit("b1(f8[:, :, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :, :], "

@@ -11,6 +11,10 @@ import math
 import numba
 import numpy as np
 
+from testbench.kernelcache import note_compiling
+
+note_compiling(__file__)  # before numba compiles (or loads) this module's kernels
+
 
 @numba.njit("b1(f8[:, :], f8[:], f8[:, :, :], f8[:, :], f8[:], f8[:, :], f8[:, :], f8[:, :], f8[:])", cache=True,
             nogil=True)

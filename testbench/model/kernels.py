@@ -12,6 +12,10 @@ import math
 import numba
 import numpy as np
 
+from testbench.kernelcache import note_compiling
+
+note_compiling(__file__)  # before numba compiles (or loads) this module's kernels
+
 TINY = 1e-150
 """Added to |u| before its log, as `testbench.model.anfis.log_bell_u` does (the same memberships)."""
 

@@ -16,6 +16,10 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from testbench.kernelcache import note_compiling
+
+note_compiling(__file__)  # before numba compiles (or loads) this module's kernels
+
 CLIP, MODULO, FLOOR = 0.0, 1.0, 2.0
 """How a table wraps its argument: clipped into [x_0, x_end] (an open track), Python's u % period (`Track`,
 `Profile`) or u - floor(u / period) period plus `lap` per period (`RacingLine`'s tables)."""

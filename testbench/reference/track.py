@@ -27,7 +27,10 @@ import numba
 import numpy as np
 
 from testbench.errors import InputError
+from testbench.kernelcache import note_compiling
 from testbench.resources import package_path
+
+note_compiling(__file__)  # before numba compiles (or loads) this module's kernels
 
 CLOSE_TOL = 1e-3
 """A track is closed when its end meets its start within this distance [m] and heading [rad]."""
