@@ -13,6 +13,39 @@ settings.register_profile("repeatable", derandomize=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
+SLOW: dict[str, set[str] | None] = {
+    # whole files: subprocess suites, worker pools, Dask, signals, a browser, training, a wheel build, a soak,
+    # FMU builds per property example, fresh numba compilations
+    "test_interrupt.py": None, "report/test_report_browser.py": None, "test_executor.py": None,
+    "identify/test_identify.py": None, "identify/test_vertices.py": None, "test_bench.py": None,
+    "scenario/test_sweep.py": None, "test_bad_input.py": None, "test_docs.py": None, "test_faults.py": None,
+    "test_history.py": None, "test_progress.py": None, "test_soak.py": None, "test_install.py": None,
+    # single tests (every parametrization), each a few `testbench` commands in subprocesses or a compilation
+    "test_cli.py": {"test_usage_errors_exit_2", "test_run_exit_status_and_out_refusal",
+                    "test_default_out_is_a_new_timestamped_folder", "test_bad_input_exits_2_with_one_line",
+                    "test_init_writes_a_suite_that_validates", "test_fmu_build_and_check",
+                    "test_fmu_build_and_check_by_builtin_name", "test_fmu_check_and_info_know_each_kind",
+                    "test_fmu_check_hints_at_the_mapping_beside_the_fmu", "test_bench_prints_the_figures_as_json"},
+    "test_selection.py": {"test_run_k_and_tag_on_the_command_line"},
+    "test_suite.py": {"test_the_report_of_a_suite_is_the_one_made_from_its_files"},
+    "test_kernelcache.py": {"test_a_cold_cache_is_said_once_per_process_then_stays_quiet",
+                            "test_a_changed_kernel_source_is_cold_again"},
+}
+"""The slow tests, by file below tests/ (None: all of the file): `python -m pytest -m "not slow"` leaves them out
+(the fast tier, README's Development section); CI runs everything. Chosen from `pytest --durations=0`."""
+
+TESTS = Path(__file__).resolve().parent
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        try:
+            file = item.path.resolve().relative_to(TESTS).as_posix()
+        except ValueError:
+            continue
+        if file in SLOW and (SLOW[file] is None or item.originalname in SLOW[file]):  # type: ignore[attr-defined]
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture(scope="session")
 def barc_fmu() -> Path:

@@ -1,0 +1,17 @@
+"""The fast tier's list of slow tests names real files and tests (a typo would silently leave a test unmarked)."""
+from __future__ import annotations
+
+import ast
+
+from conftest import SLOW, TESTS
+
+
+def test_every_slow_entry_names_a_test_that_exists():
+    assert SLOW
+    for file, names in SLOW.items():
+        path = TESTS / file
+        assert path.is_file(), file
+        defined = {node.name for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+                   if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name.startswith("test_")}
+        assert defined, file
+        assert names is None or names <= defined, (file, names - defined)
