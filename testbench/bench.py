@@ -34,6 +34,8 @@ FIGURES = {
     "fmu_kinds_step_us": "the same per FMU kind (FMI 2.0 / 3.0, model exchange: RK4 / CVode), side by side [us]",
     "closed_loop_realtime_factor": "simulated seconds of paper_racing per wall second, one process",
     "identify_s": "wall time of `testbench identify` [s]",
+    "first_run_s": "wall time of `testbench run` on one example scenario with an empty numba cache (the first run "
+                   "after an install: the kernels compile) and again with the cache it left [s]",
     "suite_s": "wall time of `testbench run` on the example suite with 1 and 2 jobs, and the speed-up [s]",
     "sweep_runs_per_s": "runs per second of `testbench run` on a 200-run sweep of 5 s TS-MHE + TS-MPC runs with "
                         "1 and 2 jobs, the speed-up, and simulated seconds per wall second per worker beside a "
@@ -122,10 +124,23 @@ def fmu_kinds_step_us(steps: int = 6000, block: int = 100) -> dict[str, dict[str
     return stats
 
 
-def _timed_command(args: list[str]) -> float:
+def _timed_command(args: list[str], env: dict[str, str] | None = None) -> float:
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "testbench", *args], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([sys.executable, "-m", "testbench", *args], check=True, stdout=subprocess.DEVNULL, env=env)
     return time.perf_counter() - start
+
+
+def first_run_s(scenario: str = "mpc_tracking.yaml") -> dict[str, float]:
+    """Wall time of `testbench run SCENARIO` with an empty numba cache (NUMBA_CACHE_DIR a new folder: what the
+    first run after an install or upgrade pays, the kernels compiled) and then with the cache that run left (what
+    every later run pays). The plant FMU comes from the per-user cache in both (built before, if need be)."""
+    from testbench.plant.build import default_fmu_path
+
+    default_fmu_path()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba")}
+        return {side: _timed_command(["run", str(examples() / scenario), "--out", str(Path(tmp) / side)], env)
+                for side in ("cold", "warm")}
 
 
 def identify_s() -> float:
@@ -225,6 +240,7 @@ def run_bench(names: Iterable[str] | None = None) -> dict[str, Any]:
         "fmu_kinds_step_us": fmu_kinds_step_us,
         "closed_loop_realtime_factor": lambda: loop().metrics["realtime_factor"],
         "identify_s": identify_s,
+        "first_run_s": first_run_s,
         "suite_s": suite_s,
         "sweep_runs_per_s": sweep_runs_per_s,
         "cores": cores,

@@ -148,3 +148,12 @@ def test_markdown_cells_and_bad_files(tmp_path: Path) -> None:
     done = subprocess.run([TESTBENCH, "bench", "cores", "--markdown", str(broken)], capture_output=True, text=True)
     assert done.returncode == 2 and "broken.md" in done.stderr and "Traceback" not in done.stderr
     assert done.stdout == ""  # refused before measuring
+
+
+def test_first_run_compiles_the_kernels_and_later_runs_load_them() -> None:
+    """`first_run_s`: the cold run (an empty numba cache) pays the compilation the warm run, with the cache it
+    left, does not."""
+    from testbench.bench import first_run_s
+
+    figures = first_run_s()
+    assert set(figures) == {"cold", "warm"} and 0 < figures["warm"] < figures["cold"]
