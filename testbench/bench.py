@@ -79,7 +79,7 @@ def fmu_step_us(steps: int = 20000) -> dict[str, float]:
     return _stats(samples, 1e6)
 
 
-FMU_KINDS = {
+FMU_KINDS: dict[str, tuple[str, dict[str, Any]]] = {
     "fmi2_cs": ("BARC", {}),
     "fmi3_cs": ("BARC_FMI3", {}),
     "me_rk4": ("BARC", {"interface": "model-exchange", "solver": {"method": "rk4"}}),

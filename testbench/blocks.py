@@ -141,6 +141,11 @@ class ReferenceSource(Protocol):
 _PROTOCOLS: dict[str, type] = {"estimator": Estimator, "controller": Controller, "reference": ReferenceSource}
 
 
+def implements(block: Any, kind: str) -> bool:
+    """Whether `block` has the members of the `kind` protocol (`isinstance` against it)."""
+    return isinstance(block, _PROTOCOLS[kind])
+
+
 @dataclass
 class BlockContext:
     """What a factory may use to build a block: the loop step, the scenario's folder and the model loader."""
@@ -193,7 +198,7 @@ class BlockContext:
                 content = hashlib.sha256(path.read_bytes()).hexdigest() if scope is not None else None
             except OSError:  # TSModel.load says why
                 content = None
-            if content is None:
+            if content is None or scope is None:
                 self._model = TSModel.load(path)
             else:  # by content (hashing is far cheaper than a load): a rewritten file is loaded again
                 self._model = scope.cached(("model", str(path), content), lambda: TSModel.load(path))
@@ -235,7 +240,8 @@ def available(kind: str) -> list[str]:
 def _load(target: str, kind: str, name: str, where: str) -> Factory:
     module, _, attr = target.partition(":")
     try:
-        return getattr(importlib.import_module(module), attr)
+        factory: Factory = getattr(importlib.import_module(module), attr)
+        return factory
     except ImportError as exc:
         missing = f" (missing package {exc.name!r})" if exc.name and not exc.name.startswith(module) else ""
         raise InputError(f"cannot load {kind} {name!r}{missing}: {exc}", key=where) from None
@@ -249,7 +255,8 @@ def resolve(kind: str, name: str, where: str = "") -> Factory:
         return _load(BUILTINS[kind][name], kind, name, where)
     for ep in entry_points(group=_GROUPS[kind]):
         if ep.name == name:
-            return ep.load()
+            factory: Factory = ep.load()
+            return factory
     if ":" in name:
         return _load(name, kind, name, where)
     raise InputError(f"unknown {kind} {name!r}{suggestion(name, available(kind))}", key=where)
@@ -267,14 +274,16 @@ def supplied_blocks(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, 
     `type` replaced by a name (`SUPPLIED_PREFIX` + the object's qualified name: what the scenario's files record)
     and the factories by kind. A supplied block, and what a supplied factory makes, is checked with `check_block`
     when the loop is built; one that fails is an input error naming the kind."""
-    out, factories = dict(data), {}
+    out: dict[str, Any] = dict(data)
+    factories: dict[str, Factory] = {}
+    factory: Factory
     for kind in KINDS:
         value = out.get(kind)
         spec = dict(value) if isinstance(value, Mapping) else {"type": value}
         given = spec.get("type")
         if value is None or isinstance(given, str):
             continue
-        if isinstance(given, _PROTOCOLS[kind]) and not isinstance(given, type):
+        if implements(given, kind) and not isinstance(given, type):
             if len(spec) > 1:
                 raise InputError(f"a {kind} given as an object takes no settings, got "
                                  f"{sorted(k for k in spec if k != 'type')}", key=kind)
@@ -307,7 +316,7 @@ def _checked(factory: Factory, kind: str, settings: Mapping[str, Any], context: 
 
 
 @functools.lru_cache(maxsize=None)
-def _adapter(cls: type) -> TypeAdapter:
+def _adapter(cls: type) -> TypeAdapter[Any]:
     return TypeAdapter(cls)
 
 
@@ -362,8 +371,7 @@ def _at(values: Any, loc: list[Any]) -> Any:
 
 def check_block(block: Any, kind: str, step: float = STEP) -> None:
     """Checker for third-party blocks (like Gymnasium's env checker): raises AssertionError on a violation."""
-    protocol = _PROTOCOLS[kind]
-    assert isinstance(block, protocol), f"{type(block).__name__} does not implement the {kind} protocol"
+    assert implements(block, kind), f"{type(block).__name__} does not implement the {kind} protocol"
     x0, u0 = np.array([1.0, 0.0, 0.0]), np.zeros(2)
     block.reset(0, x0, u0)
     if kind == "estimator":

@@ -225,7 +225,8 @@ def _fmu_check(args: argparse.Namespace) -> int:
         found = f" ({beside} beside the FMU looks like one: put its entries under plant.mapping)" if beside else ""
         print(f"{args.file}: hint: map the bench's signals to the FMU's names in a scenario's plant.mapping{found} "
               f"and check again with --scenario SCENARIO")
-    kind = f"{check.model_description.fmiVersion} {check.interface}" if check.interface else ""
+    md = check.model_description
+    kind = f"{md.fmiVersion} {check.interface}" if check.interface and md is not None else ""
     if check.problems:
         print(f"{args.file}: cannot be used as a plant ({len(check.problems)} problem(s))")
         return 1

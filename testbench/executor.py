@@ -448,7 +448,7 @@ def _executing(dask_worker: Any) -> dict[str, float]:
     return {str(ts.key): now - ts.start_time for ts in dask_worker.state.executing if ts.start_time is not None}
 
 
-def _timed_out(client: Any, pending: dict[str, Any], timeout: float) -> list[str]:
+def _timed_out(client: Any, pending: dict[Any, Any], timeout: float) -> list[Any]:
     """The pending runs that have executed for longer than `timeout`: cancelled, and their workers restarted
     (a hung FMU never returns: only a new worker process frees the worker; the nanny starts it, and the
     scheduler gives the other runs it held to the workers again, not counted as failures)."""

@@ -101,7 +101,8 @@ def append_run(db: Path, out_dir: Path, records: Sequence[RunRecord], interrupte
             "passed, failed, errors, interrupted) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (finished, folder, prov["testbench_version"], prov["git_commit"], prov["git_dirty"], prov["python"],
              prov["platform"], n[Status.PASSED], n[Status.FAILED], n[Status.ERROR], int(interrupted)))
-        run_id = int(cur.lastrowid)
+        run_id = cur.lastrowid
+        assert run_id is not None  # an INSERT sets it
         con.executemany("INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?)", [
             (run_id, r.scenario, str(r.status), r.meta.get("seed"), r.meta.get("input_hash"),
              _sha(r, "fmu"), _sha(r, "model"), ",".join(r.meta.get("criteria") or {})) for r in records])

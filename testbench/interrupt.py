@@ -110,8 +110,15 @@ def _writer(log: TextIO) -> Callable[[str], None]:
     try:
         fd = log.fileno()
     except (AttributeError, OSError, ValueError):
-        return log.write
-    return lambda text: os.write(fd, text.encode())
+        def write_stream(text: str) -> None:
+            log.write(text)
+
+        return write_stream
+
+    def write(text: str) -> None:
+        os.write(fd, text.encode())
+
+    return write
 
 
 def ignore_in_worker() -> None:

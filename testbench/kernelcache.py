@@ -30,7 +30,8 @@ def _locator(source: Path) -> Any:
     def probe() -> None:  # numba's locators read only a function's line number
         return None
 
-    for cls in CacheImpl._locator_classes:
+    classes: list[Any] = list(CacheImpl._locator_classes)
+    for cls in classes:
         locator = cls.from_function(probe, str(source))
         if locator is not None:
             return locator

@@ -12,6 +12,7 @@ import importlib
 import multiprocessing.forkserver
 import os
 import sys
+from types import FrameType
 
 from testbench.blocks import BUILTINS
 
@@ -28,7 +29,7 @@ for _module in ("testbench.suite", "testbench.plant.fmuplant",
 
 def _imported_by_the_fork_server() -> bool:
     """True when the import of this module runs inside `multiprocessing.forkserver.main` (its preload)."""
-    frame = sys._getframe(1)
+    frame: FrameType | None = sys._getframe(1)
     while frame is not None:
         if frame.f_code is multiprocessing.forkserver.main.__code__:
             return True

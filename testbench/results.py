@@ -99,10 +99,10 @@ class RunRecord:
         """A record from parsed metrics.json; ValueError if it is not one (no scenario name, unknown status)."""
         if not isinstance(data, Mapping) or not isinstance(data.get("scenario"), str):
             raise ValueError("not a run record: no scenario name")
-        try:
-            status = Status(data.get("status"))
-        except ValueError:
-            raise ValueError(f"not a run record: status {data.get('status')!r}") from None
+        given = data.get("status")
+        if not isinstance(given, str) or given not in {s.value for s in Status}:
+            raise ValueError(f"not a run record: status {given!r}")
+        status = Status(given)
         metrics = data.get("metrics")
         checks = data.get("checks")
         return cls(data["scenario"], status, data.get("error"), dict(metrics) if isinstance(metrics, Mapping) else {},
@@ -142,7 +142,7 @@ def junit_xml(records: Sequence[RunRecord], cases: Sequence[str] | None = None) 
 
 def junit_case(r: RunRecord) -> str:
     """The `<testcase>` element of one run (see `junit_xml`)."""
-    sweep = r.meta.get("sweep") if isinstance(r.meta.get("sweep"), Mapping) else {}
+    sweep: Mapping[str, Any] = r.meta["sweep"] if isinstance(r.meta.get("sweep"), Mapping) else {}
     label = sweep.get("label")
     case = ET.Element("testcase", classname="testbench.scenario",
                       name=f"{r.scenario} [{label}]" if label else r.scenario, time=f"{r.wall_time_s:.3f}")

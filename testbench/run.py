@@ -180,7 +180,9 @@ def _model_description(fmu: Path) -> Any:
     import fmpy
 
     scope = reuse.current()
-    read = lambda: fmpy.read_model_description(str(fmu))  # noqa: E731
+    def read() -> Any:
+        return fmpy.read_model_description(str(fmu))
+
     return read() if scope is None else scope.cached(("model description", str(fmu)), read)
 
 

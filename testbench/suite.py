@@ -77,7 +77,7 @@ def plan(sc: Scenario, skip_abstract: bool = False) -> tuple[list[Scenario], lis
     for run in runs:  # a sweep may set block settings or plant values: build each distinct variant once
         if build_spec(run) not in built:
             built.add(build_spec(run))
-            variants.append(Variant(run, sc, run.sweep_point["point"]))
+            variants.append(Variant(run, sc, (run.sweep_point or {})["point"]))
     return runs, variants
 
 

@@ -2,8 +2,14 @@
 from __future__ import annotations
 
 import ast
+import importlib.util
+from pathlib import Path
 
-from conftest import SLOW, TESTS
+_spec = importlib.util.spec_from_file_location("tests_conftest", Path(__file__).with_name("conftest.py"))
+assert _spec is not None and _spec.loader is not None
+_conftest = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_conftest)
+SLOW, TESTS = _conftest.SLOW, _conftest.TESTS
 
 
 def test_every_slow_entry_names_a_test_that_exists():

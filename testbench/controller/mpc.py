@@ -85,7 +85,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -176,8 +176,8 @@ class MPCSettings:
 
     def __post_init__(self) -> None:
         self.horizon = int(self.horizon)
-        self.Q = tuple(float(q) for q in self.Q)
-        self.R = tuple(float(r) for r in self.R)
+        self.Q = cast("tuple[float, float, float]", tuple(float(q) for q in self.Q))  # the length: checked below
+        self.R = cast("tuple[float, float]", tuple(float(r) for r in self.R))
         if self.horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {self.horizon}")
         if len(self.Q) != 3 or min(self.Q) <= 0.0:
@@ -196,7 +196,7 @@ class MPCSettings:
                              f"choose from {NATIVE_SOLVERS + _qpsolvers_names()}")
         if not self.soft_penalty > 0.0:
             raise ValueError(f"soft_penalty must be > 0, got {self.soft_penalty}")
-        self.disturbance_gain = tuple(float(g) for g in self.disturbance_gain)
+        self.disturbance_gain = cast("tuple[float, float]", tuple(float(g) for g in self.disturbance_gain))
         if len(self.disturbance_gain) != 2 or not all(0.0 < g <= 1.0 for g in self.disturbance_gain):
             raise ValueError(f"disturbance_gain needs 2 gains in (0, 1], got {self.disturbance_gain}")
         if self.reschedule not in (0, 1):
@@ -243,7 +243,7 @@ class _OsqpNative:
         self._options = {**_OSQP_DEFAULTS, **options}
         self._a_full = a_full  # [I; G], G a view the MPC fills in place
         self._p_mask_t, self._a_mask_t = np.triu(p_mask).T, a_mask.T
-        self._solver = None
+        self._solver: Any = None  # an osqp.OSQP, set up on the first call
         self._solved = osqp.SolverStatus.OSQP_SOLVED
 
     def _csc(self, dense: np.ndarray, mask_t: np.ndarray):
@@ -397,9 +397,10 @@ class MPC:
         if s.terminal in SOURCES:
             stored = stored_terminal(self.model, s.linearization, s.terminal)
             if stored is not None:
-                designed = (stored.info.get("Q"), stored.info.get("R"))
-                if designed[0] is not None and not (np.allclose(designed[0], np.diag(s.Q))
-                                                    and np.allclose(designed[1], np.diag(s.R))):
+                designed_q, designed_r = stored.info.get("Q"), stored.info.get("R")
+                other = designed_q is not None and designed_r is not None and not (
+                    np.allclose(designed_q, np.diag(s.Q)) and np.allclose(designed_r, np.diag(s.R)))
+                if other:
                     log.warning("MPC: the stored terminal ingredients were designed for other Q, R weights")
                 return stored, s.terminal
             log.info("MPC: the model has no stored %r LMI design for the %r linearization; using the DARE "
@@ -489,7 +490,7 @@ class MPC:
                 self._warned = True
             u = None
         failed = u is None
-        if failed:
+        if u is None:
             if self._traj is not None and shift < self._nh:
                 u, fallback = self._traj[2 * shift:2 * shift + 2], 1.0
             else:
@@ -542,8 +543,8 @@ class MPC:
         n_h = self._nh
         if not math.isfinite(x_hat[1]):  # vy not estimated (e.g. the `measured` estimator): predict it
             x_hat = x_hat.copy()
-            has_plan = self._traj is not None and shift <= n_h
-            x_hat[1] = self._traj[self._nd + 3 * shift - 2] if has_plan else 0.0  # vy of x_shift
+            x_hat[1] = (self._traj[self._nd + 3 * shift - 2] if self._traj is not None and shift <= n_h
+                        else 0.0)  # vy of x_shift
         if not math.isfinite(sum(x_hat.tolist()) + sum(ref[:, :2].ravel().tolist())):
             return None
         if len(ref) != n_h + 1:

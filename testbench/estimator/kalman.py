@@ -69,7 +69,10 @@ class _ModelEKF(ExtendedKalmanFilter):
         super().__init__(dim_x=3, dim_z=2)
         self.model = model
 
-    def predict_x(self, u: np.ndarray = 0) -> None:
+    x: np.ndarray
+    F: np.ndarray
+
+    def predict_x(self, u: Any = 0) -> None:  # filterpy's signature; the bench always passes u (2,)
         self.F = self.model.jacobian(self.x, u)[0]
         self.x = self.model.predict(self.x, u)
 
@@ -140,7 +143,7 @@ class KalmanEstimator:
                     f.update(y, HJacobian=lambda _x: _H, Hx=_H.__matmul__)
             else:
                 failed = True
-            ok = np.all(np.isfinite(f.x)) and np.all(np.isfinite(f.P))
+            ok = bool(np.all(np.isfinite(f.x)) and np.all(np.isfinite(f.P)))
         except (np.linalg.LinAlgError, ValueError):
             ok = False
         if not ok:

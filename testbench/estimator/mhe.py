@@ -46,7 +46,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 import qpsolvers
@@ -68,6 +68,23 @@ DEFAULT_Q_STD = (1e-3, 1e-3, 3e-3)
 _X_MID = 0.5 * (X_MIN + X_MAX)
 _MEAS_LO, _MEAS_HI = X_MIN[list(MEASURED)].tolist(), X_MAX[list(MEASURED)].tolist()
 _X_LO, _X_HI = X_MIN.tolist(), X_MAX.tolist()
+
+
+@overload
+def float_tuple(value: Any, n: Literal[1], name: str, low: float | None = 0.0, strict: bool = True) -> tuple[float]:
+    ...
+
+
+@overload
+def float_tuple(value: Any, n: Literal[2], name: str, low: float | None = 0.0,
+                strict: bool = True) -> tuple[float, float]:
+    ...
+
+
+@overload
+def float_tuple(value: Any, n: Literal[3], name: str, low: float | None = 0.0,
+                strict: bool = True) -> tuple[float, float, float]:
+    ...
 
 
 def float_tuple(value: Any, n: int, name: str, low: float | None = 0.0, strict: bool = True) -> tuple[float, ...]:
@@ -309,9 +326,10 @@ class TSMHE:
         if not cholesky_solve(hess, rhs_flat, 5 if border is None else m - 1, self._factor[:m, :m], traj):
             return None  # block tridiagonal (3 x 3 blocks: 5 entries off the diagonal) unless d couples them all
         if not inside(traj, self._lo_tol[:m], self._hi_tol[:m]):  # inside the (finite) box: finite
-            traj = self._solve_constrained(n, hess, -rhs_flat, self._lo[:m], self._hi[:m])
-            if traj is None or not math.isfinite(sum(traj.tolist())):
+            solved = self._solve_constrained(n, hess, -rhs_flat, self._lo[:m], self._hi[:m])
+            if solved is None or not math.isfinite(sum(solved.tolist())):
                 return None
+            traj = solved
         if border is not None:
             self._d = ((r_d - b_d.T @ traj) / h_dd).tolist()
         return traj.reshape(n, 3)

@@ -72,9 +72,9 @@ class Dataset:
         return zeta, x[:, 1:].reshape(-1, 3)
 
     def save(self, path: str | Path) -> None:
-        np.savez_compressed(path, states=self.states, measured=self.measured, inputs=self.inputs,
-                            **{f"part_{k}": v for k, v in self.parts.items()}, step=self.step,
-                            meta=json.dumps(self.meta))
+        arrays: dict[str, Any] = {f"part_{k}": v for k, v in self.parts.items()}
+        np.savez_compressed(path, states=self.states, measured=self.measured, inputs=self.inputs, **arrays,
+                            step=self.step, meta=json.dumps(self.meta))
 
     @classmethod
     def load(cls, path: str | Path) -> Dataset:

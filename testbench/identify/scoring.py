@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -58,7 +59,7 @@ def mf_curves(model: TSModel, points: int = 101) -> dict:
     for j, state in enumerate(STATE_NAMES):
         per_var = {}
         for o, var in enumerate(SCHEDULING):
-            grid = np.linspace(*model.bounds[o], points)
+            grid = np.linspace(model.bounds[o, 0], model.bounds[o, 1], points)
             sel = model.mf_input == o
             log_eta, _ = anfis.log_bell(grid[:, None], model.mf_a[j, sel], model.mf_b[j, sel], model.mf_c[j, sel])
             per_var[var] = {"z": grid.tolist(), "mf": np.exp(log_eta).T.tolist()}
@@ -88,7 +89,7 @@ def linearization_errors(model: TSModel, zeta: np.ndarray) -> dict:
             "model_jacobian_vs_plant_jacobian": pct(model_jac, plant_jac)}
 
 
-CONSISTENCY_LIMITS = {"b_omega_delta_ratio_median": (0.9, 1.1), "relative_error_pct": 20.0}
+CONSISTENCY_LIMITS: dict[str, Any] = {"b_omega_delta_ratio_median": (0.9, 1.1), "relative_error_pct": 20.0}
 """What the paper's form needs of a TS model (`consistency`): the blended steering gain B_omega,delta(zeta) within
 10 % of the model's own d omega+/d delta at the median data point, and the blended [A B](zeta) within 20 % of
 the model's Jacobian (relative to the Jacobian's deviation from [I 0], over all rows)."""

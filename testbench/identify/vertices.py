@@ -105,9 +105,11 @@ def constrain_vertices(subs: Sequence[Anfis], change: bool, gain: np.ndarray, sa
     devs = [cp.Variable((rules, coef)) for _ in subs]
     cost = 0
     for sub, dev in zip(subs, devs):
-        factor = np.linalg.cholesky(sub.consequents.gram)
+        system = sub.consequents
+        assert system is not None  # checked above
+        factor = np.linalg.cholesky(system.gram)
         flat = cp.reshape(dev, (rules * coef,), order="C")
-        cost += cp.sum_squares(factor.T @ flat) - 2 * sub.consequents.rhs @ flat
+        cost += cp.sum_squares(factor.T @ flat) - 2 * system.rhs @ flat
     lmis = []
     eye3 = np.eye(3)
     for i in range(rules):

@@ -29,6 +29,7 @@ import contextlib
 import itertools
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
@@ -379,7 +380,7 @@ def fit(z: np.ndarray, y: np.ndarray, z_check: np.ndarray, y_check: np.ndarray,
     a, b, c = train.split(best["p"])
     return Anfis(lo=lo, scale=scale, counts=counts, a=a, b=b, c=c, theta=best["theta"],
                  theta_arx=full.theta_arx, history=history,
-                 consequents=Consequents(*best["system"], theta_arx=full.theta_arx))
+                 consequents=Consequents(best["system"][0], best["system"][1], theta_arx=full.theta_arx))
 
 
 class _EarlyStop:
@@ -387,7 +388,8 @@ class _EarlyStop:
 
     def __init__(self, check: _Problem, patience: int):
         self.check, self.patience = check, patience
-        self.best, self.best_err, self.best_epoch, self.since = None, np.inf, -1, 0
+        self.best: dict[str, Any] = {}
+        self.best_err, self.best_epoch, self.since = np.inf, -1, 0
         self.train_rmse: list[float] = []
         self.check_rmse: list[float] = []
 

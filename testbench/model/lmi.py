@@ -127,7 +127,7 @@ def lyapunov_design(models: Sequence[tuple[np.ndarray, np.ndarray]] | tuple[np.n
         outcome = f"{solver} (scale {scale:g}): {status}"
         if status == cp.INFEASIBLE:
             break
-        if P is None:
+        if P is None or K is None:  # both or neither
             continue
         worst_dec, worst_cost = _closed_loop_margins(a_v, b_v, P, K, q, r)
         if worst_dec < 0.0 < worst_cost:  # round-off of the solver: scale P up until the cost bound holds
@@ -141,6 +141,7 @@ def lyapunov_design(models: Sequence[tuple[np.ndarray, np.ndarray]] | tuple[np.n
         raise RuntimeError(f"terminal LMIs not solved ({outcome}) for {len(a_v)} vertices: "
                            "no common quadratic Lyapunov function for this model region")
     scale, status = found
+    assert P is not None and K is not None  # found: the last solve gave them
     info = {"vertices": len(a_v), "solver": solver, "scale": scale, "status": status,
             "max_decrease_eig": worst_dec, "max_cost_bound_residual": worst_cost, "Q": q.tolist(), "R": r.tolist()}
     return P, K, info

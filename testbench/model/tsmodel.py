@@ -38,10 +38,18 @@ SCHEDULING = STATE_NAMES + INPUT_NAMES
 """Names of the scheduling variables, in order: zeta = [x, u]."""
 
 
+def _array(name: str, value: Any) -> np.ndarray:
+    """A model array as floats; ValueError naming it when it is not a numeric array of one shape."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} is not a numeric array of the expected shape ({exc})") from None
+
+
 _NUMBER_LIST = re.compile(r"\[\s+([-+0-9.eE,\s]+?)\s+\]")
 
 
-def _dumps(doc: dict) -> str:
+def _dumps(doc: dict[str, Any]) -> str:
     """Indented JSON with each innermost list of numbers on one line (one vertex row, one MF set per line)."""
     text = json.dumps(doc, indent=1, allow_nan=False)
     return _NUMBER_LIST.sub(lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
@@ -68,17 +76,14 @@ class TSModel:
     bounds: np.ndarray
     """(5, 2) scheduling-variable range [min, max] (the training data range)."""
     step: float = STEP
-    terminal: dict | None = None
+    terminal: dict[str, Any] | None = None
     """Terminal ingredients (P, set, gains) stored by the MPC design; opaque to this class."""
-    provenance: dict = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.counts = tuple(int(n) for n in self.counts)
         for name in ("mf_a", "mf_b", "mf_c", "A_vertices", "B_vertices", "C_vertices", "bounds"):
-            try:
-                setattr(self, name, np.array(getattr(self, name), dtype=float))
-            except ValueError as exc:
-                raise ValueError(f"{name} is not a numeric array of the expected shape ({exc})") from None
+            setattr(self, name, _array(name, getattr(self, name)))
         self.grid = Grid(self.counts)
         self.mf_input = self.grid.mf_input
         k, r = self.grid.selector.shape
@@ -148,7 +153,7 @@ class TSModel:
         x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
         z = self._zeta(x, u)
         theta = self._blend(z)
-        out = (theta[..., :5] @ z[:, :, None])[..., 0] + theta[..., 5]
+        out: np.ndarray = (theta[..., :5] @ z[:, :, None])[..., 0] + theta[..., 5]
         return out[0] if x.ndim == 1 and u.ndim == 1 else out
 
     def _taylor(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -199,7 +204,7 @@ class TSModel:
     # ---- construction and files ---------------------------------------------------------------------------
     @classmethod
     def from_anfis(cls, subsystems: Sequence[Anfis], *, change: bool, step: float = STEP,
-                   provenance: dict | None = None) -> TSModel:
+                   provenance: dict[str, Any] | None = None) -> TSModel:
         """TS form of three trained MISO ANFIS models on zeta (inputs [vx, vy, omega, delta, a]).
 
         `change`: the ANFIS models predict x_j+ - x_j; the identity is folded into A so x+ = A x + B u + C.
@@ -251,14 +256,15 @@ class TSModel:
                 raise ValueError(f"subsystems must be {list(STATE_NAMES)} in this order")
             mf = {k: np.array([np.concatenate([m[k] for m in s["membership"]]) for s in subs]) for k in "abc"}
             return cls(counts=tuple(doc["counts"]), mf_a=mf["a"], mf_b=mf["b"], mf_c=mf["c"],
-                       A_vertices=[s["A"] for s in subs], B_vertices=[s["B"] for s in subs],
-                       C_vertices=[s["C"] for s in subs], bounds=doc["bounds"], step=float(doc["step"]),
+                       A_vertices=_array("A_vertices", [s["A"] for s in subs]),
+                       B_vertices=_array("B_vertices", [s["B"] for s in subs]),
+                       C_vertices=_array("C_vertices", [s["C"] for s in subs]), bounds=_array("bounds", doc["bounds"]), step=float(doc["step"]),
                        terminal=doc.get("terminal"), provenance=doc.get("provenance", {}))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"invalid TS model file: {exc}", file=source or None) from None
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> TSModel:
+    def load(cls, path: str | os.PathLike[str]) -> TSModel:
         path = Path(path)
         try:
             doc = json.loads(path.read_text())
@@ -268,7 +274,7 @@ class TSModel:
             raise InputError(f"TS model is not valid JSON: {exc.msg}", file=str(path), line=exc.lineno) from None
         return cls.from_dict(doc, str(path))
 
-    def save(self, path: str | os.PathLike) -> Path:
+    def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the model file atomically (`testbench.atomic.write_text`)."""
         path = Path(path)
         write_text(path, _dumps(self.to_dict()) + "\n")

@@ -58,7 +58,7 @@ class SteppedFMU:
         found = inspect_fmu(path, CO_SIMULATION)
         if found.problems:
             raise InputError("; ".join(found.problems), file=str(path), key=f"{where}.fmu")
-        md = found.model_description
+        md, _ = found.usable()
         self.path, self.h, self._where = path, step, where
         variables = {v.name: v for v in md.modelVariables}
         self._check_names(settings.inputs, inputs, "inputs")

@@ -47,6 +47,12 @@ class FMUCheck:
     interface: str | None = None
     """The interface the bench would use (the one asked for, else co-simulation where the FMU has it)."""
 
+    def usable(self) -> tuple[ModelDescription, str]:
+        """The model description and interface of an FMU the check found usable (ValueError: it has problems)."""
+        if self.problems or self.model_description is None or self.interface is None:
+            raise ValueError(f"the FMU is not usable: {'; '.join(self.problems)}")
+        return self.model_description, self.interface
+
 
 def check_fmu(path: Path, required: Iterable[str] = REQUIRED_SIGNALS, mapping: Mapping[str, str] | None = None,
               interface: str | None = None) -> FMUCheck:
@@ -55,9 +61,9 @@ def check_fmu(path: Path, required: Iterable[str] = REQUIRED_SIGNALS, mapping: M
     `mapping`) with inputs of causality input and outputs of causality output, the pose X, Y, psi if present."""
     path = Path(path)
     check = inspect_fmu(path, interface)
-    md = check.model_description
     if check.problems:
         return check
+    md, _ = check.usable()
     check.warnings += [f"modelDescription.xml: {p}" for p in validate_fmu(str(path))]
     variables = {v.name: v for v in md.modelVariables}
     mapping = dict(mapping or {})

@@ -46,8 +46,7 @@ class FMUPlant:
         found = inspect_fmu(self.path, interface)
         if found.problems:
             raise InputError("; ".join(found.problems), file=str(self.path))
-        self.model_description: ModelDescription = found.model_description
-        self.interface: str = found.interface
+        self.model_description, self.interface = found.usable()
         if solver is not None and self.interface != MODEL_EXCHANGE:
             raise InputError("solver settings apply to model exchange only (interface: model-exchange)",
                              file=str(self.path))

@@ -98,7 +98,7 @@ class ModelExchange:
         while end - t > eps:
             stop = end
             time_event = self.next_event is not None and self.next_event < end - eps
-            if time_event:
+            if time_event and self.next_event is not None:
                 stop = max(self.next_event, t)
             t, state_event = (self._cvode_to if self._cvode is not None else self._rk4_to)(t, stop, h)
             if state_event or (time_event and abs(t - stop) <= eps):

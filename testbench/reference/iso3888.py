@@ -94,7 +94,8 @@ class Course:
         lanes = ((gates[0], gates[1], -centre, a - centre),
                  (gates[2], gates[3], a + 1.0 * s - centre, a + 1.0 * s + b - centre),
                  (gates[4], gates[5], -centre, c - centre))
-        return cls(tuple(float(g) for g in gates), tuple(tuple(float(v) for v in lane) for lane in lanes))
+        return cls(tuple(float(g) for g in gates),
+                   tuple((float(x0), float(x1), float(right), float(left)) for x0, x1, right, left in lanes))
 
     def centre(self, lane: int) -> float:
         return 0.5 * (self.lanes[lane][2] + self.lanes[lane][3])
@@ -169,6 +170,7 @@ class IsoLaneChange(PathReference):
 
     metric_names = ("cones_hit", "lane_violations", "max_lateral_error", "rmse_lateral_error", "entry_speed",
                     "exit_speed")
+    settings: IsoSettings
 
     def __init__(self, cfg: IsoSettings, step: float):
         self.course = Course.of(cfg)

@@ -27,7 +27,7 @@ def track_metrics(trace: Mapping[str, np.ndarray] | Any, track: Track, half_widt
     m: dict[str, Any] = {"lap_times_s": [], "best_lap_s": float("nan"), "max_abs_ey": float("nan"),
                          "track_violations": float("nan")}
     if len(t) and all(np.all(np.isfinite(p)) for p in pose):
-        progress, ey, _ = track.project_trace(*pose, start_s=start_s)
+        progress, ey, _ = track.project_trace(pose[0], pose[1], pose[2], start_s=start_s)
         laps = track.laps(t, progress)
         m.update(lap_times_s=laps, best_lap_s=min(laps) if laps else float("nan"),
                  max_abs_ey=float(np.max(np.abs(ey))), track_violations=int(np.sum(np.abs(ey) >= hw)))

@@ -167,7 +167,7 @@ class PathSettings(FollowingSettings):
 class PathReference:
     """A reference source that follows a `Path` at the speed of a signal of time (see the module docstring)."""
 
-    metric_names = ("max_lateral_error", "rmse_lateral_error")
+    metric_names: tuple[str, ...] = ("max_lateral_error", "rmse_lateral_error")
 
     def __init__(self, path: Path, speed: Signal, settings: FollowingSettings, step: float):
         self.path, self.speed, self.settings, self.step = path, speed, settings, step

@@ -72,7 +72,7 @@ def lookup(rows: np.ndarray, meta: np.ndarray, u: float) -> float:
         u = min(max(u, rows[0, 0]), rows[0, m - 1])
     if u >= rows[0, m - 1]:
         return rows[1, m - 1] + laps * lap
-    j = max(np.searchsorted(rows[0], u, side="right") - 1, 0)
+    j = max(int(np.searchsorted(rows[0], u, side="right")) - 1, 0)
     return rows[1, j] + rows[2, j] * (u - rows[0, j]) / rows[3, j] + laps * lap
 
 

@@ -93,7 +93,7 @@ class RacingSettings(FollowingSettings):
         noise = tuple(float(v) for v in self.pose_noise)
         if len(noise) != 2 or min(noise) < 0:
             raise ValueError(f"pose_noise must be [std of X and Y, std of psi] >= 0, got {self.pose_noise!r}")
-        self.pose_noise = noise  # type: ignore[assignment]
+        self.pose_noise = noise
         if not self.cruise_speed >= float(X_MIN[0]):
             raise ValueError(f"cruise_speed must be at least {X_MIN[0]} m/s, got {self.cruise_speed!r}")
         if not self.switch_ramp >= 0:
@@ -125,7 +125,7 @@ class RacingPlanner:
         self.settings = settings
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
-        self.path: Path
+        self.path: Path | CentreLine
         if settings.line == "racing":
             line_settings: RacingLineSettings = settings.racing_line  # type: ignore[assignment]
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
@@ -189,7 +189,8 @@ class RacingPlanner:
         cfg_row = self._cfg_row
         cfg_row[8], cfg_row[9] = ey, epsi
         out = np.empty((n, len(COLUMNS)))
-        racing_rows(self._plan, t, sigma, ey - offset, epsi - theta, cfg_row, *self._tables, self._law, out)
+        racing_rows(self._plan, t, sigma, ey - offset, epsi - theta, cfg_row, *self._tables, self._law,  # type: ignore[call-arg]
+                    out)  # (the tables fill the kernel's positional arguments: mypy cannot count a list)
         self._plan = out[:, 0].copy()
         self._v = float(out[0, 0])
         lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0

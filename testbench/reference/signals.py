@@ -130,7 +130,12 @@ SIGNAL_TYPES = tuple(SIGNAL_SETTINGS)
 def make_signal(spec: Any, context: BlockContext, rng: np.random.Generator, horizon: float, where: str) -> Signal:
     """Build a signal from a number (a constant) or a mapping with `type` and its settings."""
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
-        return lambda t, v=float(spec): np.full_like(t, v, dtype=float)
+        value = float(spec)
+
+        def constant(t: np.ndarray) -> np.ndarray:
+            return np.full_like(t, value, dtype=float)
+
+        return constant
     if not isinstance(spec, Mapping) or "type" not in spec:
         raise InputError(f"a signal is a number or a mapping with 'type' (one of {', '.join(SIGNAL_TYPES)})", key=where)
     kind = spec["type"]

@@ -21,7 +21,7 @@ from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, overload
 
 import numba
 import numpy as np
@@ -54,6 +54,16 @@ def shipped_tracks() -> Path:
 def _wrap_angle1(a: float) -> float:
     """`wrap_angle` of one float (compiled: `_nearest_point` calls it too)."""
     return (a + math.pi) % _TWO_PI - math.pi
+
+
+@overload
+def wrap_angle(a: float) -> float:
+    ...
+
+
+@overload
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    ...
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
@@ -171,7 +181,15 @@ class Track:
     def closure_error(self) -> tuple[float, float]:
         """Distance [m] and wrapped heading difference [rad] between the end and the start of the centre line."""
         end = self.poses[-1]
-        return float(np.hypot(end[0], end[1])), float(abs(wrap_angle(end[2])))
+        return float(np.hypot(end[0], end[1])), float(np.abs(wrap_angle(end[2])))
+
+    @overload
+    def wrap(self, s: float) -> float:
+        ...
+
+    @overload
+    def wrap(self, s: np.ndarray) -> np.ndarray:
+        ...
 
     def wrap(self, s: np.ndarray | float) -> np.ndarray | float:
         """Progress mapped into [0, length) on a closed track, clipped to [0, length] on an open one."""
@@ -277,8 +295,8 @@ class Track:
         if s_guess is None or 2 * window >= self.length:
             s, ey, track_psi = self._nearest(x, y, None)
         else:
-            guess = np.broadcast_to(np.asarray(s_guess, float), shape).reshape(-1)
-            s, ey, track_psi = self._nearest(x, y, self.wrap(guess) + np.array([[-window], [window]]))
+            guesses = np.broadcast_to(np.asarray(s_guess, float), shape).reshape(-1)
+            s, ey, track_psi = self._nearest(x, y, self.wrap(guesses) + np.array([[-window], [window]]))
         epsi = wrap_angle(psi.reshape(-1) - track_psi)
         if not shape:
             return float(s[0]), float(ey[0]), float(epsi[0])
@@ -419,7 +437,7 @@ def _nearest_point(x: float, y: float, lo_s: float, hi_s: float, starts: np.ndar
     search, but only those near the interval are visited (segments in `_LAP_COLUMNS` order)."""
     best_d2, best_s, best_ex, best_ey, best_psi = math.inf, 0.0, 0.0, 0.0, 0.0
     found = False
-    first = max(np.searchsorted(ends, lo_s, side="left") - 1, 0)
+    first = max(int(np.searchsorted(ends, lo_s, side="left")) - 1, 0)
     stop = min(np.searchsorted(starts, hi_s, side="right") + 1, starts.shape[0])
     for k in range(first, stop):
         start = starts[k]

@@ -10,6 +10,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from testbench.report.html import Values
 from testbench.results import Check, RunRecord
 
 BASELINE_PREFIX = "baseline"
@@ -110,7 +111,7 @@ def distribution(values: Sequence[float]) -> dict[str, float]:
             "p90": float(np.percentile(a, 90)), "max": float(a.max())}
 
 
-def worst_value(values: Sequence[float], metric: KeyMetric) -> float:
+def worst_value(values: Values, metric: KeyMetric) -> float:
     """The worst value, NaN ignored (NaN when there is none); an infinite value (e.g. a baseline that could not
     be compared) is the worst for lower-is-better."""
     a = np.asarray(values, dtype=float)
@@ -130,7 +131,7 @@ def worst_index(values: Sequence[float], metric: KeyMetric) -> int | None:
     return int(np.flatnonzero(ok & (a == worst_value(a, metric)))[0])
 
 
-def best_mask(values: Sequence[float], metric: KeyMetric) -> np.ndarray:
+def best_mask(values: Values, metric: KeyMetric) -> np.ndarray:
     """True where a value is the best of the column (ties included); all False when they are all equal."""
     a = np.asarray(values, dtype=float)
     ok = np.isfinite(a)

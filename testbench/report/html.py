@@ -23,6 +23,10 @@ MAX_XY_POINTS = 1500
 """Default plotting budget per XY path (uniform decimation keeps the path shape)."""
 
 
+Values = Sequence[float] | np.ndarray
+"""The numbers of a plotted series: a sequence of floats or a numpy array."""
+
+
 class Html(str):
     """A trusted HTML fragment: `escape` and the builders insert it unchanged (like markupsafe.Markup)."""
 
@@ -38,7 +42,7 @@ def escape(value: Any) -> Html:
 
 def breakable(text: Any) -> Html:
     """Escaped text that may wrap after '_', '-', '.' and '/' (long scenario names in narrow table columns)."""
-    out = escape(text)
+    out: str = escape(text)
     for ch in ("_", "-", ".", "/"):
         out = out.replace(ch, ch + "<wbr>")
     return Html(out)
@@ -133,7 +137,7 @@ def _json(obj: Any) -> str:
 # ---------------------------------------------------------------- downsampling
 
 def downsample_minmax(
-    x: Sequence[float], ys: np.ndarray, max_points: int = MAX_POINTS
+    x: Values, ys: np.ndarray, max_points: int = MAX_POINTS
 ) -> tuple[np.ndarray, np.ndarray]:
     """Reduce (x, ys) with ys of shape (n, S) to at most `max_points` rows keeping each bucket's min and max.
 
@@ -197,7 +201,7 @@ LINE_STYLES = ("line", "steps", "points", "bars")
 class Line:
     """One series of a `line_plot` with its style; a plain sequence gets the default style."""
 
-    values: Sequence[float]
+    values: Values
     color: str | None = None
     """CSS colour (#rrggbb for bars, which are filled translucent); default: the next colour of the palette."""
     dash: bool | str = False
@@ -221,8 +225,8 @@ def _figure(title: str, spec: Mapping[str, Any], min_height: int) -> Html:
 
 def line_plot(
     title: str,
-    x: Sequence[float],
-    series: Mapping[str, Sequence[float] | Line],
+    x: Values,
+    series: Mapping[str, Values | Line],
     *,
     xlabel: str = "",
     ylabel: str = "",
@@ -272,13 +276,13 @@ def line_plot(
 
 def xy_plot(
     title: str,
-    x: Sequence[float],
-    y: Sequence[float],
-    color: Sequence[float] | None = None,
+    x: Values,
+    y: Values,
+    color: Values | None = None,
     *,
     color_label: str = "",
-    extra_paths: Mapping[str, tuple[Sequence[float], Sequence[float]]] | None = None,
-    points: Mapping[str, tuple[Sequence[float], Sequence[float], str]] | None = None,
+    extra_paths: Mapping[str, tuple[Values, Values]] | None = None,
+    points: Mapping[str, tuple[Values, Values, str]] | None = None,
     name: str = "path",
     xlabel: str = "X [m]",
     ylabel: str = "Y [m]",
@@ -345,9 +349,11 @@ def table(
     classes: optional CSS class per column (applied to its header and cells); a `Cell` adds its own class.
     """
     def cls(i: int, value: Any = None) -> str:
-        names = [classes[i]] if classes and i < len(classes) and classes[i] else []
+        given = classes[i] if classes and i < len(classes) else None
+        names = [given] if given else []
         if isinstance(value, Cell):
-            names += [value.css] if value.css else []
+            if value.css:
+                names.append(value.css)
             value = value.value
         if _is_number(value):
             names.append("num")

@@ -187,7 +187,7 @@ def _training(report: Mapping[str, Any]) -> str:
                                    markers={"best": float(best)} if best is not None else None, height=180))
     times = [[label, float(timing[k])] for k, label in (("data_s", "data generation"), ("train_s", "training"),
                                                           ("total_s", "total")) if k in timing]
-    parts = []
+    parts: list[str] = []
     if rows:
         parts.append(table(["sub-system", "method", "epochs", "best epoch", "train [s]"], rows, table_class="compact"))
     if times:

@@ -188,7 +188,7 @@ def _records(summary: Sequence[Any]) -> Iterator[RunRecord]:
 
 def _folders(results_dir: Path) -> dict[str, Path]:
     """Scenario name -> its folder, from the folders' metrics.json (a runner may sanitize folder names)."""
-    found = {}
+    found: dict[str, Path] = {}
     for path in sorted(results_dir.glob("*/metrics.json")):
         try:
             name = json.loads(path.read_text(encoding="utf-8")).get("scenario")
@@ -445,11 +445,11 @@ class _Sweep:
 
     def __init__(self, number: int, base: str, runs: list[_Record]) -> None:
         self.base = base
-        self.runs = sorted(runs, key=lambda r: (_num(r.sweep.get("index")), r.index))
+        self.runs = sorted(runs, key=lambda r: (_num((r.sweep or {}).get("index")), r.index))
         self._groups: dict[tuple[str, ...], dict[tuple[str, ...], list[_Record]]] = {}
         self.anchor = f"sweep{number}-" + slug(base)
         self.keys = list(dict.fromkeys(k for r in self.runs for k in r.point()))
-        self.repeated = any(_num(r.sweep.get("repetition")) > 0 for r in self.runs)
+        self.repeated = any(_num((r.sweep or {}).get("repetition")) > 0 for r in self.runs)
         self.metrics = present(r.rec for r in self.runs)
         self.worst = {m.name: worst_index([r.value(m.name) for r in self.runs], m) for m in self.metrics}
         checked = {c.metric for r in self.runs for c in r.checks}
@@ -625,7 +625,7 @@ class _Sweep:
     def _strip_plots(self) -> list[Html]:
         """Per varying key metric, its value per run (x: run index) coloured by the run's status, with the
         criteria limits on it."""
-        x = np.array([_num(r.sweep.get("index")) for r in self.runs])
+        x = np.array([_num((r.sweep or {}).get("index")) for r in self.runs])
         if not (np.isfinite(x).all() and np.all(np.diff(x) > 0)):
             x = np.arange(len(self.runs), dtype=float)
         statuses = np.array(self.statuses())
@@ -653,7 +653,7 @@ class _Sweep:
             name = Html(f'<span id="{escape(r.anchor)}-row" data-run="{escape(r.name)}"></span>'
                         + (_link("#" + r.anchor, r.name) if r.full else escape(r.name)))
             fails = [*r.failing(), *([r.scrub(r.rec.error).splitlines()[0][:200]] if r.rec.error else [])]
-            row: list[Any] = [name] + ([_num(r.sweep.get("repetition"))] if self.repeated else [])
+            row: list[Any] = [name, *([_num((r.sweep or {}).get("repetition"))] if self.repeated else [])]
             row += [_value_text(r.point()[k]) if k in r.point() else _NONE for k in self.keys]
             row += [r.status_cell(), *(r.value(m.name) for m in self.metrics)]
             row += [Html("".join(f'<div class="fails">✗ {escape(f)}</div>' for f in fails)) if fails else _NONE,

@@ -63,7 +63,7 @@ def _reason(err: jsonschema.ValidationError, root: dict[str, Any]) -> tuple[str,
         return f"missing key {missing[0]!r}", path
     if rule == "type":
         types = limit if isinstance(limit, list) else [limit]
-        return f"{value_text(value)} is not {' or '.join(_TYPES.get(t, t) for t in types)}", path
+        return f"{value_text(value)} is not {' or '.join(str(_TYPES.get(t, t)) for t in types)}", path
     words = {"minimum": "is less than", "exclusiveMinimum": "is not greater than", "maximum": "is greater than",
              "exclusiveMaximum": "is not less than"}
     if rule in words:
@@ -77,8 +77,8 @@ def _reason(err: jsonschema.ValidationError, root: dict[str, Any]) -> tuple[str,
         keys = ", ".join(err.schema.get("properties", {}))
         return f"{value_text(value)} gives {len(value)} keys; give at most {limit} of {keys}", path
     if rule == "minProperties":
-        keys = list(err.schema.get("properties", {}))
-        return f"{value_text(value)} is empty; give " + (f"one of {', '.join(keys)}" if keys else "a value"), path
+        names = list(err.schema.get("properties", {}))
+        return f"{value_text(value)} is empty; give " + (f"one of {', '.join(names)}" if names else "a value"), path
     if rule == "minItems":
         return f"{value_text(value)} is empty; give at least {limit} item{'s' if limit > 1 else ''}", path
     if rule == "minLength":
