@@ -72,17 +72,20 @@ def test_builtin_blocks_pass_the_checker(kind, name, settings):
     check_block(block, kind)
 
 
+class Broken:
+    """A controller that returns a non-finite input."""
+
+    info: dict = {}
+    preview = 1
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, x_hat, ref):
+        return np.array([np.nan, 0.0])
+
+
 def test_checker_rejects_a_broken_block():
-    class Broken:
-        info: dict = {}
-        preview = 1
-
-        def reset(self, seed, x0, u0):
-            pass
-
-        def make_step(self, x_hat, ref):
-            return np.array([np.nan, 0.0])
-
     with pytest.raises(AssertionError, match="finite"):
         check_block(Broken(), "controller")
 
@@ -133,16 +136,6 @@ def test_blocks_given_as_objects_run_as_the_named_ones(user_package, barc_fmu):
 
 
 def test_blocks_given_as_objects_are_checked(user_package, barc_fmu):
-    class Broken:
-        info: dict = {}
-        preview = 1
-
-        def reset(self, seed, x0, u0):
-            pass
-
-        def make_step(self, x_hat, ref):
-            return np.array([np.nan, 0.0])
-
     scenario = {"duration": 1.0, "reference": {"type": "signals", "vx": 1.3, "omega": 0.0}}
     with pytest.raises(InputError, match="controller given is not a usable block: .*finite") as err:
         run_scenario({**scenario, "controller": Broken()})
