@@ -401,7 +401,7 @@ def machine() -> dict[str, Any]:
             return "not installed"
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    return {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    return {"date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
             "cores": cores(), "cpu": _cpu_model(), "load_average": list(load) if load else None,
             "python": platform.python_version(), "platform": platform.platform(),
             "numpy": of("numpy"), "numba": of("numba"), "fmpy": of("fmpy"), "testbench": of("testbench")}

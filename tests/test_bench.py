@@ -114,7 +114,7 @@ def test_markdown_table_is_written_with_the_machine_and_replaced_in_place(tmp_pa
     doc.write_text(f"# Performance\n\nbefore\n\n{MARKDOWN_BEGIN}\nold figures\n{MARKDOWN_END}\n\nafter\n")
     for _ in range(2):
         done = subprocess.run([TESTBENCH, "bench", "cores", "--markdown", str(doc)], capture_output=True, text=True,
-                              timeout=120)
+                              timeout=120, check=False)
         assert done.returncode == 0, done.stderr
     text = doc.read_text()
     assert text.startswith("# Performance\n\nbefore\n\n") and text.endswith("\n\nafter\n")
@@ -145,7 +145,8 @@ def test_markdown_cells_and_bad_files(tmp_path: Path) -> None:
     broken.write_text(f"{MARKDOWN_BEGIN}\nno end\n")
     with pytest.raises(InputError, match="markers are incomplete"):
         write_markdown(broken, {"cores": 2}, "testbench bench cores", where)
-    done = subprocess.run([TESTBENCH, "bench", "cores", "--markdown", str(broken)], capture_output=True, text=True)
+    done = subprocess.run([TESTBENCH, "bench", "cores", "--markdown", str(broken)], capture_output=True, text=True,
+                          check=False)
     assert done.returncode == 2 and "broken.md" in done.stderr and "Traceback" not in done.stderr
     assert done.stdout == ""  # refused before measuring
 

@@ -15,7 +15,6 @@ from typing import Any, Self
 
 import numpy as np
 from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-from fmpy.model_description import ModelDescription
 
 from testbench.envelope import INPUT_NAMES, POSE_NAMES
 from testbench.errors import InputError, SimulationError
