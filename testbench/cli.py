@@ -252,7 +252,8 @@ def _fmu_check(args: argparse.Namespace) -> int:
         found = f" ({beside} beside the FMU looks like one: put its entries under plant.mapping)" if beside else ""
         print(f"{args.file}: hint: map the bench's signals to the FMU's names in a scenario's plant.mapping{found} "
               f"and check again with --scenario SCENARIO")
-    kind = f"{check.model_description.fmiVersion} {check.interface}" if check.interface else ""
+    md = check.model_description
+    kind = f"{md.fmiVersion} {check.interface}" if check.interface and md is not None else ""
     if check.problems:
         print(f"{args.file}: cannot be used as a plant ({len(check.problems)} problem(s))")
         return 1
@@ -278,34 +279,21 @@ def _fmu_info(args: argparse.Namespace) -> int:
 
 
 def _identify(args: argparse.Namespace) -> int:
-    """Learn the model, design the MPC's terminal ingredients for it (stored with the model), save it, write the
-    identification report, print the main figures; exit 1 when the model fails the consistency check its
-    blended form needs (it is saved anyway, for inspection)."""
-    import time
-
-    from threadpoolctl import threadpool_limits
-
+    """Learn the complete model (`identify_model`), save it, write the identification report, print the main
+    figures; exit 1 when the model fails the consistency check its blended form needs (it is saved anyway, for
+    inspection)."""
     from testbench.atomic import write_json
-    from testbench.controller.mpc import MPCSettings
-    from testbench.controller.terminal import design_terminals
     from testbench.errors import SimulationError
-    from testbench.identify import IdentifySettings, identify
+    from testbench.identify import IdentifySettings, identify_model
     from testbench.plant.barc import PlantError
     from testbench.report.identification import write_identification_report
 
     settings = IdentifySettings.load(args.settings)
     try:
-        model, report = identify(settings)
+        model, report = identify_model(settings)
     except (PlantError, SimulationError) as exc:
         print(f"identification failed: {exc}", file=sys.stderr)
         return 1
-    mpc = MPCSettings()
-    started = time.perf_counter()
-    with threadpool_limits(1):  # as identification: the file must not depend on the machine's thread count
-        model.terminal, missing = design_terminals(model, mpc.Q, mpc.R, vertices="vertices" in model.provenance)
-    report["timing"]["terminal_s"] = time.perf_counter() - started
-    report["terminal"] = {lin: sorted(designs) for lin, designs in model.terminal.items()}
-    report["terminal_missing"] = missing
     out = Path(args.out)
     model.save(out)
     report_dir = Path(args.report)
@@ -331,8 +319,12 @@ def _init(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from testbench.bench import against, run_bench
+    from testbench.bench import against, markdown_text, run_bench, write_markdown
 
+    if args.markdown and args.against:
+        raise InputError("--markdown writes this code's figures: use it without --against")
+    if args.markdown:
+        markdown_text(Path(args.markdown))
     figures = against(args.against, args.figures, args.rounds) if args.against else run_bench(args.figures or None)
     text = json.dumps(figures, indent=2)
     print(text)
@@ -340,6 +332,9 @@ def _bench(args: argparse.Namespace) -> int:
         from testbench.atomic import write_text
 
         write_text(Path(args.out), text + "\n")
+    if args.markdown:
+        command = " ".join(["testbench bench", *args.figures, "--markdown", args.markdown])
+        write_markdown(Path(args.markdown), figures, command)
     return 0
 
 
@@ -432,6 +427,8 @@ def parser() -> argparse.ArgumentParser:
                            epilog="figures:\n" + "\n".join(f"  {k:<{width}}  {v}" for k, v in FIGURES.items()))
     bench.add_argument("figures", nargs="*", help="only these figures (default all)")
     bench.add_argument("--out", help="also write the JSON to this file")
+    bench.add_argument("--markdown", metavar="FILE", help="also write the figures as a table, with the date and the "
+                       "machine, into the generated block of this Markdown file (docs/performance.md)")
     bench.add_argument("--against", metavar="REV", help="also measure git revision REV (of the repository in the "
                        "current folder, with this Python's packages) in alternating rounds and report both and "
                        "the ratio this/REV (default figures: closed_loop_realtime_factor, mpc_step_ms, "

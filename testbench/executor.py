@@ -204,7 +204,7 @@ of its blocks (simulated steps x measured time per step, plus `RUN_OVERHEAD_S`);
 alone."""
 RUN_OVERHEAD_S = 0.005
 """A run's cost besides its simulation (building its blocks, metrics, writing its files) [s], for the estimate
-(3.6 ms of CPU for a 0.5 s PI run on the project's machine, measured in one process under load)."""
+(a rounded-up measurement: docs/performance.md)."""
 AHEAD = 2
 """Tasks queued per worker beyond the one it runs (the rest wait here: they can still be batched or not sent)."""
 
@@ -461,7 +461,7 @@ def _executing(dask_worker: Any) -> dict[str, float]:
     return {str(ts.key): now - ts.start_time for ts in dask_worker.state.executing if ts.start_time is not None}
 
 
-def _timed_out(client: Any, pending: dict[str, Any], timeout: float) -> list[str]:
+def _timed_out(client: Any, pending: dict[Any, Any], timeout: float) -> list[Any]:
     """The pending runs that have executed for longer than `timeout`: cancelled, and their workers restarted
     (a hung FMU never returns: only a new worker process frees the worker; the nanny starts it, and the
     scheduler gives the other runs it held to the workers again, not counted as failures)."""

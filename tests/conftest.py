@@ -13,6 +13,58 @@ settings.register_profile("repeatable", derandomize=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
+SLOW: dict[str, set[str] | None] = {
+    # whole files: subprocess suites, worker pools, Dask, signals, a browser, training, a wheel build, a soak,
+    # FMU builds per property example, fresh numba compilations
+    "test_interrupt.py": None, "report/test_report_browser.py": None, "test_executor.py": None,
+    "identify/test_identify.py": None, "identify/test_vertices.py": None, "test_bench.py": None,
+    "scenario/test_sweep.py": None, "test_bad_input.py": None, "test_docs.py": None, "test_faults.py": None,
+    "test_history.py": None, "test_progress.py": None, "test_soak.py": None, "test_install.py": None,
+    "plant/test_fmu_build.py": None, "plant/test_plant_kinds.py": None, "controller/test_mpc_closed_loop.py": None,
+    "plant/test_fmu.py": None, "plant/test_fmi3.py": None, "plant/test_hifi.py": None,
+    # single tests (every parametrization): `testbench` commands in subprocesses, FMU builds, worker processes,
+    # long closed loops or integrations against scipy, a fresh compilation
+    "test_cli.py": {"test_usage_errors_exit_2", "test_run_exit_status_and_out_refusal",
+                    "test_default_out_is_a_new_timestamped_folder", "test_bad_input_exits_2_with_one_line",
+                    "test_init_writes_a_suite_that_validates", "test_fmu_build_and_check",
+                    "test_fmu_build_and_check_by_builtin_name", "test_fmu_check_and_info_know_each_kind",
+                    "test_fmu_check_hints_at_the_mapping_beside_the_fmu", "test_bench_prints_the_figures_as_json",
+                    "test_fmu_build_tells_bad_folders_from_compile_failures", "test_validate_ok_and_schema"},
+    "test_selection.py": {"test_run_k_and_tag_on_the_command_line"},
+    "test_suite.py": {"test_the_report_of_a_suite_is_the_one_made_from_its_files",
+                      "test_suite_files_are_not_rewritten_after_every_run", "test_suite_files"},
+    "test_compare.py": {"test_compare_flags_regressions_and_lists_new_and_missing", "test_bad_input_exits_2"},
+    "test_simulator.py": {"test_stop_condition_ends_the_run_with_the_row_where_it_holds"},
+    "test_blocks.py": {"test_a_missing_dependency_only_breaks_its_own_block"},
+    "estimator/test_kalman.py": {"test_nominal_estimates_vy_and_filters_the_measured_states",
+                                 "test_noisy_and_mismatched_plant_stay_bounded"},
+    "estimator/test_mhe.py": {"test_disturbance_removes_the_bias_of_a_mismatched_model"},
+    "controller/test_mpc.py": {"test_offset_free_tracking_removes_the_offset_of_a_mismatched_model",
+                               "test_qp_matches_an_independent_uncondensed_formulation"},
+    "controller/test_terminal.py": {"test_an_infeasible_design_is_left_out_with_its_reason"},
+    "plant/test_barc.py": {"test_rk4_matches_solve_ivp_over_ten_seconds",
+                           "test_launch_from_rest_while_steering_matches_solve_ivp"},
+    "plant/test_faulty_fmu.py": {"test_hang_blocks_the_step_until_the_child_is_killed"},
+    "plant/test_third_party.py": {"test_check_rejects_what_is_not_a_plant_and_hints_at_a_mapping",
+                                  "test_a_pythonfmu_plant_warns_in_check_and_runs"},
+    "test_kernelcache.py": {"test_a_cold_cache_is_said_once_per_process_then_stays_quiet",
+                            "test_a_changed_kernel_source_is_cold_again"},
+}
+"""The slow tests, by file below tests/ (None: all of the file): `python -m pytest -m "not slow"` leaves them out
+(the fast tier, README's Development section); CI runs everything. Chosen from `pytest --durations=0`."""
+
+TESTS = Path(__file__).resolve().parent
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        try:
+            file = item.path.resolve().relative_to(TESTS).as_posix()
+        except ValueError:
+            continue
+        if file in SLOW and (SLOW[file] is None or item.originalname in SLOW[file]):  # type: ignore[attr-defined]
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture(scope="session")
 def barc_fmu() -> Path:

@@ -75,12 +75,12 @@ violation, or how far the plan ends outside the terminal box while the set is ou
 mpc_lateral (1 when the lateral bound was active), mpc_d_vx and mpc_d_omega (the disturbance, with
 `offset_free`).
 
-Solvers: `daqp` (default) is exact (active set) and solves this QP from a warm start in 32-86 us (10th to 90th
-percentile of its 142 calls in paper_racing, 2026-12-24). Before it, the `daqp` back-end tries the minimizer
-with no constraint active and the slacks at 0 (one 2N x 2N Cholesky solve, a few microseconds): when it
+Solvers: `daqp` (default) is exact (active set) and solves this QP from a warm start (its cost in
+paper_racing: docs/performance.md). Before it, the `daqp` back-end tries the minimizer
+with no constraint active and the slacks at 0 (one 2N x 2N Cholesky solve): when it
 satisfies every bound it is the solution (the slacks' L1 weight is positive and they enter only the constraint
-rows), which is where a dual active-set method stops with an empty active set; in paper_racing that is 96 % of
-the steps (99.9 % on the racing line, all of mpc_tracking's). Otherwise daqp runs as usual. `osqp-native`
+rows), which is where a dual active-set method stops with an empty active set; in paper_racing that is most of
+the steps (docs/performance.md). Otherwise daqp runs as usual. `osqp-native`
 reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM iterations, or fails at its
 iteration limit, when several envelope rows are active at once (e.g. vy at its bound along the horizon) or a
 lateral row is barely active; each failure is a flagged fallback.
@@ -92,7 +92,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -183,8 +183,8 @@ class MPCSettings:
 
     def __post_init__(self) -> None:
         self.horizon = int(self.horizon)
-        self.Q = tuple(float(q) for q in self.Q)
-        self.R = tuple(float(r) for r in self.R)
+        self.Q = cast("tuple[float, float, float]", tuple(float(q) for q in self.Q))  # the length: checked below
+        self.R = cast("tuple[float, float]", tuple(float(r) for r in self.R))
         if self.horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {self.horizon}")
         if len(self.Q) != 3 or min(self.Q) <= 0.0:
@@ -203,7 +203,7 @@ class MPCSettings:
                              f"choose from {NATIVE_SOLVERS + _qpsolvers_names()}")
         if not self.soft_penalty > 0.0:
             raise ValueError(f"soft_penalty must be > 0, got {self.soft_penalty}")
-        self.disturbance_gain = tuple(float(g) for g in self.disturbance_gain)
+        self.disturbance_gain = cast("tuple[float, float]", tuple(float(g) for g in self.disturbance_gain))
         if len(self.disturbance_gain) != 2 or not all(0.0 < g <= 1.0 for g in self.disturbance_gain):
             raise ValueError(f"disturbance_gain needs 2 gains in (0, 1], got {self.disturbance_gain}")
         if self.reschedule not in (0, 1):
@@ -250,7 +250,7 @@ class _OsqpNative:
         self._options = {**_OSQP_DEFAULTS, **options}
         self._a_full = a_full  # [I; G], G a view the MPC fills in place
         self._p_mask_t, self._a_mask_t = np.triu(p_mask).T, a_mask.T
-        self._solver = None
+        self._solver: Any = None  # an osqp.OSQP, set up on the first call
         self._solved = osqp.SolverStatus.OSQP_SOLVED
 
     def _csc(self, dense: np.ndarray, mask_t: np.ndarray):
@@ -406,9 +406,10 @@ class MPC:
         if s.terminal in SOURCES:
             stored = stored_terminal(self.model, s.linearization, s.terminal)
             if stored is not None:
-                designed = (stored.info.get("Q"), stored.info.get("R"))
-                if designed[0] is not None and not (np.allclose(designed[0], np.diag(s.Q))
-                                                    and np.allclose(designed[1], np.diag(s.R))):
+                designed_q, designed_r = stored.info.get("Q"), stored.info.get("R")
+                other = designed_q is not None and designed_r is not None and not (
+                    np.allclose(designed_q, np.diag(s.Q)) and np.allclose(designed_r, np.diag(s.R)))
+                if other:
                     log.warning("MPC: the stored terminal ingredients were designed for other Q, R weights")
                 return stored, s.terminal
             log.info("MPC: the model has no stored %r LMI design for the %r linearization; using the DARE "
@@ -502,7 +503,7 @@ class MPC:
                 self._warned = True
             u = None
         failed = u is None
-        if failed:
+        if u is None:
             if self._traj is not None and shift < self._nh:
                 u, fallback = self._traj[2 * shift:2 * shift + 2], 1.0
             else:
@@ -555,8 +556,8 @@ class MPC:
         n_h = self._nh
         if not math.isfinite(x_hat[1]):  # vy not estimated (e.g. the `measured` estimator): predict it
             x_hat = x_hat.copy()
-            has_plan = self._traj is not None and shift <= n_h
-            x_hat[1] = self._traj[self._nd + 3 * shift - 2] if has_plan else 0.0  # vy of x_shift
+            x_hat[1] = (self._traj[self._nd + 3 * shift - 2] if self._traj is not None and shift <= n_h
+                        else 0.0)  # vy of x_shift
         if not math.isfinite(sum(x_hat.tolist()) + sum(ref[:, :2].ravel().tolist())):
             return None
         if len(ref) != n_h + 1:
@@ -762,7 +763,7 @@ def ltv_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     s = settings_from(MPCSettings, settings, "controller")
     try:
         # RK4 with 4 sub-steps per 1/30 s step (LTV_INTERNAL_STEP) unless model_params says otherwise: it
-        # tracks as the plant's 1 ms integration does and linearizes 8x faster
+        # tracks as the plant's 1 ms integration does and linearizes faster
         params = BarcParameters().with_values({"max_internal_step": LTV_INTERNAL_STEP, **s.model_params})
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(str(exc), key="controller.model_params") from None

@@ -105,15 +105,16 @@ def write_ssv(md: Any, out: str | os.PathLike) -> int:
 
     element = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer", "Int32": "Integer",
                "Boolean": "Boolean", "String": "String", "Enumeration": "Enumeration"}
-    rows, units = [], set()
+    rows: list[str] = []
+    units: set[str] = set()
     for v in md.modelVariables:
         kind = element.get(v.type)
         if v.causality != "parameter" or v.start is None or kind is None:
             continue
         value = str(v.start).lower() if kind == "Boolean" else str(v.start)
-        declared = inherited(v, "unit")
-        unit = f" unit={quoteattr(declared)}" if kind == "Real" and declared else ""
-        units.update([declared] if unit else [])
+        declared = inherited(v, "unit") if kind == "Real" else None
+        unit = f" unit={quoteattr(declared)}" if declared else ""
+        units.update([declared] if declared else [])
         rows.append(f"    <ssv:Parameter name={quoteattr(v.name)}><ssv:{kind} value={quoteattr(value)}{unit}/>"
                     f"</ssv:Parameter>")
     definitions = {u.name: u for u in md.unitDefinitions}

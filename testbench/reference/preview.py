@@ -2,8 +2,8 @@
 
 Every step the racing planner evaluates, for each of the controller's preview rows, its velocity profile, the
 path's heading and curvature and the centre line's curvature, then the path-following law along the rows. In
-plain Python, dominated by function calls, the planner's step took 69 us in paper_racing; with these rows (4 us)
-and the compiled projection, 16 us (2026-12-24). Everything the rows read is a `Table`: a
+plain Python that step is dominated by function calls; compiled, the rows cost a fraction of it
+(docs/performance.md). Everything the rows read is a `Table`: a
 piecewise-linear function of progress, y0[j] + dy[j] (u - x[j]) / dx[j] on x[j] <= u < x[j + 1] (dx = 1 holds
 the slope in dy), with the lookups' own wrapping, so the numbers are those of `Track`, `RacingLine` and
 `Profile` in plain floats.
@@ -15,6 +15,10 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+
+from testbench.kernelcache import note_compiling
+
+note_compiling(__file__)  # before numba compiles (or loads) this module's kernels
 
 CLIP, MODULO, FLOOR = 0.0, 1.0, 2.0
 """How a table wraps its argument: clipped into [x_0, x_end] (an open track), Python's u % period (`Track`,
@@ -68,7 +72,7 @@ def lookup(rows: np.ndarray, meta: np.ndarray, u: float) -> float:
         u = min(max(u, rows[0, 0]), rows[0, m - 1])
     if u >= rows[0, m - 1]:
         return rows[1, m - 1] + laps * lap
-    j = max(np.searchsorted(rows[0], u, side="right") - 1, 0)
+    j = max(int(np.searchsorted(rows[0], u, side="right")) - 1, 0)
     return rows[1, j] + rows[2, j] * (u - rows[0, j]) / rows[3, j] + laps * lap
 
 
