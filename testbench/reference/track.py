@@ -38,6 +38,11 @@ _TWO_PI = 2.0 * np.pi
 _HALF_PI = 0.5 * math.pi
 
 
+_BLOCK_POINTS = 256
+"""Points projected at once by `Track._nearest` (at most)."""
+_BLOCK_CANDIDATES = 1 << 16
+"""(point, segment) pairs evaluated at once by `Track._nearest` (unless one point alone has more)."""
+
 _SCALAR = (float, int)
 """Types that take the plain-float paths (numpy's float64 is a float)."""
 
@@ -282,40 +287,67 @@ class Track:
         return s.reshape(shape), ey.reshape(shape), epsi.reshape(shape)
 
     def _nearest(self, x: np.ndarray, y: np.ndarray, bounds: np.ndarray | None) -> tuple[np.ndarray, ...]:
-        """Nearest point per (point, lap shift, segment) in closed form, then the best one per point.
+        """Nearest point per (point, candidate segment) in closed form, then the best one per point.
 
-        bounds (2, N): the searched progress interval per point (unwrapped; None = the whole track).
-        """
-        g = self._geometry
-        n_pts = len(x)
-        shifts = np.array([-1.0, 0.0, 1.0]) if (bounds is not None and self.closed) else np.array([0.0])
-        start = self.starts + self.length * shifts[:, None]  # (S, M)
+        bounds (2, N): the searched progress interval per point (unwrapped; None = the whole track). The
+        candidates are the segments of the lap shifts -1, 0, 1 (closed, with bounds) or 0 (`_laps`) that overlap
+        the intervals of a block of points: the points are taken in the order of their intervals, in blocks of
+        at most `_BLOCK_CANDIDATES` (point, candidate) pairs, so time and memory grow with the number of points
+        and the segments each interval covers, not with their product."""
+        starts, ends, _ = self._laps
+        n_seg = len(self.lengths)
         if bounds is None:
-            lo, hi = np.zeros((1, 1, 1)), self.lengths[None, None, :]
+            zero = n_seg if self.closed else 0  # the lap shift 0
+            spans = np.array([[zero], [zero + n_seg]]) + np.zeros((2, len(x)), dtype=int)
         else:
-            lo = np.maximum(bounds[0][:, None, None] - start, 0.0)
-            hi = np.minimum(bounds[1][:, None, None] - start, self.lengths)
-        dx, dy = x[:, None, None] - g.x0, y[:, None, None] - g.y0
+            spans = np.stack([np.maximum(np.searchsorted(ends, bounds[0], side="left") - 1, 0),
+                              np.minimum(np.searchsorted(starts, bounds[1], side="right") + 1, len(starts))])
+        order = np.argsort(spans[0], kind="stable")
+        out = np.empty((3, len(x)))
+        i = 0
+        while i < len(order):
+            n = min(len(order) - i, _BLOCK_POINTS)
+            while True:
+                rows = order[i:i + n]
+                first, stop = int(spans[0, rows].min()), int(spans[1, rows].max())
+                if n == 1 or n * (stop - first) <= _BLOCK_CANDIDATES:
+                    break
+                n //= 2
+            out[:, rows] = self._nearest_block(x[rows], y[rows], None if bounds is None else bounds[:, rows],
+                                               np.arange(first, max(stop, first + 1)))
+            i += n
+        return self.wrap(out[0]), out[1], out[2]
+
+    def _nearest_block(self, x: np.ndarray, y: np.ndarray, bounds: np.ndarray | None,
+                       candidates: np.ndarray) -> np.ndarray:
+        """`_nearest` of a block of points over the candidate lap segments (indices into `_laps`): (3, N) rows of
+        progress (unwrapped), e_y and the track heading."""
+        g = self._geometry
+        k = candidates % len(self.lengths)
+        start = self._laps[0][candidates]
+        if bounds is None:
+            lo, hi = np.zeros((1, 1)), self.lengths[k][None, :]
+        else:
+            lo = np.maximum(bounds[0][:, None] - start, 0.0)
+            hi = np.minimum(bounds[1][:, None] - start, self.lengths[k])
+        dx, dy = x[:, None] - g.x0[k], y[:, None] - g.y0[k]
+        arc, radius = g.arc[k], g.radius[k]
         # straight: foot point along the tangent; arc: angle of the point seen from the circle's centre
-        theta = np.mod(g.sigma * (np.arctan2(dy - g.cy, dx - g.cx) - g.psi0) + np.pi / 2, _TWO_PI)
-        free = np.where(g.arc, theta * g.radius, dx * g.c0 + dy * g.s0)
+        theta = np.mod(g.sigma[k] * (np.arctan2(dy - g.cy[k], dx - g.cx[k]) - g.psi0[k]) + np.pi / 2, _TWO_PI)
+        free = np.where(arc, theta * radius, dx * g.c0[k] + dy * g.s0[k])
         inside = (free >= lo) & (free <= hi)
         # outside the searched interval: the end that is nearer (circularly, on an arc)
         gap_lo, gap_hi = free - lo, free - hi
-        gap_lo = np.where(g.arc, wrap_angle(gap_lo / g.radius), gap_lo)
-        gap_hi = np.where(g.arc, wrap_angle(gap_hi / g.radius), gap_hi)
+        gap_lo = np.where(arc, wrap_angle(gap_lo / radius), gap_lo)
+        gap_hi = np.where(arc, wrap_angle(gap_hi / radius), gap_hi)
         t = np.where(inside, free, np.where(np.abs(gap_lo) <= np.abs(gap_hi), lo, hi))
-        pose = _advance(self.poses[:-1], t, self.curvatures)
-        ex, ey = x[:, None, None] - pose[..., 0], y[:, None, None] - pose[..., 1]
-        dist2 = np.where(lo <= hi, ex**2 + ey**2, np.inf).reshape(n_pts, -1)
+        pose = _advance(self.poses[:-1][k], t, self.curvatures[k])
+        ex, ey = x[:, None] - pose[..., 0], y[:, None] - pose[..., 1]
+        dist2 = np.where(lo <= hi, ex**2 + ey**2, np.inf)
         best = np.argmin(dist2, axis=1)
-        rows = np.arange(n_pts)
-
-        def pick(a: np.ndarray) -> np.ndarray:  # every array here has the full (N, S, M) shape of t
-            return a.reshape(n_pts, -1)[rows, best]
-
-        s, psi, ex, ey = pick(start + t), pick(pose[..., 2]), pick(ex), pick(ey)
-        return self.wrap(s), -ex * np.sin(psi) + ey * np.cos(psi), psi
+        rows = np.arange(len(x))
+        s, psi, ex, ey = (start + t)[rows, best], pose[rows, best, 2], ex[rows, best], ey[rows, best]
+        return np.stack([s, -ex * np.sin(psi) + ey * np.cos(psi), psi])
 
     def _nearest1(self, x: float, y: float, lo_s: float, hi_s: float) -> tuple[float, float, float] | None:
         """`_nearest` of one point, searched over progress [lo_s, hi_s] (unwrapped): (s, e_y, track heading), or
