@@ -16,21 +16,23 @@ from testbench.reference.track import Track
 
 def track_metrics(trace: Mapping[str, np.ndarray] | Any, track: Track, half_width: float | None = None,
                   start_s: float = 0.0, evaluate_from: float = 0.0) -> dict[str, Any]:
-    """`lap_times_s`, `best_lap_s`, `max_abs_ey`, `track_violations` (steps with |e_y| >= half width) and
+    """`lap_times_s`, `best_lap_s`, `max_abs_ey`, `track_violations` (steps on or beyond a border: e_y >= the
+    width left or -e_y >= the width right at the car's progress; with `half_width`, |e_y| >= it) and
     `rmse_{vx,omega}_{racing,cruise}` (tracking errors from `evaluate_from` on, split on the `mode` column).
 
     e_y is recomputed from the true pose (X, Y, psi), following the progress from `start_s`. Without a pose
     (an FMU without X, Y, psi) the track metrics are NaN and there are no laps."""
     t = np.asarray(trace["time"], float)
     pose = [np.asarray(trace[k], float) for k in ("X", "Y", "psi")]
-    hw = track.half_width if half_width is None else float(half_width)
+    hw = float("nan") if half_width is None else float(half_width)
     m: dict[str, Any] = {"lap_times_s": [], "best_lap_s": float("nan"), "max_abs_ey": float("nan"),
                          "track_violations": float("nan")}
     if len(t) and all(np.all(np.isfinite(p)) for p in pose):
         progress, ey, _ = track.project_trace(*pose, start_s=start_s)
         laps = track.laps(t, progress)
+        off = np.abs(ey) >= hw if half_width is not None else track.off_track(progress, ey)
         m.update(lap_times_s=laps, best_lap_s=min(laps) if laps else float("nan"),
-                 max_abs_ey=float(np.max(np.abs(ey))), track_violations=int(np.sum(np.abs(ey) >= hw)))
+                 max_abs_ey=float(np.max(np.abs(ey))), track_violations=int(np.sum(off)))
     mode = np.asarray(trace["mode"], float) if "mode" in trace else np.zeros_like(t)
     win = t >= evaluate_from - 1e-9
     for name, value in (("racing", 1.0), ("cruise", 0.0)):

@@ -95,17 +95,20 @@ def follow_rows(speeds: np.ndarray, curvatures: np.ndarray, e_y: float, e_psi: f
 
 
 @numba.njit("void(f8[:], f8, f8, f8, f8, f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], "
-            "f8[:, :], f8[:], f8[:], f8[:, :])", cache=True, nogil=True)
+            "f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[:], f8[:, :])", cache=True, nogil=True)
 def racing_rows(plan: np.ndarray, t: float, sigma: float, e_y: float, e_psi: float, cfg: np.ndarray,
                 profile: np.ndarray, profile_meta: np.ndarray, heading: np.ndarray, heading_meta: np.ndarray,
                 curvature: np.ndarray, curvature_meta: np.ndarray, centre: np.ndarray, centre_meta: np.ndarray,
-                track_curvature: np.ndarray, track_meta: np.ndarray, law: np.ndarray, out: np.ndarray) -> None:
-    """The racing planner's rows (n, 7) = (v, omega, ey, epsi, centre-line curvature, -bound, bound) from its last
-    plan of speeds, the time, the car's progress sigma along the path and its errors to it (`RacingPlanner`).
+                track_curvature: np.ndarray, track_meta: np.ndarray, left: np.ndarray, left_meta: np.ndarray,
+                right: np.ndarray, right_meta: np.ndarray, law: np.ndarray, out: np.ndarray) -> None:
+    """The racing planner's rows (n, 7) = (v, omega, ey, epsi, centre-line curvature, ey_min, ey_max) from its
+    last plan of speeds, the time, the car's progress sigma along the path and its errors to it (`RacingPlanner`);
+    ey_min, ey_max are the track's widths right and left at each row's centre progress, less the margin.
 
-    cfg = (h, switch_time, switch_ramp, cruise_speed, smoothing_time, up, down, bound, ey, epsi): the step, the
-    racing blend, the speed change limits per step, the lateral bound and the errors to the centre line."""
-    h, switch, ramp, cruise, smoothing, up, down, bound = cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6], cfg[7]
+    cfg = (h, switch_time, switch_ramp, cruise_speed, smoothing_time, up, down, margin, ey, epsi): the step, the
+    racing blend, the speed change limits per step, the lateral bound's margin and the errors to the centre
+    line."""
+    h, switch, ramp, cruise, smoothing, up, down, margin = cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5], cfg[6], cfg[7]
     n, last = out.shape[0], plan.shape[0] - 1
     prev, driven = plan[0], 0.0
     speeds, kappa = out[:, 0], out[:, 4]  # filled first: the speeds, the path curvature (then replaced)
@@ -122,13 +125,17 @@ def racing_rows(plan: np.ndarray, t: float, sigma: float, e_y: float, e_psi: flo
                         - lookup(heading, heading_meta, s_i - 0.5 * width)) / width
         else:
             kappa[i] = lookup(curvature, curvature_meta, s_i)
-        out[i, 5] = lookup(track_curvature, track_meta, lookup(centre, centre_meta, s_i))
+        c_i = lookup(centre, centre_meta, s_i)
+        out[i, 5] = lookup(track_curvature, track_meta, c_i)
+        out[i, 2] = -(lookup(right, right_meta, c_i) - margin)  # held here until the law has used column 2
+        out[i, 3] = lookup(left, left_meta, c_i) - margin
         prev = speeds[i] = min(max(target, prev - down), prev + up)
     omega = out[:, 1]
     follow_rows(speeds, kappa, e_y, e_psi, h, law, omega)
     for i in range(n):
-        out[i, 2], out[i, 3], out[i, 4] = cfg[8], cfg[9], out[i, 5]
-        out[i, 5], out[i, 6] = -bound, bound
+        out[i, 6], out[i, 4] = out[i, 3], out[i, 5]
+        out[i, 5] = out[i, 2]
+        out[i, 2], out[i, 3] = cfg[8], cfg[9]
 
 
 def track_tables(track) -> tuple[Table, Table]:
@@ -140,6 +147,18 @@ def track_tables(track) -> tuple[Table, Table]:
     curvature = Table.segments(track.starts, track.length, track.curvatures, np.zeros(len(track.starts)),
                                track.length, 0.0, wrap)
     return heading, curvature
+
+
+def width_tables(track) -> tuple[Table, Table]:
+    """A track's widths left and right of the centre line as tables of progress s (as `Track.widths_at`)."""
+    if track.widths is None:
+        grid = np.array([0.0, track.length])
+        left = right = np.full(2, track.half_width)
+    else:
+        grid, left, right = track.widths
+    wrap = MODULO if track.closed else CLIP
+    return (Table.linear(grid, left, track.length, wrap=wrap, slope_form=True),
+            Table.linear(grid, right, track.length, wrap=wrap, slope_form=True))
 
 
 def profile_table(profile) -> Table:

@@ -38,7 +38,7 @@ from testbench.reference.following import (FollowingSettings, follow, law_vector
                                           steady_sideslip)
 from testbench.reference.laps import track_metrics
 from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, plan_racing_line
-from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables
+from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.plant.barc import BarcParameters
@@ -107,7 +107,8 @@ def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float) 
     scope = reuse.current()
     if scope is None:
         return plan_racing_line(track, settings, kappa_max)
-    key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width,
+    widths = () if track.widths is None else tuple(a.tobytes() for a in track.widths)
+    key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width, widths,
            json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
     return scope.cached(key, lambda: plan_racing_line(track, settings, kappa_max))
 
@@ -135,12 +136,11 @@ class RacingPlanner:
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
-        self._bound = track.half_width - settings.bound_margin
-        tables = (profile_table(self.profile), *path_tables(self.path), track_tables(track)[1])
+        tables = (profile_table(self.profile), *path_tables(self.path), track_tables(track)[1], *width_tables(track))
         self._tables = [array for table in tables for array in table]
         self._law = law_vector(settings)
         self._cfg_row = np.array([step, settings.switch_time, max(settings.switch_ramp, 1e-12), settings.cruise_speed,
-                                  settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, self._bound, 0.0,
+                                  settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, settings.bound_margin, 0.0,
                                   0.0])
         self.step = step
         self._new_rng = rng
@@ -201,18 +201,53 @@ class RacingPlanner:
         return track_metrics(trace, self.track, start_s=self.settings.start_s, evaluate_from=evaluate_from)
 
 
+FILE_KEYS = ("file", "scale", "closed", "smoothing", "step", "name")
+"""Keys of a centre-line file track (`track: {file: Monza.csv, scale: 0.1}`)."""
+
+
 def load_track(spec: Any, context: BlockContext, where: str = "reference.track") -> Track:
-    """The track of a scenario: a shipped name, a YAML file (relative to the scenario) or an inline mapping."""
+    """The track of a scenario: a shipped name, a YAML segment file or a centre-line file (`.csv`; relative to the
+    scenario file that names it), an inline mapping of segments, or `{file: ..., scale: ...}` (`FILE_KEYS`)."""
     try:
+        if isinstance(spec, Mapping) and "file" in spec:
+            return _file_track(spec, context, where)
         if isinstance(spec, Mapping):
             return Track.from_mapping(spec, where=where)
+        if isinstance(spec, str) and spec.lower().endswith(".csv"):
+            return _file_track({"file": spec}, context, where, key=where)
         if isinstance(spec, str):
-            return Track.load(context.read_file(Track.find(spec, base_dir=context.folder(where))))
+            path = Track.find(spec, context.folder(where))  # a shipped name, else relative to the scenario's folder
+            return Track.load(context.read_file(path.resolve(), key=where))
     except InputError as exc:
         # the runner reports errors at a key of the scenario: keep the track file's location in the message
         in_file = exc.file and exc.file != "<mapping>"
         raise InputError(str(exc) if in_file else exc.message, key=where if in_file else exc.key or where) from None
     raise InputError(f"track must be a name, a file or a mapping of segments, got {spec!r}", key=where)
+
+
+def _file_track(spec: Mapping[str, Any], context: BlockContext, where: str, key: str | None = None) -> Track:
+    """A centre-line file track (`testbench.reference.circuit`) from its mapping."""
+    from testbench.reference.circuit import centreline_track
+
+    unknown = sorted(set(spec) - set(FILE_KEYS))
+    if unknown:
+        raise InputError(f"unknown key {unknown[0]!r} of a centre-line track; allowed: {', '.join(FILE_KEYS)}",
+                         key=f"{where}.{unknown[0]}")
+    path = context.read_file(str(spec["file"]), key=key or f"{where}.file")
+    if not path.is_file():
+        raise InputError(f"track file not found: {path}", key=f"{where}.file")
+    options: dict[str, Any] = {}
+    for name, kind in (("scale", float), ("smoothing", float), ("step", float), ("closed", bool), ("name", str)):
+        if spec.get(name) is None:
+            continue
+        value = spec[name]
+        if kind is float and (isinstance(value, bool) or not isinstance(value, (int, float))
+                              or not (math.isfinite(value) and (value > 0 or name == "smoothing" and value == 0))):
+            raise InputError(f"{name} must be a positive number, got {value!r}", key=f"{where}.{name}")
+        if kind is bool and not isinstance(value, bool):
+            raise InputError(f"closed must be true or false, got {value!r}", key=f"{where}.closed")
+        options[name] = kind(value)
+    return centreline_track(path, **options)
 
 
 def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> RacingPlanner:

@@ -72,8 +72,12 @@ class Track:
     curvatures: np.ndarray
     """Segment curvatures [1/m], (M,); > 0 turns left."""
     half_width: float
-    """Half the track width [m]: |e_y| >= half_width is off the track."""
+    """Half the track width [m]: |e_y| >= half_width is off the track (with `widths`: the narrowest width)."""
     name: str = "track"
+    widths: Widths | None = None
+    """Widths left and right of the centre line along it (a centre-line file); None: `half_width` on both sides."""
+    placement: Placement | None = None
+    """Where a centre-line file's coordinates lie on the track (None: a track of segments)."""
     starts: np.ndarray = field(init=False, repr=False)
     """Progress at the start of each segment [m], (M,)."""
     poses: np.ndarray = field(init=False, repr=False)
@@ -249,14 +253,31 @@ class Track:
             return float(pose[0]), float(pose[1]), float(pose[2])
         return pose[..., 0], pose[..., 1], pose[..., 2]
 
-    def borders(self, ds: float = 0.05, half_width: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def widths_at(self, s: np.ndarray | float) -> tuple[Any, Any]:
+        """Widths of the track left and right of the centre line at progress s [m] (e_y >= left or -e_y >= right
+        is off the track)."""
+        if self.widths is None:
+            if isinstance(s, _SCALAR):
+                return self.half_width, self.half_width
+            full = np.full(np.shape(s), self.half_width)
+            return full, full.copy()
+        grid, left, right = self.widths
+        wrapped = self.wrap(s)
+        return np.interp(wrapped, grid, left), np.interp(wrapped, grid, right)
+
+    def borders(self, ds: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
         """Left and right borders as (n, 2) arrays of points, every ds metres, for plotting."""
-        hw = self.half_width if half_width is None else half_width
         s = np.linspace(0.0, self.length, max(2, int(np.ceil(self.length / ds)) + 1))
         x, y, psi = self.centerline(s)
+        left, right = self.widths_at(s)
         normal = np.column_stack([-np.sin(psi), np.cos(psi)])
         centre = np.column_stack([x, y])
-        return centre + hw * normal, centre - hw * normal
+        return centre + left[:, None] * normal, centre - right[:, None] * normal
+
+    def off_track(self, s: np.ndarray, ey: np.ndarray) -> np.ndarray:
+        """Whether lateral errors ey at progress s are on or beyond a border (as `track_violations` counts)."""
+        left, right = self.widths_at(s)
+        return (ey >= left) | (-ey >= right)
 
     # ----------------------------------------------------------------------------------------- projection
 
@@ -412,6 +433,31 @@ class _Geometry(NamedTuple):
         c0, s0 = np.cos(starts[:, 2]), np.sin(starts[:, 2])
         return cls(starts[:, 0], starts[:, 1], starts[:, 2], c0, s0, arc, np.sign(kappa), np.abs(1.0 / k),
                    -s0 / k, c0 / k)
+
+
+class Widths(NamedTuple):
+    """A track's widths left and right of its centre line at progress grid s (from 0 to the length), linear
+    between."""
+
+    s: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+
+
+class Placement(NamedTuple):
+    """How a centre-line file lies on its track: file coordinates times `scale`, moved so that the point (x0, y0)
+    (scaled) is the origin and heading psi0 is +X."""
+
+    scale: float
+    x0: float
+    y0: float
+    psi0: float
+
+    def to_track(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Track coordinates of file coordinates x, y (unscaled)."""
+        dx, dy = self.scale * np.asarray(x, float) - self.x0, self.scale * np.asarray(y, float) - self.y0
+        c, s = math.cos(self.psi0), math.sin(self.psi0)
+        return c * dx + s * dy, -s * dx + c * dy
 
 
 class _Segment(NamedTuple):

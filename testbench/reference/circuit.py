@@ -1,0 +1,204 @@
+"""Tracks from centre-line files: points of the centre line with the track's width to the right and the left.
+
+The format is the TUM racetrack database's (`x_m, y_m, w_tr_right_m, w_tr_left_m` per row, metres, a `#` header
+line naming the columns allowed; the right and left widths are measured along the centre line's normal). The
+file becomes a `Track` of short circular arcs, so every geometric operation of the bench (projection, lap
+counting, the planner's tables) is the one of the segment tracks:
+
+1. `scale` multiplies every length; a closed track (the default) is a loop from the last point back to the first.
+2. Smoothing: a cubic smoothing spline through the points (scipy `splprep`, periodic on a closed track) whose
+   points deviate from the file's by `smoothing` metres RMS (0: through every point).
+3. Resampling: arcs between points of the spline at most `step` apart along it, and closer where it turns (at
+   most `MAX_TURN` of heading change per arc); each arc has the heading change of the spline between its ends,
+   so the headings at the joints are the spline's. On a closed track the arcs' lengths are then corrected by
+   the least (relative) amount that closes the loop exactly.
+4. Placement: the track starts at its first point, moved to the origin with heading +X (the plant's default
+   pose; `Placement` maps file coordinates onto the track).
+5. Widths: the file's border points (centre point plus the width along the normal of the file's polyline) are
+   projected onto the new centre line, so the widths left and right of it describe the same borders. A smoothed
+   centre line that leaves the borders anywhere is refused, naming the place.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from testbench.errors import InputError
+from testbench.reference.track import Placement, Track, Widths
+
+COLUMNS = ("x_m", "y_m", "w_tr_right_m", "w_tr_left_m")
+"""The columns of a centre-line file, in this order unless a header line names them."""
+MIN_POINTS = 10
+"""Fewest points of a centre-line file."""
+MAX_TURN = 0.05
+"""Largest heading change of one arc of a file track [rad]."""
+DENSE = 20
+"""Spline evaluations per file point when resampling."""
+
+
+class Columns(NamedTuple):
+    """Numeric columns of a text file by name, with the file line of each row (1-based)."""
+
+    values: dict[str, np.ndarray]
+    lines: np.ndarray
+
+
+def read_columns(path: Path, names: tuple[str, ...]) -> Columns:
+    """The columns `names` of a CSV file (`,` or `;` separated; `#` lines are comments, the last one before the
+    data may name the columns; without names the first len(names) columns are taken in order). Input errors name
+    the file and line."""
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", file=str(path)) from None
+    header: list[str] | None = None
+    rows, lines = [], []
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        fields = [f.strip() for f in line.lstrip("#").replace(";", ",").split(",")]
+        if line.startswith("#") or (not rows and header is None and not _numeric(fields[0])):
+            if not rows and all(f and not _numeric(f) for f in fields):
+                header = fields
+            continue
+        rows.append((number, fields))
+    index = list(range(len(names)))
+    if header is not None and any(n in header for n in names):
+        missing = [n for n in names if n not in header]
+        if missing:
+            raise InputError(f"missing column(s) {', '.join(missing)} (header: {', '.join(header)}; needed: "
+                             f"{', '.join(names)})", file=str(path))
+        index = [header.index(n) for n in names]
+    values = np.empty((len(rows), len(names)))
+    for r, (number, fields) in enumerate(rows):
+        if len(fields) <= max(index):
+            raise InputError(f"expected {max(index) + 1} columns ({', '.join(names)}), got {len(fields)}",
+                             file=str(path), line=number)
+        try:
+            values[r] = [float(fields[i]) for i in index]
+        except ValueError:
+            raise InputError(f"not a number in {fields!r}", file=str(path), line=number) from None
+        if not np.all(np.isfinite(values[r])):
+            bad = names[int(np.flatnonzero(~np.isfinite(values[r]))[0])]
+            raise InputError(f"{bad} is not a finite number", file=str(path), line=number)
+    return Columns({n: values[:, i] for i, n in enumerate(names)}, np.array([n for n, _ in rows], dtype=int))
+
+
+def _numeric(field: str) -> bool:
+    try:
+        float(field)
+    except ValueError:
+        return False
+    return True
+
+
+def centreline_track(path: Path, scale: float = 1.0, closed: bool = True, smoothing: float | None = None,
+                     step: float | None = None, name: str | None = None) -> Track:
+    """The track of a centre-line file (module docstring). smoothing: RMS deviation [m] of the smoothed centre line
+    from the file's points (default 1 % of the median track width); step: longest arc [m] (default half the
+    median point spacing)."""
+    from scipy.interpolate import splev, splprep
+
+    where = str(path)
+    cols = read_columns(path, COLUMNS)
+    data = np.column_stack([cols.values[c] for c in COLUMNS]) * scale
+    if len(data) < MIN_POINTS:
+        raise InputError(f"a centre-line file needs at least {MIN_POINTS} points, this one has {len(data)}",
+                         file=where)
+    bad = np.flatnonzero(np.min(data[:, 2:], axis=1) <= 0)
+    if len(bad):
+        raise InputError("track widths must be positive", file=where, line=int(cols.lines[bad[0]]))
+    gaps = np.hypot(*np.diff(data[:, :2], axis=0).T)
+    if np.any(gaps == 0):
+        raise InputError("a point repeats the one before it", file=where, line=int(cols.lines[np.argmin(gaps) + 1]))
+    if closed and math.hypot(*(data[-1, :2] - data[0, :2])) < 1e-9 * max(1.0, float(np.max(gaps))):
+        data, cols = data[:-1], Columns(cols.values, cols.lines[:-1])  # the loop's end written out
+    width = np.median(data[:, 2] + data[:, 3])
+    sigma = 0.01 * width if smoothing is None else float(smoothing)
+    x, y = (np.r_[data[:, 0], data[0, 0]], np.r_[data[:, 1], data[0, 1]]) if closed else (data[:, 0], data[:, 1])
+    try:
+        tck, u_points = splprep([x, y], s=len(x) * sigma ** 2, per=int(closed), k=3, quiet=2)[:2]
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"no smoothing spline through the centre line: {exc}", file=where) from None
+    u = np.linspace(0.0, 1.0, DENSE * len(x) + 1)
+    dx, dy = splev(u, tck, der=1)
+    ddx, ddy = splev(u, tck, der=2)
+    speed = np.hypot(dx, dy)
+    arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u))])
+    kappa = (dx * ddy - dy * ddx) / speed ** 3
+    longest = 0.5 * float(np.median(gaps)) if step is None else float(step)
+    # knots uniform in "cost": one unit per `longest` metres or per MAX_TURN of heading change, whichever is more
+    density = np.maximum(np.abs(kappa) / MAX_TURN, 1.0 / longest)
+    cost = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(arc))])
+    knots_u = np.interp(np.linspace(0.0, cost[-1], max(2, int(math.ceil(cost[-1])) + 1)), cost, u)
+    kx, ky = splev(knots_u, tck)
+    tx, ty = splev(knots_u, tck, der=1)
+    heading = np.unwrap(np.arctan2(ty, tx))
+    lengths = np.diff(np.interp(knots_u, u, arc))
+    turns = np.diff(heading)
+    if closed:
+        turn = heading[-1] - heading[0]
+        if abs(abs(turn) - 2 * math.pi) > 0.5:
+            raise InputError(f"the closed centre line turns {turn / (2 * math.pi):.2f} times, not once: it crosses "
+                             "itself (or set closed: false)", file=where)
+        turns[-1] += np.sign(turn) * 2 * math.pi - turn  # the loop turns exactly once
+        lengths = _closing_lengths(lengths, turns, heading[:-1])
+    place = Placement(scale, float(kx[0]), float(ky[0]), float(heading[0]))
+    track = Track(lengths, turns / lengths, float(np.min(data[:, 2:])), name or path.stem, placement=place)
+    return _with_widths(track, data, place, np.interp(u_points[:len(data)], u, arc), closed, where)
+
+
+def _closing_lengths(lengths: np.ndarray, turns: np.ndarray, start_heading: np.ndarray) -> np.ndarray:
+    """Arc lengths that close the loop: the least change in the sum of squared relative changes that makes the
+    arcs' displacements (each linear in its length at a fixed heading change) sum to zero."""
+    mid = start_heading + 0.5 * turns
+    unit = np.sinc(0.5 * turns / np.pi) * np.stack([np.cos(mid), np.sin(mid)])  # displacement per metre, (2, M)
+    gap = unit @ lengths
+    weight = lengths ** 2
+    change = -weight * (unit.T @ np.linalg.solve((unit * weight) @ unit.T, gap))
+    return lengths + change
+
+
+def _with_widths(track: Track, data: np.ndarray, place: Placement, s_guess: np.ndarray, closed: bool,
+                 where: str) -> Track:
+    """The track with the file's borders as widths left and right of its centre line (module docstring, 5)."""
+    cx, cy = place.to_track(data[:, 0] / place.scale, data[:, 1] / place.scale)
+    tangent = (np.roll(np.column_stack([cx, cy]), -1, axis=0) - np.roll(np.column_stack([cx, cy]), 1, axis=0))
+    if not closed:  # one-sided differences at the ends
+        tangent[0] = [cx[1] - cx[0], cy[1] - cy[0]]
+        tangent[-1] = [cx[-1] - cx[-2], cy[-1] - cy[-2]]
+    tangent /= np.hypot(*tangent.T)[:, None]
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])  # to the left
+    window = 2.0 * float(np.max(data[:, 2:])) + 1.0
+    sides = []
+    for sign, column in ((1.0, 3), (-1.0, 2)):  # left, right
+        bx, by = cx + sign * data[:, column] * normal[:, 0], cy + sign * data[:, column] * normal[:, 1]
+        s, ey, _ = track.project(bx, by, np.zeros(len(bx)), s_guess=s_guess, window=window)
+        sides.append((np.asarray(s), sign * np.asarray(ey)))
+    grid = np.append(track.starts, track.length)
+    left, right = (np.interp(grid, *_sorted(s, w, track.length if closed else None)) for s, w in sides)
+    if closed:
+        left[-1], right[-1] = left[0], right[0]
+    for side, values in (("left", left), ("right", right)):
+        worst = int(np.argmin(values))
+        if not values[worst] > 0:
+            x, y, _ = track.centerline(grid[worst])
+            raise InputError(f"the smoothed centre line leaves the track's {side} border at s = {grid[worst]:.2f} m "
+                             f"(x = {x:.2f}, y = {y:.2f} m on the track, {values[worst]:.3f} m inside it): set a "
+                             "smaller smoothing", file=where)
+    half = float(min(left.min(), right.min()))
+    return Track(track.lengths, track.curvatures, half, track.name, widths=Widths(grid, left, right),
+                 placement=place)
+
+
+def _sorted(s: np.ndarray, width: np.ndarray, period: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Progress and width ordered by progress, repeated a lap before and after on a closed track (for np.interp)."""
+    order = np.argsort(s)
+    s, width = s[order], width[order]
+    if period is None:
+        return s, width
+    return np.concatenate([s - period, s, s + period]), np.tile(width, 3)
