@@ -124,8 +124,8 @@ class RacingLineSettings:
     """Distance the line keeps from the track borders [m] (room for the tracking error)."""
     length_weight: float = 3.0
     """Weight of the path length against the integral of the squared curvature (0: minimum curvature)."""
-    points: int = 200
-    """Grid points of the optimization along the centre line."""
+    points: int | None = None
+    """Grid points of the optimization along the centre line; None: `grid_points` (from the curvature)."""
     iterations: int = 4
     """Quadratic programs solved, each with the point spacing of the one before."""
     steer_margin: float = 0.9
@@ -135,27 +135,79 @@ class RacingLineSettings:
     def __post_init__(self) -> None:
         if not self.margin >= 0 or not self.length_weight >= 0:
             raise ValueError("racing_line margin and length_weight must be >= 0")
-        if self.points < 20 or self.iterations < 1:
+        if (self.points is not None and self.points < 20) or self.iterations < 1:
             raise ValueError("racing_line needs points >= 20 and iterations >= 1")
         if not 0 < self.steer_margin <= 1:
             raise ValueError(f"racing_line steer_margin must be in (0, 1], got {self.steer_margin!r}")
 
 
+MIN_POINTS = 200
+"""Fewest grid points `grid_points` chooses."""
+MAX_POINTS = 40000
+"""Most grid points `grid_points` chooses (beyond, the planner refuses and says what to set)."""
+GRID_TURN = 0.1
+"""Largest heading change of the racing line between two grid points [rad] (at its curvature cap)."""
+SAGITTA = 0.25
+"""Largest sagitta of the track's tightest border curve over one grid step, as a fraction of the margin."""
+FOLD = 0.5
+"""On a track with widths the grid's offsets on the inside of a corner stay within this fraction of its radius."""
+CONVERGED = 0.01
+"""On a track with widths, QPs are solved beyond `iterations` (up to three times as many) until the line's
+largest curvature through its points is within this fraction of the cap."""
+MARGIN_TOLERANCE = 0.05
+"""The check after planning accepts a line this fraction of the margin nearer to a border."""
+CURVATURE_TOLERANCE = 0.1
+"""The check after planning accepts a curvature this fraction above the cap (the spline between the grid points
+rounds the line's curvature steps)."""
+
+
+def grid_points(track: Track, settings: RacingLineSettings, kappa_max: float) -> int:
+    """Grid points for the racing line of a track: `settings.points`, or the most of MIN_POINTS and what the
+    curvature needs, a spacing ds with ds kappa_max <= GRID_TURN (the line at its cap) and ds^2 kappa / 8 <=
+    SAGITTA margin (kappa the centre line's largest curvature plus that of the borders' offset). ValueError
+    beyond MAX_POINTS, saying what to set."""
+    if settings.points is not None:
+        return settings.points
+    left, right = track.widths_at(track.starts)
+    kappa = np.abs(track.curvatures)
+    inner = np.minimum(left, right)
+    border = np.max(kappa / np.maximum(1.0 - kappa * inner, 0.1))  # the inner border's curvature
+    ds = min(GRID_TURN / kappa_max, math.sqrt(8.0 * SAGITTA * max(settings.margin, 0.01) / max(border, 1e-9)))
+    n = max(MIN_POINTS, int(math.ceil(track.length / ds)))
+    if n > MAX_POINTS:
+        raise ValueError(f"the racing line of this {track.length:.0f} m track needs {n} grid points (spacing "
+                         f"{ds:.3g} m for its curvature), more than {MAX_POINTS}: set racing_line.points (fewer "
+                         "points, a coarser line) or a larger track scale")
+    return n
+
+
 def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: float) -> RacingLine:
-    """The racing line of a closed track (module docstring); ValueError on an open track or a margin that
-    leaves no room, RuntimeError when the program has no solution (e.g. kappa_max below what the track needs)."""
+    """The racing line of a closed track (module docstring), checked (`check_line`); ValueError on an open track,
+    a margin that leaves no room or a line that breaks the check, RuntimeError when the program has no solution
+    (e.g. kappa_max below what the track needs)."""
     import cvxpy as cp
-    from scipy.interpolate import CubicSpline
 
     if not track.closed:
         raise ValueError("a racing line needs a closed track")
-    room = track.half_width - settings.margin
-    if not room > 0:
-        raise ValueError(f"racing_line margin {settings.margin} m leaves no room on a track of half width "
-                         f"{track.half_width} m")
-    n = settings.points
+    n = grid_points(track, settings, kappa_max)
     ds = track.length / n
     s = np.arange(n) * ds
+    if track.widths is None:
+        room = track.half_width - settings.margin
+        low = high = None
+    else:
+        left, right = track.widths_at(s)
+        # inside a corner the normals meet at its centre of curvature: keep the grid short of it
+        kappa = np.asarray(track.mean_curvature(s, ds), float)
+        reach = FOLD / np.maximum(np.abs(kappa), 1e-9)
+        low = -np.minimum(right - settings.margin, np.where(kappa < 0, reach, np.inf))
+        high = np.minimum(left - settings.margin, np.where(kappa > 0, reach, np.inf))
+        room = float(min(np.min(high), np.min(-low)))
+    if not room > 0:
+        raise ValueError(f"racing_line margin {settings.margin} m leaves no room on a track of half width "
+                         f"{track.half_width} m" if track.widths is None else
+                         f"racing_line margin {settings.margin} m leaves no room where the track is "
+                         f"{settings.margin + room:.3g} m wide on one side")
     cx, cy, psi = track.centerline(s)
     nx, ny = -np.sin(psi), np.cos(psi)
     spacing = np.full(n, ds)
@@ -167,23 +219,58 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
     def d1(v):
         return cp.hstack([v[1:], v[:1]]) - v
 
-    for _ in range(settings.iterations):
+    # on a track with widths the curvature is that of the previous iterate's non-uniform spacing, along its normal
+    along_line = track.widths is not None
+    chord, mx, my = np.full(n, ds), nx, ny
+    for iteration in range(settings.iterations * (3 if along_line else 1)):
+        if iteration >= settings.iterations and _menger(x, y) <= kappa_max * (1.0 + CONVERGED):
+            break
         var = cp.Variable(n)
         px, py = cx + cp.multiply(nx, var), cy + cp.multiply(ny, var)
-        inv2 = 1.0 / spacing ** 2
-        kx, ky = cp.multiply(d2(px), inv2), cp.multiply(d2(py), inv2)
-        normal_k = cp.multiply(nx, kx) + cp.multiply(ny, ky)
+        if along_line:
+            ahead, behind = chord, np.r_[chord[-1], chord[:-1]]
+            weight = 2.0 / (ahead + behind)
+            kx, ky = (cp.multiply(weight, cp.multiply(d1(v), 1.0 / ahead) - cp.multiply(v - cp.hstack([v[-1:], v[:-1]]),
+                                                                                      1.0 / behind))
+                      for v in (px, py))
+            normal_k = cp.multiply(mx, kx) + cp.multiply(my, ky)
+        else:
+            inv2 = 1.0 / spacing ** 2
+            kx, ky = cp.multiply(d2(px), inv2), cp.multiply(d2(py), inv2)
+            normal_k = cp.multiply(nx, kx) + cp.multiply(ny, ky)
         cost = (cp.sum(cp.multiply(spacing, cp.square(kx) + cp.square(ky)))
                 + settings.length_weight * (cp.sum_squares(d1(px)) + cp.sum_squares(d1(py))) / ds)
-        problem = cp.Problem(cp.Minimize(cost), [cp.abs(var) <= room, cp.abs(normal_k) <= kappa_max])
+        bounds = [cp.abs(var) <= room] if low is None else [var >= low, var <= high]
+        problem = cp.Problem(cp.Minimize(cost), [*bounds, cp.abs(normal_k) <= kappa_max])
         problem.solve(solver="CLARABEL")
         if var.value is None or problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             raise RuntimeError(f"racing line not found (Clarabel: {problem.status}); the curvature cap "
                                f"{kappa_max:.3g} 1/m may be below what the track needs")
-        offset = np.clip(var.value, -room, room)
+        offset = np.clip(var.value, -room, room) if low is None else np.clip(var.value, low, high)
         x, y = cx + nx * offset, cy + ny * offset
         chord = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
         spacing = 0.5 * (chord + np.r_[chord[-1], chord[:-1]])
+        tx, ty = np.roll(x, -1) - np.roll(x, 1), np.roll(y, -1) - np.roll(y, 1)
+        mx, my = -ty / np.hypot(tx, ty), tx / np.hypot(tx, ty)
+    line = line_through(track, x, y, s)
+    check_line(line, settings.margin, kappa_max, n)
+    return line
+
+
+def _menger(x: np.ndarray, y: np.ndarray) -> float:
+    """The largest curvature of the circles through three consecutive points of a closed polyline."""
+    ax, ay = x - np.roll(x, 1), y - np.roll(y, 1)
+    bx, by = np.roll(x, -1) - x, np.roll(y, -1) - y
+    a, b, c = np.hypot(ax, ay), np.hypot(bx, by), np.hypot(ax + bx, ay + by)
+    return float(np.max(np.abs(2.0 * (ax * by - ay * bx)) / (a * b * c)))
+
+
+def line_through(track: Track, x: np.ndarray, y: np.ndarray, s: np.ndarray) -> RacingLine:
+    """The closed line through points x, y (a periodic cubic spline over their chord length, tabulated every
+    TABLE_STEP of its arc length) whose points lie near centre-line progress s (increasing from near 0, one lap)."""
+    from scipy.interpolate import CubicSpline
+
+    chord = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
     knots = np.r_[0.0, np.cumsum(chord)]
     spline_x = CubicSpline(knots, np.r_[x, x[0]], bc_type="periodic")
     spline_y = CubicSpline(knots, np.r_[y, y[0]], bc_type="periodic")
@@ -199,3 +286,26 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
     centre_s = np.unwrap(centre_s, period=track.length)
     centre_s[-1] = centre_s[0] + track.length
     return RacingLine(track, sigma, centre_s - centre_s[0], line_n, heading, curvature)
+
+
+def check_line(line: RacingLine, margin: float, kappa_max: float | None, points: int | None = None) -> None:
+    """ValueError naming the place (progress along the centre line, x, y) where a line comes nearer to a border
+    than `margin` or is curved more than `kappa_max` (None: not checked), beyond MARGIN_TOLERANCE and
+    CURVATURE_TOLERANCE."""
+    track = line.track
+    left, right = track.widths_at(line.s)
+    room = np.minimum(left - line.offset, right + line.offset)
+    hint = (f"set racing_line.points above {points}, " if points else "") + "a larger margin or a smaller cap"
+    worst = int(np.argmin(room))
+    if room[worst] < margin * (1.0 - MARGIN_TOLERANCE) - 1e-9:
+        x, y, _ = track.centerline(line.s[worst])
+        raise ValueError(f"the racing line comes {room[worst]:.3f} m from the {'left' if left[worst] - line.offset[worst] <= right[worst] + line.offset[worst] else 'right'} border at "
+                         f"s = {line.s[worst] % track.length:.2f} m (x = {x:.2f}, y = {y:.2f} m), inside its margin "
+                         f"{margin:g} m: {hint}")
+    if kappa_max is not None:
+        worst = int(np.argmax(np.abs(line.curvature)))
+        if abs(line.curvature[worst]) > kappa_max * (1.0 + CURVATURE_TOLERANCE):
+            x, y, _ = track.centerline(line.s[worst])
+            raise ValueError(f"the racing line's curvature {abs(line.curvature[worst]):.3f} 1/m at s = "
+                             f"{line.s[worst] % track.length:.2f} m (x = {x:.2f}, y = {y:.2f} m) is above its "
+                             f"cap {kappa_max:.3g} 1/m: {hint}")
