@@ -14,9 +14,11 @@ counting, the planner's tables) is the one of the segment tracks:
    the least (relative) amount that closes the loop exactly.
 4. Placement: the track starts at its first point, moved to the origin with heading +X (the plant's default
    pose; `Placement` maps file coordinates onto the track).
-5. Widths: the file's border points (centre point plus the width along the normal of the file's polyline) are
-   projected onto the new centre line, so the widths left and right of it describe the same borders. A smoothed
-   centre line that leaves the borders anywhere is refused, naming the place.
+5. Widths: at each file point, the file's widths less the offset of the smoothed centre line (its point at the
+   same spline parameter) along the file's normal, so they describe the same borders, also where a border's
+   offset curve folds inside a tight corner; linear in progress between the points. A smoothed centre line that
+   leaves the borders anywhere is refused, naming the place. Inside a corner the width is limited to `REACH` of
+   the radius (the lateral error is measured along the normals, which meet at the centre of curvature).
 """
 from __future__ import annotations
 
@@ -35,6 +37,8 @@ MIN_POINTS = 10
 """Fewest points of a centre-line file."""
 MAX_TURN = 0.05
 """Largest heading change of one arc of a file track [rad]."""
+REACH = 0.9
+"""The width inside a corner is at most this fraction of the centre line's radius there."""
 DENSE = 20
 """Spline evaluations per file point when resampling."""
 
@@ -149,7 +153,8 @@ def centreline_track(path: Path, scale: float = 1.0, closed: bool = True, smooth
         lengths = _closing_lengths(lengths, turns, heading[:-1])
     place = Placement(scale, float(kx[0]), float(ky[0]), float(heading[0]))
     track = Track(lengths, turns / lengths, float(np.min(data[:, 2:])), name or path.stem, placement=place)
-    return _with_widths(track, data, place, np.interp(u_points[:len(data)], u, arc), closed, where)
+    at = u_points[:len(data)]
+    return _with_widths(track, data, place, tuple(splev(at, tck)), np.interp(at, u, arc), closed, where)
 
 
 def _closing_lengths(lengths: np.ndarray, turns: np.ndarray, start_heading: np.ndarray) -> np.ndarray:
@@ -163,33 +168,37 @@ def _closing_lengths(lengths: np.ndarray, turns: np.ndarray, start_heading: np.n
     return lengths + change
 
 
-def _with_widths(track: Track, data: np.ndarray, place: Placement, s_guess: np.ndarray, closed: bool,
-                 where: str) -> Track:
-    """The track with the file's borders as widths left and right of its centre line (module docstring, 5)."""
+def _with_widths(track: Track, data: np.ndarray, place: Placement, centre: tuple[np.ndarray, np.ndarray],
+                 s: np.ndarray, closed: bool, where: str) -> Track:
+    """The track with the file's borders as widths left and right of its centre line (module docstring, 5):
+    each file point's widths less the offset, along the file's normal there, of the smoothed centre line's point
+    at the same spline parameter (at progress s)."""
     cx, cy = place.to_track(data[:, 0] / place.scale, data[:, 1] / place.scale)
-    tangent = (np.roll(np.column_stack([cx, cy]), -1, axis=0) - np.roll(np.column_stack([cx, cy]), 1, axis=0))
+    px, py = place.to_track(centre[0] / place.scale, centre[1] / place.scale)
+    points = np.column_stack([cx, cy])
+    tangent = np.roll(points, -1, axis=0) - np.roll(points, 1, axis=0)
     if not closed:  # one-sided differences at the ends
-        tangent[0] = [cx[1] - cx[0], cy[1] - cy[0]]
-        tangent[-1] = [cx[-1] - cx[-2], cy[-1] - cy[-2]]
+        tangent[0], tangent[-1] = points[1] - points[0], points[-1] - points[-2]
     tangent /= np.hypot(*tangent.T)[:, None]
-    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])  # to the left
-    window = 2.0 * float(np.max(data[:, 2:])) + 1.0
-    sides = []
-    for sign, column in ((1.0, 3), (-1.0, 2)):  # left, right
-        bx, by = cx + sign * data[:, column] * normal[:, 0], cy + sign * data[:, column] * normal[:, 1]
-        s, ey, _ = track.project(bx, by, np.zeros(len(bx)), s_guess=s_guess, window=window)
-        sides.append((np.asarray(s), sign * np.asarray(ey)))
-    grid = np.append(track.starts, track.length)
-    left, right = (np.interp(grid, *_sorted(s, w, track.length if closed else None)) for s, w in sides)
-    if closed:
-        left[-1], right[-1] = left[0], right[0]
+    offset = -(px - cx) * tangent[:, 1] + (py - cy) * tangent[:, 0]  # along the normal to the left
+    left, right = data[:, 3] - offset, data[:, 2] + offset
     for side, values in (("left", left), ("right", right)):
         worst = int(np.argmin(values))
         if not values[worst] > 0:
-            x, y, _ = track.centerline(grid[worst])
-            raise InputError(f"the smoothed centre line leaves the track's {side} border at s = {grid[worst]:.2f} m "
-                             f"(x = {x:.2f}, y = {y:.2f} m on the track, {values[worst]:.3f} m inside it): set a "
-                             "smaller smoothing", file=where)
+            raise InputError(f"the smoothed centre line leaves the track's {side} border at s = {s[worst]:.2f} m "
+                             f"(file point x = {data[worst, 0] / place.scale:g}, y = {data[worst, 1] / place.scale:g}; "
+                             f"{-values[worst]:.3f} m outside): set a smaller smoothing", file=where)
+    grid = np.append(track.starts, track.length)
+    period = track.length if closed else None
+    left, right = (np.interp(grid, *_sorted(s, w, period)) for w in (left, right))
+    if closed:
+        left[-1], right[-1] = left[0], right[0]
+    # Frenet coordinates end at a corner's centre of curvature: the inner width stays short of its radius
+    kappa = track.curvatures
+    turn = np.maximum(np.r_[kappa, kappa[:1] if closed else kappa[-1:]], np.r_[kappa[-1:] if closed else kappa[:1], kappa])
+    bend = np.minimum(np.r_[kappa, kappa[:1] if closed else kappa[-1:]], np.r_[kappa[-1:] if closed else kappa[:1], kappa])
+    left = np.minimum(left, np.where(turn > 0, REACH / np.maximum(turn, 1e-12), np.inf))
+    right = np.minimum(right, np.where(bend < 0, REACH / np.maximum(-bend, 1e-12), np.inf))
     half = float(min(left.min(), right.min()))
     return Track(track.lengths, track.curvatures, half, track.name, widths=Widths(grid, left, right),
                  placement=place)

@@ -309,3 +309,32 @@ def check_line(line: RacingLine, margin: float, kappa_max: float | None, points:
             raise ValueError(f"the racing line's curvature {abs(line.curvature[worst]):.3f} 1/m at s = "
                              f"{line.s[worst] % track.length:.2f} m (x = {x:.2f}, y = {y:.2f} m) is above its "
                              f"cap {kappa_max:.3g} 1/m: {hint}")
+
+
+def load_line(path, track: Track, margin: float) -> RacingLine:
+    """A racing line from a file of points (columns `x_m, y_m`, as `circuit.read_columns` reads them; in the
+    coordinates of the track's centre-line file, or of the track for a track of segments), in the track's
+    direction, checked to keep `margin` from the borders (`check_line`). ValueError if it does not or runs the
+    other way round."""
+    from testbench.reference.circuit import read_columns
+
+    cols = read_columns(path, ("x_m", "y_m"))
+    x, y = cols.values["x_m"], cols.values["y_m"]
+    if track.placement is not None:
+        x, y = track.placement.to_track(x, y)
+    if len(x) > 1 and math.hypot(x[-1] - x[0], y[-1] - y[0]) < 1e-9:
+        x, y = x[:-1], y[:-1]  # the loop's end written out
+    if len(x) < 10 or np.any(np.hypot(np.diff(x), np.diff(y)) == 0):
+        raise ValueError(f"{path}: a line needs at least 10 points, no two consecutive ones equal")
+    start, _, _ = track.project(float(x[0]), float(y[0]), 0.0)
+    progress, _, _ = track.project_trace(x, y, np.zeros(len(x)), start_s=start)
+    lap = track.length
+    if not 0.5 * lap < progress[-1] - progress[0] < 1.5 * lap:
+        raise ValueError(f"{path}: the line does not go once round the track in its direction (it covers "
+                         f"{(progress[-1] - progress[0]) / lap:.2f} laps)")
+    wrapped = np.mod(progress, lap)
+    first = int(np.argmin(wrapped))
+    x, y = np.roll(x, -first), np.roll(y, -first)
+    line = line_through(track, x, y, np.unwrap(np.roll(wrapped, -first), period=lap))
+    check_line(line, margin, None)
+    return line

@@ -37,7 +37,7 @@ from testbench.errors import InputError, SimulationError
 from testbench.reference.following import (FollowingSettings, follow, law_vector,  # noqa: F401 (its API)
                                           steady_sideslip)
 from testbench.reference.laps import track_metrics
-from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, plan_racing_line
+from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, load_line, plan_racing_line
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
@@ -67,9 +67,10 @@ class RacingSettings(FollowingSettings):
     """Duration of the blend from cruising into the racing profile [s]."""
     profile: VelocityProfile | Mapping[str, Any] = field(default_factory=VelocityProfile)
     """Racing velocity profile settings (see `VelocityProfile`)."""
-    line: str = "centre"
-    """The path to follow: `centre` (the centre line) or `racing` (a racing line inside the track,
-    `racing_line`); the velocity profile is computed along it."""
+    line: str | Mapping[str, Any] = "centre"
+    """The path to follow: `centre` (the centre line), `racing` (a racing line planned inside the track,
+    `racing_line`) or `{file: line.csv}` (a racing line from a file, `line.load_line`, checked to keep
+    `racing_line.margin` from the borders); the velocity profile is computed along it."""
     racing_line: RacingLineSettings | Mapping[str, Any] = field(default_factory=RacingLineSettings)
     """Settings of the racing line (see `RacingLineSettings`)."""
     bound_margin: float = 0.05
@@ -86,8 +87,11 @@ class RacingSettings(FollowingSettings):
             self.profile = settings_from(VelocityProfile, self.profile, "reference.profile")
         if isinstance(self.racing_line, Mapping):
             self.racing_line = settings_from(RacingLineSettings, self.racing_line, "reference.racing_line")
-        if self.line not in LINES:
-            raise ValueError(f"line must be one of {LINES}, got {self.line!r}")
+        if isinstance(self.line, Mapping):
+            if set(self.line) != {"file"} or not isinstance(self.line["file"], str):
+                raise ValueError(f"a line from a file is {{file: path}}, got {dict(self.line)!r}")
+        elif self.line not in LINES:
+            raise ValueError(f"line must be one of {LINES} or {{file: path}}, got {self.line!r}")
         if not self.bound_margin >= 0:
             raise ValueError(f"bound_margin must be >= 0, got {self.bound_margin!r}")
         noise = tuple(float(v) for v in self.pose_noise)
@@ -122,17 +126,18 @@ class RacingPlanner:
     """Names of the values of its `mode` column (criteria windows may name them)."""
 
     def __init__(self, settings: RacingSettings, track: Track, step: float,
-                 rng: Callable[[], np.random.Generator]):
+                 rng: Callable[[], np.random.Generator], imported: RacingLine | None = None):
+        """`imported`: the line of `settings.line: {file: ...}`, loaded (`line.load_line`)."""
         self.settings = settings
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
         self.path: Path
-        if settings.line == "racing":
+        if settings.line == "racing" or imported is not None:
             line_settings: RacingLineSettings = settings.racing_line  # type: ignore[assignment]
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
             kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
                             line_settings.steer_margin * float(U_MAX[0]) / (_CAR.lf + _CAR.lr))
-            line = _planned_line(track, line_settings, kappa_max)
+            line = imported or _planned_line(track, line_settings, kappa_max)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
@@ -254,7 +259,16 @@ def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> Raci
     """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
     cfg = settings_from(RacingSettings, settings, "reference")
     track = load_track(cfg.track, context)
+    imported = None
+    if isinstance(cfg.line, Mapping):
+        path = context.read_file(cfg.line["file"], key="reference.line.file")
+        if not path.is_file():
+            raise InputError(f"line file not found: {path}", key="reference.line.file")
+        try:
+            imported = load_line(path, track, cfg.racing_line.margin)  # type: ignore[union-attr]
+        except ValueError as exc:
+            raise InputError(str(exc), key="reference.line") from None
     try:
-        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"))
+        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), imported)
     except (ValueError, RuntimeError) as exc:  # no racing line on this track with these settings
         raise InputError(str(exc), key="reference.racing_line") from None
