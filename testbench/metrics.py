@@ -58,6 +58,8 @@ METRICS: dict[str, MetricInfo] = {
     "ctrl_low_speed_steps": MetricInfo("steps", "steps the PI law drove below the controller model's envelope"),
     "est_low_speed_steps": MetricInfo("steps", "steps with the kinematic estimate below the estimator's envelope"),
     "lap_times_s": MetricInfo("s", "times of the completed laps (list)"),
+    "sector_times_s": MetricInfo("s", "times of the sectors of the completed laps, lap by lap (list)"),
+    "laps_completed": MetricInfo("", "laps completed (crossings of the start line by progress)"),
     "best_lap_s": MetricInfo("s", "shortest completed lap"),
     "max_abs_ey": MetricInfo("m", "largest |lateral error| to the track centre line"),
     "track_half_width": MetricInfo("m", "half width of the track"),
@@ -65,7 +67,10 @@ METRICS: dict[str, MetricInfo] = {
     "rmse_omega_racing": MetricInfo("rad/s", "RMS of omega - omega_ref in racing mode"),
     "rmse_vx_cruise": MetricInfo("m/s", "RMS of vx - vx_ref in cruise mode"),
     "rmse_omega_cruise": MetricInfo("rad/s", "RMS of omega - omega_ref in cruise mode"),
-    "track_violations": MetricInfo("steps", "steps with |lateral error| beyond the track half width"),
+    "track_violations": MetricInfo("steps", "steps with the lateral error on or beyond a border (the track's local "
+                                            "widths left and right)"),
+    "min_border_distance": MetricInfo("m", "smallest distance of the car's centre inside the nearer border (< 0: "
+                                           "outside)"),
     "max_lateral_error": MetricInfo("m", "largest |lateral error| to the reference path"),
     "rmse_lateral_error": MetricInfo("m", "RMS of the lateral error to the reference path"),
     "cones_hit": MetricInfo("cones", "cones of the ISO 3888-2 course the car's body touched"),

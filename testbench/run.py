@@ -440,10 +440,14 @@ def execute_safely(sc: Scenario) -> RunResult:
 
 def _track_csv(track: Any, path: Any = None) -> str:
     """Centre line and borders of a track, and the racing line when the planner follows one (a path with
-    `points()`), for the report's XY plot."""
+    `points()`), for the report's XY plot; with varying widths also the progress s and the widths there."""
     left, right = track.borders()
-    x, y, _ = track.centerline(np.linspace(0.0, track.length, len(left)))
+    s = np.linspace(0.0, track.length, len(left))
+    x, y, _ = track.centerline(s)
     columns, header = [x, y, left, right], "X,Y,X_left,Y_left,X_right,Y_right"
+    if track.widths is not None:  # widths that vary: the lateral error plot's bounds along the progress
+        columns += [s[:, None], *(w[:, None] for w in track.widths_at(s))]
+        header += ",s,width_left,width_right"
     if hasattr(path, "points"):
         at = np.linspace(0.0, path.length, len(left))
         columns += [np.interp(at, path.sigma, p)[:, None] for p in path.points()]

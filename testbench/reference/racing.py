@@ -77,6 +77,9 @@ class RacingSettings(FollowingSettings):
     """The controller's lateral bound (the `ey_min`, `ey_max` columns): |e_y| <= half width - bound_margin [m]."""
     pose_noise: tuple[float, float] = (0.0, 0.0)
     """Std of the noise on the pose the planner sees: [X and Y in m, psi in rad] (paper: none)."""
+    sectors: int | list[float] = 1
+    """Sectors of a lap for `sector_times_s`: a number of equal parts of the centre line, or the progress values
+    [m] of the boundaries after the start line (ascending, inside the lap)."""
     start_s: float = 0.0
     """Progress of the car at t = 0 [m]: the first projection's guess and where lap counting starts. The plant's
     initial pose must be there (`Track.centerline(start_s)`; the default 0 is the plant's default pose)."""
@@ -100,6 +103,13 @@ class RacingSettings(FollowingSettings):
         self.pose_noise = noise  # type: ignore[assignment]
         if not self.cruise_speed >= float(X_MIN[0]):
             raise ValueError(f"cruise_speed must be at least {X_MIN[0]} m/s, got {self.cruise_speed!r}")
+        if isinstance(self.sectors, bool) or not (
+                (isinstance(self.sectors, int) and self.sectors >= 1)
+                or (isinstance(self.sectors, list) and all(isinstance(b, (int, float)) and not isinstance(b, bool)
+                                                           for b in self.sectors)
+                    and all(b > 0 for b in self.sectors[:1]) and all(np.diff(self.sectors) > 0))):
+            raise ValueError(f"sectors must be a number >= 1 or ascending positive progress values [m], got "
+                             f"{self.sectors!r}")
         if not self.switch_ramp >= 0:
             raise ValueError(f"switch_ramp must be >= 0, got {self.switch_ramp!r}")
 
@@ -203,7 +213,16 @@ class RacingPlanner:
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """`track_metrics` of a run of this planner (true pose, its track and start)."""
-        return track_metrics(trace, self.track, start_s=self.settings.start_s, evaluate_from=evaluate_from)
+        return track_metrics(trace, self.track, start_s=self.settings.start_s, evaluate_from=evaluate_from,
+                             sectors=self.sector_boundaries)
+
+    @property
+    def sector_boundaries(self) -> list[float]:
+        """Progress of the sector boundaries after the start line [m] (`RacingSettings.sectors`)."""
+        sectors, length = self.settings.sectors, self.track.length
+        if isinstance(sectors, int):
+            return [length * k / sectors for k in range(1, sectors)]
+        return [float(b) for b in sectors]
 
 
 FILE_KEYS = ("file", "scale", "closed", "smoothing", "step", "name")
@@ -259,6 +278,9 @@ def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> Raci
     """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
     cfg = settings_from(RacingSettings, settings, "reference")
     track = load_track(cfg.track, context)
+    if isinstance(cfg.sectors, list) and cfg.sectors and cfg.sectors[-1] >= track.length:
+        raise InputError(f"sector boundaries must lie inside the lap (0 .. {track.length:.2f} m), got "
+                         f"{cfg.sectors[-1]!r}", key="reference.sectors")
     imported = None
     if isinstance(cfg.line, Mapping):
         path = context.read_file(cfg.line["file"], key="reference.line.file")

@@ -274,11 +274,6 @@ class Track:
         centre = np.column_stack([x, y])
         return centre + left[:, None] * normal, centre - right[:, None] * normal
 
-    def off_track(self, s: np.ndarray, ey: np.ndarray) -> np.ndarray:
-        """Whether lateral errors ey at progress s are on or beyond a border (as `track_violations` counts)."""
-        left, right = self.widths_at(s)
-        return (ey >= left) | (-ey >= right)
-
     # ----------------------------------------------------------------------------------------- projection
 
     def project(self, X: Any, Y: Any, psi: Any, s_guess: Any = None,
@@ -400,16 +395,30 @@ class Track:
     def laps(self, time: np.ndarray, progress: np.ndarray) -> list[float]:
         """Lap times [s]: lap k completes when the unwrapped progress first passes k * length (k = 1, 2, ...),
         the crossing time interpolated between steps; the first lap is counted from time[0]."""
+        return self.sectors(time, progress, ())[0]
+
+    def sectors(self, time: np.ndarray, progress: np.ndarray,
+                boundaries: Sequence[float]) -> tuple[list[float], list[float]]:
+        """Lap times and sector times [s] of the completed laps: sector boundaries at progress `boundaries`
+        (0 < b < length, ascending) and the start line s = 0; each crossing is the first time the unwrapped
+        progress passes it, interpolated between steps; the first lap and sector start at time[0]. Sector times
+        are lap by lap, len(boundaries) + 1 per completed lap."""
         time, progress = np.asarray(time, float), np.asarray(progress, float)
         if not self.closed or len(time) < 2:
-            return []
+            return [], []
         reached = np.maximum.accumulate(progress)
         first, last = np.floor(reached[[0, -1]] / self.length).astype(int)
-        lines = self.length * np.arange(max(first, 0) + 1, last + 1)
-        idx = np.searchsorted(reached, lines, side="left")  # >= 1: reached[0] < every line
+        laps = self.length * np.arange(max(first, 0) + 1, last + 1)
+        marks = np.sort(np.concatenate([laps, (laps[:, None] - self.length + np.asarray(boundaries, float)).ravel()]))
+        marks = marks[marks > reached[0]]
+        idx = np.searchsorted(reached, marks, side="left")  # >= 1: reached[0] < every mark
         p0, p1 = reached[idx - 1], reached[idx]
-        t_cross = time[idx - 1] + (lines - p0) / (p1 - p0) * (time[idx] - time[idx - 1])
-        return np.diff(np.concatenate([[time[0]], t_cross])).tolist()
+        t_cross = time[idx - 1] + (marks - p0) / (p1 - p0) * (time[idx] - time[idx - 1])
+        at_lap = np.isin(marks, laps)
+        lap_times = np.diff(np.concatenate([[time[0]], t_cross[at_lap]])).tolist()
+        done = len(lap_times) * (len(boundaries) + 1)
+        sector_times = np.diff(np.concatenate([[time[0]], t_cross]))[:done].tolist() if boundaries else []
+        return lap_times, sector_times
 
 
 class _Geometry(NamedTuple):

@@ -32,6 +32,8 @@ INPUT_LABELS = {"delta": ("δ", "rad"), "a": ("a", "m/s²")}
 FAILURE_FLAGS = (("mpc_failed", "MPC", "#cf222e"), ("mhe_failed", "MHE", "#8250df"), ("kf_failed", "KF", "#bc4c00"))
 LOW_SPEED_FLAGS = (("ctrl_low_speed", "PI law drives", "#1a7f37"), ("est_low_speed", "kinematic estimate", "#bc4c00"))
 CONE, CONE_HIT = "#d4a72c", "#cf222e"
+BOUND = "#9a6700"
+"""The lateral error plot's borders on a track whose widths vary."""
 DEFAULT_HALF_WIDTH = 0.4
 """Track half width [m] used for the e_y bounds when metrics has no `track_half_width` (docs/model.md)."""
 
@@ -159,9 +161,16 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
         figs.append(plot(f"time per step [ms]{racing}", series=times, ylabel="ms"))
     if has(trace, "ey"):
         hw = views.half_width
+        series = {"ey": Line(trace["ey"], color=TRUE)}
         bounds = {"+half width": hw, "−half width": -hw} if hw is not None else {}
-        figs.append(plot(f"lateral error e_y [m]{racing}", series={"ey": Line(trace["ey"], color=TRUE)}, ylabel="m",
-                         bounds=bounds))
+        if has(trace, "s") and all(has(views.track, c) for c in ("s", "width_left", "width_right")):
+            # a track whose widths vary: its borders at the car's progress
+            series["width left"] = Line(np.interp(trace["s"], views.track["s"], views.track["width_left"]),
+                                        color=BOUND, dash=True)
+            series["−width right"] = Line(-np.interp(trace["s"], views.track["s"], views.track["width_right"]),
+                                          color=BOUND, dash=True)
+            bounds = {}
+        figs.append(plot(f"lateral error e_y [m]{racing}", series=series, ylabel="m", bounds=bounds))
     if has(trace, "s"):
         figs.append(plot(f"progress s [m]{racing}", series={"s": Line(trace["s"], color=TRUE)}, ylabel="m"))
     flags = {label: Line(trace[col], color=color, style="steps")

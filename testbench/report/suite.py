@@ -374,12 +374,9 @@ class _Record:
         prov = self.meta.get("provenance")
         if isinstance(prov, Mapping):
             parts += ["<details><summary>Provenance</summary>", _provenance_table(prov, scrub=self.scrub), "</details>"]
-        laps = [v for v in map(_num, self.metrics.get("lap_times_s") or []) if math.isfinite(v)]
+        laps = _lap_table(self.metrics)
         if laps:
-            best = best_mask(laps, LAP)
-            row = ["time [s]", *(Cell(v, "best" if b else "") for v, b in zip(laps, best))]
-            parts += ["<h3>Laps (best highlighted)</h3>", '<div class="scroll">',
-                      table(["lap", *range(1, len(laps) + 1)], [row], table_class="compact laps"), "</div>"]
+            parts += ["<h3>Laps (best highlighted)</h3>", '<div class="scroll">', laps, "</div>"]
         parts += [self.signals(), "</section>"]
         return "\n".join(parts)
 
@@ -399,6 +396,22 @@ class _Record:
         trends = scenario_trends(self.history, self.name, criteria)
         return [f"{escape(metric)} <code>{escape(sparkline(values))}</code>" for metric, values in trends.items()
                 if len(values) >= 2]
+
+
+def _lap_table(metrics: Mapping[str, Any]) -> Html | None:
+    """One row per completed lap: its time and, with `sector_times_s`, its sectors' times; the best lap and the
+    best time of each sector highlighted. None without laps."""
+    laps = [v for v in map(_num, metrics.get("lap_times_s") or []) if math.isfinite(v)]
+    if not laps:
+        return None
+    sectors = [_num(v) for v in metrics.get("sector_times_s") or []]
+    per_lap = len(sectors) // len(laps) if len(sectors) % len(laps) == 0 else 0
+    columns = [[*laps]] + [sectors[k::per_lap] for k in range(per_lap)] if per_lap > 1 else [[*laps]]
+    marks = [best_mask(column, LAP) for column in columns]
+    rows = [[i + 1, *(Cell(column[i], "best" if mark[i] else "") for column, mark in zip(columns, marks))]
+            for i in range(len(laps))]
+    header = ["lap", "time [s]", *(f"sector {k + 1} [s]" for k in range(len(columns) - 1))]
+    return table(header, rows, table_class="compact laps")
 
 
 def _violations(records: Sequence[_Record]) -> Html:
