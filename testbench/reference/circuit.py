@@ -116,11 +116,11 @@ def centreline_track(path: Path, scale: float = 1.0, closed: bool = True, smooth
     bad = np.flatnonzero(np.min(data[:, 2:], axis=1) <= 0)
     if len(bad):
         raise InputError("track widths must be positive", file=where, line=int(cols.lines[bad[0]]))
+    if closed and math.hypot(*(data[-1, :2] - data[0, :2])) <= 1e-9 * float(np.ptp(data[:, :2])):
+        data, cols = data[:-1], Columns(cols.values, cols.lines[:-1])  # the loop's end written out
     gaps = np.hypot(*np.diff(data[:, :2], axis=0).T)
     if np.any(gaps == 0):
         raise InputError("a point repeats the one before it", file=where, line=int(cols.lines[np.argmin(gaps) + 1]))
-    if closed and math.hypot(*(data[-1, :2] - data[0, :2])) < 1e-9 * max(1.0, float(np.max(gaps))):
-        data, cols = data[:-1], Columns(cols.values, cols.lines[:-1])  # the loop's end written out
     width = np.median(data[:, 2] + data[:, 3])
     sigma = 0.01 * width if smoothing is None else float(smoothing)
     x, y = (np.r_[data[:, 0], data[0, 0]], np.r_[data[:, 1], data[0, 1]]) if closed else (data[:, 0], data[:, 1])
