@@ -253,7 +253,8 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
         tx, ty = np.roll(x, -1) - np.roll(x, 1), np.roll(y, -1) - np.roll(y, 1)
         mx, my = -ty / np.hypot(tx, ty), tx / np.hypot(tx, ty)
     line = line_through(track, x, y, s)
-    check_line(line, settings.margin, kappa_max, n)
+    check_line(line, settings.margin, kappa_max, f"set racing_line.points above {n}, a smaller margin or curvature "
+               "cap (racing_line.steer_margin, profile.yaw_margin)")
     return line
 
 
@@ -288,14 +289,13 @@ def line_through(track: Track, x: np.ndarray, y: np.ndarray, s: np.ndarray) -> R
     return RacingLine(track, sigma, centre_s - centre_s[0], line_n, heading, curvature)
 
 
-def check_line(line: RacingLine, margin: float, kappa_max: float | None, points: int | None = None) -> None:
+def check_line(line: RacingLine, margin: float, kappa_max: float | None, hint: str) -> None:
     """ValueError naming the place (progress along the centre line, x, y) where a line comes nearer to a border
     than `margin` or is curved more than `kappa_max` (None: not checked), beyond MARGIN_TOLERANCE and
-    CURVATURE_TOLERANCE."""
+    CURVATURE_TOLERANCE; `hint` says what to set."""
     track = line.track
     left, right = track.widths_at(line.s)
     room = np.minimum(left - line.offset, right + line.offset)
-    hint = (f"set racing_line.points above {points}, " if points else "") + "a larger margin or a smaller cap"
     worst = int(np.argmin(room))
     if room[worst] < margin * (1.0 - MARGIN_TOLERANCE) - 1e-9:
         x, y, _ = track.centerline(line.s[worst])
@@ -336,5 +336,5 @@ def load_line(path, track: Track, margin: float) -> RacingLine:
     first = int(np.argmin(wrapped))
     x, y = np.roll(x, -first), np.roll(y, -first)
     line = line_through(track, x, y, np.unwrap(np.roll(wrapped, -first), period=lap))
-    check_line(line, margin, None)
+    check_line(line, margin, None, "set a smaller racing_line.margin or give a line inside the track")
     return line

@@ -60,3 +60,43 @@ def test_pi_on_the_oval_with_pose_noise(barc_fmu):
     assert len(m["lap_times_s"]) >= 4
     assert np.cumsum(m["lap_times_s"]) == pytest.approx(start_line_crossings(result.trace, track.half_width), abs=1e-3)
     assert m["best_lap_s"] < 5.6
+
+
+def test_ts_mhe_and_ts_mpc_race_a_real_circuit_inside_its_own_widths(barc_fmu, tmp_path):
+    """The shipped Norisring scenario (1/10 scale) through the CLI: two laps, checked against the file's widths
+    by an independent reading of the CSV (the border points along the file's own normals)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from scipy.spatial import cKDTree
+
+    from testbench.report.figures import read_trace
+
+    scenario = Path(__file__).parents[2] / "scenarios" / "circuits" / "norisring.yaml"
+    done = subprocess.run([sys.executable, "-m", "testbench", "run", str(scenario), "--out", str(tmp_path / "r")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    folder = tmp_path / "r" / "circuit_norisring"
+    m = json.loads((folder / "metrics.json").read_text())["metrics"]
+    assert m["laps_completed"] == 2 and m["track_violations"] == 0 and m["min_border_distance"] > 0.05
+    assert len(m["sector_times_s"]) == 6 and sum(m["sector_times_s"]) == pytest.approx(sum(m["lap_times_s"]))
+    # independent: the car's distance to the file's borders (scaled, placed like the track) stays positive
+    from testbench.reference.circuit import centreline_track
+
+    csv = Path(__file__).parents[2] / "scenarios" / "circuits" / "Norisring.csv"
+    track = centreline_track(csv, scale=0.1)
+    rows = np.loadtxt(csv, delimiter=",", comments="#")
+    cx, cy = track.placement.to_track(rows[:, 0], rows[:, 1])
+    p = np.column_stack([cx, cy])
+    tangent = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) / np.linalg.norm(tangent, axis=1)[:, None]
+    trace = read_trace(folder / "trace.csv")
+    car = np.column_stack([trace["X"], trace["Y"]])
+    _, nearest = cKDTree(p).query(car)  # the file point the car is beside
+    off = np.einsum("ij,ij->i", car - p[nearest], normal[nearest])
+    assert np.all(off < 0.1 * rows[nearest, 3]) and np.all(-off < 0.1 * rows[nearest, 2])
+    page = (tmp_path / "r" / "index.html").read_text()
+    assert "sector 3 [s]" in page and "width left" in page  # the lap table and the local widths' bounds
+    assert {"s", "width_left", "width_right"} <= set(read_trace(folder / "track.csv"))

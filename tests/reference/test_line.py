@@ -78,3 +78,94 @@ def test_bad_lines_are_errors():
         plan_racing_line(track, RacingLineSettings(), 0.3)  # the 90 degree corners need more
     with pytest.raises(ValueError, match="closed track"):
         plan_racing_line(Track.from_segments([[2.0, 0.0], [1.0, 0.5]], 0.4), RacingLineSettings(), KAPPA_MAX)
+
+
+# ------------------------------------------------------------------------------------- tracks of any length
+
+from pathlib import Path  # noqa: E402
+
+from testbench.reference.circuit import centreline_track  # noqa: E402
+from testbench.reference.line import MAX_POINTS, check_line, grid_points, load_line  # noqa: E402
+
+CIRCUITS = Path(__file__).parents[2] / "scenarios" / "circuits"
+CAP = 0.7036  # paper_racing_line's: 0.95 * 1.96 / (0.98 * 2.7)
+
+
+@pytest.fixture(scope="module")
+def circuit():
+    """The Norisring at 1/10 and its racing line, with the planning's peak of traced memory."""
+    import tracemalloc
+
+    track = centreline_track(CIRCUITS / "Norisring.csv", scale=0.1)
+    tracemalloc.start()
+    line = plan_racing_line(track, RacingLineSettings(), CAP)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return track, line, peak
+
+
+def test_the_grid_follows_the_curvature_with_200_points_at_least():
+    assert grid_points(Track.load("l_shape"), RacingLineSettings(), CAP) == 200  # paper_racing_line's grid
+    assert grid_points(Track.load("l_shape"), RacingLineSettings(points=57), CAP) == 57
+    track = centreline_track(CIRCUITS / "BrandsHatch.csv", scale=0.1)
+    n = grid_points(track, RacingLineSettings(), CAP)
+    assert track.length / n <= 0.1 / CAP + 1e-12 and n < 1.01 * track.length * CAP / 0.1 + 1
+    with pytest.raises(ValueError, match=rf"needs \d+ grid points .* more than {MAX_POINTS}: set racing_line.points"):
+        grid_points(centreline_track(CIRCUITS / "BrandsHatch.csv", scale=2.0), RacingLineSettings(), CAP)
+
+
+def test_a_long_tracks_line_keeps_its_margin_and_cap_in_bounded_memory(circuit):
+    track, line, peak = circuit
+    assert peak < 300e6  # the (points, laps, segments) arrays of a whole-track search would be gigabytes
+    x, y = line.points()
+    margin = RacingLineSettings().margin
+    # independent of the planner's tables: the track's projection of the line's points, and their straight
+    # distance to the densely sampled borders (shorter than along the normal where a width changes fast)
+    s, ey, _ = track.project(x, y, line.heading, s_guess=line.s)
+    left, right = track.widths_at(s)
+    assert np.min(np.minimum(left - ey, right + ey)) >= 0.95 * margin
+    from scipy.spatial import cKDTree
+
+    for border in track.borders(ds=0.005):
+        assert cKDTree(border).query(np.column_stack([x, y]))[0].min() >= 0.85 * margin
+    assert np.max(np.abs(line.curvature)) <= 1.1 * CAP
+    assert line.length < track.length and abs(line.s[-1] - track.length) < 1e-9
+
+
+def test_a_line_that_breaks_its_margin_is_refused_with_its_place(tmp_path):
+    track = Track.load("l_shape")
+    s = np.linspace(0.0, track.length, 400, endpoint=False)
+    x, y, psi = track.centerline(s)
+    offset = np.where((s > 6.0) & (s < 7.0), 0.35, 0.0)  # 5 cm from the left border on the 90 degree corner
+    rows = np.column_stack([x - offset * np.sin(psi), y + offset * np.cos(psi)])
+    path = tmp_path / "line.csv"
+    path.write_text("# x_m,y_m\n" + "".join(f"{a:.9f},{b:.9f}\n" for a, b in rows))
+    with pytest.raises(ValueError, match=r"comes 0\.0\d+ m from the left border at s = 6\.\d\d m \(x = .*margin 0\.12"):
+        load_line(path, track, 0.12)
+    line = load_line(path, track, 0.04)
+    np.testing.assert_allclose(np.interp(s, line.s, line.offset), offset, atol=0.02)
+    back = rows[::-1]
+    path.write_text("x_m;y_m\n" + "".join(f"{a:.9f};{b:.9f}\n" for a, b in back))
+    with pytest.raises(ValueError, match="does not go once round"):
+        load_line(path, track, 0.04)
+
+
+def test_the_check_names_a_curvature_above_the_cap(circuit):
+    track, line, _ = circuit
+    with pytest.raises(ValueError, match=r"curvature 0\.\d+ 1/m at s = [\d.]+ m \(x = .* above its cap 0\.5"):
+        check_line(line, 0.12, 0.5, "hint")
+    check_line(line, 0.12, CAP, "hint")
+
+
+def test_an_imported_file_line_is_placed_like_its_track(tmp_path, circuit):
+    track, line, _ = circuit
+    place = track.placement
+    x, y = line.points()
+    # back into the file's coordinates (unscaled, unrotated): what a line file of the circuit holds
+    c, s = math.cos(place.psi0), math.sin(place.psi0)
+    fx, fy = (c * x - s * y + place.x0) / place.scale, (s * x + c * y + place.y0) / place.scale
+    path = tmp_path / "line.csv"
+    path.write_text("# x_m,y_m\n" + "".join(f"{a:.6f},{b:.6f}\n" for a, b in zip(fx[::20], fy[::20])))
+    imported = load_line(path, track, 0.1)
+    assert imported.length == pytest.approx(line.length, rel=1e-3)
+    np.testing.assert_allclose(np.interp(line.s, imported.s, imported.offset), line.offset, atol=5e-3)

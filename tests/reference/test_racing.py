@@ -3,6 +3,7 @@ switch, lap counting with an ideal follower, pose noise, settings; and `track_me
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -321,3 +322,54 @@ def test_a_racing_line_is_planned_once_per_reuse_scope():
     seen = pose(own.track, 0.4, ey=0.05)
     np.testing.assert_array_equal(second.make_step(0.0, seen, 7), own.make_step(0.0, seen, 7))
     assert other.path.offset != pytest.approx(first.path.offset)
+
+
+CIRCUIT = {"file": str(Path(__file__).parents[2] / "scenarios" / "circuits" / "Norisring.csv"), "scale": 0.1}
+
+
+def test_the_lateral_bounds_are_the_local_widths_less_the_margin():
+    p = planner(track=CIRCUIT, bound_margin=0.07, switch_time=0.0)
+    track = p.track
+    for s in (3.0, 60.0, 150.0):
+        p.reset(0, np.array([1.0, 0.0, 0.0]), np.zeros(2))
+        p._s = p._progress = s  # the guess of the projection: the car is there
+        rows = p.make_step(0.0, pose(track, s, ey=0.05), 6)
+        # the rows' centre progress: s plus what the first plan's speed (the car's) drives (centre line: sigma = s)
+        driven = s + STEP * np.arange(6)
+        left, right = track.widths_at(driven)
+        np.testing.assert_allclose(rows[:, COLUMNS.index("ey_max")], left - 0.07, atol=2e-3)
+        np.testing.assert_allclose(rows[:, COLUMNS.index("ey_min")], -(right - 0.07), atol=2e-3)
+        assert abs(rows[0, COLUMNS.index("ey_max")] + rows[0, COLUMNS.index("ey_min")]) > 0.01
+
+
+def test_track_violations_and_border_distance_use_the_local_widths():
+    p = planner(track=CIRCUIT)
+    track = p.track
+    s = np.linspace(0.0, 200.0, 2001)
+    left, right = track.widths_at(s)
+    ey = np.where(s < 100.0, left - 0.01, -(right + 0.01))  # inside on the left, then just off on the right
+    x, y, psi = track.centerline(s)
+    trace = {"time": s / 2.0, "X": x - ey * np.sin(psi), "Y": y + ey * np.cos(psi), "psi": psi,
+             "vx": np.full_like(s, 2.0), "vx_ref": np.full_like(s, 2.0), "omega": 0 * s, "omega_ref": 0 * s}
+    m = track_metrics(trace, track)
+    assert m["track_violations"] == int(np.sum(s >= 100.0))  # the narrowest half width would count them all
+    assert m["min_border_distance"] == pytest.approx(-0.01, abs=1e-6)
+    assert np.mean(ey[s < 100.0] > track.half_width) > 0.5
+
+
+def test_sector_times_split_each_lap_at_the_boundaries():
+    track = Track.load("l_shape")
+    v, t = 2.0, np.arange(0.0, 25.0, STEP)
+    x, y, psi = track.centerline(v * t)
+    trace = {"time": t, "X": x, "Y": y, "psi": psi, "vx": np.full_like(t, v), "vx_ref": np.full_like(t, v),
+             "omega": 0 * t, "omega_ref": 0 * t}
+    third = track.length / 3
+    m = track_metrics(trace, track, sectors=[third, 2 * third])
+    assert m["laps_completed"] == 2 and m["sector_times_s"] == pytest.approx([third / v] * 6, abs=1e-9)
+    m = track_metrics(trace, track, sectors=[5.0])
+    assert m["sector_times_s"] == pytest.approx([2.5, (track.length - 5.0) / v] * 2, abs=1e-9)
+    assert planner(sectors=4).sector_boundaries == pytest.approx([track.length * k / 4 for k in (1, 2, 3)])
+    with pytest.raises(InputError, match="sectors must be"):
+        planner(sectors=[3.0, 2.0])
+    with pytest.raises(InputError, match="inside the lap"):
+        planner(sectors=[3.0, 30.0])

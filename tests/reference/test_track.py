@@ -193,3 +193,30 @@ def test_loading_tracks(tmp_path):
         Track.from_mapping({"segments": [[1.0, 0.0]], "half_width": 0.5, "width": 1})
     with pytest.raises(InputError, match="needs 'segments'"):
         Track.from_mapping({"half_width": 0.5})
+
+
+def test_many_points_on_a_track_of_many_segments_project_in_bounded_memory():
+    """40000 points near a 3900-segment track: the whole-track arrays would be (40000, 3, 3900) per quantity."""
+    import tracemalloc
+    from pathlib import Path
+
+    from testbench.reference.circuit import centreline_track
+
+    track = centreline_track(Path(__file__).parents[2] / "scenarios" / "circuits" / "BrandsHatch.csv", scale=0.1,
+                             step=0.1)
+    assert len(track.lengths) > 3800
+    rng = np.random.default_rng(3)
+    s = np.sort(rng.uniform(0.0, track.length, 40000))
+    ey = rng.uniform(-0.3, 0.3, s.size)
+    x, y, psi = track.centerline(s)
+    tracemalloc.start()
+    got_s, got_ey, _ = track.project(x - ey * np.sin(psi), y + ey * np.cos(psi), psi, s_guess=s + 0.2)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 100e6
+    np.testing.assert_allclose(got_ey, ey, atol=1e-9)
+    np.testing.assert_allclose(got_s, s, atol=1e-9)
+    for k in range(0, s.size, 4001):  # the scalar (compiled) path agrees
+        one = track.project(float(x[k] - ey[k] * np.sin(psi[k])), float(y[k] + ey[k] * np.cos(psi[k])), float(psi[k]),
+                            s_guess=float(s[k] + 0.2))
+        assert one == pytest.approx((got_s[k], got_ey[k], 0.0), abs=1e-9)

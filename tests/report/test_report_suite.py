@@ -137,10 +137,10 @@ def test_track_laps_lateral_error_mode_and_fallbacks(results, page):
     section = _scenario(page[1], rec["scenario"])
     trace = read_trace(results[0] / rec["scenario"] / "trace.csv")
     laps = rec["metrics"]["lap_times_s"]
-    header, row = section.table_with("lap")
-    assert [c.text for c in header] == ["lap", *map(str, range(1, len(laps) + 1))]
-    assert [c.text for c in row[1:]] == [format_number(v) for v in laps]
-    assert [c.text for c in row if "best" in c.classes] == [format_number(min(laps))]
+    header, *rows = section.table_with("lap")
+    assert [c.text for c in header] == ["lap", "time [s]"]  # one row per lap (no sectors in this run)
+    assert [[c.text for c in row] for row in rows] == [[str(i + 1), format_number(v)] for i, v in enumerate(laps)]
+    assert [c.text for row in rows for c in row if "best" in c.classes] == [format_number(min(laps))]
     ey = section.plot("ey")
     assert ey["bounds"] == {"+half width": HALF_WIDTH, "−half width": -HALF_WIDTH}  # metrics' half width, not 0.4
     assert np.nanmax(np.abs(values(ey["series"][0]))) == pytest.approx(rec["metrics"]["max_abs_ey"], rel=1e-3)
@@ -411,3 +411,15 @@ def test_a_run_that_ended_on_its_stop_condition_says_so(tmp_path):
     html = write_report(tmp_path).read_text(encoding="utf-8")
     assert "ended early at t = 3.467 s on its stop condition: vx &lt; 0.001 from t = 2 s for 1 s" in html
     assert "<span>stop_time_s</span><span>3.467 <small>s</small></span>" in html
+
+
+def test_the_lap_table_has_a_column_per_sector_with_the_best_of_each():
+    from testbench.report.suite import _lap_table
+
+    html = _lap_table({"lap_times_s": [10.0, 9.5], "sector_times_s": [3.0, 3.5, 3.5, 3.25, 3.0, 3.25]})
+    page = Page(f'<section id="x">{html}</section>')
+    header, *rows = page.sections["x"].table_with("lap")
+    assert [c.text for c in header] == ["lap", "time [s]", "sector 1 [s]", "sector 2 [s]", "sector 3 [s]"]
+    assert [[c.text for c in row] for row in rows] == [["1", "10", "3", "3.5", "3.5"], ["2", "9.5", "3.25", "3", "3.25"]]
+    assert [[c.text for c in row if "best" in c.classes] for row in rows] == [["3"], ["9.5", "3", "3.25"]]
+    assert _lap_table({"lap_times_s": []}) is None
