@@ -18,6 +18,13 @@ squared curvature (minimum curvature), the second the path length; `kappa_max` c
 can still drive at the top of the profile (the yaw-rate limit) and steer (the steering limit), so the optimum
 of the weighted sum at the speed cap is close to minimum time. The line is a periodic cubic spline through the
 solution, tabulated every `TABLE_STEP` of its arc length.
+
+On a track whose widths vary (a centre-line file) the offsets are bounded by the local widths less the margin
+(and kept short of a corner's centre of curvature), and each program after the first takes the curvature of the
+previous iterate's own spacing along its own normal (2 (D+ p / l+ - D- p / l-) / (l+ + l-) . m_i), which stays
+accurate where the line crosses the centre line at an angle; the programs are repeated until the polyline's
+curvature meets the cap. The grid follows the track's curvature (`grid_points`), and every planned or imported
+line is checked against its margin and cap (`check_line`).
 """
 from __future__ import annotations
 

@@ -17,7 +17,8 @@ lateral and heading errors below are to that path, the progress its arc length):
   steady-state sideslip beta is up to 0.08 rad at 1 m/s in the 1.43 m corners: without it the car settles
   k_epsi / k_ey * beta = 0.16 m inside every corner);
 - the lateral columns (`COLUMNS`) for a controller that bounds the lateral error: the errors to the centre line
-  now, the centre-line curvature at each row's predicted progress and the bounds +-(half width - bound_margin).
+  now, the centre-line curvature at each row's predicted progress and the bounds there: the track's widths right
+  and left less bound_margin (`Track.widths_at`).
 """
 from __future__ import annotations
 
@@ -57,8 +58,9 @@ class RacingSettings(FollowingSettings):
     path-following gains `k_ey`, `k_epsi`, `smoothing_time`, `sideslip` are `FollowingSettings`'."""
 
     track: str | Mapping[str, Any] = "l_shape"
-    """A shipped track name (`l_shape`, `oval`), a YAML track file (relative to the scenario), or inline
-    `{segments: [[length, curvature], ...], half_width: m}`."""
+    """A shipped track name (`l_shape`, `oval`), a YAML track file or a centre-line file (`.csv`, relative to the
+    scenario), inline `{segments: [[length, curvature], ...], half_width: m}`, or `{file: X.csv, scale: ...}`
+    (`FILE_KEYS`, `testbench.reference.circuit`)."""
     cruise_speed: float = 1.0
     """Speed of the moderate driving before `switch_time` [m/s] (never above the racing profile)."""
     switch_time: float = 85.0
@@ -74,7 +76,8 @@ class RacingSettings(FollowingSettings):
     racing_line: RacingLineSettings | Mapping[str, Any] = field(default_factory=RacingLineSettings)
     """Settings of the racing line (see `RacingLineSettings`)."""
     bound_margin: float = 0.05
-    """The controller's lateral bound (the `ey_min`, `ey_max` columns): |e_y| <= half width - bound_margin [m]."""
+    """The controller's lateral bound (the `ey_min`, `ey_max` columns): -(width right - bound_margin) <= e_y <=
+    width left - bound_margin [m], the widths at each row's progress."""
     pose_noise: tuple[float, float] = (0.0, 0.0)
     """Std of the noise on the pose the planner sees: [X and Y in m, psi in rad] (paper: none)."""
     sectors: int | list[float] = 1
