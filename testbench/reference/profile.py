@@ -6,6 +6,12 @@ and fall at most at the braking limit (v_i^2 - v_{i+1}^2 <= 2 a_brake ds). The p
 the recursions on w = v^2, w_i = min_j (w_lim_j + 2 a |s_i - s_j|): a running minimum (np.minimum.accumulate).
 On a closed track the grid is rotated to start where the limit is lowest: there the periodic profile equals the
 limit, so one forward and one backward pass over one lap give the exact periodic profile.
+
+With `friction: ellipse` (or a speed-dependent `drive_curve`) the longitudinal limits are those of a g-g-v
+diagram: at speed v on curvature kappa the car may accelerate by a_drive(v) sqrt(1 - (v^2 kappa / a_lat_max)^2)
+and brake by a_brake sqrt(1 - ...) (a friction ellipse: braking or driving uses the grip that cornering leaves),
+a_drive(v) from the drive curve. The passes are then step by step (the explicit recursion on w = v^2, each step
+at the limits of its start), the backward one over the forward one's result.
 """
 from __future__ import annotations
 
@@ -52,8 +58,22 @@ class VelocityProfile:
     """Fraction of the drive (a_max - mu*g = 3.02 m/s^2) and braking (1 + mu*g = 1.98 m/s^2) limits used."""
     ds: float = 0.01
     """Grid spacing [m] (segment ends are grid points too)."""
+    friction: str = "separate"
+    """`separate`: the longitudinal limits hold whatever the lateral acceleration; `ellipse`: combined with it
+    in a friction ellipse (module docstring)."""
+    drive_curve: list[tuple[float, float]] | None = None
+    """The drive limit against speed, [[v m/s, a m/s^2], ...] (ascending v, linear between, held beyond), in place
+    of the constant DRIVE_LIMIT (`accel_factor` applies to it too); None: constant."""
 
     def __post_init__(self) -> None:
+        if self.friction not in ("separate", "ellipse"):
+            raise ValueError(f"profile friction must be 'separate' or 'ellipse', got {self.friction!r}")
+        if self.drive_curve is not None:
+            curve = np.asarray(self.drive_curve, dtype=float)
+            if (curve.ndim != 2 or curve.shape[1] != 2 or len(curve) < 1 or not np.all(np.isfinite(curve))
+                    or np.any(np.diff(curve[:, 0]) <= 0) or np.any(curve[:, 1] < 0)):
+                raise ValueError("profile drive_curve must be [[v, a], ...] with ascending v and a >= 0, got "
+                                 f"{self.drive_curve!r}")
         for name in ("a_lat_max", "v_max", "omega_max", "ds"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"profile {name} must be positive, got {getattr(self, name)!r}")
@@ -93,13 +113,41 @@ class VelocityProfile:
             first = int(np.argmin(w_lim[:-1]))
             order = np.r_[first:len(s) - 1, 0:first + 1]
             dist = np.concatenate([[0.0], np.cumsum(np.diff(s)[np.r_[first:len(s) - 1, 0:first]])])
-            w = _passes(dist, w_lim[order], self.a_drive, self.a_brake)
+            w = self._passes(dist, w_lim[order], np.asarray(kappa, float)[order])
             v = np.empty(len(s))
             v[order] = np.sqrt(w)
             v[-1] = v[0]
         else:
-            v = np.sqrt(_passes(s, w_lim, self.a_drive, self.a_brake))
+            v = np.sqrt(self._passes(s, w_lim, np.asarray(kappa, float)))
         return Profile(s=s, v=v, length=float(s[-1]), closed=closed)
+
+
+    def _passes(self, dist: np.ndarray, w_lim: np.ndarray, kappa: np.ndarray) -> np.ndarray:
+        """Squared speeds of the passes over progress `dist` (closed form, or step by step on a g-g-v diagram)."""
+        if self.friction == "separate" and self.drive_curve is None:
+            return _passes(dist, w_lim, self.a_drive, self.a_brake)
+        curve = np.asarray(self.drive_curve if self.drive_curve is not None else [[0.0, DRIVE_LIMIT]], float)
+        ellipse = self.friction == "ellipse"
+        return _ggv_passes(np.diff(dist).tolist(), w_lim.tolist(), np.abs(kappa).tolist(), curve[:, 0].tolist(),
+                           (self.accel_factor * curve[:, 1]).tolist(), self.a_brake, self.a_lat_max if ellipse
+                           else math.inf)
+
+
+def _ggv_passes(steps: list[float], w_lim: list[float], kappa: list[float], v_curve: list[float],
+                a_curve: list[float], a_brake: float, a_lat: float) -> np.ndarray:
+    """The forward pass at the drive limit a(v) and the backward pass at the braking limit, each scaled by the grip
+    the lateral acceleration v^2 kappa leaves of a_lat (a friction ellipse; a_lat = inf: none)."""
+    def grip(w: float, k: float) -> float:
+        ratio = w * k / a_lat
+        return math.sqrt(1.0 - ratio * ratio) if ratio < 1.0 else 0.0
+
+    w = list(w_lim)
+    for i, ds in enumerate(steps):
+        drive = float(np.interp(math.sqrt(w[i]), v_curve, a_curve))
+        w[i + 1] = min(w[i + 1], w[i] + 2.0 * drive * grip(w[i], kappa[i]) * ds)
+    for i in range(len(steps) - 1, -1, -1):
+        w[i] = min(w[i], w[i + 1] + 2.0 * a_brake * grip(w[i + 1], kappa[i + 1]) * steps[i])
+    return np.asarray(w)
 
 
 def _passes(dist: np.ndarray, w_lim: np.ndarray, a_drive: float, a_brake: float) -> np.ndarray:

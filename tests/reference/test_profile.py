@@ -93,3 +93,39 @@ def test_profile_settings_are_validated():
         settings_from(VelocityProfile, {"accel_factor": 1.5}, "reference.profile")
     with pytest.raises(InputError, match="unknown setting 'vmax'"):
         settings_from(VelocityProfile, {"vmax": 2.0}, "reference.profile")
+
+
+def test_a_speed_dependent_drive_limit_and_a_friction_ellipse_follow_their_ode():
+    """The step-by-step passes against scipy's integration of w' = 2 a(v) grip(w) (w = v^2) out of a slow point."""
+    from scipy.integrate import solve_ivp
+
+    s = np.linspace(0.0, 6.0, 601)
+    kappa_arc = 0.3
+    for friction, kappa in (("separate", 0.0), ("ellipse", kappa_arc)):
+        k = np.full_like(s, kappa)
+        k[0] = 2.0  # the slow point the car accelerates out of
+        vp = VelocityProfile(friction=friction, drive_curve=[[0.0, 2.0], [2.0, 1.0]], accel_factor=1.0,
+                             yaw_margin=1.0, speed_margin=1.0, v_max=10.0, omega_max=100.0, a_lat_max=3.0)
+        prof = vp.build_on(s, k, closed=False)
+        v0 = math.sqrt(3.0 / 2.0)  # the lateral limit at the slow point
+
+        def rhs(_, w):
+            drive = np.interp(math.sqrt(w[0]), [0.0, 2.0], [2.0, 1.0])
+            grip = math.sqrt(max(0.0, 1.0 - (w[0] * kappa / 3.0) ** 2)) if friction == "ellipse" else 1.0
+            return [2.0 * drive * grip]
+
+        # the first step starts on the slow point, at its limits (no grip left there with the ellipse)
+        start = 1 if friction == "ellipse" else 0
+        ref = solve_ivp(rhs, (s[start], 4.0), [v0 ** 2], t_eval=s[start:][s[start:] <= 4.0], rtol=1e-10, atol=1e-12)
+        got = prof.v[start:start + ref.y.shape[1]]
+        np.testing.assert_allclose(got, np.sqrt(ref.y[0]), atol=0.01)
+
+
+def test_the_friction_ellipse_is_slower_and_the_default_unchanged():
+    track = Track.load("l_shape")
+    plain = VelocityProfile().build(track)
+    assert np.array_equal(VelocityProfile(friction="separate").build(track).v, plain.v)
+    combined = VelocityProfile(friction="ellipse").build(track)
+    assert np.all(combined.v <= plain.v + 1e-12) and combined.lap_time > plain.lap_time
+    with pytest.raises(ValueError, match="drive_curve"):
+        VelocityProfile(drive_curve=[[1.0, 2.0], [0.5, 1.0]])
