@@ -59,7 +59,7 @@ def read_columns(path: Path, names: tuple[str, ...]) -> Columns:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read: {exc}", file=str(path)) from None
     header: list[str] | None = None
-    rows, lines = [], []
+    rows = []
     for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line:
@@ -138,7 +138,7 @@ def centreline_track(path: Path, scale: float = 1.0, closed: bool = True, smooth
     # knots uniform in "cost": one unit per `longest` metres or per MAX_TURN of heading change, whichever is more
     density = np.maximum(np.abs(kappa) / MAX_TURN, 1.0 / longest)
     cost = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(arc))])
-    knots_u = np.interp(np.linspace(0.0, cost[-1], max(2, int(math.ceil(cost[-1])) + 1)), cost, u)
+    knots_u = np.interp(np.linspace(0.0, cost[-1], max(2, math.ceil(cost[-1]) + 1)), cost, u)
     kx, ky = splev(knots_u, tck)
     tx, ty = splev(knots_u, tck, der=1)
     heading = np.unwrap(np.arctan2(ty, tx))

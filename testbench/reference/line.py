@@ -180,7 +180,7 @@ def grid_points(track: Track, settings: RacingLineSettings, kappa_max: float) ->
     inner = np.minimum(left, right)
     border = np.max(kappa / np.maximum(1.0 - kappa * inner, 0.1))  # the inner border's curvature
     ds = min(GRID_TURN / kappa_max, math.sqrt(8.0 * SAGITTA * max(settings.margin, 0.01) / max(border, 1e-9)))
-    n = max(MIN_POINTS, int(math.ceil(track.length / ds)))
+    n = max(MIN_POINTS, math.ceil(track.length / ds))
     if n > MAX_POINTS:
         raise ValueError(f"the racing line of this {track.length:.0f} m track needs {n} grid points (spacing "
                          f"{ds:.3g} m for its curvature), more than {MAX_POINTS}: set racing_line.points (fewer "
@@ -228,7 +228,7 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
 
     # on a track with widths the curvature is that of the previous iterate's non-uniform spacing, along its normal
     along_line = track.widths is not None
-    chord, mx, my = np.full(n, ds), nx, ny
+    chord, mx, my, x, y = np.full(n, ds), nx, ny, cx, cy
     for iteration in range(settings.iterations * (3 if along_line else 1)):
         if iteration >= settings.iterations and _menger(x, y) <= kappa_max * (1.0 + CONVERGED):
             break

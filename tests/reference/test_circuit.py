@@ -153,11 +153,11 @@ def test_track_files_next_to_a_scenario_are_read_from_its_folder_once(tmp_path):
         (folder / f"{name}.yaml").write_text(SCENARIO.format(base=base, name=name, track=track))
         names.append(f"scen/{name}.yaml")
     done = subprocess.run([sys.executable, "-m", "testbench", "validate", *names], cwd=tmp_path,
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
     (folder / "missing.yaml").write_text(SCENARIO.format(base=base, name="missing", track="{file: nowhere.csv}"))
     done = subprocess.run([sys.executable, "-m", "testbench", "validate", "scen/missing.yaml"], cwd=tmp_path,
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert done.returncode == 2 and f"track file not found: {folder / 'nowhere.csv'}" in done.stdout + done.stderr
 
 
@@ -166,7 +166,7 @@ def test_a_bad_track_file_is_an_input_error_with_its_line(tmp_path):
     base = Path(__file__).parents[2] / "scenarios" / "paper_racing.yaml"
     (tmp_path / "s.yaml").write_text(SCENARIO.format(base=base, name="bad", track="{file: bad.csv, scale: 0.1}"))
     done = subprocess.run([sys.executable, "-m", "testbench", "run", "s.yaml", "--out", "out"], cwd=tmp_path,
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert done.returncode == 2 and "Traceback" not in done.stderr + done.stdout
     assert f"{tmp_path / 'bad.csv'}:13" in done.stderr + done.stdout
     assert "w_tr_left_m is not a finite number" in done.stderr + done.stdout

@@ -76,7 +76,7 @@ def test_ts_mhe_and_ts_mpc_race_a_real_circuit_inside_its_own_widths(barc_fmu, t
 
     scenario = Path(__file__).parents[2] / "scenarios" / "circuits" / "norisring.yaml"
     done = subprocess.run([sys.executable, "-m", "testbench", "run", str(scenario), "--out", str(tmp_path / "r")],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
     folder = tmp_path / "r" / "circuit_norisring"
     m = json.loads((folder / "metrics.json").read_text())["metrics"]

@@ -82,10 +82,10 @@ def test_bad_lines_are_errors():
 
 # ------------------------------------------------------------------------------------- tracks of any length
 
-from pathlib import Path  # noqa: E402
+from pathlib import Path
 
-from testbench.reference.circuit import centreline_track  # noqa: E402
-from testbench.reference.line import MAX_POINTS, check_line, grid_points, load_line  # noqa: E402
+from testbench.reference.circuit import centreline_track
+from testbench.reference.line import MAX_POINTS, check_line, grid_points, load_line
 
 CIRCUITS = Path(__file__).parents[2] / "scenarios" / "circuits"
 CAP = 0.7036  # paper_racing_line's: 0.95 * 1.96 / (0.98 * 2.7)
@@ -151,7 +151,7 @@ def test_a_line_that_breaks_its_margin_is_refused_with_its_place(tmp_path):
 
 
 def test_the_check_names_a_curvature_above_the_cap(circuit):
-    track, line, _ = circuit
+    _, line, _ = circuit
     with pytest.raises(ValueError, match=r"curvature 0\.\d+ 1/m at s = [\d.]+ m \(x = .* above its cap 0\.5"):
         check_line(line, 0.12, 0.5, "hint")
     check_line(line, 0.12, CAP, "hint")

@@ -109,7 +109,7 @@ def test_a_speed_dependent_drive_limit_and_a_friction_ellipse_follow_their_ode()
         prof = vp.build_on(s, k, closed=False)
         v0 = math.sqrt(3.0 / 2.0)  # the lateral limit at the slow point
 
-        def rhs(_, w):
+        def rhs(_, w, kappa=kappa, friction=friction):
             drive = np.interp(math.sqrt(w[0]), [0.0, 2.0], [2.0, 1.0])
             grip = math.sqrt(max(0.0, 1.0 - (w[0] * kappa / 3.0) ** 2)) if friction == "ellipse" else 1.0
             return [2.0 * drive * grip]
