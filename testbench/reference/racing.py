@@ -17,7 +17,8 @@ lateral and heading errors below are to that path, the progress its arc length):
   steady-state sideslip beta is up to 0.08 rad at 1 m/s in the 1.43 m corners: without it the car settles
   k_epsi / k_ey * beta = 0.16 m inside every corner);
 - the lateral columns (`COLUMNS`) for a controller that bounds the lateral error: the errors to the centre line
-  now, the centre-line curvature at each row's predicted progress and the bounds +-(half width - bound_margin).
+  now, the centre-line curvature at each row's predicted progress and the bounds there: the track's widths right
+  and left less bound_margin (`Track.widths_at`).
 """
 from __future__ import annotations
 
@@ -37,8 +38,8 @@ from testbench.errors import InputError, SimulationError
 from testbench.reference.following import (FollowingSettings, follow, law_vector,  # noqa: F401 (its API)
                                           steady_sideslip)
 from testbench.reference.laps import track_metrics
-from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, plan_racing_line
-from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables
+from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, load_line, plan_racing_line
+from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.plant.barc import BarcParameters
@@ -57,8 +58,9 @@ class RacingSettings(FollowingSettings):
     path-following gains `k_ey`, `k_epsi`, `smoothing_time`, `sideslip` are `FollowingSettings`'."""
 
     track: str | Mapping[str, Any] = "l_shape"
-    """A shipped track name (`l_shape`, `oval`), a YAML track file (relative to the scenario), or inline
-    `{segments: [[length, curvature], ...], half_width: m}`."""
+    """A shipped track name (`l_shape`, `oval`), a YAML track file or a centre-line file (`.csv`, relative to the
+    scenario), inline `{segments: [[length, curvature], ...], half_width: m}`, or `{file: X.csv, scale: ...}`
+    (`FILE_KEYS`, `testbench.reference.circuit`)."""
     cruise_speed: float = 1.0
     """Speed of the moderate driving before `switch_time` [m/s] (never above the racing profile)."""
     switch_time: float = 85.0
@@ -67,15 +69,20 @@ class RacingSettings(FollowingSettings):
     """Duration of the blend from cruising into the racing profile [s]."""
     profile: VelocityProfile | Mapping[str, Any] = field(default_factory=VelocityProfile)
     """Racing velocity profile settings (see `VelocityProfile`)."""
-    line: str = "centre"
-    """The path to follow: `centre` (the centre line) or `racing` (a racing line inside the track,
-    `racing_line`); the velocity profile is computed along it."""
+    line: str | Mapping[str, Any] = "centre"
+    """The path to follow: `centre` (the centre line), `racing` (a racing line planned inside the track,
+    `racing_line`) or `{file: line.csv}` (a racing line from a file, `line.load_line`, checked to keep
+    `racing_line.margin` from the borders); the velocity profile is computed along it."""
     racing_line: RacingLineSettings | Mapping[str, Any] = field(default_factory=RacingLineSettings)
     """Settings of the racing line (see `RacingLineSettings`)."""
     bound_margin: float = 0.05
-    """The controller's lateral bound (the `ey_min`, `ey_max` columns): |e_y| <= half width - bound_margin [m]."""
+    """The controller's lateral bound (the `ey_min`, `ey_max` columns): -(width right - bound_margin) <= e_y <=
+    width left - bound_margin [m], the widths at each row's progress."""
     pose_noise: tuple[float, float] = (0.0, 0.0)
     """Std of the noise on the pose the planner sees: [X and Y in m, psi in rad] (paper: none)."""
+    sectors: int | list[float] = 1
+    """Sectors of a lap for `sector_times_s`: a number of equal parts of the centre line, or the progress values
+    [m] of the boundaries after the start line (ascending, inside the lap)."""
     start_s: float = 0.0
     """Progress of the car at t = 0 [m]: the first projection's guess and where lap counting starts. The plant's
     initial pose must be there (`Track.centerline(start_s)`; the default 0 is the plant's default pose)."""
@@ -86,8 +93,11 @@ class RacingSettings(FollowingSettings):
             self.profile = settings_from(VelocityProfile, self.profile, "reference.profile")
         if isinstance(self.racing_line, Mapping):
             self.racing_line = settings_from(RacingLineSettings, self.racing_line, "reference.racing_line")
-        if self.line not in LINES:
-            raise ValueError(f"line must be one of {LINES}, got {self.line!r}")
+        if isinstance(self.line, Mapping):
+            if set(self.line) != {"file"} or not isinstance(self.line["file"], str):
+                raise ValueError(f"a line from a file is {{file: path}}, got {dict(self.line)!r}")
+        elif self.line not in LINES:
+            raise ValueError(f"line must be one of {LINES} or {{file: path}}, got {self.line!r}")
         if not self.bound_margin >= 0:
             raise ValueError(f"bound_margin must be >= 0, got {self.bound_margin!r}")
         noise = tuple(float(v) for v in self.pose_noise)
@@ -96,6 +106,13 @@ class RacingSettings(FollowingSettings):
         self.pose_noise = noise
         if not self.cruise_speed >= float(X_MIN[0]):
             raise ValueError(f"cruise_speed must be at least {X_MIN[0]} m/s, got {self.cruise_speed!r}")
+        if isinstance(self.sectors, bool) or not (
+                (isinstance(self.sectors, int) and self.sectors >= 1)
+                or (isinstance(self.sectors, list) and all(isinstance(b, (int, float)) and not isinstance(b, bool)
+                                                           for b in self.sectors)
+                    and all(b > 0 for b in self.sectors[:1]) and all(np.diff(self.sectors) > 0))):
+            raise ValueError(f"sectors must be a number >= 1 or ascending positive progress values [m], got "
+                             f"{self.sectors!r}")
         if not self.switch_ramp >= 0:
             raise ValueError(f"switch_ramp must be >= 0, got {self.switch_ramp!r}")
 
@@ -107,7 +124,8 @@ def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float) 
     scope = reuse.current()
     if scope is None:
         return plan_racing_line(track, settings, kappa_max)
-    key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width,
+    widths = () if track.widths is None else tuple(a.tobytes() for a in track.widths)
+    key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width, widths,
            json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
     return scope.cached(key, lambda: plan_racing_line(track, settings, kappa_max))
 
@@ -121,26 +139,26 @@ class RacingPlanner:
     """Names of the values of its `mode` column (criteria windows may name them)."""
 
     def __init__(self, settings: RacingSettings, track: Track, step: float,
-                 rng: Callable[[], np.random.Generator]):
+                 rng: Callable[[], np.random.Generator], imported: RacingLine | None = None):
+        """`imported`: the line of `settings.line: {file: ...}`, loaded (`line.load_line`)."""
         self.settings = settings
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
         self.path: Path | CentreLine
-        if settings.line == "racing":
+        if settings.line == "racing" or imported is not None:
             line_settings: RacingLineSettings = settings.racing_line  # type: ignore[assignment]
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
             kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
                             line_settings.steer_margin * float(U_MAX[0]) / (_CAR.lf + _CAR.lr))
-            line = _planned_line(track, line_settings, kappa_max)
+            line = imported or _planned_line(track, line_settings, kappa_max)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
-        self._bound = track.half_width - settings.bound_margin
-        tables = (profile_table(self.profile), *path_tables(self.path), track_tables(track)[1])
+        tables = (profile_table(self.profile), *path_tables(self.path), track_tables(track)[1], *width_tables(track))
         self._tables = [array for table in tables for array in table]
         self._law = law_vector(settings)
         self._cfg_row = np.array([step, settings.switch_time, max(settings.switch_ramp, 1e-12), settings.cruise_speed,
-                                  settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, self._bound, 0.0,
+                                  settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, settings.bound_margin, 0.0,
                                   0.0])
         self.step = step
         self._new_rng = rng
@@ -199,16 +217,35 @@ class RacingPlanner:
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """`track_metrics` of a run of this planner (true pose, its track and start)."""
-        return track_metrics(trace, self.track, start_s=self.settings.start_s, evaluate_from=evaluate_from)
+        return track_metrics(trace, self.track, start_s=self.settings.start_s, evaluate_from=evaluate_from,
+                             sectors=self.sector_boundaries)
+
+    @property
+    def sector_boundaries(self) -> list[float]:
+        """Progress of the sector boundaries after the start line [m] (`RacingSettings.sectors`)."""
+        sectors, length = self.settings.sectors, self.track.length
+        if isinstance(sectors, int):
+            return [length * k / sectors for k in range(1, sectors)]
+        return [float(b) for b in sectors]
+
+
+FILE_KEYS = ("file", "scale", "closed", "smoothing", "step", "name")
+"""Keys of a centre-line file track (`track: {file: Monza.csv, scale: 0.1}`)."""
 
 
 def load_track(spec: Any, context: BlockContext, where: str = "reference.track") -> Track:
-    """The track of a scenario: a shipped name, a YAML file (relative to the scenario) or an inline mapping."""
+    """The track of a scenario: a shipped name, a YAML segment file or a centre-line file (`.csv`; relative to the
+    scenario file that names it), an inline mapping of segments, or `{file: ..., scale: ...}` (`FILE_KEYS`)."""
     try:
+        if isinstance(spec, Mapping) and "file" in spec:
+            return _file_track(spec, context, where)
         if isinstance(spec, Mapping):
             return Track.from_mapping(spec, where=where)
+        if isinstance(spec, str) and spec.lower().endswith(".csv"):
+            return _file_track({"file": spec}, context, where, key=where)
         if isinstance(spec, str):
-            return Track.load(context.read_file(Track.find(spec, base_dir=context.folder(where))))
+            path = Track.find(spec, context.folder(where))  # a shipped name, else relative to the scenario's folder
+            return Track.load(context.read_file(path.resolve(), key=where))
     except InputError as exc:
         # the runner reports errors at a key of the scenario: keep the track file's location in the message
         in_file = exc.file and exc.file != "<mapping>"
@@ -216,11 +253,48 @@ def load_track(spec: Any, context: BlockContext, where: str = "reference.track")
     raise InputError(f"track must be a name, a file or a mapping of segments, got {spec!r}", key=where)
 
 
+def _file_track(spec: Mapping[str, Any], context: BlockContext, where: str, key: str | None = None) -> Track:
+    """A centre-line file track (`testbench.reference.circuit`) from its mapping."""
+    from testbench.reference.circuit import centreline_track
+
+    unknown = sorted(set(spec) - set(FILE_KEYS))
+    if unknown:
+        raise InputError(f"unknown key {unknown[0]!r} of a centre-line track; allowed: {', '.join(FILE_KEYS)}",
+                         key=f"{where}.{unknown[0]}")
+    path = context.read_file(str(spec["file"]), key=key or f"{where}.file")
+    if not path.is_file():
+        raise InputError(f"track file not found: {path}", key=f"{where}.file")
+    options: dict[str, Any] = {}
+    for name, kind in (("scale", float), ("smoothing", float), ("step", float), ("closed", bool), ("name", str)):
+        if spec.get(name) is None:
+            continue
+        value = spec[name]
+        if kind is float and (isinstance(value, bool) or not isinstance(value, (int, float))
+                              or not (math.isfinite(value) and (value > 0 or name == "smoothing" and value == 0))):
+            raise InputError(f"{name} must be a positive number, got {value!r}", key=f"{where}.{name}")
+        if kind is bool and not isinstance(value, bool):
+            raise InputError(f"closed must be true or false, got {value!r}", key=f"{where}.closed")
+        options[name] = kind(value)
+    return centreline_track(path, **options)
+
+
 def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> RacingPlanner:
     """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
     cfg = settings_from(RacingSettings, settings, "reference")
     track = load_track(cfg.track, context)
+    if isinstance(cfg.sectors, list) and cfg.sectors and cfg.sectors[-1] >= track.length:
+        raise InputError(f"sector boundaries must lie inside the lap (0 .. {track.length:.2f} m), got "
+                         f"{cfg.sectors[-1]!r}", key="reference.sectors")
+    imported = None
+    if isinstance(cfg.line, Mapping):
+        path = context.read_file(cfg.line["file"], key="reference.line.file")
+        if not path.is_file():
+            raise InputError(f"line file not found: {path}", key="reference.line.file")
+        try:
+            imported = load_line(path, track, cfg.racing_line.margin)
+        except ValueError as exc:
+            raise InputError(str(exc), key="reference.line") from None
     try:
-        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"))
+        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), imported)
     except (ValueError, RuntimeError) as exc:  # no racing line on this track with these settings
         raise InputError(str(exc), key="reference.racing_line") from None

@@ -41,6 +41,11 @@ _TWO_PI = 2.0 * np.pi
 _HALF_PI = 0.5 * math.pi
 
 
+_BLOCK_POINTS = 256
+"""Points projected at once by `Track._nearest` (at most)."""
+_BLOCK_CANDIDATES = 1 << 16
+"""(point, segment) pairs evaluated at once by `Track._nearest` (unless one point alone has more)."""
+
 _SCALAR = (float, int)
 """Types that take the plain-float paths (numpy's float64 is a float)."""
 
@@ -80,8 +85,12 @@ class Track:
     curvatures: np.ndarray
     """Segment curvatures [1/m], (M,); > 0 turns left."""
     half_width: float
-    """Half the track width [m]: |e_y| >= half_width is off the track."""
+    """Half the track width [m]: |e_y| >= half_width is off the track (with `widths`: the narrowest width)."""
     name: str = "track"
+    widths: Widths | None = None
+    """Widths left and right of the centre line along it (a centre-line file); None: `half_width` on both sides."""
+    placement: Placement | None = None
+    """Where a centre-line file's coordinates lie on the track (None: a track of segments)."""
     starts: np.ndarray = field(init=False, repr=False)
     """Progress at the start of each segment [m], (M,)."""
     poses: np.ndarray = field(init=False, repr=False)
@@ -265,14 +274,26 @@ class Track:
             return float(pose[0]), float(pose[1]), float(pose[2])
         return pose[..., 0], pose[..., 1], pose[..., 2]
 
-    def borders(self, ds: float = 0.05, half_width: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def widths_at(self, s: np.ndarray | float) -> tuple[Any, Any]:
+        """Widths of the track left and right of the centre line at progress s [m] (e_y >= left or -e_y >= right
+        is off the track)."""
+        if self.widths is None:
+            if isinstance(s, _SCALAR):
+                return self.half_width, self.half_width
+            full = np.full(np.shape(s), self.half_width)
+            return full, full.copy()
+        grid, left, right = self.widths
+        wrapped = self.wrap(s)
+        return np.interp(wrapped, grid, left), np.interp(wrapped, grid, right)
+
+    def borders(self, ds: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
         """Left and right borders as (n, 2) arrays of points, every ds metres, for plotting."""
-        hw = self.half_width if half_width is None else half_width
         s = np.linspace(0.0, self.length, max(2, int(np.ceil(self.length / ds)) + 1))
         x, y, psi = self.centerline(s)
+        left, right = self.widths_at(s)
         normal = np.column_stack([-np.sin(psi), np.cos(psi)])
         centre = np.column_stack([x, y])
-        return centre + hw * normal, centre - hw * normal
+        return centre + left[:, None] * normal, centre - right[:, None] * normal
 
     # ----------------------------------------------------------------------------------------- projection
 
@@ -303,40 +324,67 @@ class Track:
         return s.reshape(shape), ey.reshape(shape), epsi.reshape(shape)
 
     def _nearest(self, x: np.ndarray, y: np.ndarray, bounds: np.ndarray | None) -> tuple[np.ndarray, ...]:
-        """Nearest point per (point, lap shift, segment) in closed form, then the best one per point.
+        """Nearest point per (point, candidate segment) in closed form, then the best one per point.
 
-        bounds (2, N): the searched progress interval per point (unwrapped; None = the whole track).
-        """
-        g = self._geometry
-        n_pts = len(x)
-        shifts = np.array([-1.0, 0.0, 1.0]) if (bounds is not None and self.closed) else np.array([0.0])
-        start = self.starts + self.length * shifts[:, None]  # (S, M)
+        bounds (2, N): the searched progress interval per point (unwrapped; None = the whole track). The
+        candidates are the segments of the lap shifts -1, 0, 1 (closed, with bounds) or 0 (`_laps`) that overlap
+        the intervals of a block of points: the points are taken in the order of their intervals, in blocks of
+        at most `_BLOCK_CANDIDATES` (point, candidate) pairs, so time and memory grow with the number of points
+        and the segments each interval covers, not with their product."""
+        starts, ends, _ = self._laps
+        n_seg = len(self.lengths)
         if bounds is None:
-            lo, hi = np.zeros((1, 1, 1)), self.lengths[None, None, :]
+            zero = n_seg if self.closed else 0  # the lap shift 0
+            spans = np.array([[zero], [zero + n_seg]]) + np.zeros((2, len(x)), dtype=int)
         else:
-            lo = np.maximum(bounds[0][:, None, None] - start, 0.0)
-            hi = np.minimum(bounds[1][:, None, None] - start, self.lengths)
-        dx, dy = x[:, None, None] - g.x0, y[:, None, None] - g.y0
+            spans = np.stack([np.maximum(np.searchsorted(ends, bounds[0], side="left") - 1, 0),
+                              np.minimum(np.searchsorted(starts, bounds[1], side="right") + 1, len(starts))])
+        order = np.argsort(spans[0], kind="stable")
+        out = np.empty((3, len(x)))
+        i = 0
+        while i < len(order):
+            n = min(len(order) - i, _BLOCK_POINTS)
+            while True:
+                rows = order[i:i + n]
+                first, stop = int(spans[0, rows].min()), int(spans[1, rows].max())
+                if n == 1 or n * (stop - first) <= _BLOCK_CANDIDATES:
+                    break
+                n //= 2
+            out[:, rows] = self._nearest_block(x[rows], y[rows], None if bounds is None else bounds[:, rows],
+                                               np.arange(first, max(stop, first + 1)))
+            i += n
+        return self.wrap(out[0]), out[1], out[2]
+
+    def _nearest_block(self, x: np.ndarray, y: np.ndarray, bounds: np.ndarray | None,
+                       candidates: np.ndarray) -> np.ndarray:
+        """`_nearest` of a block of points over the candidate lap segments (indices into `_laps`): (3, N) rows of
+        progress (unwrapped), e_y and the track heading."""
+        g = self._geometry
+        k = candidates % len(self.lengths)
+        start = self._laps[0][candidates]
+        if bounds is None:
+            lo, hi = np.zeros((1, 1)), self.lengths[k][None, :]
+        else:
+            lo = np.maximum(bounds[0][:, None] - start, 0.0)
+            hi = np.minimum(bounds[1][:, None] - start, self.lengths[k])
+        dx, dy = x[:, None] - g.x0[k], y[:, None] - g.y0[k]
+        arc, radius = g.arc[k], g.radius[k]
         # straight: foot point along the tangent; arc: angle of the point seen from the circle's centre
-        theta = np.mod(g.sigma * (np.arctan2(dy - g.cy, dx - g.cx) - g.psi0) + np.pi / 2, _TWO_PI)
-        free = np.where(g.arc, theta * g.radius, dx * g.c0 + dy * g.s0)
+        theta = np.mod(g.sigma[k] * (np.arctan2(dy - g.cy[k], dx - g.cx[k]) - g.psi0[k]) + np.pi / 2, _TWO_PI)
+        free = np.where(arc, theta * radius, dx * g.c0[k] + dy * g.s0[k])
         inside = (free >= lo) & (free <= hi)
         # outside the searched interval: the end that is nearer (circularly, on an arc)
         gap_lo, gap_hi = free - lo, free - hi
-        gap_lo = np.where(g.arc, wrap_angle(gap_lo / g.radius), gap_lo)
-        gap_hi = np.where(g.arc, wrap_angle(gap_hi / g.radius), gap_hi)
+        gap_lo = np.where(arc, wrap_angle(gap_lo / radius), gap_lo)
+        gap_hi = np.where(arc, wrap_angle(gap_hi / radius), gap_hi)
         t = np.where(inside, free, np.where(np.abs(gap_lo) <= np.abs(gap_hi), lo, hi))
-        pose = _advance(self.poses[:-1], t, self.curvatures)
-        ex, ey = x[:, None, None] - pose[..., 0], y[:, None, None] - pose[..., 1]
-        dist2 = np.where(lo <= hi, ex**2 + ey**2, np.inf).reshape(n_pts, -1)
+        pose = _advance(self.poses[:-1][k], t, self.curvatures[k])
+        ex, ey = x[:, None] - pose[..., 0], y[:, None] - pose[..., 1]
+        dist2 = np.where(lo <= hi, ex**2 + ey**2, np.inf)
         best = np.argmin(dist2, axis=1)
-        rows = np.arange(n_pts)
-
-        def pick(a: np.ndarray) -> np.ndarray:  # every array here has the full (N, S, M) shape of t
-            return a.reshape(n_pts, -1)[rows, best]
-
-        s, psi, ex, ey = pick(start + t), pick(pose[..., 2]), pick(ex), pick(ey)
-        return self.wrap(s), -ex * np.sin(psi) + ey * np.cos(psi), psi
+        rows = np.arange(len(x))
+        s, psi, ex, ey = (start + t)[rows, best], pose[rows, best, 2], ex[rows, best], ey[rows, best]
+        return np.stack([s, -ex * np.sin(psi) + ey * np.cos(psi), psi])
 
     def _nearest1(self, x: float, y: float, lo_s: float, hi_s: float) -> tuple[float, float, float] | None:
         """`_nearest` of one point, searched over progress [lo_s, hi_s] (unwrapped): (s, e_y, track heading), or
@@ -368,16 +416,30 @@ class Track:
     def laps(self, time: np.ndarray, progress: np.ndarray) -> list[float]:
         """Lap times [s]: lap k completes when the unwrapped progress first passes k * length (k = 1, 2, ...),
         the crossing time interpolated between steps; the first lap is counted from time[0]."""
+        return self.sectors(time, progress, ())[0]
+
+    def sectors(self, time: np.ndarray, progress: np.ndarray,
+                boundaries: Sequence[float]) -> tuple[list[float], list[float]]:
+        """Lap times and sector times [s] of the completed laps: sector boundaries at progress `boundaries`
+        (0 < b < length, ascending) and the start line s = 0; each crossing is the first time the unwrapped
+        progress passes it, interpolated between steps; the first lap and sector start at time[0]. Sector times
+        are lap by lap, len(boundaries) + 1 per completed lap."""
         time, progress = np.asarray(time, float), np.asarray(progress, float)
         if not self.closed or len(time) < 2:
-            return []
+            return [], []
         reached = np.maximum.accumulate(progress)
         first, last = np.floor(reached[[0, -1]] / self.length).astype(int)
-        lines = self.length * np.arange(max(first, 0) + 1, last + 1)
-        idx = np.searchsorted(reached, lines, side="left")  # >= 1: reached[0] < every line
+        laps = self.length * np.arange(max(first, 0) + 1, last + 1)
+        marks = np.sort(np.concatenate([laps, (laps[:, None] - self.length + np.asarray(boundaries, float)).ravel()]))
+        marks = marks[marks > reached[0]]
+        idx = np.searchsorted(reached, marks, side="left")  # >= 1: reached[0] < every mark
         p0, p1 = reached[idx - 1], reached[idx]
-        t_cross = time[idx - 1] + (lines - p0) / (p1 - p0) * (time[idx] - time[idx - 1])
-        return np.diff(np.concatenate([[time[0]], t_cross])).tolist()
+        t_cross = time[idx - 1] + (marks - p0) / (p1 - p0) * (time[idx] - time[idx - 1])
+        at_lap = np.isin(marks, laps)
+        lap_times = np.diff(np.concatenate([[time[0]], t_cross[at_lap]])).tolist()
+        done = len(lap_times) * (len(boundaries) + 1)
+        sector_times = np.diff(np.concatenate([[time[0]], t_cross]))[:done].tolist() if boundaries else []
+        return lap_times, sector_times
 
 
 class _Geometry(NamedTuple):
@@ -401,6 +463,31 @@ class _Geometry(NamedTuple):
         c0, s0 = np.cos(starts[:, 2]), np.sin(starts[:, 2])
         return cls(starts[:, 0], starts[:, 1], starts[:, 2], c0, s0, arc, np.sign(kappa), np.abs(1.0 / k),
                    -s0 / k, c0 / k)
+
+
+class Widths(NamedTuple):
+    """A track's widths left and right of its centre line at progress grid s (from 0 to the length), linear
+    between."""
+
+    s: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+
+
+class Placement(NamedTuple):
+    """How a centre-line file lies on its track: file coordinates times `scale`, moved so that the point (x0, y0)
+    (scaled) is the origin and heading psi0 is +X."""
+
+    scale: float
+    x0: float
+    y0: float
+    psi0: float
+
+    def to_track(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Track coordinates of file coordinates x, y (unscaled)."""
+        dx, dy = self.scale * np.asarray(x, float) - self.x0, self.scale * np.asarray(y, float) - self.y0
+        c, s = math.cos(self.psi0), math.sin(self.psi0)
+        return c * dx + s * dy, -s * dx + c * dy
 
 
 class _Segment(NamedTuple):
