@@ -1,5 +1,5 @@
 """The `testbench` command line (docs/results.md): run, validate, compare, history, init, fmu build|check, identify,
-bench."""
+export, bench."""
 from __future__ import annotations
 
 import argparse
@@ -295,6 +295,13 @@ def _identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from testbench.export import export_run
+
+    print(export_run(Path(args.run_dir), args.format, Path(args.out) if args.out else None))
+    return 0
+
+
 def _init(args: argparse.Namespace) -> int:
     from testbench.starter import write_starter
 
@@ -395,6 +402,14 @@ def parser() -> argparse.ArgumentParser:
     ident.add_argument("--report", default="reports/identification",
                        help="folder for identification.html and .json (default reports/identification)")
     ident.set_defaults(func=_identify)
+    from testbench.export import FORMATS
+
+    export = sub.add_parser("export", help="write a run's trace for other tools: ASAM MDF4, Parquet or CSV, with units")
+    export.add_argument("run_dir", metavar="RUN_DIR", help="a run's result folder (holding trace.csv)")
+    export.add_argument("--format", choices=FORMATS, default="mf4", help="mf4 (ASAM MDF 4, asammdf), parquet or csv "
+                        "(default mf4; mf4 and parquet need the export extra)")
+    export.add_argument("--out", help="the file (default: trace.mf4 / trace.parquet / trace.export.csv in RUN_DIR)")
+    export.set_defaults(func=_export)
     from testbench.bench import FIGURES
 
     width = max(map(len, FIGURES))

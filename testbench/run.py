@@ -25,6 +25,7 @@ from testbench.metrics import KNOWN_METRICS, Criterion, check_criteria, compute_
 from testbench.results import RunResult, Status
 from testbench.scenario import Scenario, load_scenario
 from testbench.simulator import Loop, RunAborted, StopWhen, simulate
+from testbench.trace import UNITS_FILE
 from testbench.version import VERSION
 
 
@@ -453,14 +454,15 @@ def _track_csv(track: Any, path: Any = None) -> str:
 
 
 def write_result(result: RunResult, out_dir: Path) -> str:
-    """Write `<out>/<scenario>/trace.csv`, extra files and `metrics.json`, each atomically (metrics.json last:
-    a folder with a metrics.json is a complete result); returns the text of metrics.json. Not flushed through
-    a power cut (`atomic.write_text`): a run is cheap to repeat, and `--resume` repeats one whose metrics.json
+    """Write `<out>/<scenario>/trace.csv` with its units (`trace.units.json`), extra files and `metrics.json`,
+    each atomically (metrics.json last: a folder with a metrics.json is a complete result); returns the text of
+    metrics.json. Not flushed through a power cut (`atomic.write_text`): a run is cheap to repeat, and `--resume` repeats one whose metrics.json
     does not read back."""
     folder = out_dir / result.scenario
     folder.mkdir(parents=True, exist_ok=True)
     if result.trace is not None:
         result.trace.to_csv(folder / "trace.csv", durable=False)
+        write_json(folder / UNITS_FILE, result.trace.units(), durable=False)
     for name, text in result.files.items():
         write_text(folder / name, text, durable=False)
     return write_json(folder / "metrics.json", result.to_json(), durable=False)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -14,6 +14,25 @@ COLUMNS = (
     "vx_ref", "omega_ref", "delta", "a", "ctrl_time_s", "est_time_s",
 )
 """The columns every trace has (NaN where a quantity does not apply); blocks' `info` keys follow them."""
+
+UNITS = {"time": "s", "vx": "m/s", "vy": "m/s", "omega": "rad/s", "X": "m", "Y": "m", "psi": "rad",
+         "vx_meas": "m/s", "omega_meas": "rad/s", "vx_hat": "m/s", "vy_hat": "m/s", "omega_hat": "rad/s",
+         "vx_ref": "m/s", "omega_ref": "rad/s", "delta": "rad", "a": "m/s^2", "ctrl_time_s": "s", "est_time_s": "s"}
+"""The unit of each fixed column (SI; `trace.units.json` beside trace.csv); a block's column ending in `_s` is in
+seconds, one ending in `_m` in metres, any other has no declared unit ("")."""
+
+UNITS_FILE = "trace.units.json"
+"""The companion of trace.csv: column -> unit, so trace.csv's header stays the plain column names."""
+
+EXTRA_HINT = "pip install 'testbench[export]'"
+"""What installs the optional libraries for pandas, Parquet and MDF4 (pandas, pyarrow, asammdf)."""
+
+
+def unit_of(column: str) -> str:
+    """The unit of a trace column (`UNITS`, else by the suffix of a block's info column)."""
+    if column in UNITS:
+        return UNITS[column]
+    return {"_s": "s", "_m": "m"}.get(column[-2:], "")
 
 
 class Trace:
@@ -49,6 +68,22 @@ class Trace:
     def select(self, rows: np.ndarray) -> "Trace":
         """The rows where the boolean mask `rows` is true (a time window of the run, one planner mode)."""
         return Trace({k: v[rows] for k, v in self._cols.items()})
+
+    def units(self) -> dict[str, str]:
+        """Column -> unit, in column order."""
+        return {name: unit_of(name) for name in self._cols}
+
+    def to_pandas(self) -> Any:
+        """The trace as a pandas DataFrame (columns as in trace.csv, `time` first); needs pandas (the `export`
+        extra)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError(f"Trace.to_pandas needs pandas: {EXTRA_HINT}") from None
+        ordered = {"time": self._cols["time"], **self._cols} if "time" in self._cols else self._cols
+        frame = pd.DataFrame(ordered)
+        frame.attrs["units"] = self.units()
+        return frame
 
     def to_csv(self, path: Path, durable: bool = True) -> None:
         """Write atomically: header row, then one row per step (repr-exact floats, 'nan' where not applicable;
