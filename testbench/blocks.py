@@ -217,6 +217,7 @@ BUILTINS: dict[str, dict[str, str]] = {
         "racing": "testbench.reference.racing:racing_reference",
         "path": "testbench.reference.path:path_reference",
         "iso3888-2": "testbench.reference.iso3888:iso_lane_change",
+        "replay": "testbench.reference.replay:replay_reference",
     },
 }
 """The built-in blocks of each kind: name -> "module:factory"."""

@@ -1,5 +1,5 @@
 """The `testbench` command line (docs/results.md): run, validate, compare, history, init, fmu build|check, identify,
-export, bench."""
+estimate, export, bench."""
 from __future__ import annotations
 
 import argparse
@@ -267,8 +267,13 @@ def _identify(args: argparse.Namespace) -> int:
     from testbench.report.identification import write_identification_report
 
     settings = IdentifySettings.load(args.settings)
+    dataset = None
+    if args.data or settings.data is not None:
+        from testbench.identify.logs import identification_logs
+
+        dataset = identification_logs(settings, args.data, Path(args.settings).parent if args.settings else Path())
     try:
-        model, report = identify(settings)
+        model, report = identify(settings, dataset=dataset)
     except (PlantError, SimulationError) as exc:
         print(f"identification failed: {exc}", file=sys.stderr)
         return 1
@@ -293,6 +298,21 @@ def _identify(args: argparse.Namespace) -> int:
               f"limits {report['consistency']['limits']}); TS-MPC and TS-MHE predict with them", file=sys.stderr)
         return 1
     return 0
+
+
+def _estimate(args: argparse.Namespace) -> int:
+    from testbench.estimate import estimate_main
+    from testbench.suite import prepare_out_dir
+
+    out = prepare_out_dir(args.out, args.overwrite)
+    out.mkdir(parents=True, exist_ok=True)
+    results = estimate_main(args.logs, {"type": args.estimator}, args.settings, out, args.model, args.seed)
+    for r in results:
+        shown = {k: r.metrics.get(k) for k in ("rmse_vx_hat", "rmse_vy_hat", "rmse_omega_hat")}
+        print(f"{r.scenario}: {r.status} " + ", ".join(f"{k} {v:.4g}" for k, v in shown.items() if v is not None)
+              + (f" ({r.error})" if r.error else ""))
+    print(f"report: {out / 'index.html'}")
+    return 0 if all(r.status == "passed" for r in results) else 1
 
 
 def _export(args: argparse.Namespace) -> int:
@@ -399,10 +419,25 @@ def parser() -> argparse.ArgumentParser:
     ident = sub.add_parser("identify", help="generate identification data on the plant FMU and learn the TS model")
     ident.add_argument("--out", default="models/barc_ts.json", help="model file (default models/barc_ts.json)")
     ident.add_argument("--settings", help="identification settings YAML (default: those of the shipped model)")
+    ident.add_argument("--data", nargs="+", metavar="LOG", help="learn from recorded logs: each LOG one recording "
+                       "(a folder of topic files, or one CSV/MDF4 file), read as the settings' data: block says")
     ident.add_argument("--report", default="reports/identification",
                        help="folder for identification.html and .json (default reports/identification)")
     ident.set_defaults(func=_identify)
     from testbench.export import FORMATS
+
+    est = sub.add_parser("estimate", help="run an estimator over recorded logs (no plant): estimates against the "
+                         "logs' measured states, as run folders")
+    est.add_argument("logs", nargs="+", metavar="LOG", help="recordings: a folder of topic files, or one CSV/MDF4 "
+                     "file each")
+    est.add_argument("--estimator", default="ts-mhe", help="the estimator block (default ts-mhe)")
+    est.add_argument("--settings", help="identification settings whose data: block says how to read the logs "
+                     "(time, signals, scale)")
+    est.add_argument("--model", help="the TS model file (default: the shipped model)")
+    est.add_argument("--seed", type=int, default=0)
+    est.add_argument("--out", help="output folder (default: a new reports/<timestamp>/)")
+    est.add_argument("--overwrite", action="store_true", help="replace results already in --out")
+    est.set_defaults(func=_estimate)
 
     export = sub.add_parser("export", help="write a run's trace for other tools: ASAM MDF4, Parquet or CSV, with units")
     export.add_argument("run_dir", metavar="RUN_DIR", help="a run's result folder (holding trace.csv)")

@@ -147,7 +147,8 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
         want = "delta and a (the plant inputs)" if open_loop else "vx and omega (references)"
         raise sc.error(f"with controller {sc.controller['type']!r} the reference channels must be {want}",
                        "reference")
-    plant = build_plant(sc)
+    initial = getattr(reference, "initial", None)  # a replay starts the plant where its recording starts
+    plant = build_plant(dataclasses.replace(sc, initial={**initial, **sc.initial}) if initial else sc)
     for path in plant_files(sc):
         context.read_file(path)
     _FILES_READ[build_spec(sc)] = tuple(context.files)

@@ -93,7 +93,8 @@ class Loop:
     controller: Any
     noise_std: Mapping[str, float]
     open_loop: bool = False
-    """The reference rows are the plant inputs (delta, a): vx_ref and omega_ref are then NaN in the trace."""
+    """The reference rows are the plant inputs (delta, a): vx_ref and omega_ref are then NaN in the trace, unless
+    the rows go on with the vx and omega to compare with (a replayed recording: [delta, a, vx, omega])."""
 
 
 class RunAborted(SimulationError):
@@ -152,7 +153,8 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             t2 = perf()
             u = np.asarray(ctrl.make_step(x_hat, rows_in), dtype=float)
             t3 = perf()
-            r0 = (math.nan, math.nan) if loop.open_loop else ref[0, :2].tolist()
+            r0 = ref[0, :2].tolist() if not loop.open_loop else ref[0, 2:4].tolist() if ref.shape[1] >= 4 else \
+                (math.nan, math.nan)
             row = (t, *truth, y0, y1, *x_hat.tolist(), *r0, *u.tolist(), t3 - t2, t1 - t0)
             rows.append(row)
             infos.append((dict(est.info), dict(ctrl.info), dict(ref_src.info)))

@@ -1,4 +1,5 @@
-"""The `open-loop` controller: applies the reference channels [delta, a] as the plant inputs, unchanged."""
+"""The `open-loop` controller: applies the reference channels [delta, a] as the plant inputs, unchanged (columns
+after them, a replay's vx and omega, are the trace's references, not inputs)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -23,7 +24,7 @@ class OpenLoop:
         pass
 
     def make_step(self, x_hat: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        return ref[0].copy()
+        return ref[0, :2].copy()
 
 
 def open_loop(settings: Mapping[str, Any], context: BlockContext) -> OpenLoop:

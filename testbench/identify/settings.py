@@ -76,6 +76,9 @@ class IdentifySettings:
     """Also train the other method (hybrid <-> lm) and report both methods' figures."""
     compare_epochs: int = 300
     """Epochs of the other method in the comparison (the hybrid method needs many more than lm)."""
+    data: dict[str, Any] | None = None
+    """Learn from recorded logs instead of excitation runs on a plant: `testbench.identify.logs.DataSettings`
+    (recordings, time columns, signal mapping, unit factors); null: excitation runs."""
 
     def __post_init__(self) -> None:
         if self.trajectories < 3 or self.steps < self.horizon + 2:
@@ -100,7 +103,12 @@ class IdentifySettings:
         if not isinstance(values, dict):
             raise InputError("settings must be a mapping of keys to values", file=str(path), line=1)
         try:
-            return settings_from(cls, values)
+            made = settings_from(cls, values)
+            if made.data is not None:
+                from testbench.identify.logs import DataSettings
+
+                DataSettings.from_mapping(made.data)
+            return made
         except InputError as exc:
             key = tuple(int(p) if p.isdigit() else p for p in (exc.key or "").split(".") if p)
             _, line = locate(origins, key)
