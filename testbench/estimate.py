@@ -4,7 +4,8 @@ Each recording is read as the settings' `data:` block says (`testbench.logs`) an
 own master (`simulate`): a `LogPlant` whose outputs are the recording's states at each step, the `replay`
 reference and the open-loop controller, which apply the recording's inputs. So the estimator gets exactly what
 it gets in a run (y_k = the log's [vx, omega], u_k-1 = the log's inputs) and the result is a run folder:
-`OUT/<recording>/trace.csv` (`vx`, `vy`, `omega`: the log's; `vx_hat` ...: the estimate), `metrics.json`
+`OUT/<recording>/trace.csv` (`time` on the recording's clock: seconds from its first whole second; `vx`, `vy`,
+`omega`: the log's; `vx_hat` ...: the estimate), `metrics.json`
 (`rmse_vx_hat`, `rmse_omega_hat` against the log's measurements, `rmse_vy_hat` against its vy: measured, or
 where not measured the RTS smoother's reconstruction, `testbench.estimator.smoother`), `summary.json` and
 `index.html`, which `testbench export` and the report read as any run's.
@@ -28,6 +29,7 @@ from testbench.metrics import compute_metrics
 from testbench.reference.replay import Replay
 from testbench.results import RunResult, Status
 from testbench.simulator import Loop, RunAborted, simulate
+from testbench.trace import Trace
 from testbench.version import VERSION
 
 
@@ -82,6 +84,8 @@ def estimate_recording(rec: Recording, data: Any, estimator: Mapping[str, Any], 
     except RunAborted as exc:
         trace, error = exc.trace, str(exc)
     wall = time.perf_counter() - started
+    # on the recording's clock (seconds from its first whole second), so the trace lines up with the log
+    trace = Trace({**{c: trace[c] for c in trace.columns}, "time": rec.time[:len(trace)]})
     metrics = compute_metrics(trace)
     reported = getattr(block, "metrics", None)
     if callable(reported):

@@ -221,6 +221,7 @@ def _read_csv(path: Path, time: Sequence[str]) -> LogFile:
         raise InputError("not a text (CSV) file", file=str(path)) from None
     header: list[str] | None = None
     rows: list[list[float]] = []
+    lines: list[int] = []
     for line, cells in enumerate(csv.reader(io.StringIO(text)), start=1):
         if not cells or cells[0].lstrip().startswith("#"):
             continue
@@ -230,7 +231,6 @@ def _read_csv(path: Path, time: Sequence[str]) -> LogFile:
             if missing:
                 raise InputError(f"no time column {missing[0]!r} (columns: {', '.join(header)}); set `time:`",
                                  file=str(path), line=line)
-            header_line = line
             continue
         if len(cells) != len(header):
             raise InputError(f"{len(cells)} values, the header has {len(header)} columns", file=str(path), line=line)
@@ -242,6 +242,7 @@ def _read_csv(path: Path, time: Sequence[str]) -> LogFile:
                 raise InputError(f"column {name!r}: {cell.strip()!r} is not a number", file=str(path),
                                  line=line) from None
         rows.append(row)
+        lines.append(line)
     if header is None:
         raise InputError("empty log (no header row)", file=str(path))
     data = np.array(rows, dtype=float).reshape(len(rows), len(header))
@@ -249,9 +250,8 @@ def _read_csv(path: Path, time: Sequence[str]) -> LogFile:
     secs = data[:, index[time[0]]]
     frac = data[:, index[time[1]]] * 1e-9 if len(time) == 2 else np.zeros(len(data))
     bad = np.flatnonzero(~np.isfinite(secs + frac))
-    if bad.size:  # the line of the bad row: its position among the data rows, plus the lines before them
-        line = header_line + 1 + int(bad[0])
-        raise InputError(f"time column {time[0]!r}: missing or not finite", file=str(path), line=line)
+    if bad.size:
+        raise InputError(f"time column {time[0]!r}: missing or not finite", file=str(path), line=lines[bad[0]])
     table = LogFile(path, _stem(path), names=tuple(header))
     for name, i in index.items():
         if name not in time:

@@ -118,22 +118,30 @@ def _joined(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: En
 
 ALIGN_STEP = 0.005
 """Resolution of the input-latency search [s]."""
-RESPONDS = {"a": 0, "delta": 2}
-"""The state an input's latency is judged on: a drives vx, delta drives omega."""
+RESPONDS = {"a": (0, 0.2), "delta": (2, 0.0)}
+"""The state an input's latency is judged on and the span [s] of its change (0: one step): a drives vx, which
+integrates it (over 0.2 s its change is much larger than the speed's noise, one step's is not); delta drives
+omega, which follows it within a step or two (a sum over a longer span would blur its timing)."""
 
 
-def _response_residual(recordings: Sequence[Recording], state: int) -> float:
-    """RMS one-step residual of one state over the recordings' segments, by least squares on [x, u, vx delta,
-    1] (a model rich enough that the inputs' timing, not its form, decides the residual)."""
+def _response_residual(recordings: Sequence[Recording], state: int, span: float) -> float:
+    """RMS residual of one state's change over `span` [s] (at least a step), by least squares on the state at
+    its start, the sums of u and vx delta over the span and 1 (the inputs' timing, not the model's form, decides
+    it)."""
     rows, target = [], []
     for rec in recordings:
         x, u = rec.states(), rec.inputs()
+        m = max(1, round(span / rec.step))
         for a, b in rec.segments:
+            if b - a <= m:
+                continue
             xs, us = x[a:b], u[a:b]
             seen = np.isfinite(xs).all(axis=0)
-            rows.append(np.hstack([xs[:-1][:, seen], us[:-1], (xs[:-1, 0] * us[:-1, 0])[:, None],
-                                   np.ones((b - a - 1, 1))]))
-            target.append(xs[1:, state] - xs[:-1, state])
+            feats = np.column_stack([us, xs[:, 0] * us[:, 0]])
+            summed = np.cumsum(np.vstack([np.zeros((1, feats.shape[1])), feats]), axis=0)
+            window = summed[m:len(xs)] - summed[:len(xs) - m]
+            rows.append(np.hstack([xs[:-m][:, seen], window, np.ones((len(xs) - m, 1))]))
+            target.append(xs[m:, state] - xs[:-m, state])
     if not rows:
         return math.inf
     a_mat, y = np.vstack(rows), np.concatenate(target)
@@ -144,12 +152,12 @@ def _response_residual(recordings: Sequence[Recording], state: int) -> float:
 def find_delays(tables: Sequence[Sequence[LogFile]], fmt: LogFormat, step: float, envelope: Envelope,
                 longest: float) -> dict[str, dict[str, Any]]:
     """The latency of each input without a given `delay`: the delay in [0, longest] whose resampled log
-    explains its state's one-step change best (`_response_residual`), a, then delta with a's found delay.
+    explains its state's change best (`_response_residual`), a, then delta with a's found delay.
     A command acts later than its stamp through the actuators' lag and the bus; the model is learned from the
     data with the command shifted by it (and a controller using the model does not know of it)."""
     found: dict[str, dict[str, Any]] = {}
     delay = dict(fmt.delay)
-    for signal, state in RESPONDS.items():
+    for signal, (state, span) in RESPONDS.items():
         if signal in fmt.delay or longest <= 0:
             continue
         candidates = np.arange(0.0, longest + 1e-12, ALIGN_STEP)
@@ -157,7 +165,7 @@ def find_delays(tables: Sequence[Sequence[LogFile]], fmt: LogFormat, step: float
         for d in candidates:
             shifted = dataclasses.replace(fmt, delay={**delay, signal: float(d)})
             costs.append(_response_residual([_joined(t, shifted, step, envelope, k) for k, t in enumerate(tables)],
-                                            state))
+                                            state, span))
         best = int(np.argmin(costs))
         delay[signal] = float(candidates[best])
         found[signal] = {"delay_s": delay[signal], "residual_at_0": costs[0], "residual": costs[best],
