@@ -6,8 +6,9 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 from testbench.errors import InputError
 from testbench.executor import EXECUTORS
@@ -153,7 +154,13 @@ def _history(args: argparse.Namespace) -> int:
 
 
 def _fmu_build(args: argparse.Namespace) -> int:
-    from testbench.plant.build import DEFAULT_PLANT, FMUBuildError, build_fmu, builtin_fmus, is_builtin
+    from testbench.plant.build import (
+        DEFAULT_PLANT,
+        FMUBuildError,
+        build_fmu,
+        builtin_fmus,
+        is_builtin,
+    )
 
     source = args.source or DEFAULT_PLANT
     folder = builtin_fmus()[source] if is_builtin(source) else Path(source)

@@ -111,7 +111,8 @@ def estimate_main(logs: Sequence[str], estimator: Mapping[str, Any], settings_fi
                   model: str | None, seed: int) -> list[RunResult]:
     """`testbench estimate`: every recording through the estimator, results into `out` (a run folder each,
     summary.json, index.html)."""
-    from testbench.identify.logs import DataSettings, recording_files
+    from testbench.identify.logs import recording_files
+    from testbench.identify.recordings import DataSettings
     from testbench.identify.settings import IdentifySettings
     from testbench.logs import join, read_files
     from testbench.report.suite import write_report

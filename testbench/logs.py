@@ -206,7 +206,7 @@ class LogFile:
 
 
 def _stem(path: Path) -> str:
-    name = path.name[:-3] if path.name.endswith(".gz") else path.name
+    name = path.name.removesuffix(".gz")
     return name.rsplit(".", 1)[0] if "." in name else name
 
 
@@ -351,13 +351,13 @@ def read_files(files: Sequence[str | Path], fmt: LogFormat) -> list[LogFile]:
     return [_read(p, fmt, wanted) for p in paths]
 
 
-def read_recording(files: Sequence[str | Path], fmt: LogFormat, step: float, envelope: Envelope = Envelope(),
+def read_recording(files: Sequence[str | Path], fmt: LogFormat, step: float, envelope: Envelope | None = None,
                    name: str | None = None) -> Recording:
     """Read a recording's files, join them on time and resample them to `step` (module docstring)."""
     return join(read_files(files, fmt), fmt, step, envelope, name)
 
 
-def join(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Envelope = Envelope(),
+def join(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Envelope | None = None,
          name: str | None = None) -> Recording:
     """Join a recording's files on time and resample them to `step`."""
     paths = [t.path for t in tables]
@@ -384,7 +384,7 @@ def join(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Envel
     end = min(s.stamps[-1] for s in streams.values())
     cmd = streams["delta"].stamps
     anchor = cmd[np.searchsorted(cmd, begin)] if cmd[-1] >= begin else begin
-    n = max(0, int(math.floor((end - anchor) / step + 1e-9)) + 1) if end > anchor else 0
+    n = math.floor((end - anchor) / step + 1e-9) + 1 if end > anchor else 0
     if n < 2:
         raise InputError(f"the files' signals overlap for {max(0.0, end - begin):.3g} s only: less than two steps "
                          f"of {step:g} s", file=str(paths[0]))
@@ -403,7 +403,7 @@ def join(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Envel
         else:
             values[signal] = np.interp(time, stream.stamps, stream.values)
             covered &= ~_gaps(stream, fmt.max_gap, time, time)
-    inside = envelope.inside(values)
+    inside = (envelope or Envelope()).inside(values)
     segments = _runs(covered & inside, fmt.min_steps)
     name = name or (paths[0].parent.name if len(paths) > 1 else _stem(paths[0]))
     return Recording(name, paths, step, time, values, covered, inside, segments, streams, float(origin))

@@ -1,8 +1,9 @@
 """The trace of a run: labelled columns, one row per communication step (docs/results.md)."""
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -61,11 +62,11 @@ class Trace:
     def time(self) -> np.ndarray:
         return self._cols["time"]
 
-    def head(self, rows: int) -> "Trace":
+    def head(self, rows: int) -> Trace:
         """The first `rows` rows (a run that stopped early keeps what it computed)."""
         return Trace({k: v[:rows] for k, v in self._cols.items()})
 
-    def select(self, rows: np.ndarray) -> "Trace":
+    def select(self, rows: np.ndarray) -> Trace:
         """The rows where the boolean mask `rows` is true (a time window of the run, one planner mode)."""
         return Trace({k: v[rows] for k, v in self._cols.items()})
 
@@ -93,7 +94,7 @@ class Trace:
         write_text(path, ",".join(self._cols) + "\n" + "".join(row % tuple(r) for r in rows), durable)
 
     @classmethod
-    def from_csv(cls, path: Path) -> "Trace":
+    def from_csv(cls, path: Path) -> Trace:
         with open(path) as fh:
             names = fh.readline().strip().split(",")
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)

@@ -78,7 +78,7 @@ def test_topics_are_joined_and_resampled(tmp_path):
 
 def test_gaps_and_the_envelope_split_segments(tmp_path):
     rec = read_recording(make_log(tmp_path / "run1", drop=(4.0, 5.0)), FMT, STEP)
-    (a0, b0), (a1, b1) = rec.segments
+    (_, b0), (a1, b1) = rec.segments
     assert rec.time[b0 - 1] < 4.0 and rec.time[a1] > 5.0 - 1e-9 and b1 == len(rec.time)
     tight = read_recording(make_log(tmp_path / "run2"), FMT, STEP, Envelope(speed=(0.1, 1.25)))  # vx > 1.25 at 5 s
     assert tight.segments == [(0, int(np.flatnonzero(tight.values["vx"] > 1.25)[0]))]
@@ -114,7 +114,7 @@ def test_bad_files_name_file_line_and_column(tmp_path, edit, message, line):
 
 def test_unknown_columns_and_signals_are_named(tmp_path):
     files = make_log(tmp_path / "run1")
-    wrong = LogFormat.from_mapping({**{"time": ["t_s", "t_ns"]}, "signals": {"vx": "odom.v_lng", "delta": "cmd.steer",
+    wrong = LogFormat.from_mapping({"time": ["t_s", "t_ns"], "signals": {"vx": "odom.v_lng", "delta": "cmd.steer",
                                                                              "a": "cmd.accel", "omega": "imu.yaw_rate"}})
     with pytest.raises(InputError, match="no column 'odom.v_lng'.*did you mean 'odom.v_long'") as err:
         read_recording(files, wrong, STEP)

@@ -23,12 +23,18 @@ from threadpoolctl import threadpool_limits
 
 from testbench.envelope import STATE_NAMES
 from testbench.identify.dataset import Dataset, PlantFactory, generate_dataset
-from testbench.identify.scoring import consistency, mf_curves, one_step_errors, open_loop_rmse, score
+from testbench.identify.scoring import (
+    consistency,
+    mf_curves,
+    one_step_errors,
+    open_loop_rmse,
+    score,
+)
 from testbench.identify.settings import IdentifySettings
 from testbench.identify.vertices import constrain_vertices
-from testbench.model.lmi import lyapunov_design, sampled_models
 from testbench.model import anfis
 from testbench.model.anfis import AnfisSettings
+from testbench.model.lmi import lyapunov_design, sampled_models
 from testbench.model.tsmodel import TSModel
 from testbench.version import VERSION
 

@@ -11,7 +11,6 @@ from testbench.model import anfis
 from testbench.model.physics import PhysicsModel
 from testbench.model.tsmodel import SCHEDULING, TSModel
 
-
 Predictor = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 

@@ -77,7 +77,7 @@ class IdentifySettings:
     compare_epochs: int = 300
     """Epochs of the other method in the comparison (the hybrid method needs many more than lm)."""
     data: dict[str, Any] | None = None
-    """Learn from recorded logs instead of excitation runs on a plant: `testbench.identify.logs.DataSettings`
+    """Learn from recorded logs instead of excitation runs on a plant: `testbench.identify.recordings.DataSettings`
     (recordings, time columns, signal mapping, unit factors); null: excitation runs."""
 
     def __post_init__(self) -> None:
@@ -105,7 +105,7 @@ class IdentifySettings:
         try:
             made = settings_from(cls, values)
             if made.data is not None:
-                from testbench.identify.logs import DataSettings
+                from testbench.identify.recordings import DataSettings
 
                 DataSettings.from_mapping(made.data)
             return made

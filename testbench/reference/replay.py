@@ -12,8 +12,9 @@ Metrics: `fit_vx_pct`, `fit_omega_pct`, the normalized RMS fit 100 (1 - ||y - y_
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

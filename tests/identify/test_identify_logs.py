@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from testbench.identify.logs import DataSettings, dataset_from_logs, find_delays
+from testbench.identify.logs import dataset_from_logs, find_delays
+from testbench.identify.recordings import DataSettings
 from testbench.logs import Envelope, LogFormat, read_files
 from testbench.recording import write_recording
 
