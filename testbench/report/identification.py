@@ -38,8 +38,8 @@ _LOWER = KeyMetric("error", "error")
 def write_identification_report(report: Mapping[str, Any], path: Path) -> Path:
     """Write the page for an identification report to `path` (atomically) and return the path."""
     path = Path(path)
-    blocks = [_accuracy(report), _model(report), _membership(report), _coverage(report), _training(report),
-              _methods(report), _settings(report)]
+    blocks = [_accuracy(report), _recordings(report), _model(report), _membership(report), _coverage(report),
+              _training(report), _methods(report), _settings(report)]
     body = "\n".join(b for b in blocks if b)
     write_text(path, render_page("TS model identification", Html(body), subtitle=_subtitle(report)))
     return path
@@ -103,6 +103,48 @@ def _accuracy(report: Mapping[str, Any]) -> str:
     if not parts:
         return ""
     return _card("Accuracy on the test set", *parts, note="best value per column highlighted")
+
+
+def _recordings(report: Mapping[str, Any]) -> str:
+    """Learned from logs: each recording's part, streams, alignment and segments, the inputs' latency, how vy
+    was obtained, and the warnings of what the data cannot support."""
+    data = report.get("dataset") or {}
+    logs = data.get("logs")
+    if data.get("source") != "logs" or not logs:
+        return ""
+    rows = []
+    for rec in logs:
+        streams = rec.get("streams") or {}
+        offsets = (rec.get("alignment") or {}).get("start_offset_s") or {}
+        rates = ", ".join(f"{s} {format_number(v.get('rate_hz'))} Hz ±{format_number(v.get('jitter_s'))} s"
+                          for s, v in streams.items())
+        starts = ", ".join(f"{s} +{format_number(v)} s" for s, v in offsets.items())
+        rows.append([rec.get("name"), rec.get("part"), rates, starts,
+                     f"{rec.get('segment_steps')} of {rec.get('grid_steps')}", len(rec.get("segments") or []),
+                     rec.get("windows")])
+    parts = ["<h3>Recordings (held out whole)</h3>",
+             table(["recording", "part", "signals: rate ± jitter", "start after the first file", "steps used",
+                    "segments", "windows"], rows, table_class="compact")]
+    align = data.get("time_alignment") or {}
+    found = align.get("found") or {}
+    delays = align.get("input_delay_s") or {}
+    if delays:
+        parts += ["<h3>Input latency (time alignment of the commands)</h3>",
+                  table(["input", "delay [s]", "how", "residual at 0", "residual"],
+                        [[s, d, "found" if s in found else "given", (found.get(s) or {}).get("residual_at_0", ""),
+                          (found.get(s) or {}).get("residual", "")] for s, d in delays.items()],
+                        table_class="compact")]
+    vy = data.get("vy") or {}
+    if vy:
+        spread = (f" Posterior std of vy: median {format_number(vy['posterior_std_median'])} m/s, 95th "
+                  f"percentile {format_number(vy['posterior_std_p95'])} m/s. {vy.get('trust', '')}"
+                  if "posterior_std_median" in vy else "")
+        parts.append(f"<p>vy: {escape(str(vy.get('method')) + spread)}</p>")
+    warnings = data.get("warnings") or []
+    if warnings:
+        parts.append("<h3>Warnings</h3><ul>" + "".join(f"<li>{escape(w)}</li>" for w in warnings) + "</ul>")
+    return _card("Data: recorded logs", *parts, note="the accuracy above is on the test recordings, against "
+                 "their smoothed states")
 
 
 def _model(report: Mapping[str, Any]) -> str:

@@ -91,6 +91,13 @@ def test_identify_data_writes_the_report_on_held_out_recordings(logs, tmp_path):
     assert report["one_step_pct"]["ts"]["vx"] < 0.5 * report["one_step_pct"]["persistence"]["vx"]
     assert report["open_loop_rmse"]["arx_over_ts"]["omega"] > 2
     assert any("training samples" in w for w in report["dataset"]["warnings"])  # 360 < MIN_TRAIN_STEPS
+    html = (tmp_path / "rep" / "identification.html").read_text()
+    card = html[html.index("Data: recorded logs"):]
+    card = card[:card.index("</section>")]
+    for text in ("1:run1", "2:run2", "3:run3", "Input latency", "reconstructed", "training samples"):
+        assert text in card
+    delay = report["dataset"]["time_alignment"]["input_delay_s"]["a"]
+    assert delay == pytest.approx(0.06, abs=0.011) and f"<td>{delay:g}</td>" in card.replace(" class=\"num\"", "")
     model = json.loads((tmp_path / "m.json").read_text())
     assert model["provenance"]["plant"]["kind"] == "logs"
 
