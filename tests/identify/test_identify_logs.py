@@ -116,3 +116,26 @@ def test_a_bad_log_exits_2_naming_file_and_line(logs, tmp_path):
                "--out", str(tmp_path / "m.json"), "--report", str(tmp_path / "rep"), cwd=tmp_path)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert f"{bad / 'imu.csv'}:6" in done.stderr and "'yaw_rate'" in done.stderr
+
+
+def test_the_shipped_recordings_are_what_the_docs_say():
+    from testbench.identify.settings import IdentifySettings
+
+    folder = Path(__file__).resolve().parents[2] / "scenarios" / "logs"
+    settings = IdentifySettings.load(folder / "identify.yml")
+    data = DataSettings.from_mapping(settings.data)
+    fmt = data.log_format()
+    from testbench.identify.logs import recording_files
+    from testbench.logs import join
+
+    total = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+    assert total < 700_000 and len(data.logs) == 6
+    for entry in data.logs:
+        files = recording_files(entry, folder)
+        assert [f.name for f in files] == ["cmd.csv.gz", "imu.csv.gz", "odom.csv.gz"]
+        rec = join(read_files(files, fmt), fmt, STEP)
+        rates = {s: v["rate_hz"] for s, v in rec.describe()["streams"].items()}
+        assert rates["delta"] == pytest.approx(30, rel=0.02) and rates["omega"] == pytest.approx(50, rel=0.02)
+        assert rates["vx"] == pytest.approx(25, rel=0.02) and not rec.measures_vy
+        assert (rec.values["vx"] < -0.1).any() and len(rec.segments) >= 2  # reversing and standstill split it
+        assert rec.time[-1] > 59.0
