@@ -89,12 +89,19 @@ class LogFormat:
         column. Errors name the key under `where`."""
         from testbench.blocks import settings_from
 
-        values = dict(values)
-        if isinstance(values.get("time"), str):
-            values["time"] = [values["time"]]
-        if isinstance(values.get("signals"), Mapping):
-            values["signals"] = {**_default_signals(), **values["signals"]}
-        return settings_from(cls, values, where)
+        return settings_from(cls, normalized(values), where)
+
+
+def normalized(values: Mapping[str, Any]) -> dict[str, Any]:
+    """A log-reading mapping in its full form: a string `time` (or `log`) is a list of one, and `signals` names
+    every signal (those left out: the column of their own name)."""
+    out = dict(values)
+    for key in ("time", "log"):
+        if isinstance(out.get(key), str):
+            out[key] = [out[key]]
+    if isinstance(out.get("signals"), Mapping):
+        out["signals"] = {**_default_signals(), **out["signals"]}
+    return out
 
 
 @dataclass(frozen=True)

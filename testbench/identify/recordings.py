@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from testbench.errors import InputError
-from testbench.logs import LogFormat
+from testbench.logs import LogFormat, normalized
 
 
 @dataclass(frozen=True)
@@ -45,13 +45,9 @@ class DataSettings:
         """From the settings' `data:` mapping (a recording may be one file or folder instead of a list)."""
         from testbench.blocks import settings_from
 
-        values = dict(values)
-        if isinstance(values.get("time"), str):
-            values["time"] = [values["time"]]
+        values = normalized(values)
         if isinstance(values.get("logs"), list):
             values["logs"] = [[r] if isinstance(r, str) else r for r in values["logs"]]
-        if isinstance(values.get("signals"), Mapping):
-            values["signals"] = {**LogFormat().signals, **values["signals"]}
         made = settings_from(cls, values, where)
         made.log_format(where)  # the format's own checks, named under `where`
         return made

@@ -20,7 +20,7 @@ import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
 from testbench.errors import InputError
-from testbench.logs import LogFormat, Recording, read_recording
+from testbench.logs import LogFormat, Recording, normalized, read_recording
 
 
 @dataclass(frozen=True)
@@ -82,14 +82,7 @@ def fit_pct(y: np.ndarray, ref: np.ndarray) -> float:
 
 def replay_reference(settings: Mapping[str, Any], context: BlockContext) -> Replay:
     """`reference: {type: replay, log: [...], ...}`; the recording must last the scenario's duration."""
-    values = dict(settings)
-    if isinstance(values.get("log"), str):
-        values["log"] = [values["log"]]
-    if isinstance(values.get("time"), str):
-        values["time"] = [values["time"]]
-    if isinstance(values.get("signals"), Mapping):
-        values["signals"] = {**LogFormat().signals, **values["signals"]}
-    s = settings_from(ReplaySettings, values, "reference")
+    s = settings_from(ReplaySettings, normalized(settings), "reference")
     if not s.log:
         raise InputError("a replay needs the recording's files: log: [FILE, ...]", key="reference.log")
     try:
