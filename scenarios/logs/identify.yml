@@ -6,3 +6,6 @@ data:
   time: [t_s, t_ns]                             # ROS-style stamps: seconds + nanoseconds
   signals: {delta: cmd.steer, a: cmd.accel, vx: odom.v_long, vy: null, omega: imu.yaw_rate}
   scale: {omega: 0.0174533}                     # the gyro logs deg/s
+# 7 000 training samples, not the 135 000 of the shipped model: a stronger pull toward the global fit and toward
+# the local linearization than models/identify.yaml (1e-7, 1e-5) keeps the 32 rules determined and consistent
+anfis: {ridge: 1.0e-4, consistency: 1.0e-4}

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from testbench.envelope import X_MAX
 from testbench.errors import InputError
@@ -247,8 +248,9 @@ def identification_logs(settings: Any, logs: Sequence[str] | None, base: Path) -
     if not values.get("logs"):
         raise InputError("no recordings: give --data LOG ... or data.logs in the settings", key="data.logs")
     data = DataSettings.from_mapping(values)
-    made = dataset_from_logs(data, base, settings_step(settings), settings.split, settings.horizon,
-                             Envelope.of(getattr(settings, "vehicle", None)))
+    with threadpool_limits(1):  # as the training: the model file must not depend on the machine's thread count
+        made = dataset_from_logs(data, base, settings_step(settings), settings.split, settings.horizon,
+                                 Envelope.of(getattr(settings, "vehicle", None)))
     made.meta["plant"] = {"kind": "logs", "recordings": [[{"file": f.name, "sha256": _sha256(f)} for f in
                                                          recording_files(entry, base)] for entry in data.logs]}
     return made
