@@ -7,7 +7,8 @@ it gets in a run (y_k = the log's [vx, omega], u_k-1 = the log's inputs) and the
 `OUT/<recording>/trace.csv` (`time` on the recording's clock: seconds from its first whole second; `vx`, `vy`,
 `omega`: the log's; `vx_hat` ...: the estimate), `metrics.json`
 (`rmse_vx_hat`, `rmse_omega_hat` against the log's measurements, `rmse_vy_hat` against its vy: measured, or
-where not measured the RTS smoother's reconstruction, `testbench.estimator.smoother`), `summary.json` and
+where not measured the RTS smoother's reconstruction, `testbench.estimator.smoother`; on the recording's
+segments, inside the vehicle envelope: `judged_steps` of them), `summary.json` and
 `index.html`, which `testbench export` and the report read as any run's.
 """
 from __future__ import annotations
@@ -86,7 +87,11 @@ def estimate_recording(rec: Recording, data: Any, estimator: Mapping[str, Any], 
     wall = time.perf_counter() - started
     # on the recording's clock (seconds from its first whole second), so the trace lines up with the log
     trace = Trace({**{c: trace[c] for c in trace.columns}, "time": rec.time[:len(trace)]})
-    metrics = compute_metrics(trace)
+    judged = np.zeros(len(trace), dtype=bool)  # the segments: inside the envelope, where an estimate is judged
+    for a, b in rec.segments:
+        judged[a:b] = True
+    metrics = compute_metrics(trace.select(judged) if judged.any() else trace)
+    metrics["judged_steps"] = int(judged.sum())
     reported = getattr(block, "metrics", None)
     if callable(reported):
         metrics.update(reported(trace, 0.0))

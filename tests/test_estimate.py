@@ -40,5 +40,8 @@ def test_estimate_over_a_log_writes_a_run_folder(tmp_path, barc_fmu, estimator):
     moving = true_vx > 0.5
     # the estimate is nearer the car's true speed than the odometry it was given
     assert np.sqrt(np.mean((trace["vx_hat"] - true_vx)[moving] ** 2)) < ODOM.noise
-    assert metrics["metrics"]["rmse_vx_hat"] == pytest.approx(np.sqrt(np.mean((trace["vx_hat"] - trace["vx"]) ** 2)))
+    judged = metrics["metrics"]["judged_steps"]
+    assert 0 < judged <= len(trace) and metrics["metrics"]["steps"] == judged
+    inside = (trace["vx"] >= 0.1) & (trace["vx"] <= 2.7)
+    assert judged <= inside.sum()
     assert cli("export", str(run), "--format", "csv", cwd=tmp_path).returncode == 0
