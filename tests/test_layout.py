@@ -142,3 +142,12 @@ def test_ci_runs_the_readme_test_command():
     assert len(commands) == 1, commands
     ci_lines = [line.strip() for line in (REPO / ".ci" / "run").read_text(encoding="utf-8").splitlines()]
     assert commands[0] in ci_lines
+
+
+def test_the_package_is_marked_typed():
+    """PEP 561: editors and type checkers use the package's own hints (`run_scenario`, `TSModel`)."""
+    import tomllib
+
+    assert (PACKAGE / "py.typed").is_file()
+    config = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "py.typed" in config["tool"]["setuptools"]["package-data"]["testbench"]
