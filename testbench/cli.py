@@ -423,7 +423,8 @@ def parser() -> argparse.ArgumentParser:
     info.add_argument("file", help="an .fmu or .ssp file, an FMU source folder or a builtin FMU's name")
     info.add_argument("--ssv", metavar="OUT", help="also write the FMU's parameters as an SSP parameter set (.ssv)")
     info.set_defaults(func=_fmu_info)
-    ident = sub.add_parser("identify", help="generate identification data on the plant FMU and learn the TS model")
+    ident = sub.add_parser("identify", help="learn the TS model from identification runs on the plant FMU, or from "
+                           "recorded logs (--data)")
     ident.add_argument("--out", default="models/barc_ts.json", help="model file (default models/barc_ts.json)")
     ident.add_argument("--settings", help="identification settings YAML (default: those of the shipped model)")
     ident.add_argument("--data", nargs="+", metavar="LOG", help="learn from recorded logs: each LOG one recording "
