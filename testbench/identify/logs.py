@@ -5,7 +5,8 @@ envelope, no gaps) are smoothed by the iterated RTS smoother over the physics mo
 (`testbench.estimator.smoother`), which also reconstructs `vy` where it is not measured; the smoothed segments
 are cut into windows of `window` steps (the remainder of a segment shorter than a window is not used). Whole
 recordings go to train / check / test in the order given (`split` fractions, at least one recording each): the
-model is judged on recordings it never saw.
+model is judged on recordings it never saw. With fewer than three recordings each is split by time instead (its
+first, middle and last stretches of windows; the report says so).
 
 The `Dataset`'s true states are the smoothed ones, its measured states the resampled measurements (vy: the
 smoothed one where not measured); the model is trained on the `train_on` ones.
@@ -135,10 +136,10 @@ def smooth_recording(rec: Recording, data: DataSettings) -> tuple[list[np.ndarra
     return means, stds, {"noise_std": {s: float(v) for s, v in zip(STATES, noise) if rec.measures_vy or s != "vy"}}
 
 
-def _parts(n: int, split: Sequence[float]) -> dict[str, list[int]]:
+def _parts(n: int, split: Sequence[float]) -> dict[str, list[int]] | None:
+    """Recording indices per part; None for fewer than 3 recordings (then each is split by time)."""
     if n < 3:
-        raise InputError(f"identification from logs needs at least 3 recordings (train, check and test are held "
-                         f"out by recording), got {n}", key="data.logs")
+        return None
     n_test = max(1, round(split[2] * n))
     n_check = max(1, round(split[1] * n))
     n_train = n - n_test - n_check
@@ -159,7 +160,7 @@ def dataset_from_logs(data: DataSettings, base: Path, step: float, split: Sequen
     fmt = data.log_format()
     tables = [read_files(recording_files(entry, base), fmt) for entry in data.logs]
     parts = _parts(len(tables), split)
-    delays = find_delays([tables[k] for k in parts["train"]], fmt, step, envelope, data.align)
+    delays = find_delays([tables[k] for k in parts["train"]] if parts else tables, fmt, step, envelope, data.align)
     fmt = dataclasses.replace(fmt, delay={**fmt.delay, **{s: d["delay_s"] for s, d in delays.items()}})
     recordings = [_joined(t, fmt, step, envelope, k) for k, t in enumerate(tables)]
     states, measured, inputs, owner = [], [], [], []
@@ -180,13 +181,17 @@ def dataset_from_logs(data: DataSettings, base: Path, step: float, split: Sequen
                 owner.append(k)
                 windows += 1
         described.append({**rec.describe(), **used, "windows": windows,
-                          "part": next(p for p, ks in parts.items() if k in ks)})
+                          "part": next(p for p, ks in parts.items() if k in ks) if parts else "split by time"})
     owner_arr = np.array(owner, dtype=int)
-    index = {p: np.flatnonzero(np.isin(owner_arr, ks)) for p, ks in parts.items()}
+    if parts:
+        index = {p: np.flatnonzero(np.isin(owner_arr, ks)) for p, ks in parts.items()}
+    else:
+        index = _split_by_time(owner_arr, split)
     empty = [p for p, idx in index.items() if len(idx) == 0]
     if empty:
-        names = ", ".join(str(recordings[k].files[0].parent) for k in parts[empty[0]])
-        raise InputError(f"the {empty[0]} recording(s) ({names}) have no segment of {data.window + 1} steps inside "
+        names = ", ".join(str(recordings[k].files[0].parent) for k in (parts[empty[0]] if parts else
+                                                                        range(len(recordings))))
+        raise InputError(f"the {empty[0]} data ({names}) have no segment of {data.window + 1} steps inside "
                          "the vehicle envelope", key="data.logs")
     x = np.stack(states)
     meta: dict[str, Any] = {
@@ -194,6 +199,8 @@ def dataset_from_logs(data: DataSettings, base: Path, step: float, split: Sequen
         "trajectories": len(x), "steps": data.window,
         "samples": {p: int(len(idx) * data.window) for p, idx in index.items()},
         "train_on": data.train_on, "noise_std": None, "seed": None,
+        "held_out": "by recording" if parts else "by time within each recording (fewer than 3 recordings): the "
+                    "first, middle and last stretches; the input latency is found on all of them",
         "vy": _vy_note(recordings, vy_std),
         "time_alignment": {"input_delay_s": dict(fmt.delay), "found": delays,
                            "files": {rec.name: rec.describe()["alignment"] for rec in recordings}},
@@ -202,6 +209,18 @@ def dataset_from_logs(data: DataSettings, base: Path, step: float, split: Sequen
                    inputs=np.stack(inputs), parts=index, step=step, meta=meta)
     meta["warnings"] = data_warnings(made, envelope)
     return made
+
+
+def _split_by_time(owner: np.ndarray, split: Sequence[float]) -> dict[str, np.ndarray]:
+    """Window indices per part when recordings are too few to hold out whole: each recording's windows in time
+    order, its first `split[0]` for training, the next `split[1]` for checking, the rest for testing."""
+    out: dict[str, list[int]] = {"train": [], "check": [], "test": []}
+    for k in np.unique(owner):
+        mine = np.flatnonzero(owner == k)
+        at = np.arange(len(mine)) / len(mine)
+        for idx, f in zip(mine, at):
+            out["train" if f < split[0] else "check" if f < split[0] + split[1] else "test"].append(int(idx))
+    return {p: np.array(v, dtype=int) for p, v in out.items()}
 
 
 def _vy_note(recordings: Sequence[Recording], vy_std: Sequence[np.ndarray]) -> dict[str, Any]:

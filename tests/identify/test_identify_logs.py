@@ -62,12 +62,13 @@ def test_recordings_are_held_out_whole(logs):
     assert np.isfinite(made.states).all() and (made.states[:, :, 0] >= 0.1 - 0.05).all()
 
 
-def test_fewer_than_three_recordings_are_refused(logs):
-    from testbench.errors import InputError
-
-    with pytest.raises(InputError, match="at least 3 recordings"):
-        dataset_from_logs(DataSettings.from_mapping({**FORMAT, "logs": ["run1", "run2"]}), logs, STEP,
-                          (0.6, 0.2, 0.2), 30)
+def test_fewer_than_three_recordings_are_split_by_time(logs):
+    made = dataset_from_logs(DataSettings.from_mapping({**FORMAT, "logs": ["run1"], "window": 32}), logs, STEP,
+                             (0.6, 0.2, 0.2), 30)
+    assert made.meta["held_out"].startswith("by time")
+    train, check, test = (made.parts[p] for p in ("train", "check", "test"))
+    assert len(train) and len(check) and len(test) and train.max() < check.min() <= check.max() < test.min()
+    assert len(train) + len(check) + len(test) == len(made.states)
 
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
