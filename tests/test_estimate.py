@@ -19,7 +19,7 @@ SETTINGS = {"data": {"time": ["t_s", "t_ns"], "scale": {"omega": 0.0174533},
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "testbench", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=600)
+                          check=False, timeout=600)
 
 
 @pytest.mark.parametrize("estimator", ["ekf", "ts-mhe"])

@@ -23,7 +23,8 @@ SCENARIO = {"name": "step", "duration": 1.0, "seed": 3, "plant": {"initial": {"v
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "testbench", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run([sys.executable, "-m", "testbench", *args], capture_output=True, text=True,
+                          check=False, timeout=300)
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +97,7 @@ def test_bad_run_folders_exit_2(run_dir, tmp_path):
 def test_a_missing_library_names_the_install_command(run_dir, fmt, module):
     code = (f"import sys; sys.modules[{module!r}] = None; from testbench.cli import main; "
             f"sys.exit(main(['export', {str(run_dir)!r}, '--format', {fmt!r}]))")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=False, timeout=120)
     assert done.returncode == 2 and "pip install 'testbench[export]'" in done.stderr and module in done.stderr
     assert "Traceback" not in done.stderr

@@ -73,7 +73,7 @@ def test_fewer_than_three_recordings_are_split_by_time(logs):
 
 def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "testbench", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=900)
+                          check=False, timeout=900)
 
 
 def test_identify_data_writes_the_report_on_held_out_recordings(logs, tmp_path):
