@@ -20,15 +20,15 @@ def test_a_recording_has_what_a_car_logs(tmp_path, barc_fmu):
     for name, topic in (("cmd", CMD), ("imu", IMU), ("odom", ODOM)):
         t, _ = load(tmp_path / "run1" / f"{name}.csv")
         period = np.diff(t)
-        assert np.median(period) == np.float64(np.median(period)) and abs(1 / np.median(period) - topic.rate) < 1
+        assert abs(1 / np.median(period) - topic.rate) < 1
         assert 0.3 * topic.jitter < np.std(period) < 3 * topic.jitter  # jittered stamps
     t_imu, gyro = load(tmp_path / "run1" / "imu.csv")
     t_true, true = load(tmp_path / "truth.csv")
     moving = np.interp(t_imu, t_true, true[:, 0]) > 0.2
     forward = np.interp(t_imu, t_true, true[:, 2])
-    ratio = gyro[moving, 0] / np.degrees(forward[moving])
-    assert np.median(ratio[np.abs(forward[moving]) > 0.2]) == np.float64(1.0) or \
-        abs(np.median(ratio[np.abs(forward[moving]) > 0.2]) - 1) < 0.05  # deg/s (or its mirror while reversing)
+    turning = moving & (np.abs(forward) > 0.2)
+    ratio = gyro[turning, 0] / np.degrees(forward[turning])
+    assert abs(np.median(np.abs(ratio)) - 1) < 0.05  # deg/s (the sign turned while reversing)
     _, odom = load(tmp_path / "run1" / "odom.csv")
     assert (odom[:, 0] < -0.1).sum() > 20  # a reversing stretch
     assert (np.abs(true[:, 0]) < 1e-6).sum() > 30  # a standstill (the truth at rest, commands at 30 Hz)
