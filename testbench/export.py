@@ -12,13 +12,10 @@ Every file is written atomically (a temporary file in the same folder, then rena
 from __future__ import annotations
 
 import json
-import os
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from testbench.atomic import write_json
+from testbench.atomic import write_file, write_json
 from testbench.errors import InputError
 from testbench.trace import EXTRA_HINT, UNITS_FILE, Trace
 
@@ -72,21 +69,6 @@ def _need(module: str) -> Any:
         raise InputError(f"this format needs {module.split('.')[0]}: {EXTRA_HINT}") from None
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """`write(tmp)` to a temporary file beside `path`, then rename it over `path`."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # the temporary file keeps the suffix: asammdf would otherwise save to another name
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}")
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def provenance_text(record: dict[str, Any]) -> str:
     """What a file's comment says of the run: scenario, status and provenance from metrics.json, as JSON."""
     keep = {k: record[k] for k in ("scenario", "status", "provenance") if k in record}
@@ -105,7 +87,7 @@ def write_mf4(trace: Trace, units: dict[str, str], record: dict[str, Any], out: 
     mdf.header.comment = provenance_text(record)
     mdf.append(signals, comment=record.get("scenario", "testbench trace"), units={"time": units["time"]})
     try:
-        _atomic(out, lambda tmp: mdf.save(tmp, overwrite=True, compression=0))
+        write_file(out, lambda tmp: mdf.save(tmp, overwrite=True, compression=0))
     finally:
         mdf.close()
 
@@ -117,7 +99,7 @@ def write_parquet(trace: Trace, units: dict[str, str], record: dict[str, Any], o
     fields = [pa.field(name, pa.float64(), metadata={"unit": units[name]}) for name in trace.columns]
     schema = pa.schema(fields, metadata={"units": json.dumps(units), "provenance": provenance_text(record)})
     table = pa.Table.from_arrays([pa.array(trace[name], type=pa.float64()) for name in trace.columns], schema=schema)
-    _atomic(out, lambda tmp: pq.write_table(table, tmp))
+    write_file(out, lambda tmp: pq.write_table(table, tmp))
 
 
 def write_csv(trace: Trace, units: dict[str, str], record: dict[str, Any], out: Path) -> None:

@@ -61,6 +61,7 @@ def test_mf4_round_trip_every_channel_unit_and_value(run_dir, tmp_path):
     finally:
         mdf.close()
     assert [p.name for p in tmp_path.iterdir()] == ["run.mf4"]  # no temporary file left
+    assert (tmp_path / "run.mf4").stat().st_mode & 0o044 == (run_dir / "trace.csv").stat().st_mode & 0o044
 
 
 def test_parquet_round_trip_with_units(run_dir, tmp_path):
