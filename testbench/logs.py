@@ -1,8 +1,8 @@
 """Recorded logs (docs/logs.md): one recording, possibly split over several files (one per topic, each with its
 own time stamps and rate), joined on time and resampled to the bench's step.
 
-- Files: CSV (a header row of column names, `#` comment lines, `.csv.gz` read as well; an empty cell is a
-  missing sample) or ASAM MDF4 (`.mf4`/`.mdf`, through asammdf: each channel with its own time stamps).
+- Files: CSV (a header row of column names, `#` comment lines, `,`, `;` or tab between columns, `.csv.gz` read
+  as well; an empty cell is a missing sample) or ASAM MDF4 (`.mf4`/`.mdf`, through asammdf: each channel with its own time stamps).
 - Time: `time: [t]` one column of seconds, or `time: [t_s, t_ns]` seconds + nanoseconds (as ROS writes stamps);
   the same column names in every CSV file (an MDF4 channel's time is its master channel). Stamps are made
   relative to the recording's first whole second before the nanoseconds are added, so epoch stamps keep their
@@ -217,6 +217,13 @@ def _stem(path: Path) -> str:
     return name.rsplit(".", 1)[0] if "." in name else name
 
 
+def _delimiter(text: str) -> str:
+    """The column separator of a CSV text: of `,`, `;` and tab, the one its header line has most of (data loggers
+    with a decimal comma write `;`)."""
+    header = next((ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), "")
+    return max((",", ";", "\t"), key=header.count)
+
+
 def _read_csv(path: Path, time: Sequence[str]) -> LogFile:
     opener = gzip.open if path.name.endswith(".gz") else open
     try:
@@ -229,7 +236,7 @@ def _read_csv(path: Path, time: Sequence[str]) -> LogFile:
     header: list[str] | None = None
     rows: list[list[float]] = []
     lines: list[int] = []
-    for line, cells in enumerate(csv.reader(io.StringIO(text)), start=1):
+    for line, cells in enumerate(csv.reader(io.StringIO(text), delimiter=_delimiter(text)), start=1):
         if not cells or cells[0].lstrip().startswith("#"):
             continue
         if header is None:

@@ -125,6 +125,16 @@ def test_unknown_columns_and_signals_are_named(tmp_path):
         LogFormat.from_mapping({"signals": {"omega": None}})
 
 
+def test_semicolons_and_tabs_separate_columns_too(tmp_path):
+    files = make_log(tmp_path / "run1")
+    a = read_recording(files, FMT, STEP)
+    for f, sep in zip(files, (";", "\t", ";")):
+        f.write_text(f.read_text().replace(",", sep))
+    b = read_recording(files, FMT, STEP)
+    for s in ("delta", "a", "vx", "omega"):
+        np.testing.assert_array_equal(a.values[s], b.values[s])
+
+
 def test_one_column_of_seconds_and_gzip(tmp_path):
     import gzip
 
