@@ -23,16 +23,24 @@ FORMATS = ("csv", "mf4", "parquet")
 SUFFIX = {"csv": ".csv", "mf4": ".mf4", "parquet": ".parquet"}
 
 
+def run_folder(path: Path) -> Path:
+    """The run folder: `path` itself when it holds a trace.csv, else its only run (a results folder of one run);
+    a results folder of several runs is refused, naming them."""
+    if (path / "trace.csv").is_file():
+        return path
+    if not path.is_dir():
+        raise InputError("no such run folder", file=str(path))
+    runs = sorted(p.parent.name for p in path.glob("*/trace.csv"))
+    if len(runs) == 1:
+        return path / runs[0]
+    hint = f"; it holds the runs {', '.join(runs[:5])}{', ...' if len(runs) > 5 else ''}: export one of them" \
+        if runs else ""
+    raise InputError(f"no trace.csv in this folder{hint}", file=str(path))
+
+
 def run_trace(run_dir: Path) -> tuple[Trace, dict[str, Any]]:
-    """The trace of a run folder and its metrics.json (empty when missing); a folder of runs is named as such."""
+    """The trace of a run folder and its metrics.json (empty when missing)."""
     csv = run_dir / "trace.csv"
-    if not csv.is_file():
-        if not run_dir.is_dir():
-            raise InputError("no such run folder", file=str(run_dir))
-        runs = sorted(p.parent.name for p in run_dir.glob("*/trace.csv"))
-        hint = f"; it holds the runs {', '.join(runs[:5])}{', ...' if len(runs) > 5 else ''}: export one of them" \
-            if runs else ""
-        raise InputError(f"no trace.csv in this folder{hint}", file=str(run_dir))
     try:
         trace = Trace.from_csv(csv)
     except ValueError as exc:
@@ -113,9 +121,10 @@ WRITERS = {"mf4": write_mf4, "parquet": write_parquet, "csv": write_csv}
 
 def export_run(run_dir: Path, fmt: str, out: Path | None = None) -> Path:
     """Write the run's trace in `fmt` (default file: `trace.mf4`, `trace.parquet` or `trace.export.csv` in the
-    run folder); returns the file."""
+    run folder; `run_dir` may also be a results folder of one run); returns the file."""
     if fmt not in WRITERS:
         raise InputError(f"unknown format {fmt!r}; allowed: {', '.join(FORMATS)}")
+    run_dir = run_folder(run_dir)
     trace, record = run_trace(run_dir)
     if out is None:  # trace.csv itself is never overwritten
         out = run_dir / ("trace.export.csv" if fmt == "csv" else f"trace{SUFFIX[fmt]}")

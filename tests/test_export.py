@@ -88,8 +88,15 @@ def test_csv_export_and_to_pandas(run_dir, tmp_path):
 
 
 def test_bad_run_folders_exit_2(run_dir, tmp_path):
-    done = cli("export", str(run_dir.parent))
-    assert done.returncode == 2 and "export one of them" in done.stderr and "step" in done.stderr
+    import shutil
+
+    (tmp_path / "two" / "a").mkdir(parents=True)
+    shutil.copy(run_dir / "trace.csv", tmp_path / "two" / "a")
+    shutil.copytree(tmp_path / "two" / "a", tmp_path / "two" / "b")
+    done = cli("export", str(tmp_path / "two"))
+    assert done.returncode == 2 and "export one of them" in done.stderr and "a, b" in done.stderr
+    done = cli("export", str(run_dir.parent), "--format", "csv")  # a results folder of one run: that run
+    assert done.returncode == 0 and (run_dir / "trace.export.csv").is_file()
     assert "Traceback" not in done.stderr
     assert cli("export", str(tmp_path / "nothing")).returncode == 2
 
