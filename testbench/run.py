@@ -25,6 +25,7 @@ from testbench.metrics import KNOWN_METRICS, Criterion, check_criteria, compute_
 from testbench.results import RunResult, Status
 from testbench.scenario import Scenario, load_scenario
 from testbench.simulator import Loop, RunAborted, StopWhen, simulate
+from testbench.trace import UNITS_FILE
 from testbench.version import VERSION
 
 
@@ -168,7 +169,8 @@ def build_loop(sc: Scenario) -> tuple[Loop, BlockContext]:
         want = "delta and a (the plant inputs)" if open_loop else "vx and omega (references)"
         raise sc.error(f"with controller {sc.controller['type']!r} the reference channels must be {want}",
                        "reference")
-    plant = build_plant(sc)
+    initial = getattr(reference, "initial", None)  # a replay starts the plant where its recording starts
+    plant = build_plant(dataclasses.replace(sc, initial={**initial, **sc.initial}) if initial else sc)
     for path in plant_files(sc):
         context.read_file(path)
     _FILES_READ[build_spec(sc)] = tuple(context.files)
@@ -494,14 +496,15 @@ def _track_csv(track: Any, path: Any = None) -> str:
 
 
 def write_result(result: RunResult, out_dir: Path) -> str:
-    """Write `<out>/<scenario>/trace.csv`, extra files and `metrics.json`, each atomically (metrics.json last:
-    a folder with a metrics.json is a complete result); returns the text of metrics.json. Not flushed through
-    a power cut (`atomic.write_text`): a run is cheap to repeat, and `--resume` repeats one whose metrics.json
+    """Write `<out>/<scenario>/trace.csv` with its units (`trace.units.json`), extra files and `metrics.json`,
+    each atomically (metrics.json last: a folder with a metrics.json is a complete result); returns the text of
+    metrics.json. Not flushed through a power cut (`atomic.write_text`): a run is cheap to repeat, and `--resume` repeats one whose metrics.json
     does not read back."""
     folder = out_dir / result.scenario
     folder.mkdir(parents=True, exist_ok=True)
     if result.trace is not None:
         result.trace.to_csv(folder / "trace.csv", durable=False)
+        write_json(folder / UNITS_FILE, result.trace.units(), durable=False)
     for name, text in result.files.items():
         write_text(folder / name, text, durable=False)
     return write_json(folder / "metrics.json", result.to_json(), durable=False)

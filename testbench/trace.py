@@ -1,8 +1,9 @@
 """The trace of a run: labelled columns, one row per communication step (docs/results.md)."""
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +18,25 @@ COLUMNS = (
 
 REPR_EXTRA = 8
 """A trace's repr names up to this many of the columns beyond `COLUMNS`."""
+
+UNITS = {"time": "s", "vx": "m/s", "vy": "m/s", "omega": "rad/s", "X": "m", "Y": "m", "psi": "rad",
+         "vx_meas": "m/s", "omega_meas": "rad/s", "vx_hat": "m/s", "vy_hat": "m/s", "omega_hat": "rad/s",
+         "vx_ref": "m/s", "omega_ref": "rad/s", "delta": "rad", "a": "m/s^2", "ctrl_time_s": "s", "est_time_s": "s"}
+"""The unit of each fixed column (SI; `trace.units.json` beside trace.csv); a block's column ending in `_s` is in
+seconds, one ending in `_m` in metres, any other has no declared unit ("")."""
+
+UNITS_FILE = "trace.units.json"
+"""The companion of trace.csv: column -> unit, so trace.csv's header stays the plain column names."""
+
+EXTRA_HINT = "pip install 'testbench[export]'"
+"""What installs the optional libraries for pandas, Parquet and MDF4 (pandas, pyarrow, asammdf)."""
+
+
+def unit_of(column: str) -> str:
+    """The unit of a trace column (`UNITS`, else by the suffix of a block's info column)."""
+    if column in UNITS:
+        return UNITS[column]
+    return {"_s": "s", "_m": "m"}.get(column[-2:], "")
 
 
 class Trace:
@@ -55,13 +75,29 @@ class Trace:
     def time(self) -> np.ndarray:
         return self._cols["time"]
 
-    def head(self, rows: int) -> "Trace":
+    def head(self, rows: int) -> Trace:
         """The first `rows` rows (a run that stopped early keeps what it computed)."""
         return Trace({k: v[:rows] for k, v in self._cols.items()})
 
-    def select(self, rows: np.ndarray) -> "Trace":
+    def select(self, rows: np.ndarray) -> Trace:
         """The rows where the boolean mask `rows` is true (a time window of the run, one planner mode)."""
         return Trace({k: v[rows] for k, v in self._cols.items()})
+
+    def units(self) -> dict[str, str]:
+        """Column -> unit, in column order."""
+        return {name: unit_of(name) for name in self._cols}
+
+    def to_pandas(self) -> Any:
+        """The trace as a pandas DataFrame (columns as in trace.csv, `time` first); needs pandas (the `export`
+        extra)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError(f"Trace.to_pandas needs pandas: {EXTRA_HINT}") from None
+        ordered = {"time": self._cols["time"], **self._cols} if "time" in self._cols else self._cols
+        frame = pd.DataFrame(ordered)
+        frame.attrs["units"] = self.units()
+        return frame
 
     def to_csv(self, path: Path, durable: bool = True) -> None:
         """Write atomically: header row, then one row per step (repr-exact floats, 'nan' where not applicable;
@@ -71,7 +107,7 @@ class Trace:
         write_text(path, ",".join(self._cols) + "\n" + "".join(row % tuple(r) for r in rows), durable)
 
     @classmethod
-    def from_csv(cls, path: Path) -> "Trace":
+    def from_csv(cls, path: Path) -> Trace:
         with open(path) as fh:
             names = fh.readline().strip().split(",")
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
