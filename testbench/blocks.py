@@ -45,6 +45,7 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
+from testbench.context import RunContext
 from testbench.envelope import STEP
 from testbench.errors import InputError, suggestion
 
@@ -153,6 +154,8 @@ class BlockContext:
     run's input hash (`--resume`) and of its provenance. A block that reads a file declares it with `read_file`."""
     settings: dict[str, Any] = field(default_factory=dict, repr=False)
     """Every block's effective settings (after defaults) by kind, once the loop is built (provenance)."""
+    run_context: RunContext = field(default_factory=RunContext, repr=False)
+    """What the run shares with the other runs of its suite (`cached`; default: nothing, a fresh context)."""
     _model: Any = field(default=None, repr=False)
 
     def folder(self, key: str) -> Path:
@@ -174,24 +177,25 @@ class BlockContext:
         """A generator for one purpose ('noise', 'reference', ...), derived reproducibly from the run's seed."""
         return np.random.default_rng([self.seed, zlib.crc32(purpose.encode())])
 
+    def cached(self, key: Any, make: Callable[[], Any]) -> Any:
+        """`make()` once per key for every run of the run context (a value its blocks only read, such as a
+        planned racing line: the key must name everything the value depends on)."""
+        return self.run_context.cached(key, make)
+
     def model(self) -> Any:
-        """The scenario's learned TS model (loaded once, shared by the blocks of a run; in a `reuse` scope, by
-        every run of the process that reads the same file with the same content)."""
+        """The scenario's learned TS model (loaded once, shared by the blocks of a run, and by every run of the
+        run context that reads the same file with the same content)."""
         if self._model is None:
-            from testbench import reuse
             from testbench.model.tsmodel import TSModel
             from testbench.resources import shipped_model_path
 
             path = self.read_file(self.model_path or shipped_model_path())
-            scope = reuse.current()
             try:
-                content = hashlib.sha256(path.read_bytes()).hexdigest() if scope is not None else None
+                content = hashlib.sha256(path.read_bytes()).hexdigest()
             except OSError:  # TSModel.load says why
-                content = None
-            if content is None:
                 self._model = TSModel.load(path)
-            else:  # by content (0.03 ms for the shipped model, a load 0.9 ms): a rewritten file is loaded again
-                self._model = scope.cached(("model", str(path), content), lambda: TSModel.load(path))
+            else:  # by content: a rewritten file is loaded again
+                self._model = self.cached(("model", str(path), content), lambda: TSModel.load(path))
         return self._model
 
 

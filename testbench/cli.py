@@ -13,6 +13,7 @@ from testbench.errors import InputError
 from testbench.executor import EXECUTORS
 
 if TYPE_CHECKING:
+    from testbench.context import RunContext
     from testbench.executor import Workers
     from testbench.suite import Interrupted
 
@@ -32,20 +33,23 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("--update-baseline needs --baseline DIR (where the accepted results are kept)")
     if args.resume and not args.out:
         raise InputError("--resume needs --out DIR (the folder of the run to resume)")
+    from testbench.suite import suite_context
+
     if args.executor != "process":
-        return _run_with(args, None)
+        with suite_context(args.executor) as context:
+            return _run_with(args, None, context)
     start_fork_server()  # first: its workers' imports happen while the suite is loaded
-    with Workers(args.jobs) as workers:  # they validate the suite, then run it
-        return _run_with(args, workers)
+    with suite_context(args.executor) as context, Workers(args.jobs, context.provenance) as workers:
+        return _run_with(args, workers, context)  # the workers validate the suite, then run it
 
 
-def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
+def _run_with(args: argparse.Namespace, workers: Workers | None, context: RunContext) -> int:
     from testbench.history import HISTORY_FILE
     from testbench.results import Status, counts
     from testbench.selection import select
     from testbench.suite import Interrupted, load_suite, prepare_out_dir, run_suite
 
-    scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS], workers)
+    scenarios = load_suite(args.paths or [DEFAULT_SCENARIOS], workers, context)
     if args.keyword is not None or args.tag:
         scenarios = select(scenarios, args.keyword, args.tag or ())
     out = Path(args.out) if args.resume else prepare_out_dir(args.out, args.overwrite)
@@ -55,7 +59,7 @@ def _run_with(args: argparse.Namespace, workers: Workers | None) -> int:
                             timeout=args.timeout, resume=args.resume,
                             baseline=Path(args.baseline) if args.baseline else None,
                             update_baseline=args.update_baseline, history=out.parent / HISTORY_FILE,
-                            workers=workers)
+                            workers=workers, context=context)
     except Interrupted as stopped:
         print(_interrupted(stopped, args, out), file=sys.stderr)
         return 130
@@ -199,7 +203,7 @@ def _fmu_check(args: argparse.Namespace) -> int:
     mapping = builtin_mapping(args.file) if is_builtin(args.file) else {}
     interface, sc = args.interface, None
     if args.scenario:  # what this scenario needs of the FMU: its mapping, interface, parameters, initial state
-        from testbench.run import plant_mapping
+        from testbench.loop import plant_mapping
         from testbench.scenario import load_scenario
 
         sc = load_scenario(args.scenario)
@@ -209,7 +213,7 @@ def _fmu_check(args: argparse.Namespace) -> int:
     if sc is not None and not check.problems:
         from dataclasses import replace
 
-        from testbench.run import build_plant
+        from testbench.loop import build_plant
 
         try:
             build_plant(replace(sc, fmu=str(path), interface=check.interface)).close()

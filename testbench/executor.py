@@ -1,12 +1,16 @@
 """Where runs execute: in this process, in local worker processes (pebble), or on a Dask cluster.
 
-Tasks are plain data (a `Scenario`, picklable) given to a task function (default `execute_safely`; the suite
-gives one that also writes the run's files and makes its part of the report in the worker). Worker processes
+Every executor runs the same `Task` and yields what its `finish` returns (default `Execute`: the `RunResult`;
+the suite's task writes the run's files and makes its part of the report, returning the same record whichever
+executor ran it): `task.run(scenario, context)` where the run executes, with the `RunContext` of that process
+(the caller's for the inline executor, each worker's own otherwise), then `task.finish` in the same worker
+(on Dask in the submitting process: results come back to it), and `task.failed` for a run that gave no result.
+Scenarios are plain data (picklable). Worker processes
 (`Workers`) are forked from a fork server that imported the bench and its blocks once (`start_fork_server`:
 started early, it imports while the suite is loaded; forking this process instead would copy whatever lock one
 of its threads holds at that moment, e.g. an import in progress, and deadlock the new worker). Each worker keeps
-a `reuse` scope (its plants reset and reused between runs of the same configuration, its TS models and racing
-lines) and is replaced after `RECYCLE_AFTER` tasks, or when
+a run context for its life (its plants reset and reused between runs of the same configuration, its TS models
+and racing lines; the suite's provenance) and is replaced after `RECYCLE_AFTER` tasks, or when
 it crashed or was stopped; very short runs go several to a task (`Batches`). A run that crashes its process
 (even a segfault inside an FMU) or exceeds the per-run timeout ends as `error`, its worker is replaced and the
 others go on; on Dask the same (a timed-out run's worker is restarted by its nanny). Results are the same
@@ -22,6 +26,7 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import contextlib
+import functools
 import logging
 import multiprocessing
 import multiprocessing.forkserver
@@ -32,12 +37,13 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping, Protocol, Sequence
 
-from testbench import reuse
+from testbench.context import RunContext
 from testbench.interrupt import Stop, Stopped, ignore_in_worker
 
 if TYPE_CHECKING:  # this module stays light to import: the fork server starts before the bench is imported
+    from testbench.results import RunResult
     from testbench.scenario import Scenario
 
 EXECUTORS = ("process", "inline", "dask")
@@ -45,8 +51,54 @@ DEFAULT_TIMEOUT_S = 900.0
 RECYCLE_AFTER = 500
 """A worker process is replaced by a fresh fork after this many tasks (a run, or a batch of very short runs:
 `BATCH_S`; bounds what leaks in FMUs or blocks)."""
-Task = Callable[["Scenario"], Any]
 Item = tuple[int, Any] | None
+
+
+class Task(Protocol):
+    """What every executor does with a scenario (picklable: it goes to the workers)."""
+
+    def run(self, sc: Scenario, context: RunContext) -> Any:
+        """Execute the run (in the worker, with its process's run context)."""
+
+    def finish(self, sc: Scenario, result: Any) -> Any:
+        """What the executor yields for a run `run` returned `result` for."""
+
+    def failed(self, sc: Scenario, reason: str, context: RunContext) -> Any:
+        """What the executor yields for a run that gave no result (its worker died, it timed out, ...)."""
+
+
+class Execute:
+    """The plain task: `execute_safely`, yielding its `RunResult` (with the trace)."""
+
+    def run(self, sc: Scenario, context: RunContext) -> RunResult:
+        from testbench.run import execute_safely
+
+        return execute_safely(sc, context)
+
+    def finish(self, sc: Scenario, result: Any) -> Any:
+        return result
+
+    def failed(self, sc: Scenario, reason: str, context: RunContext) -> RunResult:
+        from testbench.run import failed
+
+        return failed(sc, reason, context)
+
+
+_worker = threading.local()
+
+
+def worker_context() -> RunContext:
+    """The run context of this worker process: the one `start_worker` made, else (a Dask worker) one per thread
+    that keeps no idle plants (nothing closes them when a Dask worker exits)."""
+    context = getattr(_worker, "context", None)
+    if context is None or context.pid != os.getpid():
+        context = _worker.context = RunContext(kept_plants=0)
+    return context
+
+
+def run_in_worker(task: Task, sc: Scenario) -> Any:
+    """In a worker: one run, finished there."""
+    return task.finish(sc, task.run(sc, worker_context()))
 
 
 def _exit_reason(code: int | None) -> str:
@@ -60,29 +112,33 @@ def _exit_reason(code: int | None) -> str:
 
 def iter_results(scenarios: Sequence[Scenario], *, jobs: int = 1, executor: str = "process",
                  scheduler: str | None = None, timeout: float | None = DEFAULT_TIMEOUT_S, stop: Stop | None = None,
-                 heartbeat: float | None = None, task: Task | None = None,
-                 workers: Workers | None = None) -> Iterator[Item]:
-    """Yield (index, what `task` returned) for every scenario as runs finish (in completion order); a run that
-    could not finish (crash, timeout, lost worker) gives a `failed` result. With `stop`, only the runs that
+                 heartbeat: float | None = None, task: Task | None = None, workers: Workers | None = None,
+                 context: RunContext | None = None) -> Iterator[Item]:
+    """Yield (index, what `task.finish` returned) for every scenario as runs finish (in completion order); a
+    run that could not finish (crash, timeout, lost worker) gives `task.failed`. With `stop`, only the runs that
     finished (see the module docstring); with `heartbeat` [s], `None` when nothing finished for that long (the
     inline executor cannot: its runs execute in the caller's thread). `workers`: the process executor's worker
-    processes, when the caller keeps them (else `jobs` new ones for this call)."""
-    from testbench.run import execute_safely
-
+    processes, when the caller keeps them (else `jobs` new ones for this call). `context`: the caller's run
+    context (the inline executor's runs share it; failed runs are described with it), else a fresh one."""
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}")
+    if context is None:
+        with RunContext() as fresh:
+            yield from iter_results(scenarios, jobs=jobs, executor=executor, scheduler=scheduler, timeout=timeout,
+                                    stop=stop, heartbeat=heartbeat, task=task, workers=workers, context=fresh)
+        return
     stop = stop or Stop()
-    task = task or execute_safely
+    task = task or Execute()
     if executor == "inline":
-        yield from _inline(scenarios, stop, task)
+        yield from _inline(scenarios, stop, task, context)
     elif executor == "process":
         if workers is None:
-            with Workers(jobs) as own:
-                yield from _pebble(scenarios, own, timeout, stop, heartbeat, task)
+            with Workers(jobs, context.provenance) as own:
+                yield from _pebble(scenarios, own, timeout, stop, heartbeat, task, context)
         else:
-            yield from _pebble(scenarios, workers, timeout, stop, heartbeat, task)
-    elif executor == "dask":
-        yield from _dask(scenarios, jobs, scheduler, timeout, stop, heartbeat, task)
+            yield from _pebble(scenarios, workers, timeout, stop, heartbeat, task, context)
     else:
-        raise ValueError(f"unknown executor {executor!r}")
+        yield from _dask(scenarios, jobs, scheduler, timeout, stop, heartbeat, task, context)
 
 
 def _longest_first(scenarios: Sequence[Scenario]) -> list[int]:
@@ -94,17 +150,16 @@ POLL_S = 0.1
 """How often a waiting executor looks at the `Stop` [s]: an interrupt is acted on within this time."""
 
 
-def _inline(scenarios: Sequence[Scenario], stop: Stop, task: Task) -> Iterator[Item]:
-    with reuse.scope():
-        for i, sc in enumerate(scenarios):
-            if stop.requested:
-                return
-            try:
-                with stop.interruptible():
-                    result = task(sc)
-            except Stopped:
-                return
-            yield i, result
+def _inline(scenarios: Sequence[Scenario], stop: Stop, task: Task, context: RunContext) -> Iterator[Item]:
+    for i, sc in enumerate(scenarios):
+        if stop.requested:
+            return
+        try:
+            with stop.interruptible():
+                result = task.finish(sc, task.run(sc, context))
+        except Stopped:
+            return
+        yield i, result
 
 
 def start_fork_server() -> multiprocessing.context.BaseContext:
@@ -118,14 +173,16 @@ def start_fork_server() -> multiprocessing.context.BaseContext:
     return ctx
 
 
-def start_worker(provenance: dict[str, Any]) -> None:
-    """Initializer of a worker process: signals as `ignore_in_worker` says, the suite process's provenance, and
-    a `reuse` scope for the worker's life."""
-    from testbench.run import set_process_provenance
+def start_worker(provenance: Mapping[str, Any]) -> None:
+    """Initializer of a worker process: signals as `ignore_in_worker` says, and its run context for the
+    worker's life with the suite process's provenance (its idle plants closed when the worker exits normally:
+    recycled or at the end of the suite; a killed worker's extracted files are in its suite's scratch folder,
+    removed by the suite)."""
+    from multiprocessing.util import Finalize
 
     ignore_in_worker()
-    set_process_provenance(provenance)
-    reuse.start_worker_scope()
+    context = _worker.context = RunContext(provenance=provenance)
+    Finalize(context, context.close, exitpriority=10)
 
 
 def use_scratch(folder: Path) -> None:
@@ -146,11 +203,12 @@ class WorkerDied(RuntimeError):
 
 class Workers:
     """The worker processes of a suite (pebble, forked from the fork server), kept from validating its scenarios
-    to running them: what a worker imported and its `reuse` scope serve both. Started on first use; `close()`
-    ends them."""
+    to running them: what a worker imported and its run context serve both. Started on first use; `close()`
+    ends them. `provenance`: the suite's, which the workers' results record (None: found when they start)."""
 
-    def __init__(self, jobs: int) -> None:
+    def __init__(self, jobs: int, provenance: Mapping[str, Any] | None = None) -> None:
         self.jobs = max(1, jobs)
+        self.provenance = provenance
         self._pool: Any = None
 
     @property
@@ -158,10 +216,12 @@ class Workers:
         if self._pool is None:
             from pebble import ProcessPool
 
-            from testbench.run import process_provenance
+            if self.provenance is None:
+                from testbench.provenance import process_provenance
 
+                self.provenance = process_provenance()
             self._pool = ProcessPool(max_workers=self.jobs, max_tasks=RECYCLE_AFTER, initializer=start_worker,
-                                     initargs=(process_provenance(),), context=start_fork_server())
+                                     initargs=(dict(self.provenance),), context=start_fork_server())
         return self._pool
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
@@ -210,8 +270,8 @@ AHEAD = 2
 
 
 def run_batch(task: Task, scenarios: Sequence[Scenario]) -> list[Any]:
-    """In a worker: `task` for each scenario of a batch, in order."""
-    return [task(sc) for sc in scenarios]
+    """In a worker: `run_in_worker` for each scenario of a batch, in order."""
+    return [run_in_worker(task, sc) for sc in scenarios]
 
 
 def _kind(sc: Scenario) -> str:
@@ -271,13 +331,11 @@ class Batches:
 
 
 def _pebble(scenarios: Sequence[Scenario], workers: Workers, timeout: float | None, stop: Stop,
-            heartbeat: float | None, task: Task) -> Iterator[Item]:
+            heartbeat: float | None, task: Task, context: RunContext) -> Iterator[Item]:
     """Runs in worker processes: at most `AHEAD` tasks queued per worker, in the order of `Batches`. A batch
     whose worker died or that exceeded the timeout is run again one run per task, so the run that crashes or
     hangs is the only one reported as `error`."""
     from pebble import ProcessExpired
-
-    from testbench.run import failed
 
     order = Batches(scenarios)
     pool, jobs = workers.pool, workers.jobs
@@ -316,7 +374,7 @@ def _pebble(scenarios: Sequence[Scenario], workers: Workers, timeout: float | No
                         continue
                     if isinstance(exc, ProcessExpired) and stop.requested:
                         continue
-                    yield batch[0], failed(scenarios[batch[0]], _failure(exc, timeout))
+                    yield batch[0], task.failed(scenarios[batch[0]], _failure(exc, timeout), context)
                     continue
                 for i, result in zip(batch, results):
                     order.learn(i, result)
@@ -362,7 +420,7 @@ TIMEOUT_POLL_S = 1.0
 
 
 def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeout: float | None, stop: Stop,
-          heartbeat: float | None, task: Task) -> Iterator[Item]:
+          heartbeat: float | None, task: Task, context: RunContext) -> Iterator[Item]:
     from testbench.errors import InputError
 
     try:
@@ -370,8 +428,6 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeo
     except ImportError:
         raise InputError("--executor dask needs dask.distributed: pip install -e '.[dask]'") from None
     import dask
-
-    from testbench.run import failed
 
     cluster = None
     if scheduler:
@@ -386,7 +442,7 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeo
         client = Client(cluster)
     try:
         order = _longest_first(scenarios)
-        futures = client.map(task, [scenarios[i] for i in order],
+        futures = client.map(functools.partial(run_on_dask, task), [scenarios[i] for i in order],
                              key=[f"testbench-{i}-{scenarios[i].name}" for i in order], pure=False, retries=0)
         index = {f.key: i for i, f in zip(order, futures)}
         pending = {f.key: f for f in futures}
@@ -409,8 +465,8 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeo
                 for key in _timed_out(client, pending, timeout):
                     future = pending.pop(key)
                     if not stop.requested:
-                        yield index[key], failed(scenarios[index[key]], f"run exceeded the per-run timeout of "
-                                                 f"{timeout:g} s; its Dask worker was restarted")
+                        yield index[key], task.failed(scenarios[index[key]], f"run exceeded the per-run timeout "
+                                                      f"of {timeout:g} s; its Dask worker was restarted", context)
                     future.release()
             batch = finished.next_batch(block=False) if finished.has_ready() else []
             for future in batch:
@@ -421,11 +477,11 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeo
                     result = future.result()
                 except Exception as exc:  # noqa: BLE001 - KilledWorker (a crashed worker) or a lost connection
                     if not stop.requested:
-                        yield i, failed(scenarios[i], f"dask task failed: {type(exc).__name__}: {exc}")
+                        yield i, task.failed(scenarios[i], f"dask task failed: {type(exc).__name__}: {exc}", context)
                     continue
                 finally:
                     future.release()  # the cluster may forget it
-                yield i, result
+                yield i, task.finish(scenarios[i], result)
             if batch:
                 quiet_since = time.monotonic()
                 continue
@@ -440,6 +496,11 @@ def _dask(scenarios: Sequence[Scenario], jobs: int, scheduler: str | None, timeo
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def run_on_dask(task: Task, sc: Scenario) -> Any:
+    """On a Dask worker: one run, finished by the submitting process (`task.finish`)."""
+    return task.run(sc, worker_context())
 
 
 def _executing(dask_worker: Any) -> dict[str, float]:

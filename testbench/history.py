@@ -13,7 +13,7 @@ import math
 import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 from testbench.errors import InputError
 from testbench.results import RunRecord, Status, counts
@@ -84,11 +84,15 @@ def _number(value: Any) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def append_run(db: Path, out_dir: Path, records: Sequence[RunRecord], interrupted: bool = False) -> int:
-    """Append one `testbench run` (its records) to the history in `db`; returns the run's id."""
-    from testbench.run import process_provenance
+def append_run(db: Path, out_dir: Path, records: Sequence[RunRecord], interrupted: bool = False,
+               provenance: Mapping[str, Any] | None = None) -> int:
+    """Append one `testbench run` (its records) to the history in `db`; returns the run's id. `provenance`:
+    the suite's (its run context's; None: found here)."""
+    if provenance is None:
+        from testbench.provenance import process_provenance
 
-    prov = process_provenance()
+        provenance = process_provenance()
+    prov = provenance
     n = counts(records)
     try:
         folder = str(Path(out_dir).resolve().relative_to(Path(db).resolve().parent))

@@ -2,6 +2,7 @@
 as it finishes, resume a stopped suite, and write the suite files (summary.json, junit.xml, the report)."""
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import itertools
 import json
@@ -14,13 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence, TextIO
 
-from testbench import reuse
 from testbench.atomic import json_text, write_text
+from testbench.context import KEPT_PLANTS, RunContext
 from testbench.errors import InputError
 from testbench.interrupt import Stop, handle_signals
+from testbench.loop import build_loop, build_spec, close
 from testbench.results import RunRecord, RunResult, Status, junit_case, junit_xml
-from testbench.run import (build_loop, build_spec, close, execute_safely, input_hash, note_files_read,
-                           process_provenance, write_result)
+from testbench.run import execute_safely, failed, input_hash, write_result
 from testbench.scenario import Scenario, expand, load_scenario
 from testbench.scenario.sweep import sweep_error
 
@@ -54,16 +55,17 @@ class Variant:
     point: Mapping[str, Any] | None = None
 
 
-def check_variant(variant: Variant) -> tuple[Path, ...]:
-    """Build a variant's loop exactly as a run does, then close it; returns the files its blocks read."""
+def check_variant(variant: Variant, context: RunContext | None = None) -> tuple[Path, ...]:
+    """Build a variant's loop exactly as a run does (sharing what `context` keeps; None: nothing), then close
+    it; returns the files its blocks read."""
     try:
-        loop, context = build_loop(variant.run)
+        loop, blocks = build_loop(variant.run, context)
     except InputError as exc:
         if variant.base is None:
             raise
         raise sweep_error(variant.base, variant.point or {}, exc) from None
-    close(loop)
-    return tuple(context.files)
+    close(loop, context)
+    return tuple(blocks.files)
 
 
 def plan(sc: Scenario, skip_abstract: bool = False) -> tuple[list[Scenario], list[Variant]]:
@@ -81,15 +83,23 @@ def plan(sc: Scenario, skip_abstract: bool = False) -> tuple[list[Scenario], lis
     return runs, variants
 
 
-def load_file(file: str | Path, skip_abstract: bool = False) -> list[Scenario]:
+def check_in_worker(variant: Variant) -> tuple[Path, ...]:
+    """`check_variant` in a worker process, with its run context (what it keeps then serves its runs)."""
+    from testbench.executor import worker_context
+
+    return check_variant(variant, worker_context())
+
+
+def load_file(file: str | Path, skip_abstract: bool = False, context: RunContext | None = None) -> list[Scenario]:
     """The runs of one scenario file, each validated exactly as `run` builds it: the file, then every sweep
     variant (each distinct block and plant variant built once); an error in a sweep value names its key and line.
     An abstract file (a base for `extends:`) is validated and, with `skip_abstract`, makes no runs."""
-    sc = load_scenario(file)
-    check_variant(Variant(sc))  # the file itself before its sweep is expanded
-    runs, variants = plan(sc, skip_abstract)
-    for variant in variants[1:]:
-        check_variant(variant)
+    with RunContext(kept_plants=0) if context is None else contextlib.nullcontext(context) as shared:
+        sc = load_scenario(file)
+        check_variant(Variant(sc), shared)  # the file itself before its sweep is expanded
+        runs, variants = plan(sc, skip_abstract)
+        for variant in variants[1:]:
+            check_variant(variant, shared)
     return runs
 
 
@@ -102,10 +112,16 @@ def check_names(scenarios: Sequence[Scenario]) -> None:
         seen[sc.name] = sc.source
 
 
-def load_suite(paths: Sequence[str | Path], workers: Workers | None = None) -> list[Scenario]:
+def load_suite(paths: Sequence[str | Path], workers: Workers | None = None,
+               context: RunContext | None = None) -> list[Scenario]:
     """Load and validate every scenario (sweeps expanded) before running any: bad input stops with exit 2 (the
     first error in file order). `workers`: build the variants in these worker processes (the process executor's,
-    which then run the suite: this process never imports the blocks), else here."""
+    which then run the suite: this process never imports the blocks), else here, with `context`. The files each
+    variant's blocks read are noted in `context` (give `run_suite` the same one: a resumed run's input hash then
+    needs no loop built again)."""
+    if context is None:
+        with RunContext(kept_plants=0) as fresh:
+            return load_suite(paths, workers, fresh)
     scenarios, variants = [], []
     explicit = {Path(p).resolve() for p in paths if Path(p).is_file()}
     for file in collect(paths):
@@ -113,17 +129,17 @@ def load_suite(paths: Sequence[str | Path], workers: Workers | None = None) -> l
         scenarios.extend(runs)
         variants.extend(made)
     if workers is None:
-        files = [check_variant(v) for v in variants]
+        files = [check_variant(v, context) for v in variants]
     else:
         from testbench.executor import WorkerDied
 
         try:
-            files = workers.map(check_variant, variants)
+            files = workers.map(check_in_worker, variants)
         except WorkerDied as exc:  # e.g. an FMU that crashes when it is instantiated
             raise InputError(f"building its plant and blocks crashed the worker process ({exc.reason})",
                              file=exc.item.run.source) from None
     for variant, read in zip(variants, files):
-        note_files_read(variant.run, read)
+        context.note_files(build_spec(variant.run), read)
     check_names(scenarios)
     if not scenarios:
         raise InputError(f"no scenarios found in {', '.join(map(str, paths))}")
@@ -210,7 +226,7 @@ class Interrupted(Exception):
 
 
 STAGING = ".running"
-"""The results folder's hidden folder for work in progress: worker processes write each run's files into
+"""The results folder's hidden folder for work in progress: each run's files are written into
 `<out>/.running/<scenario>/` and the suite moves the folder into place when it takes the result (so a result
 folder appears only for a run the suite reported finished, also on an interrupt); the workers' temporary
 files (extracted FMUs) are in `<out>/.running/.tmp/`. Removed at the end."""
@@ -218,8 +234,9 @@ files (extracted FMUs) are in `<out>/.running/.tmp/`. Removed at the end."""
 
 @dataclass(frozen=True)
 class Staged:
-    """What a worker returns for a run whose files it wrote into the staging folder: the record (no trace), the
-    text of its metrics.json and what the report shows of it (`report.suite.prepare`)."""
+    """What the suite gets for every run, from every executor: the record (no trace), the text of its
+    metrics.json, written with the run's other files into the staging folder, and what the report shows of it
+    (`report.suite.prepare`)."""
 
     record: RunRecord
     text: str
@@ -227,24 +244,33 @@ class Staged:
 
 
 @dataclass(frozen=True)
-class RunInWorker:
-    """The work of one run in a worker process: execute it, compare it with its baseline, write its files into
-    `staging/<scenario>/` and make its part of the report; returns `Staged` (the trace stays in the file, the
-    suite's process only moves the folder: the workers, not the suite, pay for formatting, writing and the
-    report's plots, in parallel)."""
+class SuiteRun:
+    """The suite's task (`executor.Task`), the same for every executor: execute a run, compare it with its
+    baseline, write its files into `staging/<scenario>/` and make its part of the report; returns `Staged`.
+    In worker processes all of it happens in the worker (the trace stays in its file, the suite's process only
+    moves the folder: the workers, not the suite, pay for formatting, writing and the report's plots, in
+    parallel); on Dask the cluster executes and the suite's process finishes (results come back to it).
+    `scratch`: the workers' temporary files go to `staging/.tmp` (worker processes only)."""
 
     staging: Path
     baseline: Path | None = None
+    scratch: bool = False
 
-    def __call__(self, sc: Scenario) -> Staged:
-        from testbench.executor import use_scratch
+    def run(self, sc: Scenario, context: RunContext) -> RunResult:
+        if self.scratch:
+            from testbench.executor import use_scratch
 
-        use_scratch(self.staging / ".tmp")
-        result = execute_safely(sc)
+            use_scratch(self.staging / ".tmp")
+        return execute_safely(sc, context)
+
+    def finish(self, sc: Scenario, result: RunResult) -> Staged:
         if self.baseline is not None and result.status != Status.ERROR:
             _check_baseline(result, sc, self.baseline, self.staging)
         text = write_result(result, self.staging)
         return Staged(record_of(result), text, prepare_report(result, self.staging))
+
+    def failed(self, sc: Scenario, reason: str, context: RunContext) -> Staged:
+        return self.finish(sc, failed(sc, reason, context))
 
 
 def prepare_report(result: RunResult, out_dir: Path) -> Prepared | None:
@@ -285,11 +311,17 @@ def _commit(staging: Path, out_dir: Path, name: str) -> None:
     os.replace(staging / name, target)
 
 
+def suite_context(executor: str) -> RunContext:
+    """The run context of a suite's own process: it keeps idle plants only when the runs execute there
+    (`inline`); its provenance is what the workers' results record."""
+    return RunContext(kept_plants=KEPT_PLANTS if executor == "inline" else 0)
+
+
 def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, executor: str = "process",
               scheduler: str | None = None, timeout: float | None = None, resume: bool = False,
               baseline: Path | None = None, update_baseline: bool = False, log: TextIO = sys.stderr,
               history: Path | None = None, stop: Stop | None = None,
-              workers: Workers | None = None) -> list[RunRecord]:
+              workers: Workers | None = None, context: RunContext | None = None) -> list[RunRecord]:
     """Run scenarios, writing each result as it finishes, then the suite files and the report; returns the
     records in suite order (the traces are in the result files).
 
@@ -299,67 +331,66 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
     `update_baseline` then makes the new results (except errors) the accepted ones.
     With `history` (an SQLite file), the run's provenance and metrics are appended to it. `workers`: the process
     executor's worker processes when the caller keeps them (`load_suite` validated with them), else new ones.
+    `context`: the run context of this process (the one `load_suite` noted the files read in; the inline
+    executor's runs share it), else a fresh one for this suite.
     SIGINT / SIGTERM (testbench.interrupt) stop it: every finished run is kept, the suite files and the report
     are written for them, and `Interrupted` is raised.
     """
     from testbench.executor import DEFAULT_TIMEOUT_S, iter_results
     from testbench.progress import progress_for
 
+    if context is None:
+        with suite_context(executor) as fresh:
+            return run_suite(scenarios, out_dir, jobs=jobs, executor=executor, scheduler=scheduler, timeout=timeout,
+                             resume=resume, baseline=baseline, update_baseline=update_baseline, log=log,
+                             history=history, stop=stop, workers=workers, context=fresh)
     stop = stop or Stop()
     progress = progress_for(log)
-    process_provenance()  # once here: the workers get it
     files = SuiteFiles(out_dir)
     prepared: dict[str, Prepared] = {}
     todo = []
     compare = baseline if baseline is not None and not update_baseline else None
-    with reuse.scope(kept_plants=reuse.KEPT_PLANTS if executor == "inline" else 0):
-        for i, sc in enumerate(scenarios):
-            old = load_record(out_dir / sc.name) if resume else None
-            if old is not None and old[0].status != Status.ERROR and old[0].meta.get("input_hash") == input_hash(sc):
-                files.add(i, *old)
-                progress.kept(old[0])
-            else:
-                todo.append(i)
-        where = {"inline": "in this process", "process": f"in {jobs} worker process{'es' if jobs > 1 else ''}",
-                 "dask": f"on Dask ({scheduler or f'local cluster, {jobs} workers'})"}[executor]
-        progress.start(len(scenarios), len(scenarios) - len(todo),
-                       f"running {len(todo)} of {len(scenarios)} scenario runs {where}; results in {out_dir}")
-        staging = out_dir / STAGING
-        shutil.rmtree(staging, ignore_errors=True)  # what a killed suite left
-        task = RunInWorker(staging, compare) if executor == "process" else None
-        finished: set[int] = set()
-        written = dispatched = time.monotonic()
-        dirty = False
-        try:
-            with handle_signals(stop, log):
-                for item in iter_results([scenarios[i] for i in todo], jobs=jobs, executor=executor,
-                                         scheduler=scheduler, timeout=timeout or DEFAULT_TIMEOUT_S, stop=stop,
-                                         heartbeat=1.0, task=task, workers=workers):
-                    if item is not None:
-                        j, result = item
-                        i = todo[j]
-                        if isinstance(result, Staged):
-                            _commit(staging, out_dir, result.record.scenario)
-                            record, text, part = result.record, result.text, result.prepared
-                        else:  # run in this process, on Dask, or a run its worker could not finish
-                            if compare is not None and result.status != Status.ERROR:
-                                _check_baseline(result, scenarios[i], compare, out_dir)
-                            record, text = record_of(result), write_result(result, out_dir)
-                            part = prepare_report(result, out_dir)
-                        if part is not None:
-                            prepared[record.scenario] = part
-                        files.add(i, record, text)
-                        finished.add(i)
-                        progress.finished(record)
-                        dirty = True
-                    if dirty and time.monotonic() - written >= SUITE_FILES_EVERY_S:
-                        files.write()
-                        written, dirty = time.monotonic(), False
-        finally:
-            progress.close()
-            shutil.rmtree(staging, ignore_errors=True)
-        progress.say(f"ran {len(finished)} run{'s' if len(finished) != 1 else ''} in "
-                     f"{time.monotonic() - dispatched:.2f} s")
+    for i, sc in enumerate(scenarios):
+        old = load_record(out_dir / sc.name) if resume else None
+        if old is not None and old[0].status != Status.ERROR and \
+                old[0].meta.get("input_hash") == input_hash(sc, context):
+            files.add(i, *old)
+            progress.kept(old[0])
+        else:
+            todo.append(i)
+    where = {"inline": "in this process", "process": f"in {jobs} worker process{'es' if jobs > 1 else ''}",
+             "dask": f"on Dask ({scheduler or f'local cluster, {jobs} workers'})"}[executor]
+    progress.start(len(scenarios), len(scenarios) - len(todo),
+                   f"running {len(todo)} of {len(scenarios)} scenario runs {where}; results in {out_dir}")
+    staging = out_dir / STAGING
+    shutil.rmtree(staging, ignore_errors=True)  # what a killed suite left
+    task = SuiteRun(staging, compare, scratch=executor == "process")
+    finished: set[int] = set()
+    written = dispatched = time.monotonic()
+    dirty = False
+    try:
+        with handle_signals(stop, log):
+            for item in iter_results([scenarios[i] for i in todo], jobs=jobs, executor=executor,
+                                     scheduler=scheduler, timeout=timeout or DEFAULT_TIMEOUT_S, stop=stop,
+                                     heartbeat=1.0, task=task, workers=workers, context=context):
+                if item is not None:
+                    j, staged = item
+                    i = todo[j]
+                    _commit(staging, out_dir, staged.record.scenario)
+                    if staged.prepared is not None:
+                        prepared[staged.record.scenario] = staged.prepared
+                    files.add(i, staged.record, staged.text)
+                    finished.add(i)
+                    progress.finished(staged.record)
+                    dirty = True
+                if dirty and time.monotonic() - written >= SUITE_FILES_EVERY_S:
+                    files.write()
+                    written, dirty = time.monotonic(), False
+    finally:
+        progress.close()
+        shutil.rmtree(staging, ignore_errors=True)
+    progress.say(f"ran {len(finished)} run{'s' if len(finished) != 1 else ''} in "
+                 f"{time.monotonic() - dispatched:.2f} s")
     ordered = files.records()
     if baseline is not None and update_baseline and not stop.requested:
         from testbench.baseline import accept
@@ -369,7 +400,7 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
     if history is not None:
         from testbench.history import append_run
 
-        append_run(history, out_dir, ordered, interrupted=stop.requested)
+        append_run(history, out_dir, ordered, interrupted=stop.requested, provenance=context.provenance)
     report = _write_report(out_dir, log, prepared)
     if stop.requested:
         raise Interrupted(ordered, [scenarios[i].name for i in todo if i not in finished], stop.signal_name,

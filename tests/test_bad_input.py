@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from testbench.errors import InputError
-from testbench.run import validate
+from testbench.loop import validate
 
 VALID = {
     "duration": 2.0,

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from scenarios_data import SWEEP
 
-from testbench.executor import iter_results
+from testbench.context import RunContext
+from testbench.executor import Execute, iter_results
 from testbench.scenario import expand, load_scenario
 from testbench.suite import run_suite
 from testbench.trace import Trace
@@ -172,11 +173,11 @@ def runs_of(path):
     return expand(load_scenario(path))
 
 
-def _pid_and_status(sc):
+class PidAndStatus(Execute):
     """A task for the worker processes: which process ran the run, and how it ended."""
-    from testbench.run import execute_safely
 
-    return os.getpid(), str(execute_safely(sc).status)
+    def run(self, sc, context):
+        return os.getpid(), str(super().run(sc, context).status)
 
 
 def test_workers_are_recycled_and_replaced_after_a_crash(tmp_path, monkeypatch):
@@ -200,7 +201,7 @@ def test_workers_are_recycled_and_replaced_after_a_crash(tmp_path, monkeypatch):
     scs = [run("a", "none"), run("b", "none"), run("crash", "segfault"), *(run(n, "none") for n in "cde")]
     faulthandler.disable()  # no stack dump of the crashing worker
     try:
-        out = dict(iter_results(scs, jobs=1, task=_pid_and_status))
+        out = dict(iter_results(scs, jobs=1, task=PidAndStatus()))
     finally:
         faulthandler.enable()
     crashed = out.pop(2)
@@ -211,29 +212,29 @@ def test_workers_are_recycled_and_replaced_after_a_crash(tmp_path, monkeypatch):
     assert os.getpid() not in pids
 
 
-def test_plants_reused_in_a_scope_give_the_traces_of_new_ones(barc_fmu):
-    """Within a `reuse` scope a plant of the same configuration is reset and reused (its FMU is not extracted
+def test_plants_reused_in_a_run_context_give_the_traces_of_new_ones(barc_fmu):
+    """Within one run context a plant of the same configuration is reset and reused (its FMU is not extracted
     and instantiated again); the traces are those of a new plant per run, in any order."""
-    from testbench import reuse
     from testbench.run import execute
 
     scs = runs()  # two friction values x two noise scales x two seeds
     fresh = {sc.name: execute(sc).trace for sc in scs}
-    with reuse.scope() as scope:
-        reused = {sc.name: execute(sc).trace for sc in scs[::-1] + scs}
-        assert len(scope._idle) == 2  # one idle plant per friction value
+    with RunContext() as context:
+        reused = {sc.name: execute(sc, context).trace for sc in scs[::-1] + scs}
+        assert len(context._idle) == 2  # one idle plant per friction value
+    assert not context._idle  # closed with its context
     for name, trace in fresh.items():
         for col in trace.columns:
             if not col.endswith("_time_s"):
                 np.testing.assert_array_equal(reused[name][col], trace[col], err_msg=f"{name} {col}")
 
 
-def test_a_model_file_is_loaded_once_per_scope_while_it_is_unchanged(tmp_path, barc_fmu):
-    """Within a `reuse` scope the runs that read the same TS model file share one model and give the traces of
-    runs that load it afresh (no block writes into it); a model file whose content changed is loaded again."""
+def test_a_model_file_is_loaded_once_per_run_context_while_it_is_unchanged(tmp_path, barc_fmu):
+    """The runs of one run context that read the same TS model file share one model and give the traces of
+    runs that load it afresh (no block writes into it); a model file whose content changed is loaded again;
+    two contexts never share a model."""
     import shutil
 
-    from testbench import reuse
     from testbench.blocks import BlockContext
     from testbench.resources import shipped_model_path
     from testbench.run import execute
@@ -245,21 +246,51 @@ def test_a_model_file_is_loaded_once_per_scope_while_it_is_unchanged(tmp_path, b
                           "estimator": {"type": "ts-mhe"}, "controller": {"type": "ts-mpc"}, "noise": "paper"})
            for seed in (1, 2)]
     fresh = [execute(sc).trace for sc in scs]
-    with reuse.scope():
-        shared = [execute(sc).trace for sc in scs[::-1]][::-1]
-        first = BlockContext(model_path=model).model()
-        assert BlockContext(model_path=model).model() is first
+    with RunContext() as context, RunContext() as other:
+        shared = [execute(sc, context).trace for sc in scs[::-1]][::-1]
+        first = BlockContext(model_path=model, run_context=context).model()
+        assert BlockContext(model_path=model, run_context=context).model() is first
+        assert BlockContext(model_path=model, run_context=other).model() is not first
         stat = model.stat()
         text = model.read_text()
         assert "\n " in text
         model.write_text(text.replace("\n ", " \n", 1))  # the same size and modification time, another content
         os.utime(model, ns=(stat.st_atime_ns, stat.st_mtime_ns))
-        assert BlockContext(model_path=model).model() is not first
+        assert BlockContext(model_path=model, run_context=context).model() is not first
     for a, b in zip(fresh, shared):
         for col in a.columns:
             if not col.endswith("_time_s") and not col.endswith("_us"):
                 np.testing.assert_array_equal(a[col], b[col], err_msg=col)
-    assert BlockContext(model_path=model).model() is not first  # outside a scope: loaded per run
+    assert BlockContext(model_path=model).model() is not first  # a fresh context (the default): loaded again
+
+
+def test_a_fresh_run_context_reloads_a_changed_model(tmp_path, barc_fmu):
+    """A model file rewritten between two `run_scenario` calls: each call's fresh context loads the file as it
+    is then (the stale-model case), and a context given to both loads it again once its content changed."""
+    import shutil
+
+    from testbench.resources import shipped_model_path
+    from testbench.run import run_scenario
+
+    model = tmp_path / "model.json"
+    shutil.copy(shipped_model_path(), model)
+    spec = {"name": "ts", "duration": 0.5, "model": str(model), "plant": {"initial": {"vx": 1.0}},
+            "reference": {"type": "signals", "vx": 1.2}, "estimator": {"type": "ts-mhe"},
+            "controller": {"type": "ts-mpc"}}
+    before = run_scenario(spec)
+    doc = json.loads(model.read_text())
+    doc["subsystems"][0]["C"] = [c + 0.05 for c in doc["subsystems"][0]["C"]]  # another speed prediction
+    model.write_text(json.dumps(doc))
+    after = run_scenario(spec)
+    assert before.meta["provenance"]["model"]["sha256"] != after.meta["provenance"]["model"]["sha256"]
+    assert not np.array_equal(before.trace["delta"], after.trace["delta"])
+    reference = load_scenario(spec)
+    with RunContext() as context:
+        again = run_scenario(spec, context=context)
+        np.testing.assert_array_equal(again.trace["delta"], after.trace["delta"])
+        shutil.copy(shipped_model_path(), model)
+        np.testing.assert_array_equal(run_scenario(reference.data, context=context).trace["delta"],
+                                      before.trace["delta"])
 
 
 def test_very_short_runs_are_batched_long_ones_are_not():
@@ -316,3 +347,52 @@ def test_importing_the_preload_outside_the_fork_server_keeps_the_exit_status():
     done = subprocess.run([sys.executable, "-c", "import testbench.preload; raise SystemExit(3)"],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stderr
+
+
+TIMING = ("wall_time_s", "realtime_factor", "time_ms_median", "time_ms_p99")
+
+
+def _untimed(record: dict) -> str:
+    """A metrics.json record without what depends on the wall clock, as JSON text (NaN equals NaN there)."""
+    return json.dumps({**record, "metrics": {k: v for k, v in record["metrics"].items() if not k.endswith(TIMING)}},
+                      sort_keys=True)
+
+
+def _summary(folder):
+    return [_untimed(r) for r in json.loads((folder / "summary.json").read_text())]
+
+
+def _untimed_trace(path):
+    """A trace.csv's rows as written, without the wall-clock columns."""
+    import csv
+
+    with open(path) as f:
+        return [{k: v for k, v in row.items() if not k.endswith(("_time_s", "_us"))} for row in csv.DictReader(f)]
+
+
+def test_the_three_executors_give_the_suite_the_same_results_and_files(barc_fmu, tmp_path):
+    """The suite's one task (`SuiteRun`) on each executor, a run that fails to build among the others: the same
+    records, the same files in every run's folder, the same traces and summary.json (wall-clock figures aside)."""
+    pytest.importorskip("distributed", reason=DASK_MISSING)
+    broken = load_scenario({**{k: v for k, v in SWEEP.items() if k != "sweep"}, "name": "broken",
+                            "reference": {"type": "signals", "vx": {"type": "table", "file": "missing.csv"}}})
+    scs = [*runs()[:3], broken]
+    out = {}
+    for executor in ("inline", "process", "dask"):
+        folder = tmp_path / executor
+        records = run_suite(scs, folder, executor=executor, jobs=2)
+        out[executor] = folder, [_untimed(r.to_json()) for r in records]
+    inline_folder, inline = out["inline"]
+    assert [json.loads(r)["status"] for r in inline] == ["passed"] * 3 + ["error"]
+    assert "missing.csv" in json.loads(inline[3])["error"]
+    for executor in ("process", "dask"):
+        folder, records = out[executor]
+        assert records == inline, executor
+        assert _summary(folder) == _summary(inline_folder), executor
+        for sc in scs:
+            assert sorted(p.name for p in (folder / sc.name).iterdir()) == \
+                sorted(p.name for p in (inline_folder / sc.name).iterdir()), (executor, sc.name)
+            if (inline_folder / sc.name / "trace.csv").exists():
+                assert _untimed_trace(folder / sc.name / "trace.csv") == \
+                    _untimed_trace(inline_folder / sc.name / "trace.csv"), (executor, sc.name)
+        assert not (folder / ".running").exists()

@@ -92,7 +92,8 @@ def test_lower_layers_do_not_import_upper_ones():
 
     for lower in ("testbench.model.tsmodel", "testbench.identify.learn", "testbench.plant.fmuplant",
                   "testbench.controller.mpc", "testbench.estimator.mhe", "testbench.reference.racing",
-                  "testbench.run", "testbench.blocks"):
+                  "testbench.run", "testbench.loop", "testbench.provenance", "testbench.context",
+                  "testbench.blocks"):
         assert not reach(lower) & upper, lower
     assert not reach("testbench.identify.learn") & {"testbench.controller.terminal", "testbench.report.identification"}
 

@@ -172,7 +172,7 @@ def test_criteria_on_metrics_a_block_reports(barc_fmu, tmp_path, monkeypatch):
     reported without a declaration it is accepted and checked after the run, where a name it does not report
     fails its check."""
     from testbench.errors import InputError
-    from testbench.run import validate
+    from testbench.loop import validate
 
     (tmp_path / "userref.py").write_text(USER_REFERENCE)
     monkeypatch.syspath_prepend(str(tmp_path))

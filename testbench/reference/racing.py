@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 
-from testbench import reuse
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import U_MAX, X_MIN
 from testbench.errors import InputError, SimulationError
@@ -100,16 +99,16 @@ class RacingSettings(FollowingSettings):
             raise ValueError(f"switch_ramp must be >= 0, got {self.switch_ramp!r}")
 
 
-def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float) -> RacingLine:
-    """`plan_racing_line` (0.3 to 0.4 s on the L-shaped track), once per `reuse` scope for the same track and
-    settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line
-    is not changed by its users."""
-    scope = reuse.current()
-    if scope is None:
+def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float,
+                  cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None) -> RacingLine:
+    """`plan_racing_line`, through `cached` (a run context's, `BlockContext.cached`) for the same track and
+    settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line is
+    not changed by its users."""
+    if cached is None:
         return plan_racing_line(track, settings, kappa_max)
     key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width,
            json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
-    return scope.cached(key, lambda: plan_racing_line(track, settings, kappa_max))
+    return cached(key, lambda: plan_racing_line(track, settings, kappa_max))
 
 
 class RacingPlanner:
@@ -121,7 +120,8 @@ class RacingPlanner:
     """Names of the values of its `mode` column (criteria windows may name them)."""
 
     def __init__(self, settings: RacingSettings, track: Track, step: float,
-                 rng: Callable[[], np.random.Generator]):
+                 rng: Callable[[], np.random.Generator],
+                 cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None = None):
         self.settings = settings
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
@@ -131,7 +131,7 @@ class RacingPlanner:
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
             kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
                             line_settings.steer_margin * float(U_MAX[0]) / (_CAR.lf + _CAR.lr))
-            line = _planned_line(track, line_settings, kappa_max)
+            line = _planned_line(track, line_settings, kappa_max, cached)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
@@ -220,6 +220,6 @@ def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> Raci
     cfg = settings_from(RacingSettings, settings, "reference")
     track = load_track(cfg.track, context)
     try:
-        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"))
+        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), context.cached)
     except (ValueError, RuntimeError) as exc:  # no racing line on this track with these settings
         raise InputError(str(exc), key="reference.racing_line") from None

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from testbench.blocks import REFERENCE_COLUMNS, BlockContext, check_block, resolve
+from testbench.context import RunContext
 from testbench.envelope import STEP, X_MAX
 from testbench.errors import InputError, SimulationError
 from testbench.reference.laps import track_metrics
@@ -19,8 +20,9 @@ from testbench.reference.racing import steady_sideslip
 KAPPA = math.pi / 4.5
 
 
-def planner(seed: int = 0, vx0: float = 1.0, **settings) -> RacingPlanner:
-    p = resolve("reference", "racing")({"type": "racing", **settings}, BlockContext(seed=seed))
+def planner(seed: int = 0, vx0: float = 1.0, run_context: RunContext | None = None, **settings) -> RacingPlanner:
+    context = BlockContext(seed=seed) if run_context is None else BlockContext(seed=seed, run_context=run_context)
+    p = resolve("reference", "racing")({"type": "racing", **settings}, context)
     p.reset(0, np.array([vx0, 0.0, 0.0]), np.zeros(2))
     return p
 
@@ -295,7 +297,7 @@ def test_steady_sideslip_matches_the_reference_plant():
 
 
 def test_scenario_errors_name_the_scenario_key_and_line(tmp_path, barc_fmu):
-    from testbench.run import validate
+    from testbench.loop import validate
 
     scenario = tmp_path / "race.yaml"
     scenario.write_text("duration: 1.0\nreference:\n  type: racing\n  track: nowhere\ncontroller: {type: pi}\n")
@@ -308,16 +310,16 @@ def test_scenario_errors_name_the_scenario_key_and_line(tmp_path, barc_fmu):
     assert err.value.key == "reference" and err.value.line == 2
 
 
-def test_a_racing_line_is_planned_once_per_reuse_scope():
-    """In a `reuse` scope (a worker's life) planners of the same track and line settings share one planned
-    line, and plan the same preview as a planner that planned its own; other settings plan another line."""
-    from testbench import reuse
-
+def test_a_racing_line_is_planned_once_per_run_context():
+    """Planners built with one run context (a worker's life) for the same track and line settings share one
+    planned line, and plan the same preview as a planner that planned its own; other settings plan another
+    line, and another run context plans its own."""
     own = planner(line="racing")
-    with reuse.scope():
-        first, second = planner(line="racing"), planner(line="racing")
-        other = planner(line="racing", racing_line={"margin": 0.1})
+    shared = RunContext()
+    first, second = planner(line="racing", run_context=shared), planner(line="racing", run_context=shared)
+    other = planner(line="racing", run_context=shared, racing_line={"margin": 0.1})
     assert second.path is first.path and other.path is not first.path and own.path is not first.path
+    assert planner(line="racing", run_context=RunContext()).path is not first.path
     seen = pose(own.track, 0.4, ey=0.05)
     np.testing.assert_array_equal(second.make_step(0.0, seen, 7), own.make_step(0.0, seen, 7))
     assert other.path.offset != pytest.approx(first.path.offset)

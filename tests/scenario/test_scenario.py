@@ -8,7 +8,7 @@ import pytest
 
 from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
 from testbench.errors import InputError
-from testbench.run import validate
+from testbench.loop import validate
 from testbench.scenario import load_scenario
 
 

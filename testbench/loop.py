@@ -1,0 +1,240 @@
+"""A scenario's loop: its plant FMU and blocks built from the scenario, checked against it, and released.
+
+Input errors name the scenario file, key and line. What the loop shares with other runs (resolved FMU files,
+TS models, racing lines, idle plants, the files its blocks read) lives in the `RunContext` it is built with.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from testbench.blocks import BlockContext, resolve
+from testbench.context import RunContext
+from testbench.errors import InputError, suggestion
+from testbench.metrics import KNOWN_METRICS
+from testbench.scenario import Scenario, load_scenario
+from testbench.simulator import Loop
+
+
+def _block(sc: Scenario, kind: str, spec: Mapping[str, Any], context: BlockContext) -> Any:
+    try:
+        return resolve(kind, str(spec["type"]), where=f"{kind}.type")(spec, context)
+    except InputError as exc:
+        message = exc.message if exc.file in (None, sc.source) else f"{exc.file}: {exc.message}"
+        raise sc.error(message, exc.key or kind) from None
+
+
+def fmu_path(sc: Scenario, context: RunContext) -> Path:
+    """The scenario's plant FMU file (resolved once per context: a builtin name hashes its sources)."""
+    from testbench.plant.build import plant_fmu
+
+    return context.cached(("fmu", sc.fmu), lambda: plant_fmu(sc.fmu))
+
+
+def plant_mapping(sc: Scenario) -> dict[str, str]:
+    """The scenario's plant mapping over the builtin FMU's own (for `plant: {fmu: BARC_HiFi}`)."""
+    from testbench.plant.build import builtin_mapping, is_builtin
+
+    base = builtin_mapping(sc.fmu) if sc.fmu is not None and is_builtin(sc.fmu) else {}
+    return {**base, **sc.mapping}
+
+
+def build_spec(sc: Scenario) -> str:
+    """What building a scenario's loop depends on (runs with the same spec build the same blocks and plant)."""
+    return json.dumps([sc.reference, sc.estimator, sc.controller, str(sc.fmu), sc.parameters, sc.initial,
+                       sc.mapping, str(sc.model), sc.step, sc.duration, sc.interface, sc.solver,
+                       str(sc.parameter_file), str(sc.parameter_mapping)], sort_keys=True, default=str)
+
+
+def plant_parameters(sc: Scenario) -> dict[str, float]:
+    """The plant's parameter values: an .ssp's own set, then an .ssv named by `plant.parameters` (through its
+    .ssm), then the values written in the scenario."""
+    from testbench.plant.ssp import read_parameter_set, read_ssp
+
+    values: dict[str, float] = {}
+    try:
+        if sc.fmu is not None and sc.fmu.lower().endswith(".ssp"):
+            values.update(read_ssp(sc.fmu).parameters)
+        if sc.parameter_file is not None:
+            values.update(read_parameter_set(sc.parameter_file, sc.parameter_mapping))
+    except InputError as exc:
+        raise sc.error(str(exc), "plant.parameters" if sc.parameter_file else "plant.fmu") from None
+    return {**values, **sc.parameters}
+
+
+def plant_files(sc: Scenario) -> list[Path]:
+    """The files the plant's parameters come from (an .ssp, an .ssv and its .ssm): part of the input hash."""
+    ssp = [Path(sc.fmu)] if sc.fmu is not None and sc.fmu.lower().endswith(".ssp") else []
+    return ssp + [p for p in (sc.parameter_file, sc.parameter_mapping) if p is not None]
+
+
+def plant_key(sc: Scenario, fmu: Path, mapping: Mapping[str, str], parameters: Mapping[str, float]) -> str:
+    """A plant's configuration: runs with the same key can share one instance (reset between them): the FMU
+    file, the mapping, the parameter values and the rest of the scenario's `plant` section but `initial`."""
+    plant = {k: v for k, v in sc.data.get("plant", {}).items() if k != "initial"}
+    return json.dumps([str(fmu), dict(mapping), dict(parameters), plant, sc.source], sort_keys=True, default=str)
+
+
+def build_plant(sc: Scenario, context: RunContext | None = None) -> Any:
+    """The scenario's plant FMU, opened: the context's idle plant of the same configuration, reset, else a new
+    one (None: a new one; input errors name the scenario file, key and line)."""
+    from testbench.blocks import settings_from
+    from testbench.plant.build import FMUBuildError
+    from testbench.plant.fmuplant import FMUPlant
+    from testbench.plant.solver import SolverSettings
+
+    context = context or RunContext(kept_plants=0)
+    key = "plant.fmu" if sc.fmu else "plant"
+    solver = None
+    if sc.solver is not None:
+        if sc.interface != "model-exchange":
+            raise sc.error("plant.solver applies to model exchange: set plant.interface: model-exchange",
+                           "plant.solver")
+        try:
+            solver = settings_from(SolverSettings, sc.solver, "plant.solver")
+        except InputError as exc:
+            raise sc.error(exc.message, exc.key or "plant.solver") from None
+    parameters = plant_parameters(sc)
+    try:
+        fmu = fmu_path(sc, context)
+    except (InputError, FMUBuildError) as exc:
+        raise sc.error(str(exc), key) from None
+    mapping = plant_mapping(sc)
+    check_plant_values(sc, fmu, mapping, context)
+
+    def new() -> FMUPlant:
+        return FMUPlant(fmu, mapping=mapping, parameters=parameters, initial=sc.initial, interface=sc.interface,
+                        solver=solver)
+
+    try:
+        return context.plant(plant_key(sc, fmu, mapping, parameters), sc.initial, new)
+    except (InputError, FMUBuildError) as exc:
+        raise sc.error(str(exc), key) from None
+
+
+def build_loop(sc: Scenario, context: RunContext | None = None) -> tuple[Loop, BlockContext]:
+    """The plant and blocks of a scenario, sharing what `context` keeps (None: nothing shared); input errors
+    name the scenario file, key and line. The block context holds the files the blocks read (also noted in
+    `context` under the scenario's build spec) and, in `settings`, every block's effective settings."""
+    context = context or RunContext(kept_plants=0)
+    blocks = BlockContext(step=sc.step, base_dir=Path(sc.source).parent if sc.source != "<mapping>" else Path.cwd(),
+                          model_path=sc.model, seed=sc.seed, duration=sc.duration, folder_of=sc.folder_of,
+                          run_context=context)
+    reference = _block(sc, "reference", sc.reference, blocks)
+    estimator = _block(sc, "estimator", sc.estimator, blocks)
+    controller = _block(sc, "controller", sc.controller, blocks)
+    check_criteria_names(sc, (reference, estimator, controller))
+    if getattr(estimator, "min_speed", None) is not None:  # a model with an envelope: kinematic below it
+        from testbench.estimator.kinematic import LowSpeedEstimate
+
+        estimator = LowSpeedEstimate(estimator)
+    if getattr(controller, "min_speed", None) is not None:  # the PI law below the model's envelope
+        from testbench.controller.handover import LowSpeedHandover
+
+        controller = LowSpeedHandover(controller, sc.step)
+    open_loop = sc.controller["type"] == "open-loop"
+    channels = getattr(reference, "names", None)
+    if channels is not None and (tuple(channels) == ("delta", "a")) != open_loop:
+        want = "delta and a (the plant inputs)" if open_loop else "vx and omega (references)"
+        raise sc.error(f"with controller {sc.controller['type']!r} the reference channels must be {want}",
+                       "reference")
+    plant = build_plant(sc, context)
+    for path in plant_files(sc):
+        blocks.read_file(path)
+    context.note_files(build_spec(sc), blocks.files)
+    blocks.settings = {kind: effective_settings(block, spec) for kind, block, spec in
+                       (("estimator", estimator, sc.estimator), ("controller", controller, sc.controller),
+                        ("reference", reference, sc.reference))}
+    return Loop(plant=plant, reference=reference, estimator=estimator, controller=controller,
+                noise_std=sc.noise_std, open_loop=open_loop), blocks
+
+
+def effective_settings(block: Any, spec: Mapping[str, Any]) -> dict[str, Any]:
+    """A block's settings after defaults: its `settings` dataclass when it keeps one, else the scenario's keys."""
+    settings = getattr(block, "settings", None)
+    values = dataclasses.asdict(settings) if dataclasses.is_dataclass(settings) and not isinstance(settings, type) \
+        else {k: v for k, v in spec.items() if k != "type"}
+    return {"type": str(spec.get("type")), **json.loads(json.dumps(values, default=_plain))}
+
+
+def _plain(value: Any) -> Any:
+    """JSON for what settings hold besides plain data (arrays, paths, enums)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
+
+
+def _model_description(fmu: Path, context: RunContext) -> Any:
+    """An FMU's model description (read once per context)."""
+    import fmpy
+
+    return context.cached(("model description", str(fmu)), lambda: fmpy.read_model_description(str(fmu)))
+
+
+def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str], context: RunContext) -> None:
+    """`plant.parameters` and `plant.initial` inside the ranges the FMU declares (an input error at the key)."""
+    from testbench.plant.ranges import range_problems
+
+    try:
+        md = _model_description(fmu, context)
+    except Exception:  # noqa: BLE001 - not a readable FMU: FMUPlant reports it with its reason
+        return
+    initial = {f"{k}0": v for k, v in sc.initial.items()}
+    for section, values in (("parameters", sc.parameters), ("initial", initial)):
+        for key, message in range_problems(md, values, {k: mapping.get(k, k) for k in values}):
+            raise sc.error(message, ("plant", section, key.removesuffix("0") if section == "initial" else key))
+
+
+def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:
+    """Every criterion names a metric the bench computes or a block declares (`metric_names`), and every window
+    mode one of the reference source's `modes`. A name nobody declares is accepted only when a block reports
+    metrics without declaring them (`metrics` but no `metric_names`): it is then checked after the run, where a
+    missing metric fails its check."""
+    declared = set(KNOWN_METRICS).union(*(getattr(b, "metric_names", ()) for b in blocks))
+    undeclared = any(callable(getattr(b, "metrics", None)) and getattr(b, "metric_names", None) is None
+                     for b in blocks)
+    modes = tuple(getattr(blocks[0], "modes", ()))
+    for metric, spec in sc.criteria.items():
+        if metric not in declared and not undeclared:
+            raise sc.error(f"unknown metric {metric!r}{suggestion(metric, declared)}", ("criteria", metric))
+        for i, item in enumerate(spec if isinstance(spec, list) else [spec]):
+            mode = item.get("mode")
+            if mode is not None and mode not in modes:
+                path = ("criteria", metric) + ((i,) if isinstance(spec, list) else ()) + ("mode",)
+                known = f"; its modes: {', '.join(modes)}" if modes else " (it has none)"
+                raise sc.error(f"unknown mode {mode!r} of the reference {sc.reference.get('type')!r}{known}", path)
+
+
+def close(loop: Loop, context: RunContext | None = None, reusable: bool = False) -> None:
+    """Release what the plant and blocks hold (FMU instances, their extracted files); the plant goes back to
+    `context`, which keeps it for the next run of its configuration when `reusable` (its run ended without an
+    error) and it keeps plants at all (else it is closed)."""
+    (context or RunContext(kept_plants=0)).release(loop.plant, reusable)
+    for part in (loop.estimator, loop.controller, loop.reference):
+        closer = getattr(part, "close", None)
+        if closer is not None:
+            closer()
+
+
+def validate(source: str | Path | Mapping[str, Any] | Scenario, context: RunContext | None = None) -> Scenario:
+    """Load a scenario and build its blocks and plant without running it (raises InputError)."""
+    sc = source if isinstance(source, Scenario) else load_scenario(source)
+    loop, _ = build_loop(sc, context)
+    close(loop, context)
+    return sc
+
+
+def files_read(sc: Scenario, context: RunContext) -> tuple[Path, ...]:
+    """The files a scenario's blocks read: those `context` noted for its build spec, else found by building its
+    loop (once: it is noted then)."""
+    files = context.files(build_spec(sc))
+    if files is None:
+        close(build_loop(sc, context)[0], context)
+        files = context.files(build_spec(sc))
+    return files or ()
