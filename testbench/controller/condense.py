@@ -8,10 +8,37 @@ that depend on the step.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
 from testbench.linalg import cholesky_solve
+
+
+class CondenseData(NamedTuple):
+    """What `condense` reads and fills besides the step's stage models, estimate and last input, named, in the
+    kernel's parameter order: an MPC makes it once over its own buffers and calls
+    `condense(a_m, b_m, c_v, x_hat, u_prev, *data)` (a NamedTuple argument itself would make numba find each
+    array's type in Python on every call; a tuple unpacked into the compiled signature keeps the call's cost)."""
+
+    target: np.ndarray
+    sqrt_q: np.ndarray
+    chol_p: np.ndarray
+    r2: np.ndarray
+    pred: np.ndarray
+    weighted: np.ndarray
+    hess: np.ndarray
+    grad: np.ndarray
+    m_free: np.ndarray
+    u_box: np.ndarray
+    in_bounds: np.ndarray
+    x_box: np.ndarray
+    env_g: np.ndarray
+    env_bounds: np.ndarray
+    term_box: np.ndarray
+    term_g: np.ndarray
+    term_bounds: np.ndarray
 
 
 @numba.njit("b1(f8[:, :, :], f8[:, :, :], f8[:, :], f8[:], f8[:], f8[:, :], f8[:], f8[:, :], f8[:], f8[:, :, :], "

@@ -90,7 +90,8 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.controller.condense import clip_rows, condense, free_minimizer, lateral_rollout
+from testbench.controller.condense import CondenseData, clip_rows, condense, free_minimizer, lateral_rollout
+from testbench.controller.qplayout import QPLayout
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
 from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
 from testbench.envelope import DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
@@ -309,8 +310,8 @@ class MPC:
         self._lat = s.lateral
         if s.lateral:
             self.preview_columns = ("vx_ref", "omega_ref", *LATERAL_COLUMNS)
-        n_s = (3 if self._box is None else 6) + int(s.lateral)
-        self._n = n = nd + n_s
+        self.layout = lay = QPLayout.of(n_h, self._box is not None, s.lateral)
+        self._n = n = lay.n
         # cost: residuals of x_1..x_N weighted by sqrt(2 diag(Q)) and sqrt(2) chol(P)' (the 2 of 0.5 z'Hz)
         q = np.asarray(s.Q)
         p_mat = np.diag(q) if self.terminal is None else self.terminal.P
@@ -318,54 +319,50 @@ class MPC:
         self._chol_p = math.sqrt(2.0) * np.linalg.cholesky(p_mat).T
         self._r2 = np.tile(2.0 * np.asarray(s.R), n_h)
         self._H = np.zeros((n, n))
-        self._H[nd:, nd:] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n_s)
+        self._H[lay.slack, lay.slack] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n - nd)
         self._f = np.zeros(n)
-        self._H_du, self._f_du = self._H[:nd, :nd], self._f[:nd]  # the blocks in du (condense fills them)
-        self._f[nd:] = s.soft_penalty
+        self._H_du, self._f_du = self._H[lay.du, lay.du], self._f[lay.du]  # the blocks in du (condense fills them)
+        self._f[lay.slack] = s.soft_penalty
         # prediction x_{i+1} = M_i du + m_i as pred[i] = [M_i | m_i] (3, 2N + 1), built with the cost by `condense`
         self._pred = np.zeros((n_h, 3, nd + 1))
         self._weighted = np.zeros((3 * n_h, nd + 1))
         self._target = np.zeros((n_h, 3))
-        # constraints: lower <= [I; G] z <= upper; rows of G: 2N input, 3N envelope upper, 3N lower, 6 terminal
+        # constraints: lower <= [I; G] z <= upper, the rows of G as `lay` places them
         n_env = 3 * n_h
-        m_rows = nd + 2 * n_env + (0 if self._box is None else 6) + (2 * n_h if s.lateral else 0)
-        self._a_full = np.zeros((n + m_rows, n))
+        self._a_full = np.zeros((n + lay.rows, n))
         self._a_full[:n, :n] = np.eye(n)
         self._G = self._a_full[n:]
-        m_all = n + m_rows
-        self._bounds = np.empty((2, m_all))  # rows: lower, upper
+        self._bounds = np.empty((2, n + lay.rows))  # rows: lower, upper
         self._lower, self._upper = self._bounds
         self._lower[:], self._upper[:] = -_INF, _INF
-        self._lower[:n] = np.concatenate([np.tile(-DU_MAX, n_h), np.zeros(n_s)])
-        self._upper[:nd] = np.tile(DU_MAX, n_h)
-        self._G[:nd, :nd] = np.kron(np.tril(np.ones((n_h, n_h))), np.eye(2))
+        self._lower[lay.du], self._upper[lay.du] = np.tile(-DU_MAX, n_h), np.tile(DU_MAX, n_h)
+        self._lower[lay.slack] = 0.0
+        self._G[lay.inputs, lay.du] = np.kron(np.tril(np.ones((n_h, n_h))), np.eye(2))
         # bounds updated every step, each as one (lower, upper) pair view: U - u_{k-1}, X - m, x_s +- box - m_N
-        self._in_bounds = _pair(self._bounds, n, n, (n_h, 2))
+        self._in_bounds = _pair(self._bounds, lay.at(lay.inputs).start, lay.at(lay.inputs).start, (n_h, 2))
         self._u_box = np.stack([U_MIN, U_MAX])[:, None, :]
-        self._env_hi, self._env_lo = slice(nd, nd + n_env), slice(nd + n_env, nd + 2 * n_env)
-        self._g_env = _view(self._G[nd:nd + 2 * n_env, :nd], (2, n_h, 3, nd))  # both envelope sides: M
-        self._env_bounds = _pair(self._bounds, n + nd + n_env, n + nd, (n_h, 3))  # lower of env_lo, upper of env_hi
+        env = lay.envelope
+        self._g_env = _view(self._G[env.span, lay.du], (2, n_h, 3, nd))  # both envelope sides: M
+        self._env_bounds = _pair(self._bounds, lay.at(env.lower).start, lay.at(env.upper).start, (n_h, 3))
         self._x_box = np.stack([X_MIN, X_MAX])[:, None, :]
         env_slack = np.tile(np.eye(3), (n_h, 1))
-        self._G[self._env_hi, nd:nd + 3] = -env_slack
-        self._G[self._env_lo, nd:nd + 3] = env_slack
-        if self._box is not None:
-            t0 = nd + 2 * n_env
-            self._term_hi, self._term_lo = slice(t0, t0 + 3), slice(t0 + 3, t0 + 6)
-            self._G[self._term_hi, nd + 3:nd + 6] = -np.eye(3)
-            self._G[self._term_lo, nd + 3:nd + 6] = np.eye(3)
-            self._g_term = _view(self._G[t0:t0 + 6, :nd], (2, 3, nd))  # both sides: the rows of x_N in M
-            self._term_bounds = _pair(self._bounds, n + t0 + 3, n + t0, (3,))  # lower of term_lo, upper of term_hi
+        self._G[env.upper, lay.env_slack] = -env_slack
+        self._G[env.lower, lay.env_slack] = env_slack
+        if lay.terminal is not None:
+            term = lay.terminal
+            self._G[term.upper, lay.term_slack] = -np.eye(3)
+            self._G[term.lower, lay.term_slack] = np.eye(3)
+            self._g_term = _view(self._G[term.span, lay.du], (2, 3, nd))  # both sides: the rows of x_N in M
+            self._term_bounds = _pair(self._bounds, lay.at(term.lower).start, lay.at(term.upper).start, (3,))
             self._term_box = np.stack([-self._box, self._box])
         else:  # no terminal rows: `condense` gets empty ones
             self._g_term, self._term_bounds, self._term_box = np.zeros((2, 0, nd)), np.zeros((2, 0)), np.zeros((2, 0))
-        if s.lateral:  # 2N rows: e_y_1..e_y_N - s <= ey_max, e_y_1..e_y_N + s >= ey_min (s the last variable)
-            l0 = m_rows - 2 * n_h
-            self._lat_hi, self._lat_lo = slice(l0, l0 + n_h), slice(l0 + n_h, l0 + 2 * n_h)
-            self._G[self._lat_hi, n - 1] = -1.0
-            self._G[self._lat_lo, n - 1] = 1.0
-            self._g_lat = _view(self._G[l0:, :nd], (2, n_h, nd))  # both sides: the e_y rows
-            self._lat_bounds = _pair(self._bounds, n + l0 + n_h, n + l0, (n_h,))  # lower of lat_lo, upper of lat_hi
+        if lay.lateral is not None:  # e_y_1..e_y_N - s <= ey_max, e_y_1..e_y_N + s >= ey_min (s: lat_slack)
+            lat = lay.lateral
+            self._G[lat.upper, lay.lat_slack] = -1.0
+            self._G[lat.lower, lay.lat_slack] = 1.0
+            self._g_lat = _view(self._G[lat.span, lay.du], (2, n_h, nd))  # both sides: the e_y rows
+            self._lat_bounds = _pair(self._bounds, lay.at(lat.lower).start, lay.at(lat.upper).start, (n_h,))
             self._frenet = np.zeros((n_h + 1, 2, nd + 1))
             """E_i = [d e_i / d du | e_i at du = 0] for the Frenet errors e = (e_y, e_psi), i = 0..N."""
             self._x_rows = np.zeros((n_h, 3, nd + 1))
@@ -374,8 +371,9 @@ class MPC:
             self._e_w = np.zeros((n_h, 2, nd + 1))
             self._lat_free = np.zeros((n_h, 2))
             self._bars = np.zeros((n_h, 2))  # e_y, e_psi of e_0..e_{N-1} along the plan
-        # the plan as one vector [u_0..u_{N-1}, x_1..x_N] = (the input and upper envelope rows of G) du + offsets
-        self._g_plan = self._G[:nd + n_env, :nd]
+        # the plan as one vector [u_0..u_{N-1}, x_1..x_N] = (the input and upper envelope rows of G, adjacent)
+        # du + offsets
+        self._g_plan = self._G[lay.inputs.start:env.upper.stop, lay.du]
         self._offsets = np.zeros(nd + n_env)
         self._off_u, self._m_free = _view(self._offsets[:nd], (n_h, 2)), _view(self._offsets[nd:], (n_h, 3))
         # scheduling index tables into that vector: rows zeta_i = [x_{min(i+s, N)}, u_{min(i+s, N-1)}] of a plan
@@ -385,6 +383,11 @@ class MPC:
         u_idx = 2 * np.minimum(i + np.arange(n_h)[None, :], n_h - 1)
         self._sched = [np.hstack([x_idx[:, k, None] + np.arange(3), u_idx[:, k, None] + np.arange(2)])
                        for k in range(n_h)]
+        self._condense = CondenseData(
+            target=self._target, sqrt_q=self._sqrt_q, chol_p=self._chol_p, r2=self._r2, pred=self._pred,
+            weighted=self._weighted, hess=self._H_du, grad=self._f_du, m_free=self._m_free, u_box=self._u_box,
+            in_bounds=self._in_bounds, x_box=self._x_box, env_g=self._g_env, env_bounds=self._env_bounds,
+            term_box=self._term_box, term_g=self._g_term, term_bounds=self._term_bounds)
         self._z0 = np.zeros(n)
         self._backend = self._make_backend()
         self.reset(0, np.array([1.0, 0.0, 0.0]), np.zeros(2))
@@ -413,36 +416,23 @@ class MPC:
         return dare_terminal(a_m, b_m, s.Q, s.R, u_min=U_MIN - u_op, u_max=U_MAX - u_op), "dare"
 
     def _make_backend(self):
-        s, n, nd = self.settings, self._n, self._nd
+        s, lay = self.settings, self.layout
         options = dict(s.solver_options)
         if s.time_limit_s is not None and s.solver in _TIME_LIMIT_KEYS:
             options.setdefault(_TIME_LIMIT_KEYS[s.solver], s.time_limit_s)
         if s.solver == "daqp":
-            return _Daqp(options, self._a_full, nd)
+            return _Daqp(options, self._a_full, lay.du.stop)
         if s.solver == "osqp-native":
             # structural non-zeros: x_{i+1} depends on du_0..du_i only; H is dense in du, diagonal in slacks
             a_mask = self._a_full != 0.0
             m_pattern = np.repeat(np.tril(np.ones((self._nh, self._nh), dtype=bool)), 3, axis=0).repeat(2, axis=1)
-            rows = n + np.arange(len(self._G))
-            a_mask[rows[self._env_hi], :nd] = m_pattern
-            a_mask[rows[self._env_lo], :nd] = m_pattern
-            if self._box is not None:
-                a_mask[rows[self._term_hi], :nd] = True
-                a_mask[rows[self._term_lo], :nd] = True
-            if s.lateral:
-                a_mask[rows[self._lat_hi], :nd] = True
-                a_mask[rows[self._lat_lo], :nd] = True
-            p_mask = np.eye(n, dtype=bool)
-            p_mask[:nd, :nd] = True
+            for rows, _ in lay.groups():
+                for side in (rows.upper, rows.lower):
+                    a_mask[lay.at(side), lay.du] = m_pattern if rows is lay.envelope else True
+            p_mask = np.eye(lay.n, dtype=bool)
+            p_mask[lay.du, lay.du] = True
             return _OsqpNative(options, self._a_full, p_mask, a_mask)
-        upper_rows, lower_rows = np.zeros(len(self._G), dtype=bool), np.zeros(len(self._G), dtype=bool)
-        upper_rows[:nd] = lower_rows[:nd] = True
-        upper_rows[self._env_hi] = lower_rows[self._env_lo] = True
-        if self._box is not None:
-            upper_rows[self._term_hi] = lower_rows[self._term_lo] = True
-        if s.lateral:
-            upper_rows[self._lat_hi] = lower_rows[self._lat_lo] = True
-        return _Qpsolvers(s.solver, options, n, upper_rows, lower_rows)
+        return _Qpsolvers(s.solver, options, lay.n, *lay.bounded())
 
     # ---- the block protocol -----------------------------------------------------------------------------------
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
@@ -563,7 +553,7 @@ class MPC:
             return None
         self._traj, self._z = solution
         self._traj_x0[:] = x_hat
-        self.info["mpc_slack"] = max(self._z[self._nd:].tolist())
+        self.info["mpc_slack"] = max(self._z[self.layout.slack].tolist())
         return self._traj[:2]
 
     def _terminal_vy(self, a_n: np.ndarray, b_n: np.ndarray, c_n: np.ndarray, vx: float, om: float) -> float:
@@ -636,7 +626,7 @@ class MPC:
 
     def _solve_qp(self, x_hat, ref, zeta, z0) -> tuple[np.ndarray, np.ndarray] | None:
         """Build and solve the condensed QP at the scheduling zeta -> (plan [u_0..u_{N-1}, x_1..x_N], z) or None."""
-        n_h, nd = self._nh, self._nd
+        n_h = self._nh
         a_m, b_m, c_v = linearize(self.model, zeta, self.settings.linearization)
         if self.settings.offset_free:
             d_vx, d_om = self._disturbance
@@ -647,10 +637,7 @@ class MPC:
         target = self._target
         target[:, ::2] = ref[1:, :2]
         target[-1, 1] = self._terminal_vy(a_m[-1], b_m[-1], c_v[-1], *ref[n_h, :2].tolist())
-        if not condense(a_m, b_m, c_v, x_hat, u_prev, target, self._sqrt_q, self._chol_p, self._r2, self._pred,
-                        self._weighted, self._H_du, self._f_du, self._m_free, self._u_box,
-                        self._in_bounds, self._x_box, self._g_env, self._env_bounds, self._term_box, self._g_term,
-                        self._term_bounds):
+        if not condense(a_m, b_m, c_v, x_hat, u_prev, *self._condense):
             return None
         self._off_u[...] = u_prev
         return self._qp(z0)

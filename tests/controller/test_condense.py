@@ -5,9 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from testbench.controller.condense import clip_rows, condense, free_minimizer, lateral_rollout
+from testbench.controller.condense import CondenseData, clip_rows, condense, free_minimizer, lateral_rollout
 
 N = 6
+
+
+def test_the_named_data_follow_the_kernels_parameters():
+    """`CondenseData` is unpacked into `condense` after the stage models, estimate and input: its fields are the
+    kernel's parameters in their order."""
+    import inspect
+
+    params = list(inspect.signature(condense.py_func).parameters)
+    assert params[:5] == ["a_m", "b_m", "c_v", "x_hat", "u_prev"]
+    assert list(CondenseData._fields) == params[5:]
 
 
 def stage_models(rng):
@@ -38,10 +48,9 @@ def test_condense_is_the_qp_of_the_definition(terminal):
                grad=np.zeros(nd), m_free=np.zeros((N, 3)), in_bounds=np.zeros((2, N, 2)),
                env_g=np.zeros((2, N, 3, nd)), env_bounds=np.zeros((2, N, 3)),
                term_g=np.zeros((2, 3 if terminal else 0, nd)), term_bounds=np.zeros((2, 3 if terminal else 0)))
-    ok = condense(a_m, b_m, c_v, x0, u_prev, target, np.sqrt(2 * q), np.sqrt(2) * np.linalg.cholesky(p).T,
-                  np.tile(2 * r, N), out["pred"], out["weighted"], out["hess"], out["grad"], out["m_free"], u_box,
-                  out["in_bounds"], x_box, out["env_g"], out["env_bounds"], term_box, out["term_g"],
-                  out["term_bounds"])
+    data = CondenseData(target=target, sqrt_q=np.sqrt(2 * q), chol_p=np.sqrt(2) * np.linalg.cholesky(p).T,
+                        r2=np.tile(2 * r, N), u_box=u_box, x_box=x_box, term_box=term_box, **out)
+    ok = condense(a_m, b_m, c_v, x0, u_prev, *data)
     assert ok
     m = predict(a_m, b_m, c_v, x0, u_prev, np.zeros(nd))
     big_m = np.stack([predict(a_m, b_m, c_v, x0, u_prev, e) - m for e in np.eye(nd)], axis=2)  # (N, 3, nd)
