@@ -7,7 +7,8 @@ Every block has the same shape (do-mpc's `make_step`, Gymnasium's `reset(seed)`)
 - `info`: a dict of floats about the last step (diagnostics such as `mpc_failed`); each key becomes a trace column.
 
 A reference source may also offer `metrics(trace, evaluate_from) -> dict` (e.g. the racing planner's lap times),
-merged into the run's metrics, and a `track` (drawn in the report).
+merged into the run's metrics, and a `track` (drawn in the report). Any block may offer `files(trace) -> dict`
+(name -> text): result files written beside the run's trace.
 
 Preview columns: a reference row is [vx_ref, omega_ref] (or [delta, a] for open-loop runs). A source that can
 give more declares `columns` (the names of the columns its rows hold, the first two being those), and a

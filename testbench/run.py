@@ -84,9 +84,10 @@ def execute(sc: Scenario, context: RunContext | None = None) -> RunResult:
     criteria = parse_criteria(sc.criteria)
     metrics.update(window_metrics(trace, sc, loop, criteria))
     files = {}
-    block_files = getattr(loop.reference, "files", None)
-    if callable(block_files):
-        files.update(block_files(trace))
+    for block in (loop.reference, loop.estimator, loop.controller):  # the result files each block declares
+        made = getattr(block, "files", None)
+        if callable(made):
+            files.update(made(trace))
     track = getattr(loop.reference, "track", None)
     if track is not None:
         metrics["track_half_width"] = track.half_width

@@ -167,6 +167,42 @@ def undeclared(settings, context):
 '''
 
 
+USER_CONTROLLER = '''
+import numpy as np
+
+
+class Hold:
+    """A third-party controller that adds a result file of its own."""
+
+    info = {}
+    preview = 1
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, x_hat, ref):
+        return np.array([0.0, 0.2])
+
+    def files(self, trace):
+        return {"hold.csv": f"rows\\n{len(trace)}\\n"}
+
+
+def hold(settings, context):
+    return Hold()
+'''
+
+
+def test_any_block_adds_result_files(barc_fmu, tmp_path, monkeypatch):
+    """A controller's `files(trace)` are written beside the trace, as a reference source's are."""
+    (tmp_path / "userctl.py").write_text(USER_CONTROLLER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    result = run_scenario({"name": "held", "duration": 1.0, "plant": {"initial": {"vx": 1.0}},
+                           "reference": {"type": "signals", "vx": 1.0}, "controller": {"type": "userctl:hold"}},
+                          tmp_path / "out")
+    assert result.files == {"hold.csv": "rows\n30\n"}
+    assert (tmp_path / "out" / "held" / "hold.csv").read_text() == "rows\n30\n"
+
+
 def test_criteria_on_metrics_a_block_reports(barc_fmu, tmp_path, monkeypatch):
     """A block's own metric: declared (`metric_names`) it is checked before the run like a built-in one;
     reported without a declaration it is accepted and checked after the run, where a name it does not report
