@@ -5,16 +5,17 @@ the suite's task writes the run's files and makes its part of the report, return
 executor ran it): `task.run(scenario, context)` where the run executes, with the `RunContext` of that process
 (the caller's for the inline executor, each worker's own otherwise), then `task.finish` in the same worker
 (on Dask in the submitting process: results come back to it), and `task.failed` for a run that gave no result.
-Scenarios are plain data (picklable). Worker processes
-(`Workers`) are forked from a fork server that imported the bench and its blocks once (`start_fork_server`:
-started early, it imports while the suite is loaded; forking this process instead would copy whatever lock one
-of its threads holds at that moment, e.g. an import in progress, and deadlock the new worker). Each worker keeps
-a run context for its life (its plants reset and reused between runs of the same configuration, its TS models
-and racing lines; the suite's provenance) and is replaced after `RECYCLE_AFTER` tasks, or when
-it crashed or was stopped; very short runs go several to a task (`Batches`). A run that crashes its process
-(even a segfault inside an FMU) or exceeds the per-run timeout ends as `error`, its worker is replaced and the
-others go on; on Dask the same (a timed-out run's worker is restarted by its nanny). Results are the same
-whichever executor runs them: every random draw comes from the scenario.
+Scenarios are plain data (picklable).
+
+Worker processes (`Workers`) are forked from a fork server that imported the bench and its blocks once
+(`start_fork_server`: started early, it imports while the suite is loaded; forking this process instead would
+copy whatever lock one of its threads holds at that moment, e.g. an import in progress, and deadlock the new
+worker). Each worker keeps a run context for its life (its plants reset and reused between runs of the same
+configuration, its TS models and racing lines; the suite's provenance) and is replaced after `RECYCLE_AFTER`
+tasks, or when it crashed or was stopped; very short runs go several to a task (`Batches`). A run that crashes
+its process (even a segfault inside an FMU) or exceeds the per-run timeout ends as `error`, its worker is
+replaced and the others go on; on Dask the same (a timed-out run's worker is restarted by its nanny). Results
+are the same whichever executor runs them: every random draw comes from the scenario.
 
 Every executor honours a `Stop` (testbench.interrupt) the same way, without relying on one process per run:
 once it is requested no new run starts (queued runs are cancelled), the runs in progress that finish before it
