@@ -19,6 +19,7 @@ from testbench.context import RunContext
 from testbench.loop import build_loop, close, files_read, fmu_path
 from testbench.metrics import Criterion, check_criteria, compute_metrics, parse_criteria
 from testbench.provenance import inputs_digest, provenance
+from testbench.reference.trackfile import track_csv
 from testbench.results import RunResult, Status
 from testbench.scenario import Scenario, load_scenario
 from testbench.simulator import Loop, RunAborted, StopWhen, simulate
@@ -89,9 +90,10 @@ def execute(sc: Scenario, context: RunContext | None = None) -> RunResult:
         if callable(made):
             files.update(made(trace))
     track = getattr(loop.reference, "track", None)
-    if track is not None:
+    if track is not None:  # a source on a track: the report draws it (a source may write its own track.csv)
         metrics["track_half_width"] = track.half_width
-        files["track.csv"] = _track_csv(track, getattr(loop.reference, "path", None))
+        if "track.csv" not in files:
+            files["track.csv"] = track_csv(track)
     checks = check_criteria(metrics, criteria)
     return RunResult(sc.name, Status.of(error, checks), error, metrics, checks,
                      {**meta(sc, context, blocks), "stopped": stopped}, trace=trace, files=files)
@@ -139,20 +141,6 @@ def execute_safely(sc: Scenario, context: RunContext | None = None) -> RunResult
         return execute(sc, context)
     except Exception as exc:  # noqa: BLE001 - one run's failure must never stop the others
         return failed(sc, f"{type(exc).__name__}: {exc}", context)
-
-
-def _track_csv(track: Any, path: Any = None) -> str:
-    """Centre line and borders of a track, and the racing line when the planner follows one (a path with
-    `points()`), for the report's XY plot."""
-    left, right = track.borders()
-    x, y, _ = track.centerline(np.linspace(0.0, track.length, len(left)))
-    columns, header = [x, y, left, right], "X,Y,X_left,Y_left,X_right,Y_right"
-    if hasattr(path, "points"):
-        at = np.linspace(0.0, path.length, len(left))
-        columns += [np.interp(at, path.sigma, p)[:, None] for p in path.points()]
-        header += ",X_line,Y_line"
-    rows = np.column_stack(columns)
-    return header + "\n" + "\n".join(",".join(f"{v:.5f}" for v in r) for r in rows) + "\n"
 
 
 def write_result(result: RunResult, out_dir: Path) -> str:

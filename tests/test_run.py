@@ -203,6 +203,45 @@ def test_any_block_adds_result_files(barc_fmu, tmp_path, monkeypatch):
     assert (tmp_path / "out" / "held" / "hold.csv").read_text() == "rows\n30\n"
 
 
+USER_TRACK_REFERENCE = '''
+import numpy as np
+
+from testbench.reference.track import Track
+
+
+class OnTrack:
+    """A third-party source that only has a `track`: the run draws it (track.csv, track_half_width)."""
+
+    info = {}
+
+    def __init__(self):
+        self.track = Track.load(Track.find("oval"))
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, t, plant, n):
+        return np.tile([1.0, 0.0], (n, 1))
+
+
+def on_track(settings, context):
+    return OnTrack()
+'''
+
+
+def test_a_source_with_a_track_gets_its_track_drawn(barc_fmu, tmp_path, monkeypatch):
+    from testbench.reference.track import Track
+    from testbench.reference.trackfile import track_csv
+
+    (tmp_path / "usertrack.py").write_text(USER_TRACK_REFERENCE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    result = run_scenario({"name": "oval", "duration": 0.5, "plant": {"initial": {"vx": 1.0}},
+                           "reference": {"type": "usertrack:on_track"}, "controller": {"type": "pi"}})
+    oval = Track.load(Track.find("oval"))
+    assert result.files["track.csv"] == track_csv(oval) and "X_line" not in result.files["track.csv"]
+    assert result.metrics["track_half_width"] == oval.half_width
+
+
 def test_criteria_on_metrics_a_block_reports(barc_fmu, tmp_path, monkeypatch):
     """A block's own metric: declared (`metric_names`) it is checked before the run like a built-in one;
     reported without a declaration it is accepted and checked after the run, where a name it does not report

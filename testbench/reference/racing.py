@@ -40,6 +40,7 @@ from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSet
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
+from testbench.reference.trackfile import track_csv
 from testbench.plant.barc import BarcParameters
 
 _CAR = BarcParameters()
@@ -195,6 +196,10 @@ class RacingPlanner:
         lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0
         self.info = {"s": s, "ey": ey, "epsi": epsi, "lap": lap, "mode": float(t >= cfg.switch_time)}
         return out
+
+    def files(self, trace: Any) -> dict[str, str]:
+        """`track.csv`: the track, and the racing line when the planner follows one."""
+        return {"track.csv": track_csv(self.track, self.path if isinstance(self.path, RacingLine) else None)}
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """`track_metrics` of a run of this planner (true pose, its track and start)."""

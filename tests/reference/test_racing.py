@@ -323,3 +323,22 @@ def test_a_racing_line_is_planned_once_per_run_context():
     seen = pose(own.track, 0.4, ey=0.05)
     np.testing.assert_array_equal(second.make_step(0.0, seen, 7), own.make_step(0.0, seen, 7))
     assert other.path.offset != pytest.approx(first.path.offset)
+
+
+def test_the_planner_writes_its_track_and_the_line_it_follows():
+    """`files`: track.csv with the centre line and borders, plus the racing line's points when the planner
+    follows one (the first row at the line's start); a centre-line planner writes no line columns."""
+    import io
+
+    centre, racing = planner(line="centre"), planner(line="racing")
+    for p in (centre, racing):
+        table = np.loadtxt(io.StringIO(p.files(None)["track.csv"]), delimiter=",", skiprows=1)
+        left, _ = p.track.borders()
+        assert table.shape[0] == len(left)
+        x, y, _ = p.track.centerline(0.0)
+        np.testing.assert_allclose(table[0, :2], [x, y], atol=1e-5)
+    header = racing.files(None)["track.csv"].splitlines()[0].split(",")
+    assert header[-2:] == ["X_line", "Y_line"] and "X_line" not in centre.files(None)["track.csv"].splitlines()[0]
+    table = np.loadtxt(io.StringIO(racing.files(None)["track.csv"]), delimiter=",", skiprows=1)
+    line_x, line_y = racing.path.points()
+    np.testing.assert_allclose(table[0, -2:], [line_x[0], line_y[0]], atol=1e-5)
