@@ -10,8 +10,9 @@ A reference source may also offer `metrics(trace, evaluate_from) -> dict` (e.g. 
 merged into the run's metrics, and a `track` (drawn in the report). Any block may offer `files(trace) -> dict`
 (name -> text): result files written beside the run's trace.
 
-Preview columns: a reference row is [vx_ref, omega_ref] (or [delta, a] for open-loop runs). A source that can
-give more declares `columns` (the names of the columns its rows hold, the first two being those), and a
+Preview columns: a reference row is [vx_ref, omega_ref] (or [delta, a] for open-loop runs: `PLANT_INPUTS`). A
+source that can give more, or the plant inputs, declares `columns` (the names of the columns its rows hold, the
+first two being those), and a
 controller that wants more declares `preview_columns` (`REFERENCE_COLUMNS`, e.g. the racing planner's lateral
 error and track bounds for the MPC's lateral constraint). The master hands the controller exactly its
 `preview_columns`, taken by name, NaN where the source has no such column; blocks that declare neither see the
@@ -75,6 +76,9 @@ REFERENCE_COLUMNS = {
 }
 """Reference column names with a meaning the built-in blocks share (`columns`, `preview_columns`)."""
 DEFAULT_COLUMNS = ("vx_ref", "omega_ref")
+PLANT_INPUTS = ("delta", "a")
+"""The first two columns of an open loop: a source whose rows are the plant inputs declares them in `columns`,
+a controller that applies its rows as the inputs (`open-loop`) in `preview_columns`."""
 
 
 def preview_selector(source: Any, controller: Any) -> Callable[[np.ndarray], np.ndarray] | None:
@@ -321,7 +325,8 @@ def check_block(block: Any, kind: str, step: float = STEP) -> None:
     elif kind == "controller":
         assert int(block.preview) >= 1, "controller.preview must be >= 1"
         columns = tuple(getattr(block, "preview_columns", DEFAULT_COLUMNS))
-        assert columns[:2] == DEFAULT_COLUMNS, f"preview_columns must start with {DEFAULT_COLUMNS}, got {columns}"
+        assert columns[:2] in (DEFAULT_COLUMNS, PLANT_INPUTS), \
+            f"preview_columns must start with {DEFAULT_COLUMNS} (or {PLANT_INPUTS} in open loop), got {columns}"
         rows = np.full((block.preview, len(columns)), np.nan)  # what a plain source gives it: NaN beyond the two
         rows[:, :2] = [1.0, 0.0]
         out = np.asarray(block.make_step(x0, rows))

@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from testbench.blocks import BlockContext, resolve
+from testbench.blocks import DEFAULT_COLUMNS, PLANT_INPUTS, BlockContext, resolve
 from testbench.context import RunContext
 from testbench.errors import InputError, suggestion
 from testbench.metrics import KNOWN_METRICS
@@ -136,9 +136,9 @@ def build_loop(sc: Scenario, context: RunContext | None = None) -> tuple[Loop, B
         from testbench.controller.handover import LowSpeedHandover
 
         controller = LowSpeedHandover(controller, sc.step)
-    open_loop = sc.controller["type"] == "open-loop"
-    channels = getattr(reference, "names", None)
-    if channels is not None and (tuple(channels) == ("delta", "a")) != open_loop:
+    # an open loop: the controller applies the source's rows as the plant inputs (both declare PLANT_INPUTS)
+    open_loop = tuple(getattr(controller, "preview_columns", DEFAULT_COLUMNS))[:2] == PLANT_INPUTS
+    if (tuple(getattr(reference, "columns", DEFAULT_COLUMNS))[:2] == PLANT_INPUTS) != open_loop:
         want = "delta and a (the plant inputs)" if open_loop else "vx and omega (references)"
         raise sc.error(f"with controller {sc.controller['type']!r} the reference channels must be {want}",
                        "reference")

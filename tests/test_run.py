@@ -261,3 +261,50 @@ def test_criteria_on_metrics_a_block_reports(barc_fmu, tmp_path, monkeypatch):
                          "criteria": {"laps_of_honour": {"min": 3}, "laps_of_honor": {"min": 3}}})
     assert [(c.metric, c.passed, c.value) for c in late.checks] == [("laps_of_honour", True, 3.0),
                                                                     ("laps_of_honor", False, None)]
+
+
+USER_INPUTS = '''
+import numpy as np
+
+from testbench.blocks import PLANT_INPUTS
+
+
+class Inputs:
+    """A third-party source of the plant inputs: it declares them as its columns."""
+
+    info = {}
+    columns = PLANT_INPUTS
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, t, plant, n):
+        return np.tile([0.05, 0.3], (n, 1))
+
+
+def inputs(settings, context):
+    return Inputs()
+'''
+
+
+def test_an_open_loop_is_what_the_blocks_declare(barc_fmu, tmp_path, monkeypatch):
+    """The open loop is declared by the blocks' columns (`PLANT_INPUTS`), not by their names: a third-party
+    source of the plant inputs drives the `open-loop` controller (its rows applied as they are, no references
+    recorded); references under `open-loop`, or plant inputs under a closed-loop controller, are input errors at
+    `reference`."""
+    from testbench.errors import InputError
+    from testbench.loop import validate
+
+    (tmp_path / "userinputs.py").write_text(USER_INPUTS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    base = {"name": "ol", "duration": 0.5, "plant": {"initial": {"vx": 1.0}}}
+    result = run_scenario({**base, "reference": {"type": "userinputs:inputs"}, "controller": {"type": "open-loop"}})
+    assert result.status == "passed"
+    np.testing.assert_array_equal(result.trace["delta"], 0.05)
+    np.testing.assert_array_equal(result.trace["a"], 0.3)
+    assert np.isnan(result.trace["vx_ref"]).all()
+    for reference, controller in (({"type": "path", "points": [[0.0, 0.0], [5.0, 0.0]], "speed": 1.0}, "open-loop"),
+                                  ({"type": "userinputs:inputs"}, "pi")):
+        with pytest.raises(InputError, match="reference channels must be") as err:
+            validate({**base, "reference": reference, "controller": {"type": controller}})
+        assert err.value.key == "reference"

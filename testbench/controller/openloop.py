@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from testbench.blocks import BlockContext, settings_from
+from testbench.blocks import PLANT_INPUTS, BlockContext, settings_from
 
 
 @dataclass
@@ -18,6 +18,8 @@ class OpenLoopSettings:
 class OpenLoop:
     preview: int = 1
     info: dict[str, float] = field(default_factory=dict)
+    preview_columns: tuple[str, str] = PLANT_INPUTS
+    """Its rows are the plant inputs (the master then records no references)."""
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         pass

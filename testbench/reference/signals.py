@@ -13,7 +13,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from testbench.blocks import BlockContext
+from testbench.blocks import DEFAULT_COLUMNS, PLANT_INPUTS, BlockContext
 from testbench.errors import InputError, suggestion
 
 Signal = Callable[[np.ndarray], np.ndarray]
@@ -205,6 +205,11 @@ class SignalReference:
     info: dict[str, float] = field(default_factory=dict)
     _rows: np.ndarray = field(default_factory=lambda: np.empty((0, 0, 2)), repr=False)
     _first: int = field(default=0, repr=False)
+
+    @property
+    def columns(self) -> tuple[str, str]:
+        """Its rows' columns: the plant inputs for `delta, a`, the references for `vx, omega`."""
+        return PLANT_INPUTS if self.names == CHANNELS[0] else DEFAULT_COLUMNS
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         pass  # the rows are functions of time alone: those evaluated before a reset stay right
