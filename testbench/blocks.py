@@ -7,10 +7,12 @@ Every block has the same shape (do-mpc's `make_step`, Gymnasium's `reset(seed)`)
 - `info`: a dict of floats about the last step (diagnostics such as `mpc_failed`); each key becomes a trace column.
 
 A reference source may also offer `metrics(trace, evaluate_from) -> dict` (e.g. the racing planner's lap times),
-merged into the run's metrics, and a `track` (drawn in the report).
+merged into the run's metrics, and a `track` (drawn in the report). Any block may offer `files(trace) -> dict`
+(name -> text): result files written beside the run's trace.
 
-Preview columns: a reference row is [vx_ref, omega_ref] (or [delta, a] for open-loop runs). A source that can
-give more declares `columns` (the names of the columns its rows hold, the first two being those), and a
+Preview columns: a reference row is [vx_ref, omega_ref] (or [delta, a] for open-loop runs: `PLANT_INPUTS`). A
+source that can give more, or the plant inputs, declares `columns` (the names of the columns its rows hold, the
+first two being those), and a
 controller that wants more declares `preview_columns` (`REFERENCE_COLUMNS`, e.g. the racing planner's lateral
 error and track bounds for the MPC's lateral constraint). The master hands the controller exactly its
 `preview_columns`, taken by name, NaN where the source has no such column; blocks that declare neither see the
@@ -47,6 +49,7 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
+from testbench.context import RunContext
 from testbench.envelope import STEP
 from testbench.errors import InputError, suggestion
 
@@ -75,6 +78,9 @@ REFERENCE_COLUMNS = {
 }
 """Reference column names with a meaning the built-in blocks share (`columns`, `preview_columns`)."""
 DEFAULT_COLUMNS = ("vx_ref", "omega_ref")
+PLANT_INPUTS = ("delta", "a")
+"""The first two columns of an open loop: a source whose rows are the plant inputs declares them in `columns`,
+a controller that applies its rows as the inputs (`open-loop`) in `preview_columns`."""
 
 
 def preview_selector(source: Any, controller: Any) -> Callable[[np.ndarray], np.ndarray] | None:
@@ -163,6 +169,8 @@ class BlockContext:
     run's input hash (`--resume`) and of its provenance. A block that reads a file declares it with `read_file`."""
     settings: dict[str, Any] = field(default_factory=dict, repr=False)
     """Every block's effective settings (after defaults) by kind, once the loop is built (provenance)."""
+    run_context: RunContext = field(default_factory=RunContext, repr=False)
+    """What the run shares with the other runs of its suite (`cached`; default: nothing, a fresh context)."""
     _model: Any = field(default=None, repr=False)
 
     def folder(self, key: str) -> Path:
@@ -184,24 +192,25 @@ class BlockContext:
         """A generator for one purpose ('noise', 'reference', ...), derived reproducibly from the run's seed."""
         return np.random.default_rng([self.seed, zlib.crc32(purpose.encode())])
 
+    def cached(self, key: Any, make: Callable[[], Any]) -> Any:
+        """`make()` once per key for every run of the run context (a value its blocks only read, such as a
+        planned racing line: the key must name everything the value depends on)."""
+        return self.run_context.cached(key, make)
+
     def model(self) -> Any:
-        """The scenario's learned TS model (loaded once, shared by the blocks of a run; in a `reuse` scope, by
-        every run of the process that reads the same file with the same content)."""
+        """The scenario's learned TS model (loaded once, shared by the blocks of a run, and by every run of the
+        run context that reads the same file with the same content)."""
         if self._model is None:
-            from testbench import reuse
             from testbench.model.tsmodel import TSModel
             from testbench.resources import shipped_model_path
 
             path = self.read_file(self.model_path or shipped_model_path())
-            scope = reuse.current()
             try:
-                content = hashlib.sha256(path.read_bytes()).hexdigest() if scope is not None else None
+                content = hashlib.sha256(path.read_bytes()).hexdigest()
             except OSError:  # TSModel.load says why
-                content = None
-            if content is None or scope is None:
                 self._model = TSModel.load(path)
-            else:  # by content (hashing is far cheaper than a load): a rewritten file is loaded again
-                self._model = scope.cached(("model", str(path), content), lambda: TSModel.load(path))
+            else:  # by content: a rewritten file is loaded again
+                self._model = self.cached(("model", str(path), content), lambda: TSModel.load(path))
         return self._model
 
 
@@ -381,7 +390,8 @@ def check_block(block: Any, kind: str, step: float = STEP) -> None:
     elif kind == "controller":
         assert int(block.preview) >= 1, "controller.preview must be >= 1"
         columns = tuple(getattr(block, "preview_columns", DEFAULT_COLUMNS))
-        assert columns[:2] == DEFAULT_COLUMNS, f"preview_columns must start with {DEFAULT_COLUMNS}, got {columns}"
+        assert columns[:2] in (DEFAULT_COLUMNS, PLANT_INPUTS), \
+            f"preview_columns must start with {DEFAULT_COLUMNS} (or {PLANT_INPUTS} in open loop), got {columns}"
         rows = np.full((block.preview, len(columns)), np.nan)  # what a plain source gives it: NaN beyond the two
         rows[:, :2] = [1.0, 0.0]
         out = np.asarray(block.make_step(x0, rows))

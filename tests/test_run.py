@@ -167,12 +167,87 @@ def undeclared(settings, context):
 '''
 
 
+USER_CONTROLLER = '''
+import numpy as np
+
+
+class Hold:
+    """A third-party controller that adds a result file of its own."""
+
+    info = {}
+    preview = 1
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, x_hat, ref):
+        return np.array([0.0, 0.2])
+
+    def files(self, trace):
+        return {"hold.csv": f"rows\\n{len(trace)}\\n"}
+
+
+def hold(settings, context):
+    return Hold()
+'''
+
+
+def test_any_block_adds_result_files(barc_fmu, tmp_path, monkeypatch):
+    """A controller's `files(trace)` are written beside the trace, as a reference source's are."""
+    (tmp_path / "userctl.py").write_text(USER_CONTROLLER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    result = run_scenario({"name": "held", "duration": 1.0, "plant": {"initial": {"vx": 1.0}},
+                           "reference": {"type": "signals", "vx": 1.0}, "controller": {"type": "userctl:hold"}},
+                          tmp_path / "out")
+    assert result.files == {"hold.csv": "rows\n30\n"}
+    assert (tmp_path / "out" / "held" / "hold.csv").read_text() == "rows\n30\n"
+
+
+USER_TRACK_REFERENCE = '''
+import numpy as np
+
+from testbench.reference.track import Track
+
+
+class OnTrack:
+    """A third-party source that only has a `track`: the run draws it (track.csv, track_half_width)."""
+
+    info = {}
+
+    def __init__(self):
+        self.track = Track.load(Track.find("oval"))
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, t, plant, n):
+        return np.tile([1.0, 0.0], (n, 1))
+
+
+def on_track(settings, context):
+    return OnTrack()
+'''
+
+
+def test_a_source_with_a_track_gets_its_track_drawn(barc_fmu, tmp_path, monkeypatch):
+    from testbench.reference.track import Track
+    from testbench.reference.trackfile import track_csv
+
+    (tmp_path / "usertrack.py").write_text(USER_TRACK_REFERENCE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    result = run_scenario({"name": "oval", "duration": 0.5, "plant": {"initial": {"vx": 1.0}},
+                           "reference": {"type": "usertrack:on_track"}, "controller": {"type": "pi"}})
+    oval = Track.load(Track.find("oval"))
+    assert result.files["track.csv"] == track_csv(oval) and "X_line" not in result.files["track.csv"]
+    assert result.metrics["track_half_width"] == oval.half_width
+
+
 def test_criteria_on_metrics_a_block_reports(barc_fmu, tmp_path, monkeypatch):
     """A block's own metric: declared (`metric_names`) it is checked before the run like a built-in one;
     reported without a declaration it is accepted and checked after the run, where a name it does not report
     fails its check."""
     from testbench.errors import InputError
-    from testbench.run import validate
+    from testbench.loop import validate
 
     (tmp_path / "userref.py").write_text(USER_REFERENCE)
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -186,3 +261,50 @@ def test_criteria_on_metrics_a_block_reports(barc_fmu, tmp_path, monkeypatch):
                          "criteria": {"laps_of_honour": {"min": 3}, "laps_of_honor": {"min": 3}}})
     assert [(c.metric, c.passed, c.value) for c in late.checks] == [("laps_of_honour", True, 3.0),
                                                                     ("laps_of_honor", False, None)]
+
+
+USER_INPUTS = '''
+import numpy as np
+
+from testbench.blocks import PLANT_INPUTS
+
+
+class Inputs:
+    """A third-party source of the plant inputs: it declares them as its columns."""
+
+    info = {}
+    columns = PLANT_INPUTS
+
+    def reset(self, seed, x0, u0):
+        pass
+
+    def make_step(self, t, plant, n):
+        return np.tile([0.05, 0.3], (n, 1))
+
+
+def inputs(settings, context):
+    return Inputs()
+'''
+
+
+def test_an_open_loop_is_what_the_blocks_declare(barc_fmu, tmp_path, monkeypatch):
+    """The open loop is declared by the blocks' columns (`PLANT_INPUTS`), not by their names: a third-party
+    source of the plant inputs drives the `open-loop` controller (its rows applied as they are, no references
+    recorded); references under `open-loop`, or plant inputs under a closed-loop controller, are input errors at
+    `reference`."""
+    from testbench.errors import InputError
+    from testbench.loop import validate
+
+    (tmp_path / "userinputs.py").write_text(USER_INPUTS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    base = {"name": "ol", "duration": 0.5, "plant": {"initial": {"vx": 1.0}}}
+    result = run_scenario({**base, "reference": {"type": "userinputs:inputs"}, "controller": {"type": "open-loop"}})
+    assert result.status == "passed"
+    np.testing.assert_array_equal(result.trace["delta"], 0.05)
+    np.testing.assert_array_equal(result.trace["a"], 0.3)
+    assert np.isnan(result.trace["vx_ref"]).all()
+    for reference, controller in (({"type": "path", "points": [[0.0, 0.0], [5.0, 0.0]], "speed": 1.0}, "open-loop"),
+                                  ({"type": "userinputs:inputs"}, "pi")):
+        with pytest.raises(InputError, match="reference channels must be") as err:
+            validate({**base, "reference": reference, "controller": {"type": controller}})
+        assert err.value.key == "reference"

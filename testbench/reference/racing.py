@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 
-from testbench import reuse
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import U_MAX, X_MIN
 from testbench.errors import InputError, SimulationError
@@ -42,6 +41,7 @@ from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSet
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
+from testbench.reference.trackfile import track_csv
 from testbench.plant.barc import BarcParameters
 
 _CAR = BarcParameters()
@@ -117,17 +117,17 @@ class RacingSettings(FollowingSettings):
             raise ValueError(f"switch_ramp must be >= 0, got {self.switch_ramp!r}")
 
 
-def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float) -> RacingLine:
-    """`plan_racing_line` (an optimization, costly next to a run's loop), once per `reuse` scope for the same track and
-    settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line
-    is not changed by its users."""
-    scope = reuse.current()
-    if scope is None:
+def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float,
+                  cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None) -> RacingLine:
+    """`plan_racing_line`, through `cached` (a run context's, `BlockContext.cached`) for the same track and
+    settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line is
+    not changed by its users."""
+    if cached is None:
         return plan_racing_line(track, settings, kappa_max)
     widths = () if track.widths is None else tuple(a.tobytes() for a in track.widths)
     key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width, widths,
            json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
-    return scope.cached(key, lambda: plan_racing_line(track, settings, kappa_max))
+    return cached(key, lambda: plan_racing_line(track, settings, kappa_max))
 
 
 class RacingPlanner:
@@ -139,8 +139,10 @@ class RacingPlanner:
     """Names of the values of its `mode` column (criteria windows may name them)."""
 
     def __init__(self, settings: RacingSettings, track: Track, step: float,
-                 rng: Callable[[], np.random.Generator], imported: RacingLine | None = None):
-        """`imported`: the line of `settings.line: {file: ...}`, loaded (`line.load_line`)."""
+                 rng: Callable[[], np.random.Generator], imported: RacingLine | None = None,
+                 cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None = None):
+        """`imported`: the line of `settings.line: {file: ...}`, loaded (`line.load_line`); `cached`: a run
+        context's cache (`BlockContext.cached`) for the planned line."""
         self.settings = settings
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
@@ -150,7 +152,7 @@ class RacingPlanner:
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
             kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
                             line_settings.steer_margin * float(U_MAX[0]) / (_CAR.lf + _CAR.lr))
-            line = imported or _planned_line(track, line_settings, kappa_max)
+            line = imported or _planned_line(track, line_settings, kappa_max, cached)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
@@ -214,6 +216,10 @@ class RacingPlanner:
         lap = max(0.0, math.floor(self._progress / track.length)) if track.closed else 0.0
         self.info = {"s": s, "ey": ey, "epsi": epsi, "lap": lap, "mode": float(t >= cfg.switch_time)}
         return out
+
+    def files(self, trace: Any) -> dict[str, str]:
+        """`track.csv`: the track, and the racing line when the planner follows one."""
+        return {"track.csv": track_csv(self.track, self.path if isinstance(self.path, RacingLine) else None)}
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """`track_metrics` of a run of this planner (true pose, its track and start)."""
@@ -295,6 +301,6 @@ def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> Raci
         except ValueError as exc:
             raise InputError(str(exc), key="reference.line") from None
     try:
-        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), imported)
+        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), imported, context.cached)
     except (ValueError, RuntimeError) as exc:  # no racing line on this track with these settings
         raise InputError(str(exc), key="reference.racing_line") from None
