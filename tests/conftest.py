@@ -22,6 +22,8 @@ SLOW: dict[str, set[str] | None] = {
     "test_history.py": None, "test_progress.py": None, "test_soak.py": None, "test_install.py": None,
     "plant/test_fmu_build.py": None, "plant/test_plant_kinds.py": None, "controller/test_mpc_closed_loop.py": None,
     "plant/test_fmu.py": None, "plant/test_fmi3.py": None, "plant/test_hifi.py": None,
+    "plant/test_connections.py": None, "identify/test_identify_logs.py": None, "reference/test_closed_loop.py": None,
+    "test_estimate.py": None,
     # single tests (every parametrization): `testbench` commands in subprocesses, FMU builds, worker processes,
     # long closed loops or integrations against scipy, a fresh compilation
     "test_cli.py": {"test_usage_errors_exit_2", "test_run_exit_status_and_out_refusal",
@@ -29,7 +31,8 @@ SLOW: dict[str, set[str] | None] = {
                     "test_init_writes_a_suite_that_validates", "test_fmu_build_and_check",
                     "test_fmu_build_and_check_by_builtin_name", "test_fmu_check_and_info_know_each_kind",
                     "test_fmu_check_hints_at_the_mapping_beside_the_fmu", "test_bench_prints_the_figures_as_json",
-                    "test_fmu_build_tells_bad_folders_from_compile_failures", "test_validate_ok_and_schema"},
+                    "test_fmu_build_tells_bad_folders_from_compile_failures", "test_validate_ok_and_schema",
+                    "test_validate_and_run_default_to_scenarios_and_hint_at_init"},
     "test_selection.py": {"test_run_k_and_tag_on_the_command_line"},
     "test_suite.py": {"test_the_report_of_a_suite_is_the_one_made_from_its_files",
                       "test_suite_files_are_not_rewritten_after_every_run", "test_suite_files"},
@@ -47,6 +50,8 @@ SLOW: dict[str, set[str] | None] = {
     "plant/test_faulty_fmu.py": {"test_hang_blocks_the_step_until_the_child_is_killed"},
     "plant/test_third_party.py": {"test_check_rejects_what_is_not_a_plant_and_hints_at_a_mapping",
                                   "test_a_pythonfmu_plant_warns_in_check_and_runs"},
+    "test_messages.py": {"test_parameters_of_a_third_party_fmu_are_suggested_by_their_descriptions",
+                         "test_a_misspelled_builtin_fmu_gets_the_closest_and_the_list"},
     "test_kernelcache.py": {"test_a_cold_cache_is_said_once_per_process_then_stays_quiet",
                             "test_a_changed_kernel_source_is_cold_again"},
 }

@@ -55,9 +55,9 @@ def library_versions() -> dict[str, Any]:
     identification computes with: the same inputs give the same model file byte for byte only with these."""
     import scipy.linalg  # noqa: F401 -- loads scipy's own BLAS, which the training uses
 
-    pools = sorted(({**{k: str(info.get(k)) for k in _THREADPOOL_KEYS},
+    pools = sorted(({**{k: None if info.get(k) is None else str(info.get(k)) for k in _THREADPOOL_KEYS},
                      "file": "/".join(Path(str(info.get("filepath"))).parts[-2:])} for info in threadpool_info()),
-                   key=lambda pool: tuple(pool.values()))
+                   key=lambda pool: tuple(str(v) for v in pool.values()))  # a library may not say its version
     return {"python": platform.python_version(), **{name: version(name) for name in LIBRARIES},
             "threadpools": pools}
 

@@ -45,7 +45,8 @@ class Replay:
     recording: Recording
     first: int
     step: float
-    names: tuple[str, str] = ("delta", "a")
+    columns: tuple[str, ...] = ("delta", "a", "vx_ref", "omega_ref")
+    """Its rows: the plant inputs an open-loop controller applies, then the recorded states they are judged on."""
     info: dict[str, float] = field(default_factory=dict)
     metric_names: tuple[str, ...] = ("fit_vx_pct", "fit_omega_pct")
 
