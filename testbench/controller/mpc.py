@@ -1,89 +1,16 @@
 """Quasi-LPV MPC for velocity tracking: the paper's TS-MPC (`ts-mpc`) and a physics LTV-MPC (`ltv-mpc`).
 
-Problem (docs/model.md), solved at every step k from x_hat_k and the last applied input u_{k-1}:
+At every step k, from the estimate x_hat_k and the last input u_{k-1}, it solves one condensed QP over the
+input changes du_0..du_{N-1} (hard input and rate bounds, a soft state envelope, a soft terminal box, and a soft
+lateral bound when the reference gives `LATERAL_COLUMNS`), with stage models scheduled on the previous plan
+(`linearize`: the TS model's blended matrices or their Taylor form). The problem, the scheduling, the terminal
+ingredients and what happens when the terminal set is out of reach, the solvers, the failures and the `info`
+columns are described in docs/model.md (sections "TS-MPC" and "Terminal ingredients"); `QPLayout` names where
+each block of the QP sits.
 
-    min   sum_{i=1}^{N-1} (r_i - x_i)' Q (r_i - x_i) + (x_N - x_s)' P (x_N - x_s)
-          + sum_{i=0}^{N-1} du_i' R du_i + rho * 1's + rho_2 * s's
-    s.t.  x_0 = x_hat_k,  x_{i+1} = A_i x_i + B_i u_i + C_i (+ d),  u_i = u_{i-1} + du_i   (u_{-1} = u_{k-1})
-          -DU_MAX <= du_i <= DU_MAX,  U_MIN <= u_i <= U_MAX                         (hard)
-          X_MIN - s_env <= x_i <= X_MAX + s_env,  i = 1..N                          (soft)
-          |x_N - x_s| <= h + s_term                                                 (soft terminal set)
-          ey_min_i - s_lat <= e_y,i <= ey_max_i + s_lat,  i = 1..N                  (soft lateral bound)
-          s >= 0
-
-- r_i = [vx_ref_i, 0, omega_ref_i] from the reference rows i = 0..N (ref row i is for t_k + i h); the i = 0
-  stage term is constant (x_0 is given) and is left out.
-- x_s, the terminal target, is r_N with vy replaced by the steady-state lateral velocity at
-  (vx_ref_N, omega_ref_N) of the last stage's affine model: x = A x + B u + C solved for (vy, delta, a),
-  clipped into the envelope. The stage costs keep vy_ref = 0 (its weight is 6.5e-7), but the LMI terminal P
-  weights vy (P_vy = 1.25 in the shipped model's sampled design), and a zero there would pull every cornering
-  plan away from its steady state.
-- Terminal ingredients (`testbench.controller.terminal`): P and the set {(x - x_s)' P (x - x_s) <= level}, the
-  model's stored LMI design for the linearization in use (`terminal`: `sampled` or `vertices`). The set enters as
-  the largest-proportional box inside the ellipsoid (`TerminalIngredients.box`, an inner polytopic
-  approximation: 6 linear rows), soft with its own slacks because a far reference cannot reach it in N steps.
-  `terminal="none"`: P = Q and no terminal rows.
-- Terminal set out of reach: when the solve needs a terminal slack (a speed step the horizon cannot complete
-  with the input at its bound), the set's exact penalty prices the terminal error at rho, far above every stage
-  cost, and the box leaves the other components free up to its half-widths: the plan buys the missing speed
-  with whatever lateral-longitudinal coupling the model has (the TS model's spurious one, the physics' steering
-  drag when braking) and steers. The step is then solved as the plain problem (P = Q, no terminal rows), and so
-  are the following ones until the plain plan ends inside the box; then the set applies again (`_plain_qp`).
-- Lateral bound (`lateral`, the paper's y_e in [y_lo, y_hi]): when the reference gives the columns
-  `LATERAL_COLUMNS` (the racing planner does: the errors to the centre line now, the curvature and the bounds
-  along the preview), the lateral error e_y is predicted along the plan with the Frenet kinematics and bounded
-  softly (`_bound_lateral`). Most steps it is far from the bound: the solution is then checked, not changed.
-- Offset-free tracking (`offset_free`): d = [d_vx, 0, d_omega] is a constant disturbance estimated from the
-  estimate's one-step prediction error (`_observe`) and added to every stage; a plant other than the model then
-  still reaches the references. (The estimate must itself be unbiased: TS-MHE with `disturbance`.)
-- Slacks: one per state component shared by all steps and both sides (s_env, 3: the worst violation of that
-  component), one per component for the terminal box (s_term, 3), one for the lateral bound (s_lat). L1 weight
-  rho = `soft_penalty` (exact penalty: the slacks stay zero whenever the hard-constrained problem is feasible
-  and rho exceeds the multipliers), L2 weight rho_2 = 1e-3 rho (keeps the Hessian positive definite).
-- Condensed form: decision z = [du_0..du_{N-1}, s_env, s_term, s_lat], n = 2N + 7 = 19 for N = 6; simple bounds
-  on z (rate bounds, s >= 0) plus 10N + 6 = 66 general rows (2N input, 3N + 3N envelope, 6 terminal, N + N
-  lateral).
-
-Scheduling (the stage models A_i, B_i, C_i = model.matrices(zeta_i), i = 0..N-1, or their Taylor form, see
-`linearization`):
-- with a plan: the previous optimal plan (states x~_0..x~_N, inputs u~_0..u~_{N-1}, computed s steps ago,
-  s = 1 normally) shifted by s: zeta_i = [x~_{min(i+s, N)}, u~_{min(i+s, N-1)}] (its last value held);
-- without a plan (first call after reset, or an old plan used up by failures): the planner's references with
-  the estimate's vy and the last input held: zeta_i = [vx_ref_i, vy_hat, omega_ref_i, u_{k-1}];
-- in both cases the state part of zeta_0 is x_hat_k itself (the estimate is the best guess of x_0);
-- every zeta is clipped into the envelope [X_MIN, X_MAX] x [U_MIN, U_MAX] (the bounds of docs/model.md; a TS
-  model's data range lies a little inside them, the shipped model's vx from 0.175 to 2.681 m/s, and the model
-  extrapolates its edge rules between the two; the physics model is singular at vx = 0).
-`reschedule = 1` re-solves once with zeta_i = [x_i, u_i] from the first solution's own plan.
-
-Linearization: `blend` (default) takes the TS model's blended matrices at zeta, the paper's quasi-LPV
-instantiation; `taylor` expands model.predict at zeta (`TSModel.linearize`). Both reproduce the prediction at
-zeta itself; their slopes differ where the rule weights carry part of an input's effect. Identification keeps
-them consistent (the consistency term; `testbench identify` checks the shipped model: blended omega-row B within
-2 % of the model's own d omega+/d delta at the median data point, [A B] within 9 %), and both forms pass every
-criterion of paper_racing and mpc_tracking (docs/model.md). For the physics model the two are the same.
-
-An estimate without vy (NaN, as from the `measured` estimator: the car does not measure it) gets the previous
-plan's prediction of vy for this step (0 without a plan); a non-finite vx or omega is a failure.
-
-Failures (solver status, non-finite estimate, reference, data or solution, an exception, a solve slower than
-`time_limit_s`) never raise: the controller applies the previous plan's next input (info mpc_fallback = 1)
-while it lasts, then holds the last input (mpc_fallback = 2). Every output is clipped to U_MIN..U_MAX and to
-u_{k-1} +- DU_MAX. `info` after each step: mpc_failed (0/1), mpc_fallback (0/1/2), mpc_qp_us (solver wall
-time, all passes), mpc_slack (largest slack of the solution: a predicted envelope, terminal-set or lateral
-violation, or how far the plan ends outside the terminal box while the set is out of reach; NaN on failure),
-mpc_lateral (1 when the lateral bound was active), mpc_d_vx and mpc_d_omega (the disturbance, with
-`offset_free`).
-
-Solvers: `daqp` (default) is exact (active set) and solves this QP from a warm start (its cost in
-paper_racing: docs/performance.md). Before it, the `daqp` back-end tries the minimizer
-with no constraint active and the slacks at 0 (one 2N x 2N Cholesky solve): when it
-satisfies every bound it is the solution (the slacks' L1 weight is positive and they enter only the constraint
-rows), which is where a dual active-set method stops with an empty active set; in paper_racing that is most of
-the steps (docs/performance.md). Otherwise daqp runs as usual. `osqp-native`
-reaches the same solution (eps 1e-6 + polishing) but needs thousands of ADMM iterations, or fails at its
-iteration limit, when several envelope rows are active at once (e.g. vy at its bound along the horizon) or a
-lateral row is barely active; each failure is a flagged fallback.
+Failures (solver status, non-finite data or solution, an exception, a solve slower than `time_limit_s`) never
+raise: the controller applies the previous plan's next input while it lasts, then holds the last input, and
+every output is clipped to the input and rate bounds.
 """
 from __future__ import annotations
 
