@@ -12,6 +12,7 @@ import jsonschema
 from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
 from testbench.errors import InputError
 from testbench.resources import package_path
+from testbench.vehicle import Vehicle
 from testbench.scenario.messages import schema_error
 from testbench.yamlio import KeyPath, Origins, format_path, load_yaml, locate
 
@@ -64,6 +65,9 @@ class Scenario:
     stop_when: Mapping[str, Any] | None = None
     """`stop_when` as written (signal -> {below, above}, time_after, hold), or None: the run lasts `duration`."""
     model: Path | None = None
+    vehicle: Mapping[str, Any] = field(default_factory=dict)
+    """The `vehicle:` section as written (validated; `testbench.vehicle.Vehicle.from_mapping`); the loop puts it
+    over the plant FMU's declared input limits and BARC's envelope (`testbench.loop.scenario_vehicle`)."""
     abstract: bool = False
     source: str = "<mapping>"
     data: Mapping[str, Any] = field(default_factory=dict, repr=False)
@@ -180,6 +184,7 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
         controller=dict(data.get("controller", {"type": "open-loop"})),
         criteria=dict(data.get("criteria", {})),
         stop_when=data.get("stop_when"),
+        vehicle=dict(data.get("vehicle", {})),
         abstract=bool(data.get("abstract", False)),
         source=source,
         data=data,
@@ -202,6 +207,7 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
     if sc.evaluate_from >= sc.duration:
         raise sc.error(f"evaluate_from ({sc.evaluate_from:g} s) must be earlier than the end of the run (duration "
                        f"{sc.duration:g} s)", ("evaluate_from",))
+    Vehicle.from_mapping(sc.vehicle, error=sc.error)
     _check_stop_when(sc)
     _check_criteria(sc)
     return sc

@@ -1,0 +1,115 @@
+"""The car under test: its operating envelope and actuator limits (the scenario's `vehicle:` section).
+
+One typed object every bound comes from: the controllers' input, rate and state bounds, the estimators' region,
+the metrics' violation counts and the report's envelope lines. Rates are per second here and per step inside the
+blocks (`du_max(step)`). The default is BARC's envelope (testbench/envelope.py, BARC's own definition); an FMU
+that declares `min`/`max` on its steering or acceleration input gives the default input limits instead
+(`Vehicle.resolve`).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from testbench import envelope as barc
+
+KEYS = ("speed", "lateral_speed", "yaw_rate", "steer", "steer_rate", "accel", "accel_rate", "width", "length")
+"""The keys of a `vehicle:` section, in the order the docs list them."""
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Envelope [m/s, rad/s], input limits [rad, m/s^2], rate limits per second and the body size [m]."""
+
+    speed: tuple[float, float] = (float(barc.X_MIN[0]), float(barc.X_MAX[0]))
+    lateral_speed: float = float(barc.X_MAX[1])
+    yaw_rate: float = float(barc.X_MAX[2])
+    steer: float = float(barc.U_MAX[0])
+    steer_rate: float = float(barc.DU_MAX[0] / barc.STEP)
+    """[rad/s]; BARC's 0.05 rad per 1/30 s step (1.5 * (1/30) is that double again)."""
+    accel: tuple[float, float] = (float(barc.U_MIN[1]), float(barc.U_MAX[1]))
+    accel_rate: float = float(barc.DU_MAX[1] / barc.STEP)
+    """[m/s^3]; BARC's 0.5 m/s^2 per 1/30 s step."""
+    width: float = 0.2
+    """BARC's body: a 1/10 car, 0.2 m wide and 0.4 m long (the ISO 3888-2 reference's car_width, car_length)."""
+    length: float = 0.4
+
+    @property
+    def x_min(self) -> np.ndarray:
+        """Lower state bounds [vx, vy, omega]."""
+        return np.array([self.speed[0], -self.lateral_speed, -self.yaw_rate])
+
+    @property
+    def x_max(self) -> np.ndarray:
+        """Upper state bounds [vx, vy, omega]."""
+        return np.array([self.speed[1], self.lateral_speed, self.yaw_rate])
+
+    @property
+    def u_min(self) -> np.ndarray:
+        """Lower input bounds [delta, a]."""
+        return np.array([-self.steer, self.accel[0]])
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """Upper input bounds [delta, a]."""
+        return np.array([self.steer, self.accel[1]])
+
+    def du_max(self, step: float) -> np.ndarray:
+        """Largest input change [delta, a] over one step of `step` s."""
+        return np.array([self.steer_rate * step, self.accel_rate * step])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The `vehicle:` section this object reads back from (metrics.json's meta, provenance)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, base: Vehicle | None = None,
+                     error: Callable[[str, str], Exception] | None = None) -> Vehicle:
+        """The keys given in `data` over `base` (default BARC's); a value that makes no envelope raises
+        `error(message, key)` (default ValueError), with the key path `vehicle.KEY`."""
+        base = base or cls()
+        fail = error or (lambda message, key: ValueError(f"{key}: {message}"))
+        values: dict[str, Any] = {}
+        for key, value in (data or {}).items():
+            if key not in KEYS:
+                raise fail(f"unknown vehicle key {key!r} (known: {', '.join(KEYS)})", f"vehicle.{key}")
+            if key in ("speed", "accel"):
+                if not (isinstance(value, (list, tuple)) and len(value) == 2
+                        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+                    raise fail(f"must be a pair [low, high] of numbers (got {value!r})", f"vehicle.{key}")
+                low, high = float(value[0]), float(value[1])
+                if not low < high:
+                    raise fail(f"the low end must be below the high end (got [{low:g}, {high:g}])", f"vehicle.{key}")
+                if key == "speed" and low < 0:
+                    raise fail(f"speeds must be >= 0 m/s (got [{low:g}, {high:g}])", "vehicle.speed")
+                if key == "accel" and not low < 0 < high:
+                    raise fail(f"the range must hold 0 (braking below, driving above; got [{low:g}, {high:g}])",
+                               "vehicle.accel")
+                values[key] = (low, high)
+            else:
+                if not (isinstance(value, (int, float)) and not isinstance(value, bool)) or not value > 0:
+                    raise fail(f"must be a number > 0 (got {value!r})", f"vehicle.{key}")
+                values[key] = float(value)
+        return replace(base, **values)
+
+    def with_input_limits(self, steer: tuple[float | None, float | None] | None,
+                          accel: tuple[float | None, float | None] | None) -> Vehicle:
+        """The limits an FMU declares on its steering and acceleration inputs (min, max; None where not declared)
+        instead of this vehicle's. A steering range not centred on 0 gives the symmetric one inside it."""
+        values: dict[str, Any] = {}
+        if steer is not None:
+            bounds = [abs(b) for b in steer if b is not None]
+            if bounds and min(bounds) > 0:
+                values["steer"] = float(min(bounds))
+        if accel is not None:
+            low = accel[0] if accel[0] is not None and accel[0] < 0 else self.accel[0]
+            high = accel[1] if accel[1] is not None and accel[1] > 0 else self.accel[1]
+            values["accel"] = (float(low), float(high))
+        return replace(self, **values)
+
+
+BARC = Vehicle()
+"""The default vehicle: the BARC 1/10 race car."""
