@@ -51,6 +51,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from testbench.context import RunContext
 from testbench.envelope import STEP
+from testbench.vehicle import Vehicle
 from testbench.errors import InputError, suggestion
 
 KINDS = ("estimator", "controller", "reference")
@@ -161,6 +162,8 @@ class BlockContext:
     model_path: Path | None = None
     seed: int = 0
     duration: float = 0.0
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    """The car under test: every bound a block constrains or checks (inputs, rates per second, state region)."""
     folder_of: Callable[[str], Path] | None = field(default=None, repr=False)
     """The folder of the scenario file that wrote a key ('reference.vx.file'): with `extends:`, a path a block
     reads is relative to the file that wrote it."""

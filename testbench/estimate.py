@@ -90,7 +90,8 @@ def estimate_recording(rec: Recording, data: Any, estimator: Mapping[str, Any], 
     judged = np.zeros(len(trace), dtype=bool)  # the segments: inside the envelope, where an estimate is judged
     for a, b in rec.segments:
         judged[a:b] = True
-    metrics = compute_metrics(trace.select(judged) if judged.any() else trace)
+    metrics = compute_metrics(trace.select(judged) if judged.any() else trace, step=context.step,
+                              vehicle=context.vehicle)
     metrics["judged_steps"] = int(judged.sum())
     reported = getattr(block, "metrics", None)
     if callable(reported):

@@ -18,6 +18,7 @@ from testbench.errors import InputError, suggestion
 from testbench.metrics import KNOWN_METRICS
 from testbench.scenario import Scenario, load_scenario
 from testbench.simulator import Loop
+from testbench.vehicle import Vehicle
 
 
 def _block(sc: Scenario, kind: str, spec: Mapping[str, Any], context: BlockContext) -> Any:
@@ -48,7 +49,33 @@ def build_spec(sc: Scenario) -> str:
     """What building a scenario's loop depends on (runs with the same spec build the same blocks and plant)."""
     return json.dumps([sc.reference, sc.estimator, sc.controller, str(sc.fmu), sc.parameters, sc.initial,
                        sc.mapping, str(sc.model), sc.step, sc.duration, sc.interface, sc.solver,
-                       str(sc.parameter_file), str(sc.parameter_mapping)], sort_keys=True, default=str)
+                       str(sc.parameter_file), str(sc.parameter_mapping), sc.vehicle], sort_keys=True, default=str)
+
+
+def scenario_vehicle(sc: Scenario, context: RunContext) -> Vehicle:
+    """The scenario's `vehicle:` over its defaults: the input limits the plant FMU declares (`min`/`max` on the
+    variables `delta` and `a` map to), else BARC's envelope. An FMU that cannot be read here declares nothing (the
+    plant's own build reports why)."""
+    from testbench.plant.variables import inherited
+
+    base = Vehicle()
+    try:
+        md = _model_description(fmu_path(sc, context), context)
+    except Exception:  # noqa: BLE001 - any unreadable FMU: `build_plant` reports it at its key and line
+        md = None
+    if md is not None:
+        mapping = plant_mapping(sc)
+        by_name = {v.name: v for v in md.modelVariables}
+
+        def declared(signal: str) -> tuple[float | None, float | None] | None:
+            var = by_name.get(mapping.get(signal, signal))
+            if var is None or var.causality != "input":
+                return None
+            low, high = (inherited(var, bound) for bound in ("min", "max"))
+            return (float(low) if low is not None else None, float(high) if high is not None else None)
+
+        base = base.with_input_limits(declared("delta"), declared("a"))
+    return Vehicle.from_mapping(sc.vehicle, base=base, error=sc.error)
 
 
 def plant_parameters(sc: Scenario) -> dict[str, float]:
@@ -145,7 +172,7 @@ def build_loop(sc: Scenario, context: RunContext | None = None) -> tuple[Loop, B
     context = context or RunContext(kept_plants=0)
     blocks = BlockContext(step=sc.step, base_dir=Path(sc.source).parent if sc.source != "<mapping>" else Path.cwd(),
                           model_path=sc.model, seed=sc.seed, duration=sc.duration, folder_of=sc.folder_of,
-                          run_context=context)
+                          run_context=context, vehicle=scenario_vehicle(sc, context))
     reference = _block(sc, "reference", sc.reference, blocks)
     estimator = _block(sc, "estimator", sc.estimator, blocks)
     controller = _block(sc, "controller", sc.controller, blocks)
@@ -157,7 +184,7 @@ def build_loop(sc: Scenario, context: RunContext | None = None) -> tuple[Loop, B
     if getattr(controller, "min_speed", None) is not None:  # the PI law below the model's envelope
         from testbench.controller.handover import LowSpeedHandover
 
-        controller = LowSpeedHandover(controller, sc.step)
+        controller = LowSpeedHandover(controller, sc.step, blocks.vehicle)
     # an open loop: the controller applies the source's rows as the plant inputs (both declare PLANT_INPUTS)
     open_loop = tuple(getattr(controller, "preview_columns", DEFAULT_COLUMNS))[:2] == PLANT_INPUTS
     if (tuple(getattr(reference, "columns", DEFAULT_COLUMNS))[:2] == PLANT_INPUTS) != open_loop:
@@ -172,6 +199,7 @@ def build_loop(sc: Scenario, context: RunContext | None = None) -> tuple[Loop, B
     blocks.settings = {kind: effective_settings(block, spec) for kind, block, spec in
                        (("estimator", estimator, sc.estimator), ("controller", controller, sc.controller),
                         ("reference", reference, sc.reference))}
+    blocks.settings["vehicle"] = blocks.vehicle.to_dict()
     return Loop(plant=plant, reference=reference, estimator=estimator, controller=controller,
                 noise_std=sc.noise_std, open_loop=open_loop), blocks
 

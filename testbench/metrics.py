@@ -16,9 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from testbench.envelope import BOUND_TOL, DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.envelope import BOUND_TOL
 from testbench.results import Check
-from testbench.trace import Trace
+from testbench.trace import Trace, step_of
+from testbench.vehicle import Vehicle
 
 
 @dataclass(frozen=True)
@@ -239,10 +240,15 @@ def heading_drift(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
 
 
 def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: float | None = None,
-                    step: float | None = None, preview: int = 1) -> dict[str, Any]:
+                    step: float | None = None, preview: int = 1, vehicle: Vehicle | None = None) -> dict[str, Any]:
     """All metrics that apply to this trace (NaN where a quantity is absent, e.g. no reference); `preview`: the
-    reference rows the controller saw per step (its step responses end before it could see the next change)."""
+    reference rows the controller saw per step (its step responses end before it could see the next change);
+    `vehicle`: the bounds the input, rate and envelope counts check (default BARC's) at `step` (default: the
+    trace's step)."""
     t = trace.time
+    vehicle = vehicle or Vehicle()
+    u_min, u_max, x_min, x_max = vehicle.u_min, vehicle.u_max, vehicle.x_min, vehicle.x_max
+    du_max = vehicle.du_max(step if step is not None else step_of(t))
     win = t >= evaluate_from - 1e-9
     u = np.column_stack([trace["delta"], trace["a"]])
     m: dict[str, Any] = {
@@ -254,8 +260,8 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
         "rmse_vx_meas": rms((trace["vx_meas"] - trace["vx"])[win]),
         "rmse_omega_meas": rms((trace["omega_meas"] - trace["omega"])[win]),
         "steady_error_vx": steady_error(t, trace["vx"], trace["vx_ref"], win),
-        "input_violations": int(np.sum(np.any((u < U_MIN - BOUND_TOL) | (u > U_MAX + BOUND_TOL), axis=1))),
-        "rate_violations": int(np.sum(np.any(np.abs(np.diff(u, axis=0)) > DU_MAX + BOUND_TOL, axis=1))),
+        "input_violations": int(np.sum(np.any((u < u_min - BOUND_TOL) | (u > u_max + BOUND_TOL), axis=1))),
+        "rate_violations": int(np.sum(np.any(np.abs(np.diff(u, axis=0)) > du_max + BOUND_TOL, axis=1))),
         "ctrl_time_ms_median": _ms(trace["ctrl_time_s"], 50),
         "ctrl_time_ms_p99": _ms(trace["ctrl_time_s"], 99),
         "est_time_ms_median": _ms(trace["est_time_s"], 50),
@@ -276,7 +282,7 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
     est = np.column_stack([trace["vx_hat"], trace["vy_hat"], trace["omega_hat"]])
     model_based = ~(trace["est_low_speed"] == 1.0) if "est_low_speed" in trace else True  # not the kinematic steps
     with np.errstate(invalid="ignore"):
-        m["estimate_outside_envelope"] = int(np.sum(np.any((est < X_MIN - BOUND_TOL) | (est > X_MAX + BOUND_TOL),
+        m["estimate_outside_envelope"] = int(np.sum(np.any((est < x_min - BOUND_TOL) | (est > x_max + BOUND_TOL),
                                                            axis=1) & model_based))
     m["max_abs_vy_hat_error"] = _extreme(np.abs(trace["vy_hat"] - trace["vy"])[win], np.max)
     for column, name in (("mpc_failed", "mpc_failures"), ("mhe_failed", "mhe_failures"), ("kf_failed", "kf_failures"),

@@ -25,6 +25,7 @@ from testbench.results import RunResult, Status
 from testbench.scenario import Scenario, load_scenario
 from testbench.simulator import Loop, RunAborted, StopWhen, simulate
 from testbench.trace import UNITS_FILE
+from testbench.vehicle import Vehicle
 
 
 def scenario_meta(sc: Scenario) -> dict[str, Any]:
@@ -85,12 +86,12 @@ def execute(sc: Scenario, context: RunContext | None = None) -> RunResult:
     stopped = None
     if stop is not None and error is None and len(trace) < sc.steps:
         stopped = {"time": float(trace.time[-1]), "condition": stop.describe()}
-    metrics = run_metrics(trace, sc, loop)
+    metrics = run_metrics(trace, sc, loop, blocks.vehicle)
     metrics.update(wall_time_s=wall, realtime_factor=len(trace) * sc.step / wall if wall > 0 else float("nan"))
     if stop is not None:
         metrics["stop_time_s"] = stopped["time"] if stopped else float("nan")
     criteria = parse_criteria(sc.criteria)
-    metrics.update(window_metrics(trace, sc, loop, criteria))
+    metrics.update(window_metrics(trace, sc, loop, criteria, blocks.vehicle))
     files = {}
     for block in (loop.reference, loop.estimator, loop.controller):  # the result files each block declares
         made = getattr(block, "files", None)
@@ -106,9 +107,11 @@ def execute(sc: Scenario, context: RunContext | None = None) -> RunResult:
                      {**meta(sc, context, blocks), "stopped": stopped}, trace=trace, files=files)
 
 
-def run_metrics(trace: Any, sc: Scenario, loop: Loop) -> dict[str, Any]:
-    """The metrics of a trace (or part of one) and those its blocks report (`metrics(trace, evaluate_from)`)."""
-    metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, preview=int(loop.controller.preview))
+def run_metrics(trace: Any, sc: Scenario, loop: Loop, vehicle: Vehicle) -> dict[str, Any]:
+    """The metrics of a trace (or part of one) and those its blocks report (`metrics(trace, evaluate_from)`),
+    its bounds those of the run's `vehicle`."""
+    metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, preview=int(loop.controller.preview),
+                              step=sc.step, vehicle=vehicle)
     for block in (loop.reference, loop.estimator, loop.controller):
         reported = getattr(block, "metrics", None)
         if callable(reported):
@@ -116,13 +119,14 @@ def run_metrics(trace: Any, sc: Scenario, loop: Loop) -> dict[str, Any]:
     return metrics
 
 
-def window_metrics(trace: Any, sc: Scenario, loop: Loop, criteria: list[Criterion]) -> dict[str, Any]:
+def window_metrics(trace: Any, sc: Scenario, loop: Loop, criteria: list[Criterion],
+                   vehicle: Vehicle) -> dict[str, Any]:
     """The value of each windowed criterion's metric on its window's rows, under the criterion's key."""
     out: dict[str, Any] = {}
     modes = tuple(getattr(loop.reference, "modes", ()))
     for window in dict.fromkeys(c.window for c in criteria if c.window is not None):
         rows = window.rows(trace, modes)
-        metrics = run_metrics(trace.select(rows), sc, loop) if rows.any() else {}
+        metrics = run_metrics(trace.select(rows), sc, loop, vehicle) if rows.any() else {}
         for c in criteria:
             if c.window == window:
                 out[c.key] = metrics.get(c.metric, float("nan"))

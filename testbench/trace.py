@@ -32,6 +32,11 @@ EXTRA_HINT = "pip install 'testbench[export]'"
 """What installs the optional libraries for pandas, Parquet and MDF4 (pandas, pyarrow, asammdf)."""
 
 
+def step_of(time: np.ndarray) -> float:
+    """The sampling step of a time column [s] (its median spacing; 0 for fewer than two rows)."""
+    return float(np.median(np.diff(time))) if len(time) > 1 else 0.0
+
+
 def unit_of(column: str) -> str:
     """The unit of a trace column (`UNITS`, else by the suffix of a block's info column)."""
     if column in UNITS:

@@ -20,8 +20,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from testbench.envelope import DU_MAX, INPUT_NAMES, STATE_NAMES, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.envelope import INPUT_NAMES, STATE_NAMES
 from testbench.report.html import Html, Line, line_plot, xy_plot
+from testbench.trace import step_of
+from testbench.vehicle import Vehicle
 
 Columns = Mapping[str, np.ndarray]
 
@@ -106,6 +108,10 @@ class RunViews:
     """Track half width [m]: the bounds of the lateral error plot (None: no bounds, e.g. a path)."""
     path: Columns = field(default_factory=dict)
     """path.csv columns (the path a path reference follows, under the XY path)."""
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    """The run's vehicle: the envelope and input bounds drawn over the states, inputs and their changes."""
+    step: float | None = None
+    """The run's step [s], for the per-step change bounds (None: the trace's)."""
     cones: Columns = field(default_factory=dict)
     """cones.csv columns (X, Y, hit: the ISO 3888-2 cones, drawn on the XY path)."""
 
@@ -122,6 +128,9 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
     plot = partial(line_plot, x=t, xlabel="time [s]", group=group or None, spans=spans)
     racing = " (shaded: racing mode)" if spans else ""
     base = views.baseline if has(views.baseline, "time") else {}
+    vehicle = views.vehicle
+    x_min, x_max, u_min, u_max = vehicle.x_min, vehicle.x_max, vehicle.u_min, vehicle.u_max
+    du_max = vehicle.du_max(views.step if views.step is not None else step_of(t))
 
     def shaded(*what: str) -> str:
         """' (shaded: estimation error, racing mode)': one note for every shading of a plot."""
@@ -145,7 +154,7 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
         bands = [(state, f"{state}_hat")] if estimated else []
         title = f"{label} [{unit}]" + (" — estimate (dotted) vs true" if estimated else "") + shaded(
             "estimation error" if estimated else "")
-        figs.append(plot(title, series=series, ylabel=unit, bands=bands, bounds={"max": X_MAX[j], "min": X_MIN[j]},
+        figs.append(plot(title, series=series, ylabel=unit, bands=bands, bounds={"max": x_max[j], "min": x_min[j]},
                          markers=markers(state, f"{state}_hat")))
     for state in TRACKED:
         if not (has(trace, state) and has(trace, f"{state}_ref")):
@@ -164,11 +173,11 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
         if has(base, name):
             series["baseline"] = Line(on_grid(t, base, name), color=BASE, dash=True, style="steps")
         figs.append(plot(f"{label} [{unit}]{racing}", series=series, ylabel=unit,
-                         bounds={"max": U_MAX[j], "min": U_MIN[j]}, markers=markers(name)))
+                         bounds={"max": u_max[j], "min": u_min[j]}, markers=markers(name)))
     for j, name, label, unit in inputs:
         change = Line(np.diff(trace[name], prepend=np.nan), color=TRUE, style="steps")
         figs.append(plot(f"Δ{label} per step [{unit}]{racing}", series={f"Δ{name}": change}, ylabel=unit,
-                         bounds={"+Δmax": DU_MAX[j], "−Δmax": -DU_MAX[j]}))
+                         bounds={"+Δmax": du_max[j], "−Δmax": -du_max[j]}))
     times = {label: Line(trace[col] * 1e3, color=color, style="steps")
              for col, label, color in (("ctrl_time_s", "controller", TRUE), ("est_time_s", "estimator", HAT))
              if has(trace, col)}

@@ -35,6 +35,7 @@ from testbench.errors import InputError
 from testbench.history import HISTORY_FILE, SPARK_MIN_SPAN, scenario_trends, suite_trend, trend
 from testbench.metrics import unit_of
 from testbench.results import Check, RunRecord, Status
+from testbench.vehicle import Vehicle
 from testbench.report.aggregate import (
     KEY_METRICS,
     KeyMetric,
@@ -168,7 +169,24 @@ def _views(rec: RunRecord, folder: Path) -> RunViews:
     path = read_trace(folder / "path.csv")
     half_width = hw if math.isfinite(hw) and hw > 0 else None if path else DEFAULT_HALF_WIDTH
     return RunViews(track=read_trace(folder / "track.csv"), baseline=read_trace(folder / "baseline.csv"),
-                    regressions=regressions, half_width=half_width, path=path, cones=read_trace(folder / "cones.csv"))
+                    regressions=regressions, half_width=half_width, path=path, cones=read_trace(folder / "cones.csv"),
+                    vehicle=run_vehicle(rec.meta), step=_step(rec.meta))
+
+
+def run_vehicle(meta: Mapping[str, Any]) -> Vehicle:
+    """The vehicle a run was checked against, as its metrics.json records it (`provenance.settings.vehicle`);
+    BARC's for a result that records none (written before the bench recorded it, or a run never built)."""
+    settings = (meta.get("provenance") or {}).get("settings") or {}
+    try:
+        return Vehicle.from_mapping(settings.get("vehicle"))
+    except (ValueError, TypeError, AttributeError):
+        return Vehicle()
+
+
+def _step(meta: Mapping[str, Any]) -> float | None:
+    """The run's step as metrics.json records it (None if absent)."""
+    step = meta.get("step")
+    return float(step) if isinstance(step, (int, float)) and step > 0 else None
 
 
 def _signals(rec: RunRecord, folder: Path, trace: Columns) -> str:
