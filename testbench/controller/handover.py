@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from testbench.controller.pi import PIController, PISettings
-from testbench.envelope import DU_MAX, U_MIN
+from testbench.vehicle import Vehicle
 
 HYSTERESIS = 0.05
 """Speed above `min_speed` [m/s] at which the wrapped controller takes the loop back (no chattering under noise)."""
@@ -33,11 +33,13 @@ HYSTERESIS = 0.05
 class LowSpeedHandover:
     """A controller with a `min_speed`, handing over to the PI law below it (see the module docstring)."""
 
-    def __init__(self, inner: Any, step: float):
+    def __init__(self, inner: Any, step: float, vehicle: Vehicle | None = None):
         self.inner = inner
         self.min_speed = float(inner.min_speed)
         self.preview = int(inner.preview)
-        self.fallback = PIController(PISettings(), step=step)
+        vehicle = vehicle or Vehicle()
+        self.fallback = PIController(PISettings(), step=step, vehicle=vehicle)
+        self._brake_floor, self._brake_rate = float(vehicle.u_min[1]), float(vehicle.du_max(step)[1])
         self.info: dict[str, float] = {}
 
     def __getattr__(self, name: str) -> Any:
@@ -62,7 +64,7 @@ class LowSpeedHandover:
         self._low = low
         u = np.asarray((self.fallback if low else self.inner).make_step(x_hat, ref), dtype=float)
         if low and ref[0, 0] <= 0.0:  # stop requested: hold the car with the brake
-            u[1] = max(U_MIN[1], self._u[1] - DU_MAX[1])
+            u[1] = max(self._brake_floor, self._u[1] - self._brake_rate)
             self.fallback.reset(self._seed, np.asarray(x_hat, dtype=float), u)
         self.info = {"ctrl_low_speed": 1.0} if low else {**self.inner.info, "ctrl_low_speed": 0.0}
         self._u = u

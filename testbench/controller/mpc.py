@@ -10,6 +10,8 @@ Problem (docs/model.md), solved at every step k from x_hat_k and the last applie
           |x_N - x_s| <= h + s_term                                                 (soft terminal set)
           ey_min_i - s_lat <= e_y,i <= ey_max_i + s_lat,  i = 1..N                  (soft lateral bound)
           s >= 0
+with the bounds of the run's vehicle (`testbench.vehicle.Vehicle`: X_MIN..X_MAX its x_min..x_max, U_MIN..U_MAX its
+u_min..u_max, DU_MAX its rates times the step; BARC's by default).
 
 - r_i = [vx_ref_i, 0, omega_ref_i] from the reference rows i = 0..N (ref row i is for t_k + i h); the i = 0
   stage term is constant (x_0 is given) and is left out.
@@ -101,7 +103,8 @@ from testbench.controller.condense import CondenseData, clip_rows, condense, fre
 from testbench.controller.qplayout import QPLayout
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
 from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
-from testbench.envelope import BOUND_TOL, DU_MAX, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.envelope import BOUND_TOL
+from testbench.vehicle import Vehicle
 from testbench.model.base import PredictionModel
 
 log = logging.getLogger(__name__)
@@ -112,9 +115,6 @@ _INF = 1e30
 """Bound magnitude the solvers read as infinite."""
 _L2_FRACTION = 1e-3
 """Slack L2 weight relative to the L1 weight `soft_penalty`."""
-_ZETA_LO, _ZETA_HI = np.r_[X_MIN, U_MIN], np.r_[X_MAX, U_MAX]
-_U_LO, _U_HI, _DU = U_MIN.tolist(), U_MAX.tolist(), DU_MAX.tolist()
-_VY_LO, _VY_HI = float(X_MIN[1]), float(X_MAX[1])
 LATERAL_COLUMNS = ("ey", "epsi", "kappa", "ey_min", "ey_max")
 """The reference columns the lateral bound needs (`testbench.blocks.REFERENCE_COLUMNS`)."""
 _D_MAX = (0.1, 0.2)
@@ -300,12 +300,20 @@ class _Qpsolvers:
 class MPC:
     """Condensed quasi-LPV MPC on any `PredictionModel` (see the module docstring for the exact problem)."""
 
-    min_speed = float(X_MIN[0])
-    """Lowest speed of the model's envelope [m/s]: below it the loop is handed over (controller/handover.py)."""
-
-    def __init__(self, model: PredictionModel, settings: MPCSettings | None = None):
+    def __init__(self, model: PredictionModel, settings: MPCSettings | None = None, vehicle: Vehicle | None = None,
+                 step: float | None = None):
+        """`vehicle`: the input, rate and state bounds (default BARC's); `step`: the loop's step the rates are
+        taken over (default the model's)."""
         self.model = model
         self.settings = s = settings or MPCSettings()
+        self.vehicle = v = vehicle or Vehicle()
+        self.min_speed = float(v.speed[0])
+        """Lowest speed of the envelope [m/s]: below it the loop is handed over (controller/handover.py)."""
+        self._x_min, self._x_max, self._u_min, self._u_max = v.x_min, v.x_max, v.u_min, v.u_max
+        self._du_max = v.du_max(model.step if step is None else step)
+        self._zeta_lo, self._zeta_hi = np.r_[v.x_min, v.u_min], np.r_[v.x_max, v.u_max]
+        self._u_lo, self._u_hi, self._du = v.u_min.tolist(), v.u_max.tolist(), self._du_max.tolist()
+        self._vy_lo, self._vy_hi = -v.lateral_speed, v.lateral_speed
         self.preview = s.horizon + 1
         self.info: dict[str, float] = {"mpc_failed": 0.0, "mpc_fallback": 0.0, "mpc_qp_us": 0.0, "mpc_slack": 0.0}
         self.terminal, self.terminal_method = self._terminal()
@@ -343,16 +351,16 @@ class MPC:
         self._bounds = np.empty((2, n + lay.rows))  # rows: lower, upper
         self._lower, self._upper = self._bounds
         self._lower[:], self._upper[:] = -_INF, _INF
-        self._lower[lay.du], self._upper[lay.du] = np.tile(-DU_MAX, n_h), np.tile(DU_MAX, n_h)
+        self._lower[lay.du], self._upper[lay.du] = np.tile(-self._du_max, n_h), np.tile(self._du_max, n_h)
         self._lower[lay.slack] = 0.0
         self._G[lay.inputs, lay.du] = np.kron(np.tril(np.ones((n_h, n_h))), np.eye(2))
         # bounds updated every step, each as one (lower, upper) pair view: U - u_{k-1}, X - m, x_s +- box - m_N
         self._in_bounds = _pair(self._bounds, lay.at(lay.inputs).start, lay.at(lay.inputs).start, (n_h, 2))
-        self._u_box = np.stack([U_MIN, U_MAX])[:, None, :]
+        self._u_box = np.stack([self._u_min, self._u_max])[:, None, :]
         env = lay.envelope
         self._g_env = _view(self._G[env.span, lay.du], (2, n_h, 3, nd))  # both envelope sides: M
         self._env_bounds = _pair(self._bounds, lay.at(env.lower).start, lay.at(env.upper).start, (n_h, 3))
-        self._x_box = np.stack([X_MIN, X_MAX])[:, None, :]
+        self._x_box = np.stack([self._x_min, self._x_max])[:, None, :]
         env_slack = np.tile(np.eye(3), (n_h, 1))
         self._G[env.upper, lay.env_slack] = -env_slack
         self._G[env.lower, lay.env_slack] = env_slack
@@ -420,13 +428,13 @@ class MPC:
                 return stored, s.terminal
             log.info("MPC: the model has no stored %r LMI design for the %r linearization; using the DARE "
                      "terminal instead", s.terminal, s.linearization)
-        vx_op = 0.5 * (X_MIN[0] + X_MAX[0])
+        vx_op = 0.5 * (self._x_min[0] + self._x_max[0])
         zeta = steady_states(self.model, vx_op, 0.0)[0]
         if not np.all(np.isfinite(zeta)):
             zeta = np.array([vx_op, 0.0, 0.0, 0.0, 0.0])
         a_m, b_m, _ = (m[0] for m in linearize(self.model, zeta[None, :], s.linearization))
         u_op = zeta[3:]
-        return dare_terminal(a_m, b_m, s.Q, s.R, u_min=U_MIN - u_op, u_max=U_MAX - u_op), "dare"
+        return dare_terminal(a_m, b_m, s.Q, s.R, u_min=self._u_min - u_op, u_max=self._u_max - u_op), "dare"
 
     def _make_backend(self):
         s, lay = self.settings, self.layout
@@ -451,7 +459,7 @@ class MPC:
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         """Forget the plan; the last applied input is u0 clipped into the input bounds."""
         u0 = np.nan_to_num(np.asarray(u0, dtype=float), nan=0.0)
-        self._u_prev = np.clip(u0, U_MIN, U_MAX)
+        self._u_prev = np.clip(u0, self._u_min, self._u_max)
         self._traj: np.ndarray | None = None
         """The last optimal plan [u_0..u_{N-1}, x_1..x_N] (5N,) (see __init__); x_0 is in _traj_x0."""
         self._traj_x0 = np.zeros(3)
@@ -509,8 +517,8 @@ class MPC:
             self._age = 0
         # clip into the input bounds and the rate bounds around u_{k-1} (plain floats: two numbers)
         (d, a), (d_prev, a_prev) = u.tolist(), self._u_prev.tolist()
-        d = min(max(d, max(_U_LO[0], d_prev - _DU[0])), min(_U_HI[0], d_prev + _DU[0]))
-        a = min(max(a, max(_U_LO[1], a_prev - _DU[1])), min(_U_HI[1], a_prev + _DU[1]))
+        d = min(max(d, max(self._u_lo[0], d_prev - self._du[0])), min(self._u_hi[0], d_prev + self._du[0]))
+        a = min(max(a, max(self._u_lo[1], a_prev - self._du[1])), min(self._u_hi[1], a_prev + self._du[1]))
         self._u_prev = np.array([d, a])
         self.info["mpc_failed"] = float(failed)
         self.info["mpc_fallback"] = fallback
@@ -542,7 +550,7 @@ class MPC:
             zeta[:, 0], zeta[:, 1], zeta[:, 2] = ref[:n_h, 0], x_hat[1], ref[:n_h, 1]
             zeta[:, 3:] = self._u_prev
         zeta[0, :3] = x_hat
-        clip_rows(zeta, _ZETA_LO, _ZETA_HI)
+        clip_rows(zeta, self._zeta_lo, self._zeta_hi)
         return zeta
 
     def _solve(self, x_hat: np.ndarray, ref: np.ndarray, shift: int) -> np.ndarray | None:
@@ -562,7 +570,7 @@ class MPC:
         if solution is not None and self.settings.reschedule:
             zeta = solution[0][self._sched[0]]
             zeta[0, :3] = x_hat
-            clip_rows(zeta, _ZETA_LO, _ZETA_HI)
+            clip_rows(zeta, self._zeta_lo, self._zeta_hi)
             solution = self._solve_qp(x_hat, ref, zeta, solution[1])
         if solution is not None and self._lat:
             solution = self._bound_lateral(x_hat, ref, solution)
@@ -586,7 +594,7 @@ class MPC:
         m0, m1, m2 = b10 * b21 - b20 * b11, b20 * b01 - b00 * b21, b00 * b11 - b10 * b01  # (-B0) x (-B1)
         det = k0 * m0 + k1 * m1 + k2 * m2
         vy = (r0 * m0 + r1 * m1 + r2 * m2) / det if det != 0.0 else 0.0
-        return min(max(vy, _VY_LO), _VY_HI) if math.isfinite(vy) else 0.0
+        return min(max(vy, self._vy_lo), self._vy_hi) if math.isfinite(vy) else 0.0
 
     def _bound_lateral(self, x_hat: np.ndarray, ref: np.ndarray,
                        solution: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
@@ -734,7 +742,7 @@ def ts_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
         log.warning("MPC: the TS model failed the identification's consistency check (its blended matrices are "
                     "not its local slopes): linearization 'blend' may track poorly")
     try:
-        return MPC(model, s)
+        return MPC(model, s, context.vehicle, context.step)
     except ValueError as exc:  # malformed "terminal" entry of the model file
         raise InputError(f"TS model: {exc}", file=str(context.model_path) if context.model_path else None,
                          key="terminal") from None
@@ -757,4 +765,4 @@ def ltv_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
         params = BarcParameters().with_values({"max_internal_step": LTV_INTERNAL_STEP, **s.model_params})
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(str(exc), key="controller.model_params") from None
-    return MPC(PhysicsModel(params, step=context.step), s)
+    return MPC(PhysicsModel(params, step=context.step), s, context.vehicle, context.step)

@@ -12,7 +12,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.envelope import DU_MAX, STEP, U_MAX, U_MIN
+from testbench.envelope import STEP
+from testbench.vehicle import Vehicle
 
 
 @dataclass
@@ -37,6 +38,11 @@ class PIController:
     step: float = STEP
     preview: int = 1
     info: dict[str, float] = field(default_factory=dict)
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    """The input bounds and rates (per second; per step at `step`) the output keeps."""
+
+    def __post_init__(self) -> None:
+        self._u_min, self._u_max, self._du_max = self.vehicle.u_min, self.vehicle.u_max, self.vehicle.du_max(self.step)
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         self._integral = np.zeros(2)
@@ -49,8 +55,8 @@ class PIController:
         ff = np.array([s.wheelbase * ref[0, 1] / vx, s.friction_ff])
         kp, ki = np.array([s.kp_yaw, s.kp_speed]), np.array([s.ki_yaw, s.ki_speed])
         raw = ff + kp * err + ki * (self._integral + err * self.step)
-        lo = np.maximum(U_MIN, self._u - DU_MAX)
-        hi = np.minimum(U_MAX, self._u + DU_MAX)
+        lo = np.maximum(self._u_min, self._u - self._du_max)
+        hi = np.minimum(self._u_max, self._u + self._du_max)
         u = np.clip(raw, lo, hi)
         self._integral += np.where(u == raw, err * self.step, 0.0)  # conditional integration (anti-windup)
         self._u = u
@@ -58,4 +64,5 @@ class PIController:
 
 
 def pi_controller(settings: Mapping[str, Any], context: BlockContext) -> PIController:
-    return PIController(settings_from(PISettings, settings, "controller"), step=context.step)
+    return PIController(settings_from(PISettings, settings, "controller"), step=context.step,
+                        vehicle=context.vehicle)

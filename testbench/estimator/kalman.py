@@ -7,7 +7,7 @@ linear measurement H = [[1, 0, 0], [0, 0, 1]].
 - `ekf`: `filterpy.kalman.ExtendedKalmanFilter`; the process model is `model.predict` and its Jacobian
   `model.jacobian(x, u)` (exact for the TS model, weight derivatives included).
 - `ukf`: `filterpy.kalman.UnscentedKalmanFilter` with `MerweScaledSigmaPoints`; the sigma points go through
-  `model.predict` in one batched call, their vx floored at X_MIN (the tyre model is singular at vx = 0).
+  `model.predict` in one batched call, their vx floored at the vehicle's lowest speed (the tyre model is singular at vx = 0).
 
 Like the TS-MHE, a step never raises: a rejected measurement (non-finite, or farther outside X_d than
 `reject_margin`) skips the update, a numerical failure restarts the covariance at P0 around the model
@@ -23,9 +23,18 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
-from testbench.estimator.mhe import MEASURED, check_model_name, estimator_model, float_tuple, initial_state, plausible
+from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE
+from testbench.estimator.mhe import (
+    MEASURED,
+    check_model_name,
+    estimator_model,
+    float_tuple,
+    initial_state,
+    middle,
+    plausible,
+)
 from testbench.model.base import PredictionModel
+from testbench.vehicle import Vehicle
 
 _H = np.eye(3)[list(MEASURED)]
 
@@ -80,14 +89,16 @@ class _ModelEKF(ExtendedKalmanFilter):
 class _ModelUKF(UnscentedKalmanFilter):
     """filterpy's UKF with all sigma points propagated in one batched `model.predict` call."""
 
-    def __init__(self, model: PredictionModel, points: MerweScaledSigmaPoints):
+    def __init__(self, model: PredictionModel, points: MerweScaledSigmaPoints, min_speed: float):
         self.model = model
+        self.min_speed = min_speed
         super().__init__(dim_x=3, dim_z=2, dt=model.step, hx=_H.__matmul__, fx=self._fx, points=points)
 
     def _fx(self, sigmas: np.ndarray, dt: float, u: np.ndarray) -> np.ndarray:
-        """The model step of the sigma points (n, 3), vx floored at X_MIN (the tyre model is singular at 0)."""
+        """The model step of the sigma points (n, 3), vx floored at the envelope's lowest speed (the tyre model is
+        singular at 0)."""
         sigmas = sigmas.copy()
-        sigmas[:, 0] = np.maximum(sigmas[:, 0], X_MIN[0])
+        sigmas[:, 0] = np.maximum(sigmas[:, 0], self.min_speed)
         return self.model.predict(sigmas, np.broadcast_to(u, (len(sigmas), 2)))
 
     def compute_process_sigmas(self, dt: float, fx: Any = None, **fx_args: Any) -> None:
@@ -97,27 +108,30 @@ class _ModelUKF(UnscentedKalmanFilter):
 class KalmanEstimator:
     """EKF (`unscented=False`) or UKF on a prediction model, as an Estimator block; see the module docstring."""
 
-    min_speed = float(X_MIN[0])
-    """Lowest speed of the model's envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
-
-    def __init__(self, model: PredictionModel, settings: KalmanSettings | None = None, unscented: bool = False):
+    def __init__(self, model: PredictionModel, settings: KalmanSettings | None = None, unscented: bool = False,
+                 vehicle: Vehicle | None = None):
+        """`vehicle`: the region X_d the estimate stays in (default BARC's envelope)."""
         self.model = model
         self.settings = s = settings or KalmanSettings()
+        self.vehicle = v = vehicle or Vehicle()
+        self.min_speed = float(v.speed[0])
+        """Lowest speed of the envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
         self.unscented = unscented
         self._q = np.diag(np.square(s.q_std))
         self._r = np.diag(np.square(s.r_std))
         self._p0 = np.diag(np.square(s.p0_std))
         self.info: dict[str, float] = {}
-        self.reset(0, 0.5 * (X_MIN + X_MAX), np.zeros(2))
+        self.reset(0, middle(v), np.zeros(2))
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         """Start a new filter at x0 with covariance P0."""
         s = self.settings
         if self.unscented:
-            self._f = _ModelUKF(self.model, MerweScaledSigmaPoints(3, alpha=s.alpha, beta=s.beta, kappa=s.kappa))
+            self._f = _ModelUKF(self.model, MerweScaledSigmaPoints(3, alpha=s.alpha, beta=s.beta, kappa=s.kappa),
+                                self.min_speed)
         else:
             self._f = _ModelEKF(self.model)
-        self._f.x, self._f.P, self._f.Q, self._f.R = initial_state(x0), self._p0.copy(), self._q, self._r
+        self._f.x, self._f.P, self._f.Q, self._f.R = initial_state(x0, self.vehicle), self._p0.copy(), self._q, self._r
         self._first = True
         u0 = np.asarray(u0, dtype=float).reshape(2)
         self._u = np.where(np.isfinite(u0), u0, 0.0)
@@ -136,7 +150,7 @@ class KalmanEstimator:
         try:
             if not self._first:
                 f.predict(u=u)
-            if plausible(y, self.settings.reject_margin):
+            if plausible(y, self.settings.reject_margin, self.vehicle):
                 if self.unscented:
                     f.update(y)
                 else:
@@ -152,15 +166,16 @@ class KalmanEstimator:
             f.x, f.P = np.where(np.isfinite(x), x, x_last), self._p0.copy()
         self._first = False
         x = np.asarray(f.x, dtype=float)
-        clipped = bool(np.any(x < X_MIN - BOUND_TOL) or np.any(x > X_MAX + BOUND_TOL))
-        f.x = np.clip(x, X_MIN, X_MAX)
+        lo, hi = self.vehicle.x_min, self.vehicle.x_max
+        clipped = bool(np.any(x < lo - BOUND_TOL) or np.any(x > hi + BOUND_TOL))
+        f.x = np.clip(x, lo, hi)
         self.info = {"kf_failed": float(failed), "kf_clipped": float(clipped)}
         return f.x.copy()
 
 
 def _factory(unscented: bool, settings: Mapping[str, Any], context: BlockContext) -> KalmanEstimator:
     s = settings_from(KalmanSettings, settings, "estimator")
-    return KalmanEstimator(estimator_model(s.model, context), s, unscented=unscented)
+    return KalmanEstimator(estimator_model(s.model, context), s, unscented=unscented, vehicle=context.vehicle)
 
 
 def make_ekf(settings: Mapping[str, Any], context: BlockContext) -> KalmanEstimator:

@@ -52,11 +52,12 @@ import numpy as np
 import qpsolvers
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE, X_MAX, X_MIN
+from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE
 from testbench.errors import InputError
 from testbench.estimator.window import inside, normal_equations, slide_weight
 from testbench.linalg import cholesky_solve
 from testbench.model.base import PredictionModel
+from testbench.vehicle import Vehicle
 
 MEASURED = (0, 2)
 """Indices of the measured states (vx, omega) in x: H = I[MEASURED]."""
@@ -65,9 +66,6 @@ MODELS = ("ts", "physics")
 WEIGHTS = ("paper", "covariance")
 DEFAULT_Q_STD = (1e-3, 1e-3, 3e-3)
 """Process noise std per step of a model that records none (the EKF's default)."""
-_X_MID = 0.5 * (X_MIN + X_MAX)
-_MEAS_LO, _MEAS_HI = X_MIN[list(MEASURED)].tolist(), X_MAX[list(MEASURED)].tolist()
-_X_LO, _X_HI = X_MIN.tolist(), X_MAX.tolist()
 
 
 @overload
@@ -120,19 +118,25 @@ def estimator_model(name: str, context: BlockContext) -> PredictionModel:
     return model
 
 
-def plausible(y: np.ndarray, margin: float) -> bool:
-    """Whether a measurement [vx, omega] is finite and within X_d widened by `margin` times its width."""
-    (lo0, lo1), (hi0, hi1) = _MEAS_LO, _MEAS_HI
+def plausible(y: np.ndarray, margin: float, vehicle: Vehicle) -> bool:
+    """Whether a measurement [vx, omega] is finite and within the vehicle's X_d widened by `margin` times its
+    width."""
+    (lo0, lo1), (hi0, hi1) = vehicle.x_min[list(MEASURED)].tolist(), vehicle.x_max[list(MEASURED)].tolist()
     y0, y1 = np.asarray(y, dtype=float).reshape(2).tolist()
     # NaN fails every comparison and +-inf is outside: the range test also rejects non-finite values
     return (lo0 - margin * (hi0 - lo0) <= y0 <= hi0 + margin * (hi0 - lo0)
             and lo1 - margin * (hi1 - lo1) <= y1 <= hi1 + margin * (hi1 - lo1))
 
 
-def initial_state(x0: np.ndarray) -> np.ndarray:
-    """A block's starting estimate: x0 inside X_d, unknown (non-finite) entries at the middle of X_d."""
+def initial_state(x0: np.ndarray, vehicle: Vehicle) -> np.ndarray:
+    """A block's starting estimate: x0 inside the vehicle's X_d, unknown (non-finite) entries at its middle."""
     x0 = np.asarray(x0, dtype=float).reshape(3)
-    return np.clip(np.where(np.isfinite(x0), x0, _X_MID), X_MIN, X_MAX)
+    return np.clip(np.where(np.isfinite(x0), x0, middle(vehicle)), vehicle.x_min, vehicle.x_max)
+
+
+def middle(vehicle: Vehicle) -> np.ndarray:
+    """The middle of the vehicle's X_d (the estimate of a state nothing is known of)."""
+    return 0.5 * (vehicle.x_min + vehicle.x_max)
 
 
 @dataclass
@@ -202,23 +206,25 @@ class TSMHE:
     had to be clipped into X_d), `mhe_qp_us` (wall time of building and solving the QP, microseconds).
     """
 
-    min_speed = float(X_MIN[0])
-    """Lowest speed of the model's envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
-
-    def __init__(self, model: PredictionModel, settings: MHESettings | None = None):
+    def __init__(self, model: PredictionModel, settings: MHESettings | None = None, vehicle: Vehicle | None = None):
+        """`vehicle`: the region X_d the estimate stays in (default BARC's envelope)."""
         self.model = model
         self.settings = s = settings or MHESettings()
+        self.vehicle = v = vehicle or Vehicle()
+        self.min_speed = float(v.speed[0])
+        """Lowest speed of the envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
+        self._x_lo, self._x_hi = v.x_min.tolist(), v.x_max.tolist()
         n = s.horizon
         self._q, self._r = self.weights(model, s)
         self._qd = self._q[list(MEASURED)]  # E' Q E: the weights of the disturbed rows
         self._qn = np.diag(1.0 / self._q)
-        self._lo, self._hi = np.tile(X_MIN, n), np.tile(X_MAX, n)
+        self._lo, self._hi = np.tile(v.x_min, n), np.tile(v.x_max, n)
         self._lo_tol, self._hi_tol = self._lo - BOUND_TOL, self._hi + BOUND_TOL
         self._hess = [np.zeros((3 * i, 3 * i)) for i in range(n + 1)]  # per window length
         self._rhs = np.zeros(3 * n)
         self._factor = np.zeros((3 * n, 3 * n))
         self.info: dict[str, float] = {}
-        self.reset(0, _X_MID, np.zeros(2))
+        self.reset(0, middle(v), np.zeros(2))
 
     @staticmethod
     def weights(model: PredictionModel, s: MHESettings) -> tuple[np.ndarray, np.ndarray]:
@@ -240,7 +246,7 @@ class TSMHE:
         self._samples = buf = np.zeros((n, 19))
         self._rw, self._ry, self._xs = buf[:, 0:2], buf[:, 2:4], buf[:, 4:7]
         self._a, self._c = buf[:, 7:16].reshape(n, 3, 3), buf[:, 16:19]
-        self._prior = initial_state(x0)
+        self._prior = initial_state(x0, self.vehicle)
         self._w0 = np.diag(1.0 / np.asarray(self.settings.P0))  # arrival weight W = P^-1
         self._x = self._prior.copy()
         u0 = np.asarray(u0, dtype=float).reshape(2)
@@ -267,7 +273,7 @@ class TSMHE:
             np.matmul(b, u, out=self._c[i])
             self._c[i] += c
         n = self._count
-        ok = plausible(y, self.settings.reject_margin)
+        ok = plausible(y, self.settings.reject_margin, self.vehicle)
         if ok:
             self._rw[n], self._ry[n] = self._r, self._r * y
         else:  # a rejected sample gets weight 0 (and no NaN)
@@ -290,7 +296,7 @@ class TSMHE:
             self._xs[:n] = traj
             x = traj[-1]
         # into X_d (plain floats: three numbers); beyond the round-off tolerance it counts as clipped
-        (v0, v1, v2), (lo0, lo1, lo2), (hi0, hi1, hi2) = x.tolist(), _X_LO, _X_HI
+        (v0, v1, v2), (lo0, lo1, lo2), (hi0, hi1, hi2) = x.tolist(), self._x_lo, self._x_hi
         clipped = not (lo0 - BOUND_TOL <= v0 <= hi0 + BOUND_TOL and lo1 - BOUND_TOL <= v1 <= hi1 + BOUND_TOL
                        and lo2 - BOUND_TOL <= v2 <= hi2 + BOUND_TOL)
         self._x = np.array([min(max(v0, lo0), hi0), min(max(v1, lo1), hi1), min(max(v2, lo2), hi2)])
@@ -377,4 +383,4 @@ class TSMHE:
 def make_ts_mhe(settings: Mapping[str, Any], context: BlockContext) -> TSMHE:
     """Factory: `ts-mhe` on the scenario's TS model (or `model: physics`), settings as in `MHESettings`."""
     s = settings_from(MHESettings, settings, "estimator")
-    return TSMHE(estimator_model(s.model, context), s)
+    return TSMHE(estimator_model(s.model, context), s, context.vehicle)
