@@ -25,13 +25,14 @@ from testbench.atomic import write_text
 from testbench.blocks import BlockContext, resolve
 from testbench.controller.openloop import OpenLoop
 from testbench.errors import InputError
-from testbench.logs import Envelope, Recording
+from testbench.logs import Recording
 from testbench.metrics import compute_metrics
 from testbench.reference.replay import Replay
 from testbench.results import RunResult, Status
 from testbench.simulator import Loop, RunAborted, simulate
 from testbench.trace import Trace
 from testbench.version import VERSION
+from testbench.vehicle import Vehicle
 
 
 class LogPlant:
@@ -129,7 +130,7 @@ def estimate_main(logs: Sequence[str], estimator: Mapping[str, Any], settings_fi
     fmt = data.log_format()
     context = BlockContext(step=float(getattr(settings, "step", None) or BlockContext().step),
                            model_path=Path(model).resolve() if model else None, seed=seed)
-    envelope = Envelope.of(getattr(settings, "vehicle", None))
+    envelope = Vehicle.from_mapping(getattr(settings, "vehicle", None))
     results, texts = [], []
     for k, entry in enumerate(data.logs):
         files = recording_files(entry, Path.cwd())

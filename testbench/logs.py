@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from testbench.envelope import U_MAX, U_MIN, X_MAX, X_MIN
 from testbench.errors import InputError, suggestion
+from testbench.vehicle import Vehicle
 
 SIGNALS = ("delta", "a", "vx", "vy", "omega")
 INPUTS = ("delta", "a")
@@ -102,33 +102,6 @@ def normalized(values: Mapping[str, Any]) -> dict[str, Any]:
     if isinstance(out.get("signals"), Mapping):
         out["signals"] = {**_default_signals(), **out["signals"]}
     return out
-
-
-@dataclass(frozen=True)
-class Envelope:
-    """The part of a recording that is used: the vehicle envelope's speed range and bounds (BARC's default)."""
-
-    speed: tuple[float, float] = (float(X_MIN[0]), float(X_MAX[0]))
-    yaw_rate: float = float(X_MAX[2])
-    steer: float = float(U_MAX[0])
-    accel: tuple[float, float] = (float(U_MIN[1]), float(U_MAX[1]))
-
-    @classmethod
-    def of(cls, vehicle: Any) -> Envelope:
-        """From a vehicle (a mapping or an object with these names); missing ones keep BARC's."""
-        if vehicle is None:
-            return cls()
-        get = vehicle.get if isinstance(vehicle, Mapping) else lambda k, d: getattr(vehicle, k, d)
-        base = cls()
-        return cls(speed=tuple(get("speed", base.speed)), yaw_rate=float(get("yaw_rate", base.yaw_rate)),
-                   steer=float(get("steer", base.steer)), accel=tuple(get("accel", base.accel)))
-
-    def inside(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Per grid point: inside the envelope (NaN is outside)."""
-        with np.errstate(invalid="ignore"):
-            return ((values["vx"] >= self.speed[0]) & (values["vx"] <= self.speed[1])
-                    & (np.abs(values["omega"]) <= self.yaw_rate) & (np.abs(values["delta"]) <= self.steer)
-                    & (values["a"] >= self.accel[0]) & (values["a"] <= self.accel[1]))
 
 
 @dataclass
@@ -365,13 +338,13 @@ def read_files(files: Sequence[str | Path], fmt: LogFormat) -> list[LogFile]:
     return [_read(p, fmt, wanted) for p in paths]
 
 
-def read_recording(files: Sequence[str | Path], fmt: LogFormat, step: float, envelope: Envelope | None = None,
+def read_recording(files: Sequence[str | Path], fmt: LogFormat, step: float, envelope: Vehicle | None = None,
                    name: str | None = None) -> Recording:
     """Read a recording's files, join them on time and resample them to `step` (module docstring)."""
     return join(read_files(files, fmt), fmt, step, envelope, name)
 
 
-def join(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Envelope | None = None,
+def join(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Vehicle | None = None,
          name: str | None = None) -> Recording:
     """Join a recording's files on time and resample them to `step`."""
     paths = [t.path for t in tables]
@@ -417,7 +390,7 @@ def join(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Envel
         else:
             values[signal] = np.interp(time, stream.stamps, stream.values)
             covered &= ~_gaps(stream, fmt.max_gap, time, time)
-    inside = (envelope or Envelope()).inside(values)
+    inside = (envelope or Vehicle()).inside(values)
     segments = _runs(covered & inside, fmt.min_steps)
     name = name or (paths[0].parent.name if len(paths) > 1 else _stem(paths[0]))
     return Recording(name, paths, step, time, values, covered, inside, segments, streams, float(origin))

@@ -61,6 +61,14 @@ class Vehicle:
         """Largest input change [delta, a] over one step of `step` s."""
         return np.array([self.steer_rate * step, self.accel_rate * step])
 
+    def inside(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Per sample of the signals vx, omega, delta, a: inside the speed range and the yaw-rate, steering and
+        acceleration bounds (NaN is outside); what a recording keeps."""
+        with np.errstate(invalid="ignore"):
+            return ((values["vx"] >= self.speed[0]) & (values["vx"] <= self.speed[1])
+                    & (np.abs(values["omega"]) <= self.yaw_rate) & (np.abs(values["delta"]) <= self.steer)
+                    & (values["a"] >= self.accel[0]) & (values["a"] <= self.accel[1]))
+
     def to_dict(self) -> dict[str, Any]:
         """The `vehicle:` section this object reads back from (metrics.json's meta, provenance)."""
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}

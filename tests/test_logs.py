@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from testbench.errors import InputError
-from testbench.logs import Envelope, LogFormat, read_recording
+from testbench.logs import LogFormat, read_recording
+from testbench.vehicle import Vehicle
 
 STEP = 1.0 / 30.0
 EPOCH = 1_700_000_000
@@ -80,7 +81,7 @@ def test_gaps_and_the_envelope_split_segments(tmp_path):
     rec = read_recording(make_log(tmp_path / "run1", drop=(4.0, 5.0)), FMT, STEP)
     (_, b0), (a1, b1) = rec.segments
     assert rec.time[b0 - 1] < 4.0 and rec.time[a1] > 5.0 - 1e-9 and b1 == len(rec.time)
-    tight = read_recording(make_log(tmp_path / "run2"), FMT, STEP, Envelope(speed=(0.1, 1.25)))  # vx > 1.25 at 5 s
+    tight = read_recording(make_log(tmp_path / "run2"), FMT, STEP, Vehicle(speed=(0.1, 1.25)))  # vx > 1.25 at 5 s
     assert tight.segments == [(0, int(np.flatnonzero(tight.values["vx"] > 1.25)[0]))]
 
 

@@ -22,12 +22,12 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from testbench.envelope import X_MAX
 from testbench.errors import InputError
 from testbench.estimator.smoother import noise_level, smooth
 from testbench.identify.dataset import Dataset, _sha256
 from testbench.identify.recordings import DataSettings
-from testbench.logs import Envelope, LogFile, LogFormat, Recording, join, read_files
+from testbench.logs import LogFile, LogFormat, Recording, join, read_files
+from testbench.vehicle import Vehicle
 
 STATES = ("vx", "vy", "omega")
 LOG_SUFFIXES = (".csv", ".csv.gz", ".mf4", ".mdf")
@@ -54,7 +54,7 @@ def recording_files(entry: Sequence[str | Path], base: Path) -> list[Path]:
     return out
 
 
-def _joined(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Envelope, k: int) -> Recording:
+def _joined(tables: Sequence[LogFile], fmt: LogFormat, step: float, envelope: Vehicle, k: int) -> Recording:
     try:
         return join(tables, fmt, step, envelope, name=f"{k + 1}:{tables[0].path.parent.name}")
     except InputError as exc:
@@ -96,7 +96,7 @@ def _response_residual(recordings: Sequence[Recording], state: int, span: float)
     return float(np.sqrt(np.mean((a_mat @ coef - y) ** 2)))
 
 
-def find_delays(tables: Sequence[Sequence[LogFile]], fmt: LogFormat, step: float, envelope: Envelope,
+def find_delays(tables: Sequence[Sequence[LogFile]], fmt: LogFormat, step: float, envelope: Vehicle,
                 longest: float) -> dict[str, dict[str, Any]]:
     """The latency of each input without a given `delay`: the delay in [0, longest] whose resampled log
     explains its state's change best (`_response_residual`), a, then delta with a's found delay.
@@ -150,13 +150,13 @@ def _parts(n: int, split: Sequence[float]) -> dict[str, list[int]] | None:
 
 
 def dataset_from_logs(data: DataSettings, base: Path, step: float, split: Sequence[float], horizon: int,
-                      envelope: Envelope | None = None) -> Dataset:
+                      envelope: Vehicle | None = None) -> Dataset:
     """The identification `Dataset` of the recordings (module docstring), with what the report says of them in
     its `meta` (`logs`: per recording its files, streams, alignment, segments; the vy method; warnings)."""
     if data.window < horizon + 2:
         raise InputError(f"data.window ({data.window}) must be at least the horizon + 2 ({horizon + 2})",
                          key="data.window")
-    envelope = envelope or Envelope()
+    envelope = envelope or Vehicle()
     fmt = data.log_format()
     tables = [read_files(recording_files(entry, base), fmt) for entry in data.logs]
     parts = _parts(len(tables), split)
@@ -234,14 +234,14 @@ def _vy_note(recordings: Sequence[Recording], vy_std: Sequence[np.ndarray]) -> d
                      "for this car: a car far from the BARC equations gets a biased vy"}
 
 
-def data_warnings(data: Dataset, envelope: Envelope) -> list[str]:
+def data_warnings(data: Dataset, envelope: Vehicle) -> list[str]:
     """What the data cannot support: too few training samples, too little excitation of a state or input."""
     zeta, _ = data.pairs("train", measured=False)
     out = []
     if len(zeta) < MIN_TRAIN_STEPS:
         out.append(f"only {len(zeta)} training samples (fewer than {MIN_TRAIN_STEPS}): the model's rules are "
                    "poorly determined")
-    ranges = {"vx": envelope.speed[1] - envelope.speed[0], "vy": 2 * float(X_MAX[1]), "omega": 2 * envelope.yaw_rate,
+    ranges = {"vx": envelope.speed[1] - envelope.speed[0], "vy": 2 * envelope.lateral_speed, "omega": 2 * envelope.yaw_rate,
               "delta": 2 * envelope.steer, "a": envelope.accel[1] - envelope.accel[0]}
     for j, name in enumerate(("vx", "vy", "omega", "delta", "a")):
         sd = float(np.std(zeta[:, j]))
@@ -269,7 +269,7 @@ def identification_logs(settings: Any, logs: Sequence[str] | None, base: Path) -
     data = DataSettings.from_mapping(values)
     with threadpool_limits(1):  # as the training: the model file must not depend on the machine's thread count
         made = dataset_from_logs(data, base, settings_step(settings), settings.split, settings.horizon,
-                                 Envelope.of(getattr(settings, "vehicle", None)))
+                                 Vehicle.from_mapping(getattr(settings, "vehicle", None)))
     made.meta["plant"] = {"kind": "logs", "recordings": [[{"file": f.name, "sha256": _sha256(f)} for f in
                                                          recording_files(entry, base)] for entry in data.logs]}
     return made

@@ -11,8 +11,9 @@ import pytest
 
 from testbench.identify.logs import dataset_from_logs, find_delays
 from testbench.identify.recordings import DataSettings
-from testbench.logs import Envelope, LogFormat, read_files
+from testbench.logs import LogFormat, read_files
 from testbench.recording import write_recording
+from testbench.vehicle import Vehicle
 
 STEP = 1.0 / 30.0
 FORMAT = {"time": ["t_s", "t_ns"], "scale": {"omega": 0.0174533},
@@ -42,7 +43,7 @@ def logs(tmp_path_factory, barc_fmu) -> Path:
 def test_the_input_latency_is_found(logs):
     fmt = LogFormat.from_mapping(FORMAT)
     tables = [read_files([logs / f"run{k}" / f"{t}.csv" for t in ("cmd", "imu", "odom")], fmt) for k in (1, 2)]
-    found = find_delays(tables, fmt, STEP, Envelope(), 0.2)
+    found = find_delays(tables, fmt, STEP, Vehicle(), 0.2)
     assert found["a"]["delay_s"] == pytest.approx(0.06, abs=0.011)
     assert found["delta"]["delay_s"] == pytest.approx(0.06, abs=0.016)
     assert found["a"]["residual"] < 0.7 * found["a"]["residual_at_0"]
