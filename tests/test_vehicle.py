@@ -146,3 +146,12 @@ def test_a_ts_model_learned_at_another_step_is_refused_with_both_steps(shipped_m
         build_loop(sc)
     assert "discrete at 0.0333" in err.value.message and "step is 0.02 s" in err.value.message
     assert err.value.key == "step"
+
+
+def test_path_following_references_keep_the_vehicles_yaw_rate_bound(barc_fmu):
+    iso = {"name": "iso", "duration": 4.0, "noise": "none", "plant": {"initial": {"vx": 1.5}},
+           "reference": {"type": "iso3888-2"}, "controller": {"type": "pi"}}
+    barc = run_scenario(iso)
+    assert np.max(np.abs(barc.trace["omega_ref"])) > 0.6
+    narrow = run_scenario({**iso, "vehicle": {"yaw_rate": 0.6}})
+    assert np.max(np.abs(narrow.trace["omega_ref"])) == pytest.approx(0.6)

@@ -22,13 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from testbench.envelope import X_MAX
 from testbench.plant.barc import BarcParameters
 from testbench.reference.preview import follow_rows, sideslip
 
 _CAR = BarcParameters()
-OMEGA_MAX = float(X_MAX[2])
-"""The yaw-rate bound the law clips its references to [rad/s] (the envelope)."""
 
 
 def steady_sideslip(v: float, kappa: float, p: BarcParameters = _CAR) -> float:
@@ -71,15 +68,17 @@ class FollowingSettings:
 
 
 def follow(speeds: Sequence[float], curvatures: Sequence[float], e_y: float, e_psi: float, h: float,
-           law: FollowingSettings) -> list[float]:
+           law: FollowingSettings, omega_max: float) -> list[float]:
     """The yaw-rate references omega_ref_i of the preview rows (speeds v_i, curvatures kappa_i, rows h apart) from
-    the errors at row 0, predicted along the preview (see the module docstring; compiled: `preview.follow_rows`)."""
+    the errors at row 0, predicted along the preview, clipped to +-omega_max (the vehicle's yaw-rate bound; see the
+    module docstring; compiled: `preview.follow_rows`)."""
     out = np.empty(len(speeds))
     follow_rows(np.asarray(speeds, dtype=float), np.asarray(curvatures, dtype=float), e_y, e_psi, h,
-                law_vector(law), out)
+                law_vector(law, omega_max), out)
     return out.tolist()
 
 
-def law_vector(law: FollowingSettings) -> np.ndarray:
-    """The law's settings and the car's sideslip terms as `preview.follow_rows` takes them."""
-    return np.array([law.k_ey, law.k_epsi, float(law.sideslip), OMEGA_MAX, *SLIP_TERMS])
+def law_vector(law: FollowingSettings, omega_max: float) -> np.ndarray:
+    """The law's settings, the yaw-rate bound its references are clipped to [rad/s] and the car's sideslip terms
+    as `preview.follow_rows` takes them."""
+    return np.array([law.k_ey, law.k_epsi, float(law.sideslip), omega_max, *SLIP_TERMS])

@@ -38,6 +38,7 @@ import numpy as np
 from testbench.blocks import BlockContext, settings_from
 from testbench.reference.following import FollowingSettings
 from testbench.reference.path import Path, PathReference
+from testbench.vehicle import Vehicle
 
 SECTIONS = (12.0, 13.5, 11.0, 12.5, 12.0)
 """Section lengths of ISO 3888-2 [m, full scale]."""
@@ -172,12 +173,13 @@ class IsoLaneChange(PathReference):
                     "exit_speed")
     settings: IsoSettings
 
-    def __init__(self, cfg: IsoSettings, step: float):
+    def __init__(self, cfg: IsoSettings, step: float, vehicle: Vehicle | None = None):
         self.course = Course.of(cfg)
         self.cones = self.course.cones(cfg.scale)
         end = self.course.gates[5] + cfg.run_out * cfg.scale
         path = Path.along_road(_straight(end), self.course.lateral(cfg.run_out * cfg.scale), cfg.ds)
-        super().__init__(path, lambda t: np.full_like(np.asarray(t, dtype=float), cfg.entry_speed), cfg, step)
+        super().__init__(path, lambda t: np.full_like(np.asarray(t, dtype=float), cfg.entry_speed), cfg, step,
+                         vehicle)
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         g = self.course.gates
@@ -208,4 +210,4 @@ def _straight(length: float) -> Any:
 
 def iso_lane_change(settings: Mapping[str, Any], context: BlockContext) -> IsoLaneChange:
     """`reference: {type: iso3888-2, entry_speed: 1.5, car_width: 0.2, scale: 0.1}`."""
-    return IsoLaneChange(settings_from(IsoSettings, settings, "reference"), context.step)
+    return IsoLaneChange(settings_from(IsoSettings, settings, "reference"), context.step, context.vehicle)

@@ -27,6 +27,7 @@ from testbench.blocks import BlockContext, settings_from
 from testbench.errors import InputError, SimulationError
 from testbench.reference.following import FollowingSettings, follow
 from testbench.reference.signals import Signal, make_signal
+from testbench.vehicle import Vehicle
 
 PATH_WINDOW = 1.0
 """Half length [m] of the stretch of path searched around the last progress."""
@@ -169,8 +170,11 @@ class PathReference:
 
     metric_names: tuple[str, ...] = ("max_lateral_error", "rmse_lateral_error")
 
-    def __init__(self, path: Path, speed: Signal, settings: FollowingSettings, step: float):
+    def __init__(self, path: Path, speed: Signal, settings: FollowingSettings, step: float,
+                 vehicle: Vehicle | None = None):
+        """`vehicle`: its yaw-rate bound clips the references (default BARC's)."""
         self.path, self.speed, self.settings, self.step = path, speed, settings, step
+        self._omega_max = (vehicle or Vehicle()).yaw_rate
         self.info: dict[str, float] = {}
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
@@ -191,7 +195,7 @@ class PathReference:
             driven += v
         self._s = s
         self.info = {"s": s, "ey": e_y, "epsi": e_psi}
-        return np.column_stack([speeds, follow(speeds, kappa, e_y, e_psi, h, self.settings)])
+        return np.column_stack([speeds, follow(speeds, kappa, e_y, e_psi, h, self.settings, self._omega_max)])
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """Largest and RMS lateral error of the true pose to the path (from `evaluate_from` on)."""
@@ -227,4 +231,4 @@ def path_reference(settings: Mapping[str, Any], context: BlockContext) -> PathRe
     """`reference: {type: path, lateral: [[0, 0], [5, 0], [7, 1], ...], speed: 1.5}` (or `points:`)."""
     cfg = settings_from(PathSettings, settings, "reference")
     speed = make_signal(cfg.speed, context, context.rng("reference"), context.duration, "reference.speed")
-    return PathReference(build_path(cfg, context), speed, cfg, context.step)
+    return PathReference(build_path(cfg, context), speed, cfg, context.step, context.vehicle)

@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
-from testbench.envelope import U_MAX, X_MIN
 from testbench.errors import InputError, SimulationError
 from testbench.reference.following import (FollowingSettings, follow, law_vector,  # noqa: F401 (its API)
                                           steady_sideslip)
@@ -43,6 +42,7 @@ from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfil
 from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.reference.trackfile import track_csv
 from testbench.plant.barc import BarcParameters
+from testbench.vehicle import Vehicle
 
 _CAR = BarcParameters()
 _NOISE_BLOCK = 256
@@ -104,8 +104,8 @@ class RacingSettings(FollowingSettings):
         if len(noise) != 2 or min(noise) < 0:
             raise ValueError(f"pose_noise must be [std of X and Y, std of psi] >= 0, got {self.pose_noise!r}")
         self.pose_noise = noise
-        if not self.cruise_speed >= float(X_MIN[0]):
-            raise ValueError(f"cruise_speed must be at least {X_MIN[0]} m/s, got {self.cruise_speed!r}")
+        if not self.cruise_speed > 0:
+            raise ValueError(f"cruise_speed must be > 0 m/s, got {self.cruise_speed!r}")
         if isinstance(self.sectors, bool) or not (
                 (isinstance(self.sectors, int) and self.sectors >= 1)
                 or (isinstance(self.sectors, list) and all(isinstance(b, (int, float)) and not isinstance(b, bool)
@@ -140,9 +140,12 @@ class RacingPlanner:
 
     def __init__(self, settings: RacingSettings, track: Track, step: float,
                  rng: Callable[[], np.random.Generator], imported: RacingLine | None = None,
-                 cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None = None):
+                 cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None = None,
+                 vehicle: Vehicle | None = None):
         """`imported`: the line of `settings.line: {file: ...}`, loaded (`line.load_line`); `cached`: a run
-        context's cache (`BlockContext.cached`) for the planned line."""
+        context's cache (`BlockContext.cached`) for the planned line; `vehicle`: its steering bound limits the
+        line's curvature, its yaw-rate bound the references (default BARC's)."""
+        vehicle = vehicle or Vehicle()
         self.settings = settings
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
@@ -151,14 +154,14 @@ class RacingPlanner:
             line_settings: RacingLineSettings = settings.racing_line  # type: ignore[assignment]
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
             kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
-                            line_settings.steer_margin * float(U_MAX[0]) / (_CAR.lf + _CAR.lr))
+                            line_settings.steer_margin * vehicle.steer / (_CAR.lf + _CAR.lr))
             line = imported or _planned_line(track, line_settings, kappa_max, cached)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
         tables = (profile_table(self.profile), *path_tables(self.path), track_tables(track)[1], *width_tables(track))
         self._tables = [array for table in tables for array in table]
-        self._law = law_vector(settings)
+        self._law = law_vector(settings, vehicle.yaw_rate)
         self._cfg_row = np.array([step, settings.switch_time, max(settings.switch_ramp, 1e-12), settings.cruise_speed,
                                   settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, settings.bound_margin, 0.0,
                                   0.0])
@@ -300,7 +303,11 @@ def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> Raci
             imported = load_line(path, track, cfg.racing_line.margin)
         except ValueError as exc:
             raise InputError(str(exc), key="reference.line") from None
+    if not cfg.cruise_speed >= context.vehicle.speed[0]:
+        raise InputError(f"cruise_speed must be at least the vehicle's lowest speed {context.vehicle.speed[0]:g} "
+                         f"m/s, got {cfg.cruise_speed!r}", key="reference.cruise_speed")
     try:
-        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), imported, context.cached)
+        return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), imported, context.cached,
+                             context.vehicle)
     except (ValueError, RuntimeError) as exc:  # no racing line on this track with these settings
         raise InputError(str(exc), key="reference.racing_line") from None

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from testbench.reference.following import FollowingSettings, OMEGA_MAX, follow, steady_sideslip
+from testbench.reference.following import FollowingSettings, follow, steady_sideslip
 from testbench.reference.line import CentreLine, RacingLineSettings, plan_racing_line
 from testbench.reference.preview import lookup, path_tables, profile_table, track_tables
 from testbench.reference.profile import VelocityProfile
@@ -62,8 +62,8 @@ def test_follow_is_the_law_along_the_preview(sideslip):
     expected = []
     for vi, ki in zip(v, kappa):
         beta = steady_sideslip(vi, ki) if sideslip else 0.0
-        om = float(np.clip(ki * vi - vi * (law.k_ey * e_y + law.k_epsi * math.sin(e_psi + beta)), -OMEGA_MAX,
-                           OMEGA_MAX))
+        om = float(np.clip(ki * vi - vi * (law.k_ey * e_y + law.k_epsi * math.sin(e_psi + beta)), -1.96,
+                           1.96))  # BARC's yaw-rate bound
         expected.append(om)
         e_y, e_psi = e_y + h * vi * math.sin(e_psi + beta), e_psi + h * (om - ki * vi)
-    assert follow(v, kappa, 0.12, -0.3, h, law) == pytest.approx(expected, abs=1e-15)
+    assert follow(v, kappa, 0.12, -0.3, h, law, 1.96) == pytest.approx(expected, abs=1e-15)
