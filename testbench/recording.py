@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from testbench.atomic import write_text
-from testbench.envelope import STEP, U_MAX, U_MIN
+from testbench.envelope import STEP
+from testbench.vehicle import BARC
 
 DEG = math.pi / 180.0
 
@@ -71,7 +72,7 @@ def drive(duration: float, rng: np.random.Generator, fmu: str = "BARC_HiFi",
     events = sorted({*t_cmd.tolist(), *t_imu.tolist(), *t_odom.tolist()})
     wheelbase, friction = 0.25, 0.1 * 9.81
     stop_at, stand, reverse = 0.45 * duration, 2.0, 3.0
-    (d_lo, a_lo), (d_hi, a_hi) = U_MIN.tolist(), U_MAX.tolist()
+    (d_lo, a_lo), (d_hi, a_hi) = BARC.u_min.tolist(), BARC.u_max.tolist()
     out: dict[str, list[tuple[float, ...]]] = {k: [] for k in ("cmd", "imu", "odom", "truth")}
     plant = FMUPlant(plant_fmu(fmu), mapping=mapping, parameters=parameters, initial={"vx": 0.0})
     try:

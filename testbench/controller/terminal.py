@@ -46,14 +46,14 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from testbench.envelope import U_MAX, U_MIN
 from testbench.model.lmi import lyapunov_design, sampled_models, weight_matrix
+from testbench.vehicle import BARC
 
 METHODS = ("lmi", "dare")
 SOURCES = ("vertices", "sampled")
 """Local models of an LMI design stored in a model file: the model's vertex systems, or sampled steady states."""
 
-DEFAULT_INPUT_DEVIATION = (U_MAX - U_MIN) / 4.0
+DEFAULT_INPUT_DEVIATION = (BARC.u_max - BARC.u_min) / 4.0
 """Input-deviation limits `design_terminals` designs for: references whose steady input lies in
 [U_MIN + dev, U_MAX - dev] (|delta_s| <= 0.1245 rad, 0.25 <= a_s <= 2.75 m/s^2) keep u inside U_MIN..U_MAX."""
 

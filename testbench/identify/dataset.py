@@ -12,7 +12,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from testbench.envelope import DU_MAX, STEP, U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.envelope import STEP
+from testbench.vehicle import BARC
 from testbench.identify.settings import IdentifySettings
 from testbench.plant.barc import BarcParameters
 
@@ -98,8 +99,8 @@ def _excite(plant: Plant, rng: np.random.Generator, s: IdentifySettings, h: floa
     """
     p = BarcParameters()
     wheelbase, friction = p.lf + p.lr, p.mu * p.g
-    (_, a_lo), (d_hi, a_hi), (d_rate, a_rate) = U_MIN.tolist(), U_MAX.tolist(), DU_MAX.tolist()
-    vx_lo, vx_hi = float(X_MIN[0]), float(X_MAX[0])
+    (_, a_lo), (d_hi, a_hi), (d_rate, a_rate) = BARC.u_min.tolist(), BARC.u_max.tolist(), BARC.du_max(h).tolist()
+    vx_lo, vx_hi = BARC.speed
     steps = s.steps
     noise = rng.standard_normal((steps + 1, 3)) * np.asarray(s.noise_std)
     hold = lambda span: max(1, round(rng.uniform(*span) / h))

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from testbench.envelope import U_MAX, U_MIN, X_MAX, X_MIN
+from testbench.vehicle import BARC
 from testbench.model.base import PredictionModel
 from testbench.model.linearize import linearize, steady_states
 
@@ -159,7 +159,7 @@ def sampled_models(model: PredictionModel, n_vx: int = 14, n_delta: int = 11, ma
     steering gain reversed) no common Lyapunov function exists, and the terminal set only lives near steady
     references anyway. `linearization` must be the one the MPC predicts with (`MPCSettings.linearization`).
     """
-    lo, hi = np.r_[X_MIN, U_MIN], np.r_[X_MAX, U_MAX]
+    lo, hi = np.r_[BARC.x_min, BARC.u_min], np.r_[BARC.x_max, BARC.u_max]
     bounds = getattr(model, "bounds", None)
     if bounds is not None:
         lo, hi = np.maximum(lo, np.asarray(bounds)[:, 0]), np.minimum(hi, np.asarray(bounds)[:, 1])

@@ -21,16 +21,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from testbench.envelope import U_MAX, U_MIN, X_MAX
 from testbench.reference.track import Track
 from testbench.plant.barc import BarcParameters
+from testbench.vehicle import BARC
 
 _CAR = BarcParameters()
 PEAK_LATERAL_ACCEL = 2.0 * _CAR.d / _CAR.m
 """Both axles at their peak tyre force 2*d over the mass m: 7.84 m/s^2 (what the tyres can support at all)."""
-DRIVE_LIMIT = float(U_MAX[1]) - _CAR.mu * _CAR.g
+DRIVE_LIMIT = BARC.accel[1] - _CAR.mu * _CAR.g
 """Largest net acceleration of the car [m/s^2]: the input bound a <= 4 minus the rolling resistance mu*g."""
-BRAKE_LIMIT = -float(U_MIN[1]) + _CAR.mu * _CAR.g
+BRAKE_LIMIT = -BARC.accel[0] + _CAR.mu * _CAR.g
 """Largest net deceleration of the car [m/s^2]: the input bound a >= -1 plus the rolling resistance mu*g."""
 
 
@@ -46,11 +46,11 @@ class VelocityProfile:
 
     a_lat_max: float = 0.8 * PEAK_LATERAL_ACCEL
     """Lateral acceleration limit [m/s^2]: 0.8 of the tyres' peak (6.27 m/s^2)."""
-    v_max: float = float(X_MAX[0])
+    v_max: float = BARC.speed[1]
     """Speed limit [m/s]: the top of the TS model's envelope."""
     speed_margin: float = 0.95
     """Fraction of v_max the profile may use."""
-    omega_max: float = float(X_MAX[2])
+    omega_max: float = BARC.yaw_rate
     """Yaw-rate limit [rad/s]: the envelope bound."""
     yaw_margin: float = 0.85
     """Fraction of omega_max the profile's kappa*v may use (the rest is headroom for path following)."""
