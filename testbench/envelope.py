@@ -1,7 +1,7 @@
-"""The operating envelope and actuator limits of the BARC car (docs/model.md).
+"""The operating envelope and actuator limits of the BARC car (docs/model.md), and the bench's signal names.
 
-One source for every bound the bench checks, plots or constrains: controllers, estimators, metrics and the
-report all import from here.
+BARC's own definition: `testbench.vehicle.Vehicle` builds its default from these bounds; every block, metric and
+plot takes its bounds from the run's `Vehicle`, never from here.
 """
 from __future__ import annotations
 
