@@ -155,3 +155,22 @@ def test_path_following_references_keep_the_vehicles_yaw_rate_bound(barc_fmu):
     assert np.max(np.abs(barc.trace["omega_ref"])) > 0.6
     narrow = run_scenario({**iso, "vehicle": {"yaw_rate": 0.6}})
     assert np.max(np.abs(narrow.trace["omega_ref"])) == pytest.approx(0.6)
+
+
+def test_the_reports_bound_lines_are_the_runs_vehicle(barc_fmu, tmp_path):
+    import re
+
+    from testbench.report.figures import read_trace, run_figures
+    from testbench.report.suite import _views
+    from testbench.results import RunRecord
+
+    run_scenario({**OPEN, "name": "drawn", "vehicle": {"steer": 0.05, "steer_rate": 0.6, "speed": [0.5, 2.0]}},
+                 out_dir=tmp_path)
+    folder = tmp_path / "drawn"
+    rec = RunRecord.from_json(json.loads((folder / "metrics.json").read_text()))
+    figs = run_figures(read_trace(folder / "trace.csv"), _views(rec, folder))
+    payloads = re.findall(r'<script type="application/json">(.*?)</script>', "".join(figs), re.S)
+    bounds = [spec["bounds"] for spec in map(json.loads, payloads) if "bounds" in spec]
+    assert {"max": 2.0, "min": 0.5} in bounds  # vx
+    assert {"max": 0.05, "min": -0.05} in bounds  # delta
+    assert {"+Δmax": pytest.approx(0.02), "−Δmax": pytest.approx(-0.02)} in bounds  # 0.6 rad/s at 1/30 s
