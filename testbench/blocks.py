@@ -216,6 +216,19 @@ class BlockContext:
                 self._model = self.cached(("model", str(path), content), lambda: TSModel.load(path))
         return self._model
 
+    def model_at_step(self) -> Any:
+        """The scenario's TS model for a block that predicts with it at the loop's step: a model learned at another
+        step is refused (an InputError at `step` naming both steps)."""
+        model = self.model()
+        if abs(model.step - self.step) > 1e-9:
+            from testbench.resources import shipped_model_path
+
+            name = (self.model_path or shipped_model_path()).name
+            raise InputError(f"the TS model {name} is discrete at {model.step:.6g} s (the step it was learned at), "
+                             f"the scenario's step is {self.step:.6g} s: learn a model at this step or run at "
+                             f"{model.step:.6g} s", key="step")
+        return model
+
 
 Factory = Callable[[Mapping[str, Any], BlockContext], Any]
 

@@ -139,13 +139,25 @@ def test_the_report_reads_the_vehicle_back_from_metrics_json(barc_fmu, tmp_path)
     assert run_vehicle({}) == Vehicle()  # a result that records none: BARC's
 
 
+def _written(data: dict) -> Path:
+    """A scenario mapping as a file in a fresh folder."""
+    import tempfile
+
+    path = Path(tempfile.mkdtemp()) / f"{data['name']}.yaml"
+    path.write_text(json.dumps(data))
+    return path
+
+
 def test_a_ts_model_learned_at_another_step_is_refused_with_both_steps(shipped_model):
     sc = load_scenario({"name": "fast", "duration": 1.0, "step": 0.02, "controller": {"type": "ts-mpc"},
                         "reference": {"type": "signals", "vx": 1.0, "omega": 0.0}})
     with pytest.raises(InputError) as err:
         build_loop(sc)
-    assert "discrete at 0.0333" in err.value.message and "step is 0.02 s" in err.value.message
+    assert "discrete at 0.0333333 s (the step it was learned at)" in err.value.message and "step is 0.02 s" in err.value.message
     assert err.value.key == "step"
+    cli = subprocess.run([sys.executable, "-m", "testbench", "validate", str(_written(sc.data))],
+                         capture_output=True, text=True, check=False)
+    assert cli.returncode == 2 and "[step]: the TS model barc_ts.json is discrete at 0.0333333 s" in cli.stderr
 
 
 def test_path_following_references_keep_the_vehicles_yaw_rate_bound(barc_fmu):

@@ -734,10 +734,7 @@ def ts_mpc(settings: Mapping[str, Any], context: BlockContext) -> MPC:
     if s.model_params:
         raise InputError("model_params applies to ltv-mpc only (ts-mpc uses the learned model)",
                          key="controller.model_params")
-    model = context.model()
-    if abs(model.step - context.step) > 1e-9:
-        raise InputError(f"the TS model is discrete at {model.step} s, the scenario's step is {context.step} s",
-                         key="step")
+    model = context.model_at_step()
     if s.linearization == "blend" and not getattr(model, "provenance", {}).get("consistency", {}).get("passed", True):
         log.warning("MPC: the TS model failed the identification's consistency check (its blended matrices are "
                     "not its local slopes): linearization 'blend' may track poorly")

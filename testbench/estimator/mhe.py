@@ -53,7 +53,6 @@ import qpsolvers
 
 from testbench.blocks import BlockContext, settings_from
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE
-from testbench.errors import InputError
 from testbench.estimator.window import inside, normal_equations, slide_weight
 from testbench.linalg import cholesky_solve
 from testbench.model.base import PredictionModel
@@ -111,11 +110,7 @@ def estimator_model(name: str, context: BlockContext) -> PredictionModel:
         from testbench.model.physics import PhysicsModel
 
         return PhysicsModel(step=context.step)
-    model = context.model()
-    if abs(model.step - context.step) > 1e-9:
-        raise InputError(f"the TS model is discrete at {model.step} s, the scenario's step is {context.step} s",
-                         key="step")
-    return model
+    return context.model_at_step()
 
 
 def plausible(y: np.ndarray, margin: float, vehicle: Vehicle) -> bool:
