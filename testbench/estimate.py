@@ -128,9 +128,9 @@ def estimate_main(logs: Sequence[str], estimator: Mapping[str, Any], settings_fi
     settings = IdentifySettings.load(settings_file) if settings_file else None
     data = DataSettings.from_mapping({**((settings.data or {}) if settings else {}), "logs": [[p] for p in logs]})
     fmt = data.log_format()
-    context = BlockContext(step=float(getattr(settings, "step", None) or BlockContext().step),
-                           model_path=Path(model).resolve() if model else None, seed=seed)
     envelope = Vehicle.from_mapping(getattr(settings, "vehicle", None))
+    context = BlockContext(step=float(getattr(settings, "step", None) or BlockContext().step),
+                           model_path=Path(model).resolve() if model else None, seed=seed, vehicle=envelope)
     results, texts = [], []
     for k, entry in enumerate(data.logs):
         files = recording_files(entry, Path.cwd())
