@@ -51,6 +51,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from testbench.context import RunContext
 from testbench.envelope import STEP
+from testbench.vehicle import Vehicle
 from testbench.errors import InputError, suggestion
 
 KINDS = ("estimator", "controller", "reference")
@@ -161,6 +162,8 @@ class BlockContext:
     model_path: Path | None = None
     seed: int = 0
     duration: float = 0.0
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    """The car under test: every bound a block constrains or checks (inputs, rates per second, state region)."""
     folder_of: Callable[[str], Path] | None = field(default=None, repr=False)
     """The folder of the scenario file that wrote a key ('reference.vx.file'): with `extends:`, a path a block
     reads is relative to the file that wrote it."""
@@ -212,6 +215,19 @@ class BlockContext:
             else:  # by content: a rewritten file is loaded again
                 self._model = self.cached(("model", str(path), content), lambda: TSModel.load(path))
         return self._model
+
+    def model_at_step(self) -> Any:
+        """The scenario's TS model for a block that predicts with it at the loop's step: a model learned at another
+        step is refused (an InputError at `step` naming both steps)."""
+        model = self.model()
+        if abs(model.step - self.step) > 1e-9:
+            from testbench.resources import shipped_model_path
+
+            name = (self.model_path or shipped_model_path()).name
+            raise InputError(f"the TS model {name} is discrete at {model.step:.6g} s (the step it was learned at), "
+                             f"the scenario's step is {self.step:.6g} s: learn a model at this step or run at "
+                             f"{model.step:.6g} s", key="step")
+        return model
 
 
 Factory = Callable[[Mapping[str, Any], BlockContext], Any]

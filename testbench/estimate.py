@@ -25,13 +25,14 @@ from testbench.atomic import write_text
 from testbench.blocks import BlockContext, resolve
 from testbench.controller.openloop import OpenLoop
 from testbench.errors import InputError
-from testbench.logs import Envelope, Recording
+from testbench.logs import Recording
 from testbench.metrics import compute_metrics
 from testbench.reference.replay import Replay
 from testbench.results import RunResult, Status
 from testbench.simulator import Loop, RunAborted, simulate
 from testbench.trace import Trace
 from testbench.version import VERSION
+from testbench.vehicle import Vehicle
 
 
 class LogPlant:
@@ -90,7 +91,8 @@ def estimate_recording(rec: Recording, data: Any, estimator: Mapping[str, Any], 
     judged = np.zeros(len(trace), dtype=bool)  # the segments: inside the envelope, where an estimate is judged
     for a, b in rec.segments:
         judged[a:b] = True
-    metrics = compute_metrics(trace.select(judged) if judged.any() else trace)
+    metrics = compute_metrics(trace.select(judged) if judged.any() else trace, step=context.step,
+                              vehicle=context.vehicle)
     metrics["judged_steps"] = int(judged.sum())
     reported = getattr(block, "metrics", None)
     if callable(reported):
@@ -126,9 +128,9 @@ def estimate_main(logs: Sequence[str], estimator: Mapping[str, Any], settings_fi
     settings = IdentifySettings.load(settings_file) if settings_file else None
     data = DataSettings.from_mapping({**((settings.data or {}) if settings else {}), "logs": [[p] for p in logs]})
     fmt = data.log_format()
+    envelope = Vehicle.from_mapping(getattr(settings, "vehicle", None))
     context = BlockContext(step=float(getattr(settings, "step", None) or BlockContext().step),
-                           model_path=Path(model).resolve() if model else None, seed=seed)
-    envelope = Envelope.of(getattr(settings, "vehicle", None))
+                           model_path=Path(model).resolve() if model else None, seed=seed, vehicle=envelope)
     results, texts = [], []
     for k, entry in enumerate(data.logs):
         files = recording_files(entry, Path.cwd())
