@@ -5,6 +5,8 @@ Every block has the same shape (do-mpc's `make_step`, Gymnasium's `reset(seed)`)
 - `reset(seed, x0, u0)` before a run: seed for the block's own random draws, initial state and input;
 - `make_step(...)` once per communication step (see each protocol for its arguments);
 - `info`: a dict of floats about the last step (diagnostics such as `mpc_failed`); each key becomes a trace column.
+  A block declares what its columns mean in `info_columns` (name -> `testbench.columns.InfoColumn`): a failure
+  or hand-over flag is counted into the metric it names and drawn in the report, with no change elsewhere.
 
 A reference source may also offer `metrics(trace, evaluate_from) -> dict` (e.g. the racing planner's lap times),
 merged into the run's metrics, and a `track` (drawn in the report). Any block may offer `files(trace) -> dict`
@@ -49,6 +51,7 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
+from testbench.columns import COLUMN_KINDS, InfoColumn
 from testbench.context import RunContext
 from testbench.envelope import STEP
 from testbench.vehicle import Vehicle
@@ -418,3 +421,9 @@ def check_block(block: Any, kind: str, step: float = STEP) -> None:
         assert out.shape == (3, len(columns)), f"reference returned shape {out.shape}, expected {(3, len(columns))}"
     assert isinstance(block.info, dict) and all(isinstance(v, (int, float)) for v in block.info.values()), \
         "block.info must be a dict of numbers"
+    declared = getattr(block, "info_columns", None) or {}
+    assert isinstance(declared, Mapping), "info_columns must map column names to InfoColumn declarations"
+    for name, column in declared.items():
+        assert isinstance(column, InfoColumn), \
+            f"info_columns[{name!r}] must be an InfoColumn (kinds: {', '.join(COLUMN_KINDS)}), got {column!r}"
+        assert name in block.info, f"info_columns declares {name!r}, but info after a step has {sorted(block.info)}"

@@ -23,6 +23,7 @@ import numpy as np
 
 from testbench.atomic import write_text
 from testbench.blocks import BlockContext, resolve
+from testbench.columns import counted, declared
 from testbench.controller.openloop import OpenLoop
 from testbench.errors import InputError
 from testbench.logs import Recording
@@ -92,7 +93,7 @@ def estimate_recording(rec: Recording, data: Any, estimator: Mapping[str, Any], 
     for a, b in rec.segments:
         judged[a:b] = True
     metrics = compute_metrics(trace.select(judged) if judged.any() else trace, step=context.step,
-                              vehicle=context.vehicle)
+                              vehicle=context.vehicle, flags=counted(declared([block])))
     metrics["judged_steps"] = int(judged.sum())
     reported = getattr(block, "metrics", None)
     if callable(reported):

@@ -240,11 +240,13 @@ def heading_drift(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
 
 
 def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: float | None = None,
-                    step: float | None = None, preview: int = 1, vehicle: Vehicle | None = None) -> dict[str, Any]:
+                    step: float | None = None, preview: int = 1, vehicle: Vehicle | None = None,
+                    flags: Mapping[str, str] | None = None) -> dict[str, Any]:
     """All metrics that apply to this trace (NaN where a quantity is absent, e.g. no reference); `preview`: the
     reference rows the controller saw per step (its step responses end before it could see the next change);
     `vehicle`: the bounds the input, rate and envelope counts check (default BARC's) at `step` (default: the
-    trace's step)."""
+    trace's step); `flags`: flag column -> the metric counting its steps (the blocks' declared `info_columns`,
+    `testbench.columns.counted`), for the columns the trace has."""
     t = trace.time
     vehicle = vehicle or Vehicle()
     u_min, u_max, x_min, x_max = vehicle.u_min, vehicle.u_max, vehicle.x_min, vehicle.x_max
@@ -285,8 +287,7 @@ def compute_metrics(trace: Trace, *, evaluate_from: float = 0.0, wall_time_s: fl
         m["estimate_outside_envelope"] = int(np.sum(np.any((est < x_min - BOUND_TOL) | (est > x_max + BOUND_TOL),
                                                            axis=1) & model_based))
     m["max_abs_vy_hat_error"] = _extreme(np.abs(trace["vy_hat"] - trace["vy"])[win], np.max)
-    for column, name in (("mpc_failed", "mpc_failures"), ("mhe_failed", "mhe_failures"), ("kf_failed", "kf_failures"),
-                         ("ctrl_low_speed", "ctrl_low_speed_steps"), ("est_low_speed", "est_low_speed_steps")):
+    for column, name in (flags or {}).items():
         if column in trace:
             m[name] = int(np.nansum(trace[column]))
     m.update(step_responses(trace, preview))

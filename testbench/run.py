@@ -16,6 +16,7 @@ import numpy as np
 
 from testbench.atomic import write_json, write_text
 from testbench.blocks import BlockContext, supplied_blocks
+from testbench.columns import columns_json, counted, declared
 from testbench.context import RunContext
 from testbench.loop import build_loop, close, files_read, fmu_path
 from testbench.metrics import Criterion, check_criteria, compute_metrics, parse_criteria
@@ -104,14 +105,20 @@ def execute(sc: Scenario, context: RunContext | None = None) -> RunResult:
             files["track.csv"] = track_csv(track)
     checks = check_criteria(metrics, criteria)
     return RunResult(sc.name, Status.of(error, checks), error, metrics, checks,
-                     {**meta(sc, context, blocks), "stopped": stopped}, trace=trace, files=files)
+                     {**meta(sc, context, blocks), "stopped": stopped, "columns": columns_json(info_columns(loop))},
+                     trace=trace, files=files)
+
+
+def info_columns(loop: Loop) -> dict[str, Any]:
+    """The info columns the loop's blocks declare (`testbench.columns`): controller, estimator, reference."""
+    return declared((loop.controller, loop.estimator, loop.reference))
 
 
 def run_metrics(trace: Any, sc: Scenario, loop: Loop, vehicle: Vehicle) -> dict[str, Any]:
     """The metrics of a trace (or part of one) and those its blocks report (`metrics(trace, evaluate_from)`),
     its bounds those of the run's `vehicle`."""
     metrics = compute_metrics(trace, evaluate_from=sc.evaluate_from, preview=int(loop.controller.preview),
-                              step=sc.step, vehicle=vehicle)
+                              step=sc.step, vehicle=vehicle, flags=counted(info_columns(loop)))
     for block in (loop.reference, loop.estimator, loop.controller):
         reported = getattr(block, "metrics", None)
         if callable(reported):

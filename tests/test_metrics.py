@@ -38,10 +38,12 @@ def test_timing_estimates_and_failures():
     tr = trace(ctrl_time_s=np.linspace(1e-4, 2e-4, n), vy=np.zeros(n), vy_hat=np.full(n, 0.01))
     base = {k: tr[k] for k in tr.columns}
     base["mpc_failed"] = np.r_[np.ones(3), np.zeros(n - 3)]
-    m = compute_metrics(Trace(base), wall_time_s=2.0, step=1 / 30)
+    m = compute_metrics(Trace(base), wall_time_s=2.0, step=1 / 30,
+                        flags={"mpc_failed": "mpc_failures", "mhe_failed": "mhe_failures"})
     assert m["ctrl_time_ms_median"] == pytest.approx(0.15)
     assert m["rmse_vy_hat"] == pytest.approx(0.01) and m["max_abs_vy_hat_error"] == pytest.approx(0.01)
-    assert m["mpc_failures"] == 3 and "mhe_failures" not in m
+    assert m["mpc_failures"] == 3 and "mhe_failures" not in m  # declared, but not in the trace
+    assert "mpc_failures" not in compute_metrics(Trace(base))  # a flag nobody declares is not counted
     assert m["realtime_factor"] == pytest.approx(n / 30 / 2.0)
     assert np.isnan(m["est_time_ms_median"])
 

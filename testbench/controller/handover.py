@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from testbench.columns import InfoColumn
 from testbench.controller.pi import PIController, PISettings
 from testbench.vehicle import Vehicle
 
@@ -32,6 +33,14 @@ HYSTERESIS = 0.05
 
 class LowSpeedHandover:
     """A controller with a `min_speed`, handing over to the PI law below it (see the module docstring)."""
+
+    HANDOVER = {"ctrl_low_speed": InfoColumn("handover", "the PI law drove the step (below the model's envelope)",
+                                             metric="ctrl_low_speed_steps", label="PI law drives", color="#1a7f37")}
+
+    @property
+    def info_columns(self) -> dict[str, InfoColumn]:
+        """The wrapped controller's info columns and the hand-over flag."""
+        return {**(getattr(self.inner, "info_columns", None) or {}), **self.HANDOVER}
 
     def __init__(self, inner: Any, step: float, vehicle: Vehicle | None = None):
         self.inner = inner

@@ -25,6 +25,7 @@ from typing import Any, cast
 import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
+from testbench.columns import InfoColumn
 from testbench.controller.condense import CondenseData, clip_rows, condense, free_minimizer, lateral_rollout
 from testbench.controller.qplayout import QPLayout
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
@@ -225,6 +226,15 @@ class _Qpsolvers:
 
 class MPC:
     """Condensed quasi-LPV MPC on any `PredictionModel` (see the module docstring for the exact problem)."""
+
+    info_columns = {
+        "mpc_failed": InfoColumn("failure", "the step's QP failed (the MPC fell back)",
+                                 metric="mpc_failures", label="MPC", color="#cf222e"),
+        "mpc_fallback": InfoColumn("diagnostic", "what a failed step applied: 1 the shifted plan, 2 the previous "
+                                                 "input (0: the QP's solution)"),
+        "mpc_qp_us": InfoColumn("diagnostic", "wall time of the step's QP solve", unit="µs"),
+        "mpc_slack": InfoColumn("diagnostic", "largest slack of the softened constraints"),
+    }
 
     def __init__(self, model: PredictionModel, settings: MPCSettings | None = None, vehicle: Vehicle | None = None,
                  step: float | None = None):

@@ -23,6 +23,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from testbench.blocks import BlockContext, settings_from
+from testbench.columns import InfoColumn
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE
 from testbench.estimator.mhe import (
     MEASURED,
@@ -107,6 +108,12 @@ class _ModelUKF(UnscentedKalmanFilter):
 
 class KalmanEstimator:
     """EKF (`unscented=False`) or UKF on a prediction model, as an Estimator block; see the module docstring."""
+
+    info_columns = {
+        "kf_failed": InfoColumn("failure", "the step fell back (rejected measurement, numerical failure)",
+                                metric="kf_failures", label="KF", color="#bc4c00"),
+        "kf_clipped": InfoColumn("diagnostic", "the estimate was clipped into X_d"),
+    }
 
     def __init__(self, model: PredictionModel, settings: KalmanSettings | None = None, unscented: bool = False,
                  vehicle: Vehicle | None = None):

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from testbench.columns import InfoColumn
 from testbench.plant.barc import BarcParameters
 
 HYSTERESIS = 0.05
@@ -30,6 +31,16 @@ REAR_AXLE = BarcParameters().lr
 
 class LowSpeedEstimate:
     """An estimator with a `min_speed`, giving the kinematic estimate below it (see the module docstring)."""
+
+    HANDOVER = {"est_low_speed": InfoColumn("handover", "the step's estimate is the kinematic one (below the "
+                                                        "estimator's envelope)",
+                                            metric="est_low_speed_steps", label="kinematic estimate",
+                                            color="#bc4c00")}
+
+    @property
+    def info_columns(self) -> dict[str, InfoColumn]:
+        """The wrapped estimator's info columns and the hand-over flag."""
+        return {**(getattr(self.inner, "info_columns", None) or {}), **self.HANDOVER}
 
     def __init__(self, inner: Any):
         self.inner = inner

@@ -52,6 +52,7 @@ import numpy as np
 import qpsolvers
 
 from testbench.blocks import BlockContext, settings_from
+from testbench.columns import InfoColumn
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE
 from testbench.estimator.window import inside, normal_equations, slide_weight
 from testbench.linalg import cholesky_solve
@@ -200,6 +201,13 @@ class TSMHE:
     `info` after each step: `mhe_failed` (1 if the step fell back to the model), `mhe_clipped` (1 if the estimate
     had to be clipped into X_d), `mhe_qp_us` (wall time of building and solving the QP, microseconds).
     """
+
+    info_columns = {
+        "mhe_failed": InfoColumn("failure", "the step fell back to the model's prediction (solver failure)",
+                                 metric="mhe_failures", label="MHE", color="#8250df"),
+        "mhe_clipped": InfoColumn("diagnostic", "the estimate was clipped into X_d"),
+        "mhe_qp_us": InfoColumn("diagnostic", "wall time of building and solving the step's QP", unit="µs"),
+    }
 
     def __init__(self, model: PredictionModel, settings: MHESettings | None = None, vehicle: Vehicle | None = None):
         """`vehicle`: the region X_d the estimate stays in (default BARC's envelope)."""

@@ -10,6 +10,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from testbench.columns import columns_from_json
 from testbench.report.html import Values
 from testbench.results import Check, RunRecord
 
@@ -48,7 +49,7 @@ KEY_METRICS: tuple[KeyMetric, ...] = (
     KeyMetric("kf_failures", "KF failures", "steps"),
     KeyMetric("baseline_worst", "baseline deviation", "× tolerance"),
 )
-"""In display order. `best_lap_s` falls back to the shortest of `lap_times_s`; `baseline_worst` is derived
+"""In display order (`key_metrics` adds the failure counts the blocks declare). `best_lap_s` falls back to the shortest of `lap_times_s`; `baseline_worst` is derived
 from the baseline checks (see `metric_value`)."""
 
 
@@ -92,10 +93,25 @@ def metric_value(record: RunRecord, name: str) -> float:
     return value
 
 
-def present(records: Iterable[RunRecord], metrics: Sequence[KeyMetric] = KEY_METRICS) -> list[KeyMetric]:
-    """The key metrics with a value (not NaN) in at least one record (columns worth showing)."""
+def key_metrics(records: Iterable[RunRecord]) -> tuple[KeyMetric, ...]:
+    """`KEY_METRICS` and, before the baseline deviation, the count of every failure flag the records' blocks
+    declare (metrics.json's `columns`) that it does not list."""
+    listed = {m.name for m in KEY_METRICS}
+    declared: dict[str, KeyMetric] = {}
+    for record in records:
+        for name, column in (columns_from_json(record.meta.get("columns")) or {}).items():
+            if column.kind == "failure" and column.metric and column.metric not in listed:
+                declared.setdefault(column.metric, KeyMetric(column.metric, f"{column.label or name} failures",
+                                                             "steps"))
+    return (*KEY_METRICS[:-1], *declared.values(), KEY_METRICS[-1])
+
+
+def present(records: Iterable[RunRecord], metrics: Sequence[KeyMetric] | None = None) -> list[KeyMetric]:
+    """The key metrics (default: `key_metrics` of the records) with a value (not NaN) in at least one record
+    (columns worth showing)."""
     records = list(records)
-    return [m for m in metrics if any(not math.isnan(metric_value(r, m.name)) for r in records)]
+    return [m for m in (key_metrics(records) if metrics is None else metrics)
+            if any(not math.isnan(metric_value(r, m.name)) for r in records)]
 
 
 def distribution(values: Sequence[float]) -> dict[str, float]:

@@ -1,8 +1,8 @@
 """The figures of one run (the paper's plots plus track, fallback and baseline views) and of a comparison group.
 
 Inputs are trace columns by name (`read_trace`): the trace.csv columns of docs/results.md plus the optional
-columns of blocks (`ey`, `s`, `mode` of the racing planner; `mpc_failed`, `mhe_failed`, `kf_failed` of the
-MPC, MHE and Kalman filters; `ctrl_low_speed`, `est_low_speed` of the low-speed hand-over), a track.csv (`X, Y`
+columns of blocks (`ey`, `s`, `mode` of the racing planner; the flags and diagnostics each block declares in
+`info_columns`, recorded in metrics.json's `columns`: `RunViews.columns`), a track.csv (`X, Y`
 centre line, `X_left, Y_left, X_right, Y_right` borders, optionally `X_line, Y_line`: the racing
 line the planner follows), a path.csv (`X, Y`: the path a path reference
 follows), a cones.csv (`X, Y, hit`: the cones of ISO 3888-2) and the accepted baseline trace (baseline.csv, same
@@ -20,6 +20,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from testbench.columns import InfoColumn
 from testbench.envelope import INPUT_NAMES, STATE_NAMES
 from testbench.report.html import Html, Line, line_plot, xy_plot
 from testbench.trace import step_of
@@ -31,11 +32,21 @@ TRUE, REF, HAT = "#0969da", "#1f2328", "#cf222e"
 BASE, BASE_HAT = "#6e7781", "#ff8182"
 STATE_LABELS = {"vx": ("vx", "m/s"), "vy": ("vy", "m/s"), "omega": ("ω", "rad/s")}
 INPUT_LABELS = {"delta": ("δ", "rad"), "a": ("a", "m/s²")}
-FAILURE_FLAGS = (("mpc_failed", "MPC", "#cf222e"), ("mhe_failed", "MHE", "#8250df"), ("kf_failed", "KF", "#bc4c00"))
 TRACKED = ("vx", "omega")
 """The states with a reference whose tracking error gets its own plot (on the state's axis, which spans the
 envelope, the error is too small to see)."""
-LOW_SPEED_FLAGS = (("ctrl_low_speed", "PI law drives", "#1a7f37"), ("est_low_speed", "kinematic estimate", "#bc4c00"))
+UNDECLARED_COLUMNS = {
+    "mpc_failed": InfoColumn("failure", "MPC fell back", metric="mpc_failures", label="MPC", color="#cf222e"),
+    "mhe_failed": InfoColumn("failure", "MHE fell back", metric="mhe_failures", label="MHE", color="#8250df"),
+    "kf_failed": InfoColumn("failure", "EKF/UKF fell back", metric="kf_failures", label="KF", color="#bc4c00"),
+    "ctrl_low_speed": InfoColumn("handover", "PI law drove", metric="ctrl_low_speed_steps", label="PI law drives",
+                                 color="#1a7f37"),
+    "est_low_speed": InfoColumn("handover", "kinematic estimate", metric="est_low_speed_steps",
+                                label="kinematic estimate", color="#bc4c00"),
+}
+"""The flags of a result written before blocks declared their info columns (a metrics.json without `columns`)."""
+FLAG_LABELS = {"failure": "failed", "handover": "on"}
+"""The y label of a plot of flags, by kind."""
 CONE, CONE_HIT = "#d4a72c", "#cf222e"
 BOUND = "#9a6700"
 """The lateral error plot's borders on a track whose widths vary."""
@@ -114,13 +125,17 @@ class RunViews:
     """The run's step [s], for the per-step change bounds (None: the trace's)."""
     cones: Columns = field(default_factory=dict)
     """cones.csv columns (X, Y, hit: the ISO 3888-2 cones, drawn on the XY path)."""
+    columns: Mapping[str, InfoColumn] | None = None
+    """The info columns the run's blocks declared (metrics.json's `columns`), which choose the flag and
+    diagnostic plots; None (a result from before declarations): `UNDECLARED_COLUMNS`."""
 
 
 def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -> list[Html]:
     """The figures of one run, in order: (a) states and the tracking errors of vx and ω (the state minus its
     reference, the baseline's too), (b) inputs and their per-step changes, (c) controller and
-    estimator time per step (the paper's figures), then lateral error and progress on a track, solver
-    fallbacks when any occurred, and the XY path. Racing mode is shaded in every time plot."""
+    estimator time per step (the paper's figures), then lateral error and progress on a track, the plots of the
+    blocks' declared info columns (`column_plots`: solver fallbacks and hand-overs when any occurred), and the XY
+    path. Racing mode is shaded in every time plot."""
     if not has(trace, "time"):
         return []
     t = trace["time"]
@@ -197,19 +212,27 @@ def run_figures(trace: Columns, views: RunViews = RunViews(), group: str = "") -
         figs.append(plot(f"lateral error e_y [m]{racing}", series=series, ylabel="m", bounds=bounds))
     if has(trace, "s"):
         figs.append(plot(f"progress s [m]{racing}", series={"s": Line(trace["s"], color=TRUE)}, ylabel="m"))
-    flags = {label: Line(trace[col], color=color, style="steps")
-             for col, label, color in FAILURE_FLAGS if has(trace, col) and np.nansum(np.abs(trace[col])) > 0}
-    if flags:
-        figs.append(plot(f"solver fallbacks (1: the step fell back){racing}", series=flags, ylabel="failed"))
-    low = {label: Line(trace[col], color=color, style="steps")
-           for col, label, color in LOW_SPEED_FLAGS if has(trace, col) and np.nansum(np.abs(trace[col])) > 0}
-    if low:
-        figs.append(plot(f"low-speed hand-over (1: below the model's envelope){racing}", series=low, ylabel="on"))
+    for title, (ylabel, series) in column_plots(trace, views.columns).items():
+        figs.append(plot(f"{title}{racing}", series=series, ylabel=ylabel))
     if has(trace, "X") and has(trace, "Y"):
         figs.append(_xy(trace, views))
         if has(views.cones, "X"):
             figs.append(_xy(trace, views, course=True))
     return figs
+
+
+def column_plots(trace: Columns, columns: Mapping[str, InfoColumn] | None) -> dict[str, tuple[str, dict[str, Line]]]:
+    """Plot title -> (y label, series) of the declared info columns (None: `UNDECLARED_COLUMNS`), in their
+    order: a flag when some step raised it, a diagnostic with a plot group when it has a value."""
+    plots: dict[str, tuple[str, dict[str, Line]]] = {}
+    for name, column in (UNDECLARED_COLUMNS if columns is None else columns).items():
+        title = column.plot
+        flag = column.kind in FLAG_LABELS
+        if title is None or not has(trace, name) or (flag and not np.nansum(np.abs(trace[name])) > 0):
+            continue
+        ylabel, series = plots.setdefault(title, (FLAG_LABELS.get(column.kind, column.unit), {}))
+        series[column.label or name] = Line(trace[name], color=column.color, style="steps" if flag else "line")
+    return plots
 
 
 def _worst(error: np.ndarray) -> float | None:

@@ -31,6 +31,7 @@ from urllib.parse import quote
 import numpy as np
 
 from testbench.atomic import write_text
+from testbench.columns import columns_from_json
 from testbench.errors import InputError
 from testbench.history import HISTORY_FILE, SPARK_MIN_SPAN, scenario_trends, suite_trend, trend
 from testbench.metrics import unit_of
@@ -161,8 +162,8 @@ def _regressions(rec: RunRecord) -> list[Check]:
 
 
 def _views(rec: RunRecord, folder: Path) -> RunViews:
-    """What a run's figures show besides its trace: its folder's track, baseline, path and cones, and the
-    signals that regressed."""
+    """What a run's figures show besides its trace: its folder's track, baseline, path and cones, the signals
+    that regressed and the info columns its blocks declared (None for a result that records none)."""
     hw = _num(rec.metrics.get("track_half_width"))
     regressions = {c.metric.removeprefix("baseline_"): _num(c.at_time) for c in _regressions(rec)
                    if c.metric.startswith("baseline_") and math.isfinite(_num(c.at_time))}
@@ -170,7 +171,8 @@ def _views(rec: RunRecord, folder: Path) -> RunViews:
     half_width = hw if math.isfinite(hw) and hw > 0 else None if path else DEFAULT_HALF_WIDTH
     return RunViews(track=read_trace(folder / "track.csv"), baseline=read_trace(folder / "baseline.csv"),
                     regressions=regressions, half_width=half_width, path=path, cones=read_trace(folder / "cones.csv"),
-                    vehicle=run_vehicle(rec.meta), step=_step(rec.meta))
+                    vehicle=run_vehicle(rec.meta), step=_step(rec.meta),
+                    columns=columns_from_json(rec.meta.get("columns")))
 
 
 def run_vehicle(meta: Mapping[str, Any]) -> Vehicle:
