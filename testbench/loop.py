@@ -252,9 +252,9 @@ def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str], cont
 
 def check_criteria_names(sc: Scenario, blocks: tuple[Any, ...]) -> None:
     """Every criterion names a metric the bench computes or a block declares (`metric_names`, or a flag's metric
-    in `info_columns`), and every window mode one of the reference source's `modes`. A name nobody declares is accepted only when a block reports
-    metrics without declaring them (`metrics` but no `metric_names`): it is then checked after the run, where a
-    missing metric fails its check."""
+    in `info_columns`), and every window mode one of the reference source's `modes`. A name nobody declares is
+    accepted only when a block reports metrics without declaring them (`metrics` but no `metric_names`): it is
+    then checked after the run, where a missing metric fails its check."""
     declared = set(KNOWN_METRICS).union(*(getattr(b, "metric_names", ()) for b in blocks),
                                         counted(declared_columns(blocks)).values())
     undeclared = any(callable(getattr(b, "metrics", None)) and getattr(b, "metric_names", None) is None

@@ -49,8 +49,8 @@ KEY_METRICS: tuple[KeyMetric, ...] = (
     KeyMetric("kf_failures", "KF failures", "steps"),
     KeyMetric("baseline_worst", "baseline deviation", "× tolerance"),
 )
-"""In display order (`key_metrics` adds the failure counts the blocks declare). `best_lap_s` falls back to the shortest of `lap_times_s`; `baseline_worst` is derived
-from the baseline checks (see `metric_value`)."""
+"""In display order (`key_metrics` adds the failure counts the blocks declare). `best_lap_s` falls back to the
+shortest of `lap_times_s`; `baseline_worst` is derived from the baseline checks (see `metric_value`)."""
 
 
 _LOWER = KeyMetric("any", "any")
