@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from pages import Page  # tests/report is on sys.path
 
-from testbench.columns import InfoColumn, columns_json
+from testbench.columns import InfoColumn, columns_json, declared
 from testbench.report import write_report
+from testbench.report.figures import UNDECLARED_COLUMNS, column_plots
 from testbench.run import run_scenario
 
 USER_CONTROLLER = '''
@@ -112,3 +113,32 @@ def test_an_old_result_without_declarations_draws_the_builtin_flags(tmp_path):
     (out / "old" / "metrics.json").write_text(json.dumps(declared_record))
     fallbacks = [f for f in _report(out, declared_record) if f["_title"].startswith("solver fallbacks")]
     assert [s["name"] for s in fallbacks[0]["series"]] == ["Stubborn"]
+
+
+def test_the_builtin_declarations_draw_what_the_fixed_lists_drew():
+    """The MPC, MHE, Kalman filter and hand-overs declare the flags a result without declarations gets drawn:
+    same plots, labels, colours and order."""
+    from testbench.controller.handover import LowSpeedHandover
+    from testbench.controller.mpc import MPC
+    from testbench.estimator.kalman import KalmanEstimator
+    from testbench.estimator.kinematic import LowSpeedEstimate
+    from testbench.estimator.mhe import TSMHE
+
+    flag = np.array([0.0, 1.0, 0.0])
+    trace = {"time": np.arange(3) / 30, **dict.fromkeys(UNDECLARED_COLUMNS, flag)}
+
+    def drawn(columns):
+        return [(title, ylabel, [(name, line.color, line.style) for name, line in series.items()])
+                for title, (ylabel, series) in column_plots(trace, columns).items()]
+
+    class Wrapped:
+        def __init__(self, *parts):
+            self.info_columns = {k: v for part in parts for k, v in part.items()}
+
+    for estimator in (TSMHE.info_columns, KalmanEstimator.info_columns):
+        columns = declared([Wrapped(MPC.info_columns, LowSpeedHandover.HANDOVER),
+                            Wrapped(estimator, LowSpeedEstimate.HANDOVER)])
+        legacy = {k: v for k, v in UNDECLARED_COLUMNS.items() if k in columns}
+        assert drawn(columns) == drawn(legacy) and len(drawn(columns)) == 2
+        assert [name for _, _, series in drawn(columns) for name, _, _ in series] == [
+            "MPC", "MHE" if estimator is TSMHE.info_columns else "KF", "PI law drives", "kinematic estimate"]
