@@ -300,13 +300,19 @@ def _identify(args: argparse.Namespace) -> int:
     from testbench.report.identification import write_identification_report
 
     settings = IdentifySettings.load(args.settings)
-    dataset = None
+    dataset, plant, plant_info = None, None, None
+    if args.plant:
+        if args.data:
+            raise InputError("give either --plant (excitation runs on a scenario's plant) or --data (recorded logs)")
+        from testbench.identify.plant import scenario_plant
+
+        settings, plant, plant_info = scenario_plant(settings, args.plant)
     if args.data or settings.data is not None:
         from testbench.identify.logs import identification_logs
 
         dataset = identification_logs(settings, args.data, Path(args.settings).parent if args.settings else Path())
     try:
-        model, report = identify_model(settings, dataset=dataset)
+        model, report = identify_model(settings, plant, plant_info, dataset=dataset)
     except (PlantError, SimulationError) as exc:
         print(f"identification failed: {exc}", file=sys.stderr)
         return 1
@@ -455,6 +461,8 @@ def parser() -> argparse.ArgumentParser:
                            "recorded logs (--data)")
     ident.add_argument("--out", default="models/barc_ts.json", help="model file (default models/barc_ts.json)")
     ident.add_argument("--settings", help="identification settings YAML (default: those of the shipped model)")
+    ident.add_argument("--plant", metavar="SCENARIO", help="learn on this scenario's plant (its FMU, mapping, "
+                       "parameters, interface) inside its vehicle envelope at its step; the model file records them")
     ident.add_argument("--data", nargs="+", metavar="LOG", help="learn from recorded logs: each LOG one recording "
                        "(a folder of topic files, or one CSV/MDF4 file), read as the settings' data: block says")
     ident.add_argument("--report", default="reports/identification",

@@ -75,7 +75,35 @@ def scenario_vehicle(sc: Scenario, context: RunContext) -> Vehicle:
             return (float(low) if low is not None else None, float(high) if high is not None else None)
 
         base = base.with_input_limits(declared("delta"), declared("a"))
-    return Vehicle.from_mapping(sc.vehicle, base=base, error=sc.error)
+    learned = _model_vehicle(sc)
+    if learned is None:
+        return Vehicle.from_mapping(sc.vehicle, base=base, error=sc.error)
+    if sc.vehicle is None:
+        return learned
+    vehicle = Vehicle.from_mapping(sc.vehicle, base=learned, error=sc.error)
+    outside = learned.uncovered(vehicle)
+    if outside:
+        raise sc.error(f"the TS model {Path(sc.model).name} is learned for the vehicle envelope "
+                       f"{_envelope_text(learned, outside)}, the scenario's vehicle has {_envelope_text(vehicle, outside)}:"
+                       " learn a model for this envelope (testbench identify --plant) or drive inside it", "vehicle")
+    return vehicle
+
+
+def _envelope_text(vehicle: Vehicle, keys: list[str]) -> str:
+    return ", ".join(f"{k} {getattr(vehicle, k)}" for k in keys)
+
+
+def _model_vehicle(sc: Scenario) -> Vehicle | None:
+    """The envelope recorded in the scenario's `model:` file (`identify --plant`), None without one (BARC's
+    shipped model, a model learned without a vehicle); an unreadable file records none (the blocks that load it
+    say why)."""
+    if sc.model is None:
+        return None
+    try:
+        recorded = json.loads(Path(sc.model).read_text()).get("provenance", {}).get("vehicle")
+        return None if recorded is None else Vehicle.from_mapping(recorded)
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def plant_parameters(sc: Scenario) -> dict[str, float]:

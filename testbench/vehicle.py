@@ -103,6 +103,14 @@ class Vehicle:
                 values[key] = float(value)
         return replace(base, **values)
 
+    def uncovered(self, other: Vehicle) -> list[str]:
+        """The keys of `other`'s envelope (speed, lateral speed, yaw rate, steering, acceleration) that reach
+        beyond this one's: where a model learned for this envelope would be used outside its data."""
+        keys = [k for k in ("lateral_speed", "yaw_rate", "steer") if getattr(other, k) > getattr(self, k) + 1e-12]
+        keys += [k for k in ("speed", "accel")
+                 if getattr(other, k)[0] < getattr(self, k)[0] - 1e-12 or getattr(other, k)[1] > getattr(self, k)[1] + 1e-12]
+        return [k for k in KEYS if k in keys]
+
     def with_input_limits(self, steer: tuple[float | None, float | None] | None,
                           accel: tuple[float | None, float | None] | None) -> Vehicle:
         """The limits an FMU declares on its steering and acceleration inputs (min, max; None where not declared)

@@ -13,7 +13,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from testbench.envelope import STEP
-from testbench.vehicle import BARC
+from testbench.vehicle import BARC, Vehicle
 from testbench.identify.settings import IdentifySettings
 from testbench.plant.barc import BarcParameters
 
@@ -89,26 +89,72 @@ def _clip(value: float, lo: float, hi: float) -> float:
     return min(max(value, lo), hi)
 
 
-def _excite(plant: Plant, rng: np.random.Generator, s: IdentifySettings, h: float) -> tuple[np.ndarray, ...]:
+@dataclass(frozen=True)
+class Excitation:
+    """The excitation's amplitudes and limits: BARC's (the settings' own values) or scaled to a vehicle envelope."""
+
+    speed_targets: tuple[float, float]
+    """Range of the random speed targets [m/s]."""
+    start: tuple[float, float]
+    """Range of the speed a run starts at [m/s]."""
+    speed: tuple[float, float]
+    """The envelope's speed range: the dither fades out within `fade` of it [m/s]."""
+    fade: float
+    accel_dither: float
+    feed_forward: float
+    """Acceleration that holds the speed on a straight (BARC: its friction mu g; otherwise 0) [m/s^2]."""
+    wheelbase: float
+    """Steering targets are scaled to |delta| <= wheelbase * yaw-rate limit / vx [m]."""
+    yaw_rate: float
+    lateral_accel: float | None
+    """The yaw-rate limit is min(yaw_rate, lateral_accel / vx) [rad/s, m/s^2]; None: yaw_rate only."""
+    u_min: np.ndarray
+    u_max: np.ndarray
+    du_max: np.ndarray
+
+    @classmethod
+    def barc(cls, s: IdentifySettings, h: float) -> Excitation:
+        """The BARC excitation of the settings (the shipped model's data)."""
+        p = BarcParameters()
+        return cls(speed_targets=s.speed_range, start=(0.5, 2.0), speed=BARC.speed, fade=0.5,
+                   accel_dither=s.accel_dither, feed_forward=p.mu * p.g, wheelbase=p.lf + p.lr,
+                   yaw_rate=s.yaw_rate_limit, lateral_accel=None, u_min=BARC.u_min, u_max=BARC.u_max,
+                   du_max=BARC.du_max(h))
+
+    @classmethod
+    def of_vehicle(cls, vehicle: Vehicle, h: float) -> Excitation:
+        """Scaled to an envelope: speed targets across the speed range, the steering amplitude from the yaw-rate
+        limit and a lateral-acceleration limit (the larger acceleration bound, a friction-circle proxy), the
+        wheelbase taken as 0.6 of the length, the acceleration dither half the smaller acceleration bound, the
+        envelope's input limits and rates."""
+        lo, hi = vehicle.speed
+        span = hi - lo
+        a_lo, a_hi = vehicle.accel
+        return cls(speed_targets=(lo + 0.05 * span, hi), start=(lo + 0.15 * span, hi - 0.3 * span), speed=(lo, hi),
+                   fade=0.05 * span, accel_dither=0.5 * min(-a_lo, a_hi), feed_forward=0.0,
+                   wheelbase=0.6 * vehicle.length, yaw_rate=vehicle.yaw_rate, lateral_accel=max(-a_lo, a_hi),
+                   u_min=vehicle.u_min, u_max=vehicle.u_max, du_max=vehicle.du_max(h))
+
+
+def _excite(plant: Plant, rng: np.random.Generator, s: IdentifySettings, e: Excitation,
+            h: float) -> tuple[np.ndarray, ...]:
     """One excitation run: true states (T+1, 3), measured states (T+1, 3), inputs (T, 2).
 
     Steering: random targets (held steer_hold, scaled by the yaw-rate limit at the measured speed) approached
-    by a first-order law with a random gain and a random rate limit <= DU_MAX. Acceleration: the P-law on a
-    smoothed random speed target plus a random dither, clipped to [U_MIN, U_MAX] and rate-limited to DU_MAX.
-    The run starts at a random speed, straight, with u = [0, mu g] (the friction feed-forward).
+    by a first-order law with a random gain and a random rate limit <= the steering rate. Acceleration: the P-law
+    on a smoothed random speed target plus a random dither, clipped to the input limits and rate-limited. The run
+    starts at a random speed, straight, with u = [0, feed-forward].
     """
-    p = BarcParameters()
-    wheelbase, friction = p.lf + p.lr, p.mu * p.g
-    (_, a_lo), (d_hi, a_hi), (d_rate, a_rate) = BARC.u_min.tolist(), BARC.u_max.tolist(), BARC.du_max(h).tolist()
-    vx_lo, vx_hi = BARC.speed
+    (_, a_lo), (d_hi, a_hi), (d_rate, a_rate) = e.u_min.tolist(), e.u_max.tolist(), e.du_max.tolist()
+    vx_lo, vx_hi = e.speed
     steps = s.steps
     noise = rng.standard_normal((steps + 1, 3)) * np.asarray(s.noise_std)
     hold = lambda span: max(1, round(rng.uniform(*span) / h))
-    v_ref = float(rng.uniform(0.5, 2.0))
+    v_ref = float(rng.uniform(*e.start))
     plant.reset({"vx": v_ref})
     states = np.empty((steps + 1, 3))
     inputs = np.empty((steps, 2))
-    delta, accel = 0.0, friction
+    delta, accel = 0.0, e.feed_forward
     next_speed = next_steer = next_dither = 0
     alpha_v = h / 0.5  # low-pass of the speed target, 0.5 s
     for k in range(steps + 1):
@@ -118,17 +164,19 @@ def _excite(plant: Plant, rng: np.random.Generator, s: IdentifySettings, h: floa
             break
         vx = float(states[k, 0] + noise[k, 0])
         if k >= next_speed:
-            v_goal, next_speed = rng.uniform(*s.speed_range), k + hold(s.speed_hold)
+            v_goal, next_speed = rng.uniform(*e.speed_targets), k + hold(s.speed_hold)
         if k >= next_steer:
             steer_goal, steer_gain = rng.uniform(-1.0, 1.0), rng.uniform(*s.steer_gain)
             steer_rate, next_steer = rng.uniform(*s.steer_rate) * d_rate, k + hold(s.steer_hold)
         if k >= next_dither:
-            dither, next_dither = rng.uniform(-1.0, 1.0) * s.accel_dither, k + hold(s.steer_hold)
+            dither, next_dither = rng.uniform(-1.0, 1.0) * e.accel_dither, k + hold(s.steer_hold)
         v_ref += alpha_v * (v_goal - v_ref)
-        limit = min(d_hi, s.yaw_rate_limit * wheelbase / max(vx, vx_lo))
+        speed = max(vx, vx_lo)
+        yaw = e.yaw_rate if e.lateral_accel is None else min(e.yaw_rate, e.lateral_accel / speed)
+        limit = min(d_hi, yaw * e.wheelbase / speed)
         delta += _clip(steer_gain * (steer_goal * limit - delta), -steer_rate, steer_rate)
-        fade = _clip(min(vx - vx_lo, vx_hi - vx) / 0.5, 0.0, 1.0)
-        a_goal = _clip(friction + s.speed_gain * (v_ref - vx) + fade * dither, a_lo, a_hi)
+        fade = _clip(min(vx - vx_lo, vx_hi - vx) / e.fade, 0.0, 1.0)
+        a_goal = _clip(e.feed_forward + s.speed_gain * (v_ref - vx) + fade * dither, a_lo, a_hi)
         accel += _clip(a_goal - accel, -a_rate, a_rate)
         inputs[k] = (delta, accel)
         plant.do_step(k * h, h, inputs[k])
@@ -137,13 +185,18 @@ def _excite(plant: Plant, rng: np.random.Generator, s: IdentifySettings, h: floa
 
 def generate_dataset(settings: IdentifySettings = IdentifySettings(), plant: PlantFactory | None = None,
                      plant_info: dict | None = None) -> Dataset:
-    """Run the excitation on the plant (`default_plant()` if none) and split the runs by trajectory."""
+    """Run the excitation on the plant (`default_plant()` if none) at the settings' step and split the runs by
+    trajectory. Settings with a `vehicle:` scale the excitation to that envelope (`Excitation.of_vehicle`);
+    without, it is BARC's (`Excitation.barc`)."""
     if plant is None:
         plant, plant_info = default_plant()
+    h = settings.loop_step
+    vehicle = settings.envelope()
+    excitation = Excitation.barc(settings, h) if vehicle is None else Excitation.of_vehicle(vehicle, h)
     t0 = time.perf_counter()
     instance = plant()
     try:
-        runs = [_excite(instance, np.random.default_rng([settings.seed, k]), settings, STEP)
+        runs = [_excite(instance, np.random.default_rng([settings.seed, k]), settings, excitation, h)
                 for k in range(settings.trajectories)]
     finally:
         if hasattr(instance, "close"):
@@ -157,4 +210,6 @@ def generate_dataset(settings: IdentifySettings = IdentifySettings(), plant: Pla
             "trajectories": settings.trajectories, "steps": settings.steps,
             "samples": {k: int(len(v) * settings.steps) for k, v in parts.items()},
             "generation_s": time.perf_counter() - t0}
-    return Dataset(states=states, measured=measured, inputs=inputs, parts=parts, step=STEP, meta=meta)
+    if vehicle is not None:
+        meta["vehicle"] = vehicle.to_dict()
+    return Dataset(states=states, measured=measured, inputs=inputs, parts=parts, step=h, meta=meta)

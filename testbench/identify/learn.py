@@ -35,6 +35,7 @@ from testbench.identify.scoring import (
 )
 from testbench.identify.settings import IdentifySettings
 from testbench.identify.vertices import constrain_vertices
+from testbench.vehicle import BARC, Vehicle
 from testbench.model import anfis
 from testbench.model.anfis import AnfisSettings
 from testbench.model.lmi import lyapunov_design, sampled_models
@@ -122,6 +123,9 @@ def _identify(settings: IdentifySettings, plant: PlantFactory | None, plant_info
     }
     if vertices is not None:
         provenance["vertices"] = vertices
+    if "vehicle" in data.meta:  # learned for an envelope: what a scenario's `model:` takes and is checked against
+        provenance["vehicle"] = data.meta["vehicle"]
+        provenance["step"] = data.step
     model = TSModel.from_anfis(subs, change=change, step=data.step, provenance=provenance)
     figures = score(model, data, settings.horizon)
     report: dict[str, Any] = {
@@ -130,6 +134,7 @@ def _identify(settings: IdentifySettings, plant: PlantFactory | None, plant_info
                    "per_subsystem_s": {s: training[s]["train_s"] for s in STATE_NAMES}},
         "training": training, "membership": mf_curves(model),
         "export_check": _export_error(subs, model, data, change),
+        "envelope_coverage": envelope_coverage(data, settings.envelope() or BARC),
     }
     if vertices is not None or vertex_note:
         report["vertices"] = vertices or {"note": vertex_note}
@@ -156,6 +161,20 @@ def _identify(settings: IdentifySettings, plant: PlantFactory | None, plant_info
         "process_noise_std": figures["process_noise_std"]}
     model.provenance["consistency"] = figures["consistency"]
     return model, report
+
+
+def envelope_coverage(data: Dataset, vehicle: Vehicle) -> dict[str, dict[str, float]]:
+    """Per state and input, the range the data span against the envelope's bound: min, max, the envelope's
+    [low, high] and the share of that range the data reach (the model is trusted only where it was learned)."""
+    bounds = dict(zip((*STATE_NAMES, "delta", "a"), zip(np.r_[vehicle.x_min, vehicle.u_min].tolist(),
+                                                         np.r_[vehicle.x_max, vehicle.u_max].tolist())))
+    values = np.concatenate([data.states[:, :-1], data.inputs], axis=2).reshape(-1, 5)
+    out = {}
+    for j, (name, (low, high)) in enumerate(bounds.items()):
+        lo, hi = float(values[:, j].min()), float(values[:, j].max())
+        reached = max(0.0, min(hi, high) - max(lo, low)) / (high - low)
+        out[name] = {"min": lo, "max": hi, "low": low, "high": high, "covered_pct": 100.0 * reached}
+    return out
 
 
 def _export_error(subs: list, model: TSModel, data: Dataset, change: bool) -> float:

@@ -9,10 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from testbench.blocks import settings_from
-from testbench.envelope import PAPER_NOISE_VARIANCE
+from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
 from testbench.errors import InputError
 from testbench.model.anfis import AnfisSettings
 from testbench.resources import package_path
+from testbench.vehicle import Vehicle
 from testbench.yamlio import load_yaml, locate
 
 _VX_STD = math.sqrt(PAPER_NOISE_VARIANCE["vx"])
@@ -80,7 +81,16 @@ class IdentifySettings:
     """Learn from recorded logs instead of excitation runs on a plant: `testbench.identify.recordings.DataSettings`
     (recordings, time columns, signal mapping, unit factors); null: excitation runs."""
 
+    vehicle: dict[str, Any] | None = None
+    """The envelope to learn the model in (the scenario's `vehicle:` keys, `testbench.vehicle.Vehicle`): the
+    excitation scales to it and the model file records it; null: BARC's excitation (the settings' speed_range,
+    accel_dither and yaw_rate_limit), no envelope recorded."""
+    step: float | None = None
+    """The step the model is learned at [s] (null: the loop's 1/30 s)."""
+
     def __post_init__(self) -> None:
+        if self.step is not None and not self.step > 0:
+            raise ValueError(f"step must be > 0 s, got {self.step}")
         if self.trajectories < 3 or self.steps < self.horizon + 2:
             raise ValueError("need trajectories >= 3 and steps >= horizon + 2")
         if len(self.split) != 3 or min(self.split) <= 0 or abs(sum(self.split) - 1.0) > 1e-9:
@@ -90,10 +100,23 @@ class IdentifySettings:
         if self.vertex_contraction is not None and not 0.0 < self.vertex_contraction < 1.0:
             raise ValueError(f"vertex_contraction must be in (0, 1) or null, got {self.vertex_contraction}")
 
+    @property
+    def loop_step(self) -> float:
+        """The step the data are sampled at and the model is discrete at."""
+        return STEP if self.step is None else self.step
+
+    def envelope(self) -> Vehicle | None:
+        """The `vehicle:` envelope over BARC's (None: none given)."""
+        return None if self.vehicle is None else Vehicle.from_mapping(self.vehicle)
+
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], where: str = "") -> IdentifySettings:
-        """Settings from a (YAML) mapping, type-checked like every block's (`settings_from`)."""
-        return settings_from(cls, values, where)
+        """Settings from a (YAML) mapping, type-checked like every block's (`settings_from`), the `vehicle:` keys
+        like a scenario's."""
+        made = settings_from(cls, values, where)
+        prefix = f"{where}." if where else ""
+        Vehicle.from_mapping(made.vehicle, error=lambda message, key: InputError(message, key=prefix + key))
+        return made
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> IdentifySettings:
@@ -104,6 +127,7 @@ class IdentifySettings:
             raise InputError("settings must be a mapping of keys to values", file=str(path), line=1)
         try:
             made = settings_from(cls, values)
+            Vehicle.from_mapping(made.vehicle, error=lambda message, key: InputError(message, key=key))
             if made.data is not None:
                 from testbench.identify.recordings import DataSettings
 
@@ -115,5 +139,7 @@ class IdentifySettings:
             raise InputError(exc.message, file=str(path), key=exc.key, line=line) from None
 
     def to_mapping(self) -> dict[str, Any]:
-        """Plain-data form (YAML/JSON): tuples become lists."""
-        return json.loads(json.dumps(asdict(self)))
+        """Plain-data form (YAML/JSON): tuples become lists; `vehicle` and `step` only where given (so BARC's
+        settings, and the model files that record them, read as before)."""
+        values = json.loads(json.dumps(asdict(self)))
+        return {k: v for k, v in values.items() if k not in ("vehicle", "step") or v is not None}

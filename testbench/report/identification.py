@@ -39,6 +39,7 @@ def write_identification_report(report: Mapping[str, Any], path: Path) -> Path:
     """Write the page for an identification report to `path` (atomically) and return the path."""
     path = Path(path)
     blocks = [_accuracy(report), _recordings(report), _model(report), _membership(report), _coverage(report),
+              _envelope(report),
               _training(report), _methods(report), _settings(report)]
     body = "\n".join(b for b in blocks if b)
     write_text(path, render_page("TS model identification", Html(body), subtitle=_subtitle(report)))
@@ -208,6 +209,19 @@ def _coverage(report: Mapping[str, Any]) -> str:
     return _card("Data coverage of the rules", _plots(plots),
                  note=f"{format_number(int(samples))} training samples; a rule far below the uniform share is "
                       "learned from little data")
+
+
+def _envelope(report: Mapping[str, Any]) -> str:
+    """The data's range per state and input against the vehicle envelope the model is learned for."""
+    coverage = report.get("envelope_coverage") or {}
+    if not coverage:
+        return ""
+    rows = [[name, c["min"], c["max"], c["low"], c["high"], c["covered_pct"]] for name, c in coverage.items()]
+    vehicle = (report.get("dataset") or {}).get("vehicle")
+    return _card("Envelope coverage", table(["signal", "data min", "data max", "envelope low", "envelope high",
+                                             "envelope covered [%]"], rows, table_class="compact"),
+                 note="the vehicle envelope of the settings" if vehicle else "BARC's envelope (the settings give "
+                      "no vehicle)")
 
 
 def _training(report: Mapping[str, Any]) -> str:
