@@ -31,15 +31,15 @@ def test_a_misspelled_builtin_fmu_gets_the_closest_and_the_list(tmp_path, barc_f
     line = validate(tmp_path, "name: s\nduration: 1\nplant: {fmu: BARK}\n")
     assert line.startswith("error: s.yaml:3 [plant.fmu]: ")
     assert "did you mean 'BARC'?" in line
-    assert "built-in FMUs: BARC, BARC_FMI3, BARC_HiFi, PI_Controller" in line
+    assert "built-in FMUs: BARC, BARC_FMI3, BARC_HiFi, Car, PI_Controller" in line
     # an FMU file that is not there: the FMU files beside it
     (tmp_path / "plants").mkdir()
     (tmp_path / "plants" / "car_v2.fmu").write_bytes(b"")
     line = validate(tmp_path, "name: s\nduration: 1\nplant: {fmu: plants/car_v1.fmu}\n")
     assert "plants/car_v1.fmu: no such file; did you mean 'car_v2.fmu'? built-in FMUs and FMUs there: BARC, " \
-           "BARC_FMI3, BARC_HiFi, PI_Controller, car_v2.fmu" in line
+           "BARC_FMI3, BARC_HiFi, Car, PI_Controller, car_v2.fmu" in line
     line = validate(tmp_path, "name: s\nduration: 1\nplant: {fmu: barc.fmu}\n")  # a builtin is named without a file
-    assert "barc.fmu: no such file; did you mean 'BARC'? built-in FMUs: BARC, BARC_FMI3, BARC_HiFi, PI_Controller" \
+    assert "barc.fmu: no such file; did you mean 'BARC'? built-in FMUs: BARC, BARC_FMI3, BARC_HiFi, Car, PI_Controller" \
         in line
     # the same for `testbench fmu check`
     done = subprocess.run([sys.executable, "-m", "testbench", "fmu", "check", "BARC_HIFI"], cwd=tmp_path,
