@@ -129,3 +129,10 @@ class Vehicle:
 
 BARC = Vehicle()
 """The default vehicle: the BARC 1/10 race car."""
+
+
+def learned_for(model: Any) -> Vehicle:
+    """The envelope a learned model records (`provenance.vehicle`, written by `testbench identify --plant`), else
+    BARC's (the shipped model and every model learned without a vehicle)."""
+    recorded = (getattr(model, "provenance", None) or {}).get("vehicle")
+    return BARC if recorded is None else Vehicle.from_mapping(recorded)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from testbench.vehicle import BARC
+from testbench.vehicle import Vehicle, learned_for
 from testbench.model.base import PredictionModel
 from testbench.model.linearize import linearize, steady_states
 
@@ -148,7 +148,7 @@ def lyapunov_design(models: Sequence[tuple[np.ndarray, np.ndarray]] | tuple[np.n
 
 
 def sampled_models(model: PredictionModel, n_vx: int = 14, n_delta: int = 11, margin: float = 0.1,
-                   linearization: str = "blend") -> tuple[np.ndarray, np.ndarray]:
+                   linearization: str = "blend", vehicle: Vehicle | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Local models (A (n,3,3), B (n,3,2)) of `model` at its steady states over a vx x delta grid.
 
     The grid spans the envelope (and, for a TS model, its data `bounds`) less `margin` of the vx and delta
@@ -158,8 +158,10 @@ def sampled_models(model: PredictionModel, n_vx: int = 14, n_delta: int = 11, ma
     corners that are physically unreachable (e.g. vx = 0.1 m/s with |omega| = 1.96 rad/s: tyres saturated,
     steering gain reversed) no common Lyapunov function exists, and the terminal set only lives near steady
     references anyway. `linearization` must be the one the MPC predicts with (`MPCSettings.linearization`).
+    The envelope: `vehicle`, else the one the model records (`learned_for`: BARC's for a model without one).
     """
-    lo, hi = np.r_[BARC.x_min, BARC.u_min], np.r_[BARC.x_max, BARC.u_max]
+    vehicle = vehicle or learned_for(model)
+    lo, hi = np.r_[vehicle.x_min, vehicle.u_min], np.r_[vehicle.x_max, vehicle.u_max]
     bounds = getattr(model, "bounds", None)
     if bounds is not None:
         lo, hi = np.maximum(lo, np.asarray(bounds)[:, 0]), np.minimum(hi, np.asarray(bounds)[:, 1])

@@ -4,6 +4,7 @@ refuses a step or an envelope the model does not cover."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 import subprocess
 import sys
 
@@ -115,3 +116,27 @@ def test_another_step_or_a_wider_envelope_is_refused(learned):
     assert "(0.5, 2.5)" in wider.stderr and "(0.2, 2.5)" in wider.stderr
     inside = _validate(tmp, "inside", 0.05, "vehicle: {speed: [1.0, 2.0]}")
     assert inside.returncode == 0, inside.stderr
+
+
+CAR = """name: car
+duration: 2
+step: 0.05
+plant: {fmu: Car, initial: {vx: 15.0}}
+vehicle: {speed: [8.0, 28.0], lateral_speed: 1.0, yaw_rate: 0.6, steer_rate: 0.4, accel_rate: 10.0,
+          width: 1.8, length: 4.6}
+"""
+
+
+def test_the_vertex_constraint_and_terminal_designs_run_in_the_cars_envelope(tmp_path):
+    """The passenger car at 8-28 m/s: its steady states lie outside BARC's envelope, so the vertex constraint and
+    the terminal designs must sample the model's own envelope to exist at all."""
+    from testbench.identify import identify_model
+
+    (tmp_path / "car.yaml").write_text(CAR)
+    small = IdentifySettings(seed=2, trajectories=12, steps=200)
+    settings, plant, info = scenario_plant(replace(small, anfis=replace(small.anfis, epochs=6)), tmp_path / "car.yaml")
+    model, report = identify_model(settings, plant, info)
+    assert "note" not in report["vertices"] and report["vertices"]["vertex_contraction"] <= 0.999 + 1e-5
+    assert report["terminal"] == {"blend": ["sampled", "vertices"], "taylor": ["sampled"]}
+    assert model.provenance["vehicle"]["speed"] == [8.0, 28.0] and info["mapping"]["vx"] == "u_long"
+    assert report["one_step_pct"]["ts"]["omega"] < 0.2 * report["one_step_pct"]["arx"]["omega"]
