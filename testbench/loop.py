@@ -84,7 +84,8 @@ def scenario_vehicle(sc: Scenario, context: RunContext) -> Vehicle:
     vehicle = Vehicle.from_mapping(sc.vehicle, base=learned, error=sc.error)
     outside = learned.uncovered(vehicle)
     if outside:
-        raise sc.error(f"the TS model {Path(sc.model).name} is learned for the vehicle envelope "
+        model = Path(sc.model).name if sc.model is not None else "shipped"
+        raise sc.error(f"the TS model {model} is learned for the vehicle envelope "
                        f"{_envelope_text(learned, outside)}, the scenario's vehicle has {_envelope_text(vehicle, outside)}:"
                        " learn a model for this envelope (testbench identify --plant) or drive inside it", "vehicle")
     return vehicle

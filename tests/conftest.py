@@ -23,7 +23,7 @@ SLOW: dict[str, set[str] | None] = {
     "plant/test_fmu_build.py": None, "plant/test_plant_kinds.py": None, "controller/test_mpc_closed_loop.py": None,
     "plant/test_fmu.py": None, "plant/test_fmi3.py": None, "plant/test_hifi.py": None,
     "plant/test_connections.py": None, "identify/test_identify_logs.py": None, "reference/test_closed_loop.py": None,
-    "test_estimate.py": None,
+    "test_estimate.py": None, "identify/test_identify_plant.py": None, "plant/test_car.py": None,
     # single tests (every parametrization): `testbench` commands in subprocesses, FMU builds, worker processes,
     # long closed loops or integrations against scipy, a fresh compilation
     "test_cli.py": {"test_usage_errors_exit_2", "test_run_exit_status_and_out_refusal",
