@@ -92,6 +92,26 @@ class LogFormat:
         return settings_from(cls, normalized(values), where)
 
 
+@dataclass(frozen=True)
+class LogReading:
+    """The keys of a scenario's or settings' log section that say how to read a recording (those of `LogFormat`
+    a user sets; the replay reference's settings and identification's `data:` extend them)."""
+
+    time: tuple[str, ...] = ("time",)
+    signals: dict[str, str | None] = field(default_factory=_default_signals)
+    scale: dict[str, float] = field(default_factory=dict)
+    delay: dict[str, float] = field(default_factory=dict)
+    max_gap: float | None = None
+
+    def log_format(self, where: str, **extra: Any) -> LogFormat:
+        """The `LogFormat` these keys give (with `extra` fields); its checks' errors are input errors at `where`."""
+        try:
+            return LogFormat(time=self.time, signals=dict(self.signals), scale=dict(self.scale),
+                             delay=dict(self.delay), max_gap=self.max_gap, **extra)
+        except ValueError as exc:
+            raise InputError(str(exc), key=where) from None
+
+
 def normalized(values: Mapping[str, Any]) -> dict[str, Any]:
     """A log-reading mapping in its full form: a string `time` (or `log`) is a list of one, and `signals` names
     every signal (those left out: the column of their own name)."""

@@ -5,21 +5,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from testbench.errors import InputError
-from testbench.logs import LogFormat, normalized
+from testbench.logs import LogFormat, LogReading, normalized
 
 
 @dataclass(frozen=True)
-class DataSettings:
+class DataSettings(LogReading):
     """The `data:` block of identification settings (the recordings and how to read them)."""
 
     logs: tuple[tuple[str, ...], ...] = ()
     """One entry per recording: its files (a folder: every .csv, .csv.gz, .mf4 file in it)."""
-    time: tuple[str, ...] = ("time",)
-    signals: dict[str, str | None] = field(default_factory=lambda: LogFormat().signals)
-    scale: dict[str, float] = field(default_factory=dict)
-    delay: dict[str, float] = field(default_factory=dict)
-    max_gap: float | None = None
     min_steps: int = 32
     window: int = 60
     """Steps per training window (at least the evaluation horizon + 2)."""
@@ -52,9 +46,5 @@ class DataSettings:
         made.log_format(where)  # the format's own checks, named under `where`
         return made
 
-    def log_format(self, where: str = "data") -> LogFormat:
-        try:
-            return LogFormat(time=self.time, signals=dict(self.signals), scale=dict(self.scale), delay=dict(self.delay),
-                             max_gap=self.max_gap, min_steps=self.min_steps)
-        except ValueError as exc:
-            raise InputError(str(exc), key=where) from None
+    def log_format(self, where: str = "data", **extra: Any) -> LogFormat:
+        return super().log_format(where, min_steps=self.min_steps, **extra)

@@ -20,20 +20,15 @@ import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
 from testbench.errors import InputError
-from testbench.logs import LogFormat, Recording, normalized, read_recording
+from testbench.logs import LogReading, Recording, normalized, read_recording
 
 
 @dataclass(frozen=True)
-class ReplaySettings:
+class ReplaySettings(LogReading):
     """The recording's files and how to read them (as the identification settings' `data:` block)."""
 
     log: tuple[str, ...] = ()
     """The recording's files (one per topic, or one CSV / MDF4 file)."""
-    time: tuple[str, ...] = ("time",)
-    signals: dict[str, str | None] = field(default_factory=lambda: LogFormat().signals)
-    scale: dict[str, float] = field(default_factory=dict)
-    delay: dict[str, float] = field(default_factory=dict)
-    max_gap: float | None = None
     start: float = 0.0
     """Where in the recording the replay starts [s from its first step]."""
 
@@ -86,11 +81,7 @@ def replay_reference(settings: Mapping[str, Any], context: BlockContext) -> Repl
     s = settings_from(ReplaySettings, normalized(settings), "reference")
     if not s.log:
         raise InputError("a replay needs the recording's files: log: [FILE, ...]", key="reference.log")
-    try:
-        fmt = LogFormat(time=s.time, signals=dict(s.signals), scale=dict(s.scale), delay=dict(s.delay),
-                        max_gap=s.max_gap)
-    except ValueError as exc:
-        raise InputError(str(exc), key="reference") from None
+    fmt = s.log_format("reference")
     files = [context.read_file(f, "reference.log") for f in s.log]
     recording = read_recording(files, fmt, context.step)
     first = round(s.start / context.step)
