@@ -366,7 +366,8 @@ def run_suite(scenarios: Sequence[Scenario], out_dir: Path, *, jobs: int = 1, ex
         with suite_context(executor) as fresh:
             return run_suite(scenarios, out_dir, jobs=jobs, executor=executor, scheduler=scheduler, timeout=timeout,
                              resume=resume, baseline=baseline, update_baseline=update_baseline, log=log,
-                             history=history, stop=stop, workers=workers, context=fresh)
+                             history=history, stop=stop, workers=workers, selected_from=selected_from,
+                             context=fresh)
     stop = stop or Stop()
     progress = progress_for(log)
     files = SuiteFiles(out_dir, scenarios)

@@ -4,7 +4,7 @@ One typed object every bound comes from: the controllers' input, rate and state 
 the metrics' violation counts and the report's envelope lines. Rates are per second here and per step inside the
 blocks (`du_max(step)`). The default is BARC's envelope (testbench/envelope.py, BARC's own definition); an FMU
 that declares `min`/`max` on its steering or acceleration input gives the default input limits instead
-(`Vehicle.resolve`).
+(`Vehicle.with_input_limits`, applied by `loop.scenario_vehicle`).
 """
 from __future__ import annotations
 
