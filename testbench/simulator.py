@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from testbench.blocks import preview_selector
+from testbench.blocks import DEFAULT_COLUMNS, preview_selector
 from testbench.errors import SimulationError
 from testbench.trace import COLUMNS, Trace
 
@@ -129,6 +129,9 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
     infos: list[tuple[dict[str, float], ...]] = []
     preview = int(ctrl.preview)
     select = preview_selector(ref_src, ctrl)
+    # the row's references: the source's vx_ref, omega_ref (in an open loop, the columns after the inputs, if any)
+    given = tuple(getattr(ref_src, "columns", DEFAULT_COLUMNS))
+    refs_at = slice(0, 2) if not loop.open_loop else slice(2, 4) if given[2:4] == DEFAULT_COLUMNS else None
     deadline = None if time_limit is None else time.perf_counter() + time_limit
     perf = time.perf_counter
     done = stop.watcher(step) if stop is not None else None
@@ -152,8 +155,7 @@ def simulate(loop: Loop, steps: int, step: float, rng: np.random.Generator, *, s
             t2 = perf()
             u = np.asarray(ctrl.make_step(x_hat, rows_in), dtype=float)
             t3 = perf()
-            r0 = ref[0, :2].tolist() if not loop.open_loop else ref[0, 2:4].tolist() if ref.shape[1] >= 4 else \
-                (math.nan, math.nan)
+            r0 = ref[0, refs_at].tolist() if refs_at is not None else (math.nan, math.nan)
             row = (t, *truth, y0, y1, *x_hat.tolist(), *r0, *u.tolist(), t3 - t2, t1 - t0)
             rows.append(row)
             infos.append((dict(est.info), dict(ctrl.info), dict(ref_src.info)))

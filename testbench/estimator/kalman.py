@@ -31,6 +31,7 @@ from testbench.estimator.mhe import (
     estimator_model,
     float_tuple,
     initial_state,
+    measured_box,
     middle,
     plausible,
 )
@@ -121,6 +122,7 @@ class KalmanEstimator:
         self.model = model
         self.settings = s = settings or KalmanSettings()
         self.vehicle = v = vehicle or Vehicle()
+        self._lo, self._hi, self._measured_box = v.x_min, v.x_max, measured_box(v)
         self.min_speed = float(v.speed[0])
         """Lowest speed of the envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
         self.unscented = unscented
@@ -157,7 +159,7 @@ class KalmanEstimator:
         try:
             if not self._first:
                 f.predict(u=u)
-            if plausible(y, self.settings.reject_margin, self.vehicle):
+            if plausible(y, self.settings.reject_margin, self._measured_box):
                 if self.unscented:
                     f.update(y)
                 else:
@@ -173,7 +175,7 @@ class KalmanEstimator:
             f.x, f.P = np.where(np.isfinite(x), x, x_last), self._p0.copy()
         self._first = False
         x = np.asarray(f.x, dtype=float)
-        lo, hi = self.vehicle.x_min, self.vehicle.x_max
+        lo, hi = self._lo, self._hi
         clipped = bool(np.any(x < lo - BOUND_TOL) or np.any(x > hi + BOUND_TOL))
         f.x = np.clip(x, lo, hi)
         self.info = {"kf_failed": float(failed), "kf_clipped": float(clipped)}

@@ -114,10 +114,17 @@ def estimator_model(name: str, context: BlockContext) -> PredictionModel:
     return context.model_at_step()
 
 
-def plausible(y: np.ndarray, margin: float, vehicle: Vehicle) -> bool:
-    """Whether a measurement [vx, omega] is finite and within the vehicle's X_d widened by `margin` times its
-    width."""
+def measured_box(vehicle: Vehicle) -> tuple[float, float, float, float]:
+    """The vehicle's X_d on the measured states: (vx low, omega low, vx high, omega high), made once per block
+    (`plausible` runs every step)."""
     (lo0, lo1), (hi0, hi1) = vehicle.x_min[list(MEASURED)].tolist(), vehicle.x_max[list(MEASURED)].tolist()
+    return lo0, lo1, hi0, hi1
+
+
+def plausible(y: np.ndarray, margin: float, box: tuple[float, float, float, float]) -> bool:
+    """Whether a measurement [vx, omega] is finite and within `box` (`measured_box`) widened by `margin` times
+    its width."""
+    lo0, lo1, hi0, hi1 = box
     y0, y1 = np.asarray(y, dtype=float).reshape(2).tolist()
     # NaN fails every comparison and +-inf is outside: the range test also rejects non-finite values
     return (lo0 - margin * (hi0 - lo0) <= y0 <= hi0 + margin * (hi0 - lo0)
@@ -217,6 +224,7 @@ class TSMHE:
         self.min_speed = float(v.speed[0])
         """Lowest speed of the envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
         self._x_lo, self._x_hi = v.x_min.tolist(), v.x_max.tolist()
+        self._measured_box = measured_box(v)
         n = s.horizon
         self._q, self._r = self.weights(model, s)
         self._qd = self._q[list(MEASURED)]  # E' Q E: the weights of the disturbed rows
@@ -276,7 +284,7 @@ class TSMHE:
             np.matmul(b, u, out=self._c[i])
             self._c[i] += c
         n = self._count
-        ok = plausible(y, self.settings.reject_margin, self.vehicle)
+        ok = plausible(y, self.settings.reject_margin, self._measured_box)
         if ok:
             self._rw[n], self._ry[n] = self._r, self._r * y
         else:  # a rejected sample gets weight 0 (and no NaN)

@@ -61,7 +61,7 @@ class Replay:
 
     def make_step(self, t: float, plant: Mapping[str, float], n: int) -> np.ndarray:
         k = round(t / self.step)
-        return self._rows[np.minimum(np.arange(k, k + n), len(self._rows) - 1)].copy()
+        return self._rows[np.minimum(np.arange(k, k + n), len(self._rows) - 1)]  # fancy indexing: a new array
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         rows = trace.time >= evaluate_from - 1e-9
