@@ -91,7 +91,7 @@ def suggestion(name: str, names: Iterable[str], meanings: Mapping[str, str] | No
     out = ""
     if found is not None:
         meaning = (meanings or {}).get(found)
-        out = f"; did you mean {found!r}" + (f" ({_phrase(meaning)})" if meaning else "") + "?"
+        out = f"; did you mean {found!r}" + (f" ({phrase(meaning)})" if meaning else "") + "?"
     if names and (found is None or listed is not None):
         out += f"{' ' if found else '; '}{listed or 'allowed'}: {listing(names, more)}"
     return out
@@ -108,7 +108,7 @@ def listing(names: Iterable[str], more: str = "") -> str:
     return shown if len(names) <= LISTED else f"{shown}, ... ({len(names) - LISTED} more{more})"
 
 
-def _phrase(text: str) -> str:
+def phrase(text: str) -> str:
     """A description as a phrase inside a sentence ('Vehicle mass' -> 'vehicle mass'; acronyms kept)."""
     text = " ".join(str(text).split())
     return text[0].lower() + text[1:] if len(text) > 1 and text[1].islower() else text

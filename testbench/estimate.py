@@ -122,7 +122,7 @@ def estimate_main(logs: Sequence[str], estimator: Mapping[str, Any], settings_fi
     from testbench.identify.logs import recording_files
     from testbench.identify.recordings import DataSettings
     from testbench.identify.settings import IdentifySettings
-    from testbench.logs import join, read_files
+    from testbench.logs import read_recording
     from testbench.report.suite import write_report
     from testbench.run import write_result
 
@@ -135,8 +135,7 @@ def estimate_main(logs: Sequence[str], estimator: Mapping[str, Any], settings_fi
     results, texts = [], []
     for k, entry in enumerate(data.logs):
         files = recording_files(entry, Path.cwd())
-        rec = join(read_files(files, fmt), fmt, context.step, envelope,
-                   name=f"{k + 1}_{Path(entry[0]).name.split('.')[0]}")
+        rec = read_recording(files, fmt, context.step, envelope, name=f"{k + 1}_{Path(entry[0]).name.split('.')[0]}")
         if not rec.segments and not rec.measures_vy:
             raise InputError("no segment inside the vehicle envelope to reconstruct vy on", file=str(files[0]))
         result = estimate_recording(rec, data, estimator, context, seed)

@@ -95,7 +95,6 @@ def append_run(db: Path, out_dir: Path, records: Sequence[RunRecord], interrupte
         from testbench.provenance import process_provenance
 
         provenance = process_provenance()
-    prov = provenance
     n = counts(records)
     try:
         folder = str(Path(out_dir).resolve().relative_to(Path(db).resolve().parent))
@@ -106,8 +105,8 @@ def append_run(db: Path, out_dir: Path, records: Sequence[RunRecord], interrupte
         cur = con.execute(
             "INSERT INTO runs (finished, folder, testbench_version, git_commit, git_dirty, python, platform, "
             "passed, failed, errors, interrupted) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (finished, folder, prov["testbench_version"], prov["git_commit"], prov["git_dirty"], prov["python"],
-             prov["platform"], n[Status.PASSED], n[Status.FAILED], n[Status.ERROR], int(interrupted)))
+            (finished, folder, provenance["testbench_version"], provenance["git_commit"], provenance["git_dirty"],
+             provenance["python"], provenance["platform"], n[Status.PASSED], n[Status.FAILED], n[Status.ERROR], int(interrupted)))
         run_id = cur.lastrowid
         assert run_id is not None  # an INSERT sets it
         con.executemany("INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?, ?)", [

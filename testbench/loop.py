@@ -252,10 +252,12 @@ def _plain(value: Any) -> Any:
 
 
 def _model_description(fmu: Path, context: RunContext) -> Any:
-    """An FMU's model description (read once per context)."""
+    """An FMU's model description (read once per context, without fmpy's schema validation, as the plant reads
+    it: an FMU the bench runs despite a schema finding keeps its declared limits and range checks)."""
     import fmpy
 
-    return context.cached(("model description", str(fmu)), lambda: fmpy.read_model_description(str(fmu)))
+    return context.cached(("model description", str(fmu)),
+                          lambda: fmpy.read_model_description(str(fmu), validate=False))
 
 
 def check_plant_values(sc: Scenario, fmu: Path, mapping: Mapping[str, str], context: RunContext) -> None:

@@ -268,15 +268,8 @@ def identification_logs(settings: Any, logs: Sequence[str] | None, base: Path) -
         raise InputError("no recordings: give --data LOG ... or data.logs in the settings", key="data.logs")
     data = DataSettings.from_mapping(values)
     with threadpool_limits(1):  # as the training: the model file must not depend on the machine's thread count
-        made = dataset_from_logs(data, base, settings_step(settings), settings.split, settings.horizon,
+        made = dataset_from_logs(data, base, settings.loop_step, settings.split, settings.horizon,
                                  Vehicle.from_mapping(getattr(settings, "vehicle", None)))
     made.meta["plant"] = {"kind": "logs", "recordings": [[{"file": f.name, "sha256": _sha256(f)} for f in
                                                          recording_files(entry, base)] for entry in data.logs]}
     return made
-
-
-def settings_step(settings: Any) -> float:
-    """The model's step: the settings' `step` where they have one, else the bench's."""
-    from testbench.envelope import STEP
-
-    return float(getattr(settings, "step", None) or STEP)

@@ -2,12 +2,12 @@
 build (FMU kind, mapping, parameters, .ssv, interface), the scenario's vehicle envelope and step."""
 from __future__ import annotations
 
-import hashlib
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from testbench.context import RunContext
+from testbench.provenance import file_digest
 from testbench.identify.dataset import PlantFactory
 from testbench.identify.settings import IdentifySettings
 from testbench.vehicle import Vehicle
@@ -30,6 +30,6 @@ def scenario_plant(settings: IdentifySettings, scenario: str | Path) -> tuple[Id
     plant.close()
     fmu = fmu_path(sc, context)
     info = {"kind": "fmu", "scenario": Path(scenario).name, "file": plant_name(sc),
-            "sha256": hashlib.sha256(Path(fmu).read_bytes()).hexdigest(), "mapping": plant_mapping(sc),
+            "sha256": file_digest(Path(fmu)), "mapping": plant_mapping(sc),
             "parameters": plant_parameters(sc), "interface": sc.interface}
-    return settings, (lambda: build_plant(sc, RunContext(kept_plants=0))), info
+    return settings, (lambda: build_plant(sc, context)), info  # a context that keeps no plants: a new one each time

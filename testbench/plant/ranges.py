@@ -12,13 +12,8 @@ from collections.abc import Iterator, Mapping
 
 from fmpy.model_description import ModelDescription
 
+from testbench.errors import phrase
 from testbench.plant.variables import inherited
-
-
-def _meaning(description: str | None, name: str) -> str:
-    """The variable's description as a phrase ('Vehicle mass' -> 'vehicle mass'; acronyms kept)."""
-    text = (description or name).strip()
-    return text[0].lower() + text[1:] if len(text) > 1 and text[1].islower() else text
 
 
 def range_problems(md: ModelDescription, values: Mapping[str, float],
@@ -34,5 +29,5 @@ def range_problems(md: ModelDescription, values: Mapping[str, float],
         for bound, op, outside in ((low, ">=", low is not None and value < low),
                                    (high, "<=", high is not None and value > high)):
             if outside:
-                yield key, f"{_meaning(var.description, var.name)}, must be {op} {bound:g}{unit} (got {value:g})"
+                yield key, f"{phrase(var.description or var.name)}, must be {op} {bound:g}{unit} (got {value:g})"
                 break
