@@ -33,8 +33,8 @@ anfis:
   premise_samples: 20000 # premises trained on a stride subsample; consequents on all training data
 
 vertex_contraction: 0.999  # vertex systems contract under a common gain (the polytopic LMI is feasible)
-vertex_Q: [0.26, 6.5e-7, 0.39]   # weights of that gain's LMI design: the TS-MPC's Q and R
-vertex_R: [0.245, 0.105]
+vertex_Q: null           # weights of that gain's LMI design (null: the TS-MPC's default Q and R)
+vertex_R: null
 
 compare_methods: false   # also train the other method and report both
 compare_epochs: 300

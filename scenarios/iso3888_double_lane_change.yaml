@@ -9,7 +9,7 @@ seed: 8
 plant:
   initial: {vx: 1.5}
 noise: paper
-reference: {type: iso3888-2, entry_speed: 1.5, car_width: 0.2, car_length: 0.4, scale: 0.1}
+reference: {type: iso3888-2, entry_speed: 1.5, car_width: 0.2, car_length: 0.4, scale: 0.1, line: centre}
 estimator: {type: ts-mhe}
 controller: {type: ts-mpc}
 criteria:

@@ -61,6 +61,33 @@ class Vehicle:
         """Largest input change [delta, a] over one step of `step` s."""
         return np.array([self.steer_rate * step, self.accel_rate * step])
 
+    def state_range(self) -> np.ndarray:
+        """The ranges of [vx, vy, omega] that weights on them are normalised by: the speed span and the largest
+        |vy| and |omega|."""
+        return np.array([self.speed[1] - self.speed[0], self.lateral_speed, self.yaw_rate])
+
+    def state_scaled(self, tuned: tuple[float, ...], power: int, rows: tuple[int, ...] = (0, 1, 2)
+                     ) -> tuple[float, ...]:
+        """Values tuned for BARC's envelope on the states `rows` of [vx, vy, omega] that go as range**power
+        (a standard deviation 1, a covariance 2, a quadratic weight -2), for this envelope (`rescaled`)."""
+        return rescaled(tuned, self.state_range()[list(rows)], BARC.state_range()[list(rows)], power)
+
+    def state_weights(self, tuned: tuple[float, ...]) -> tuple[float, ...]:
+        """Quadratic weights on [vx, vy, omega] tuned for BARC's envelope, for this one: the same cost for an
+        error of the same fraction of the range."""
+        return self.state_scaled(tuned, -2)
+
+    def input_change_weights(self, tuned: tuple[float, ...], step: float) -> tuple[float, ...]:
+        """Quadratic weights on the input changes [d delta, d a] per step tuned for BARC's rate limits at its
+        1/30 s step, for this vehicle's rate limits at `step`."""
+        return rescaled(tuned, self.du_max(step), BARC.du_max(barc.STEP), -2)
+
+    @property
+    def size_ratio(self) -> float:
+        """This car's length over BARC's: the scale of lengths tuned on BARC (path-following gains, the ISO
+        3888-2 course)."""
+        return self.length / BARC.length
+
     def inside(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
         """Per sample of the signals vx, omega, delta, a: inside the speed range and the yaw-rate, steering and
         acceleration bounds (NaN is outside); what a recording keeps."""
@@ -129,6 +156,12 @@ class Vehicle:
 
 BARC = Vehicle()
 """The default vehicle: the BARC 1/10 race car."""
+
+
+def rescaled(tuned: tuple[float, ...], own: np.ndarray, reference: np.ndarray, power: int) -> tuple[float, ...]:
+    """Values tuned where the signals span `reference` that go as span**power, for signals spanning `own`:
+    t (own / reference)**power (exactly t where the spans are equal)."""
+    return tuple(float(t * (o / r) ** power) for t, o, r in zip(tuned, own, reference))
 
 
 def learned_for(model: Any) -> Vehicle:

@@ -34,6 +34,8 @@ SLOW: dict[str, set[str] | None] = {
                     "test_fmu_build_tells_bad_folders_from_compile_failures", "test_validate_ok_and_schema",
                     "test_validate_and_run_default_to_scenarios_and_hint_at_init"},
     "test_selection.py": {"test_run_k_and_tag_on_the_command_line"},
+    "test_scaling.py": {"test_the_shipped_car_model_is_what_identify_plant_learns",
+                        "test_the_shipped_car_scenarios_pass_with_the_scaled_defaults"},
     "test_suite.py": {"test_the_report_of_a_suite_is_the_one_made_from_its_files",
                       "test_suite_files_are_not_rewritten_after_every_run", "test_suite_files"},
     "test_compare.py": {"test_compare_flags_regressions_and_lists_new_and_missing", "test_bad_input_exits_2"},

@@ -162,7 +162,7 @@ def test_a_ts_model_learned_at_another_step_is_refused_with_both_steps(shipped_m
 
 def test_path_following_references_keep_the_vehicles_yaw_rate_bound(barc_fmu):
     iso = {"name": "iso", "duration": 4.0, "noise": "none", "plant": {"initial": {"vx": 1.5}},
-           "reference": {"type": "iso3888-2"}, "controller": {"type": "pi"}}
+           "reference": {"type": "iso3888-2", "line": "centre"}, "controller": {"type": "pi"}}
     barc = run_scenario(iso)
     assert np.max(np.abs(barc.trace["omega_ref"])) > 0.6
     narrow = run_scenario({**iso, "vehicle": {"yaw_rate": 0.6}})

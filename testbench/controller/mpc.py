@@ -61,16 +61,34 @@ def _qpsolvers_names() -> tuple[str, ...]:
     return tuple(qpsolvers.available_solvers)
 
 
+PAPER_Q = (0.26, 6.5e-7, 0.39)
+"""The paper's state weights on [vx, vy, omega] for BARC (0.65 * diag(0.4, 1e-6, 0.6))."""
+PAPER_R = (0.245, 0.105)
+"""The paper's weights on the input changes [d delta, d a] for BARC at 1/30 s (0.35 * diag(0.7, 0.3))."""
+
+
+def stage_weights(settings: MPCSettings, vehicle: Vehicle, step: float
+                  ) -> tuple[tuple[float, float, float], tuple[float, float]]:
+    """The diagonal weights (Q, R) an MPC with these settings uses for this vehicle at this step: the settings'
+    own where given, else the paper's normalised by the vehicle's envelope and rate limits."""
+    q = settings.Q if settings.Q is not None else vehicle.state_weights(PAPER_Q)
+    r = settings.R if settings.R is not None else vehicle.input_change_weights(PAPER_R, step)
+    return cast("tuple[float, float, float]", tuple(q)), cast("tuple[float, float]", tuple(r))
+
+
 @dataclass
 class MPCSettings:
     """Tuning of the MPC (defaults: the paper's TS-MPC, docs/model.md)."""
 
     horizon: int = 6
     """Prediction horizon N (steps of the model, 1/30 s)."""
-    Q: tuple[float, float, float] = (0.26, 6.5e-7, 0.39)
-    """Diagonal state weights on [vx, vy, omega] (0.65 * diag(0.4, 1e-6, 0.6))."""
-    R: tuple[float, float] = (0.245, 0.105)
-    """Diagonal weights on the input changes [d delta, d a] (0.35 * diag(0.7, 0.3))."""
+    Q: tuple[float, float, float] | None = None
+    """Diagonal state weights on [vx, vy, omega]; None: the paper's `PAPER_Q` normalised by the vehicle's
+    envelope (`Vehicle.state_weights`: exactly `PAPER_Q` for BARC)."""
+    R: tuple[float, float] | None = None
+    """Diagonal weights on the input changes [d delta, d a] per step; None: the paper's `PAPER_R` normalised by
+    the vehicle's rate limits at the loop's step (`Vehicle.input_change_weights`: exactly `PAPER_R` for BARC at
+    1/30 s)."""
     linearization: str = "blend"
     """Stage models from the prediction model: `blend` = model.matrices(zeta), the paper's quasi-LPV TS
     instantiation (for the physics model its Taylor linearization); `taylor` = the first-order expansion of
@@ -111,14 +129,16 @@ class MPCSettings:
 
     def __post_init__(self) -> None:
         self.horizon = int(self.horizon)
-        self.Q = cast("tuple[float, float, float]", tuple(float(q) for q in self.Q))  # the length: checked below
-        self.R = cast("tuple[float, float]", tuple(float(r) for r in self.R))
         if self.horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {self.horizon}")
-        if len(self.Q) != 3 or min(self.Q) <= 0.0:
-            raise ValueError(f"Q needs 3 positive diagonal weights, got {self.Q}")
-        if len(self.R) != 2 or min(self.R) <= 0.0:
-            raise ValueError(f"R needs 2 positive diagonal weights, got {self.R}")
+        if self.Q is not None:
+            self.Q = cast("tuple[float, float, float]", tuple(float(q) for q in self.Q))  # the length: checked below
+            if len(self.Q) != 3 or min(self.Q) <= 0.0:
+                raise ValueError(f"Q needs 3 positive diagonal weights, got {self.Q}")
+        if self.R is not None:
+            self.R = cast("tuple[float, float]", tuple(float(r) for r in self.R))
+            if len(self.R) != 2 or min(self.R) <= 0.0:
+                raise ValueError(f"R needs 2 positive diagonal weights, got {self.R}")
         if self.linearization not in LINEARIZATIONS:
             raise ValueError(f"linearization must be one of {LINEARIZATIONS}, got {self.linearization!r}")
         if self.terminal not in TERMINALS:
@@ -247,6 +267,8 @@ class MPC:
         """Lowest speed of the envelope [m/s]: below it the loop is handed over (controller/handover.py)."""
         self._x_min, self._x_max, self._u_min, self._u_max = v.x_min, v.x_max, v.u_min, v.u_max
         self._du_max = v.du_max(model.step if step is None else step)
+        self.Q, self.R = stage_weights(s, v, model.step if step is None else step)
+        """The diagonal stage weights in use (`stage_weights`)."""
         self._zeta_lo, self._zeta_hi = np.r_[v.x_min, v.u_min], np.r_[v.x_max, v.u_max]
         self._u_lo, self._u_hi, self._du = v.u_min.tolist(), v.u_max.tolist(), self._du_max.tolist()
         self._vy_lo, self._vy_hi = -v.lateral_speed, v.lateral_speed
@@ -264,12 +286,12 @@ class MPC:
         self.layout = lay = QPLayout.of(n_h, self._box is not None, s.lateral)
         self._n = n = lay.n
         # cost: residuals of x_1..x_N weighted by sqrt(2 diag(Q)) and sqrt(2) chol(P)' (the 2 of 0.5 z'Hz)
-        q = np.asarray(s.Q)
+        q = np.asarray(self.Q)
         p_mat = np.diag(q) if self.terminal is None else self.terminal.P
         self._sqrt_q = np.sqrt(2.0 * q)
         self._chol_p = math.sqrt(2.0) * np.linalg.cholesky(p_mat).T
         self._chol_q = np.diag(self._sqrt_q)  # the terminal weight of the plain problem (the set out of reach)
-        self._r2 = np.tile(2.0 * np.asarray(s.R), n_h)
+        self._r2 = np.tile(2.0 * np.asarray(self.R), n_h)
         self._H = np.zeros((n, n))
         self._H[lay.slack, lay.slack] = 2.0 * _L2_FRACTION * s.soft_penalty * np.eye(n - nd)
         self._f = np.zeros(n)
@@ -358,7 +380,7 @@ class MPC:
             if stored is not None:
                 designed_q, designed_r = stored.info.get("Q"), stored.info.get("R")
                 other = designed_q is not None and designed_r is not None and not (
-                    np.allclose(designed_q, np.diag(s.Q)) and np.allclose(designed_r, np.diag(s.R)))
+                    np.allclose(designed_q, np.diag(self.Q)) and np.allclose(designed_r, np.diag(self.R)))
                 if other:
                     log.warning("MPC: the stored terminal ingredients were designed for other Q, R weights")
                 return stored, s.terminal
@@ -370,7 +392,7 @@ class MPC:
             zeta = np.array([vx_op, 0.0, 0.0, 0.0, 0.0])
         a_m, b_m, _ = (m[0] for m in linearize(self.model, zeta[None, :], s.linearization))
         u_op = zeta[3:]
-        return dare_terminal(a_m, b_m, s.Q, s.R, u_min=self._u_min - u_op, u_max=self._u_max - u_op), "dare"
+        return dare_terminal(a_m, b_m, self.Q, self.R, u_min=self._u_min - u_op, u_max=self._u_max - u_op), "dare"
 
     def _make_backend(self):
         s, lay = self.settings, self.layout

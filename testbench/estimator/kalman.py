@@ -26,6 +26,7 @@ from testbench.blocks import BlockContext, settings_from
 from testbench.columns import InfoColumn
 from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE
 from testbench.estimator.mhe import (
+    DEFAULT_Q_STD,
     MEASURED,
     check_model_name,
     estimator_model,
@@ -39,18 +40,22 @@ from testbench.model.base import PredictionModel
 from testbench.vehicle import Vehicle
 
 _H = np.eye(3)[list(MEASURED)]
+DEFAULT_P0_STD = (0.05, 0.05, 0.05)
+"""The initial covariance (std) for BARC."""
 
 
 @dataclass
 class KalmanSettings:
     """Settings of the `ekf` and `ukf` blocks (noise as standard deviations per step)."""
 
-    q_std: tuple[float, float, float] = (1e-3, 1e-3, 3e-3)
-    """Process noise std on [vx, vy, omega] per step: the model error the filter allows for."""
+    q_std: tuple[float, float, float] | None = None
+    """Process noise std on [vx, vy, omega] per step: the model error the filter allows for; None: `DEFAULT_Q_STD`
+    in proportion to the vehicle's envelope (`Vehicle.state_scaled`: exactly it for BARC)."""
     r_std: tuple[float, float] = (PAPER_NOISE_VARIANCE["vx"] ** 0.5, PAPER_NOISE_VARIANCE["omega"] ** 0.5)
     """Measurement noise std on [vx, omega] (default: the paper's noise, 1e-3 m/s and 2e-4 rad/s)."""
-    p0_std: tuple[float, float, float] = (0.05, 0.05, 0.05)
-    """Initial covariance (std) around the x0 given to `reset`."""
+    p0_std: tuple[float, float, float] | None = None
+    """Initial covariance (std) around the x0 given to `reset`; None: `DEFAULT_P0_STD` in proportion to the
+    vehicle's envelope."""
     alpha: float = 0.5
     """UKF sigma-point spread (MerweScaledSigmaPoints alpha); `ukf` only."""
     beta: float = 2.0
@@ -63,9 +68,11 @@ class KalmanSettings:
     """Prediction model: "ts" (the scenario's learned TS model) or "physics" (PhysicsModel)."""
 
     def __post_init__(self) -> None:
-        self.q_std = float_tuple(self.q_std, 3, "q_std")
+        if self.q_std is not None:
+            self.q_std = float_tuple(self.q_std, 3, "q_std")
         self.r_std = float_tuple(self.r_std, 2, "r_std")
-        self.p0_std = float_tuple(self.p0_std, 3, "p0_std")
+        if self.p0_std is not None:
+            self.p0_std = float_tuple(self.p0_std, 3, "p0_std")
         self.alpha = float_tuple(self.alpha, 1, "alpha")[0]
         self.beta = float_tuple(self.beta, 1, "beta", low=None)[0]
         self.kappa = float_tuple(self.kappa, 1, "kappa", low=-3.0)[0]  # n + kappa > 0 for the 3 states
@@ -126,9 +133,9 @@ class KalmanEstimator:
         self.min_speed = float(v.speed[0])
         """Lowest speed of the envelope [m/s]: below it the loop is handed over (estimator/kinematic.py)."""
         self.unscented = unscented
-        self._q = np.diag(np.square(s.q_std))
+        self._q = np.diag(np.square(s.q_std if s.q_std is not None else v.state_scaled(DEFAULT_Q_STD, 1)))
         self._r = np.diag(np.square(s.r_std))
-        self._p0 = np.diag(np.square(s.p0_std))
+        self._p0 = np.diag(np.square(s.p0_std if s.p0_std is not None else v.state_scaled(DEFAULT_P0_STD, 1)))
         self.info: dict[str, float] = {}
         self.reset(0, middle(v), np.zeros(2))
 

@@ -57,7 +57,7 @@ from testbench.envelope import BOUND_TOL, PAPER_NOISE_VARIANCE
 from testbench.estimator.window import inside, normal_equations, slide_weight
 from testbench.linalg import cholesky_solve
 from testbench.model.base import PredictionModel
-from testbench.vehicle import Vehicle
+from testbench.vehicle import BARC, Vehicle
 
 MEASURED = (0, 2)
 """Indices of the measured states (vx, omega) in x: H = I[MEASURED]."""
@@ -65,6 +65,12 @@ MEASURED = (0, 2)
 MODELS = ("ts", "physics")
 WEIGHTS = ("paper", "covariance")
 DEFAULT_Q_STD = (1e-3, 1e-3, 3e-3)
+PAPER_Q = (0.125, 0.25, 0.125)
+"""The paper's process-noise weights on [vx, vy, omega] for BARC (0.5 * diag(0.25, 0.5, 0.25))."""
+PAPER_R = (0.25, 0.25)
+"""The paper's measurement weights on [vx, omega] for BARC (0.5 * diag(0.5, 0.5))."""
+PAPER_P0 = (10.0, 10.0, 10.0)
+"""The arrival covariance of the first window for BARC."""
 """Process noise std per step of a model that records none (the EKF's default)."""
 
 
@@ -148,12 +154,14 @@ class MHESettings:
 
     horizon: int = 10
     """Number of measurements in the window (N); N - 1 transitions."""
-    Q: tuple[float, float, float] = (0.125, 0.25, 0.125)
-    """Cost weight of the process noise w on [vx, vy, omega] (paper: 0.5*diag(0.25, 0.5, 0.25))."""
-    R: tuple[float, float] = (0.25, 0.25)
-    """Cost weight of the measurement residual s on [vx, omega] (paper: 0.5*diag(0.5, 0.5))."""
-    P0: tuple[float, float, float] = (10.0, 10.0, 10.0)
-    """Initial arrival covariance (diagonal) of x0, in the units of Qn = Q^-1 and Rn = R^-1."""
+    Q: tuple[float, float, float] | None = None
+    """Cost weight of the process noise w on [vx, vy, omega]; None: the paper's `PAPER_Q` normalised by the
+    vehicle's envelope (`Vehicle.state_weights`: exactly `PAPER_Q` for BARC)."""
+    R: tuple[float, float] | None = None
+    """Cost weight of the measurement residual s on [vx, omega]; None: the paper's `PAPER_R` normalised alike."""
+    P0: tuple[float, float, float] | None = None
+    """Initial arrival covariance (diagonal) of x0, in the units of Qn = Q^-1 and Rn = R^-1; None: `PAPER_P0`
+    normalised alike (as a covariance: it grows with the square of the range)."""
     weights: str = "paper"
     """`paper`: Q and R above; `covariance`: Q = diag(q_std)^-2, R = diag(r_std)^-2 (Q and R are not used)."""
     q_std: tuple[float, float, float] | None = None
@@ -184,9 +192,12 @@ class MHESettings:
         if int(self.horizon) != self.horizon or self.horizon < 2:
             raise ValueError(f"horizon must be an integer >= 2, got {self.horizon!r}")
         self.horizon = int(self.horizon)
-        self.Q = float_tuple(self.Q, 3, "Q")
-        self.R = float_tuple(self.R, 2, "R")
-        self.P0 = float_tuple(self.P0, 3, "P0")
+        if self.Q is not None:
+            self.Q = float_tuple(self.Q, 3, "Q")
+        if self.R is not None:
+            self.R = float_tuple(self.R, 2, "R")
+        if self.P0 is not None:
+            self.P0 = float_tuple(self.P0, 3, "P0")
         if self.soft_penalty is not None:
             self.soft_penalty = float_tuple(self.soft_penalty, 1, "soft_penalty")[0]
         if self.solver not in qpsolvers.available_solvers:
@@ -226,7 +237,8 @@ class TSMHE:
         self._x_lo, self._x_hi = v.x_min.tolist(), v.x_max.tolist()
         self._measured_box = measured_box(v)
         n = s.horizon
-        self._q, self._r = self.weights(model, s)
+        self._q, self._r = self.weights(model, s, v)
+        self._p0 = np.asarray(s.P0 if s.P0 is not None else v.state_scaled(PAPER_P0, 2))
         self._qd = self._q[list(MEASURED)]  # E' Q E: the weights of the disturbed rows
         self._qn = np.diag(1.0 / self._q)
         self._lo, self._hi = np.tile(v.x_min, n), np.tile(v.x_max, n)
@@ -238,14 +250,16 @@ class TSMHE:
         self.reset(0, middle(v), np.zeros(2))
 
     @staticmethod
-    def weights(model: PredictionModel, s: MHESettings) -> tuple[np.ndarray, np.ndarray]:
-        """The diagonal weights (Q (3,), R (2,)) the settings give for this model (see `MHESettings.weights`)."""
+    def weights(model: PredictionModel, s: MHESettings, vehicle: Vehicle = BARC) -> tuple[np.ndarray, np.ndarray]:
+        """The diagonal weights (Q (3,), R (2,)) the settings give for this model and vehicle (see
+        `MHESettings.weights`)."""
         if s.weights == "paper":
-            return np.asarray(s.Q), np.asarray(s.R)
-        q_std = s.q_std
-        if q_std is None:
-            recorded = getattr(model, "provenance", {}).get("accuracy", {}).get("process_noise_std")
-            q_std = tuple(s.q_scale * recorded[k] for k in ("vx", "vy", "omega")) if recorded else DEFAULT_Q_STD
+            return (np.asarray(s.Q if s.Q is not None else vehicle.state_weights(PAPER_Q)),
+                    np.asarray(s.R if s.R is not None else vehicle.state_scaled(PAPER_R, -2, MEASURED)))
+        recorded = getattr(model, "provenance", {}).get("accuracy", {}).get("process_noise_std")
+        q_std: tuple[float, ...] = (s.q_std if s.q_std is not None
+                                    else tuple(s.q_scale * recorded[k] for k in ("vx", "vy", "omega")) if recorded
+                                    else vehicle.state_scaled(DEFAULT_Q_STD, 1))
         return 1.0 / np.square(q_std), 1.0 / np.square(s.r_std)
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
@@ -258,7 +272,7 @@ class TSMHE:
         self._rw, self._ry, self._xs = buf[:, 0:2], buf[:, 2:4], buf[:, 4:7]
         self._a, self._c = buf[:, 7:16].reshape(n, 3, 3), buf[:, 16:19]
         self._prior = initial_state(x0, self.vehicle)
-        self._w0 = np.diag(1.0 / np.asarray(self.settings.P0))  # arrival weight W = P^-1
+        self._w0 = np.diag(1.0 / self._p0)  # arrival weight W = P^-1
         self._x = self._prior.copy()
         u0 = np.asarray(u0, dtype=float).reshape(2)
         self._u = np.where(np.isfinite(u0), u0, 0.0)

@@ -105,7 +105,7 @@ def _identify(settings: IdentifySettings, plant: PlantFactory | None, plant_info
         t1 = time.perf_counter()
         try:  # the gain: a common Lyapunov design over the model's local models at its steady states
             a_s, b_s = sampled_models(model, linearization="blend", vehicle=settings.envelope())
-            metric, gain, _ = lyapunov_design((a_s, b_s), settings.vertex_Q, settings.vertex_R)
+            metric, gain, _ = lyapunov_design((a_s, b_s), *settings.vertex_weights())
             subs, vertices = constrain_vertices(subs, change, gain, a_s + b_s @ gain, metric,
                                                 settings.vertex_contraction)
         except RuntimeError as exc:  # no such design to take the gain from, or no constrained fit

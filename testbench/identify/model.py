@@ -7,12 +7,13 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from testbench.controller.mpc import MPCSettings
+from testbench.controller.mpc import MPCSettings, stage_weights
 from testbench.controller.terminal import design_terminals
 from testbench.identify.dataset import Dataset, PlantFactory
 from testbench.identify.learn import identify
 from testbench.identify.settings import IdentifySettings
 from testbench.model.tsmodel import TSModel
+from testbench.vehicle import learned_for
 
 
 def identify_model(settings: IdentifySettings | None = None, plant: PlantFactory | None = None,
@@ -26,10 +27,10 @@ def identify_model(settings: IdentifySettings | None = None, plant: PlantFactory
     `terminal_missing` (why any other is missing) and the design's time. Same arguments as `identify`, and as
     reproducible: the designs run with one BLAS/OpenMP thread too."""
     model, report = identify(settings, plant, plant_info, dataset)
-    mpc = MPCSettings()
+    q, r = stage_weights(MPCSettings(), learned_for(model), model.step)
     started = time.perf_counter()
     with threadpool_limits(1):
-        model.terminal, missing = design_terminals(model, mpc.Q, mpc.R, vertices="vertices" in model.provenance)
+        model.terminal, missing = design_terminals(model, q, r, vertices="vertices" in model.provenance)
     report["timing"]["terminal_s"] = time.perf_counter() - started
     report["terminal"] = {lin: sorted(designs) for lin, designs in model.terminal.items()}
     report["terminal_missing"] = missing

@@ -9,11 +9,12 @@ from pathlib import Path
 from typing import Any
 
 from testbench.blocks import settings_from
+from testbench.controller.mpc import MPCSettings, stage_weights
 from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
 from testbench.errors import InputError
 from testbench.model.anfis import AnfisSettings
 from testbench.resources import package_path
-from testbench.vehicle import Vehicle
+from testbench.vehicle import BARC, Vehicle
 from testbench.yamlio import load_yaml, locate
 
 _VX_STD = math.sqrt(PAPER_NOISE_VARIANCE["vx"])
@@ -68,11 +69,12 @@ class IdentifySettings:
     """The consequents are solved again so that every vertex system's closed loop under a common gain contracts
     by this factor in one metric (`testbench.identify.vertices`): then the paper's polytopic LMI over the vertex
     systems is feasible (`terminal: vertices`). null: no constraint, no such design."""
-    vertex_Q: tuple[float, float, float] = (0.26, 6.5e-7, 0.39)
-    """State weights of that gain's LMI design over the model's steady-state local models: the TS-MPC's Q (the
-    paper's tuning), so the gain is the one its sampled terminal design has."""
-    vertex_R: tuple[float, float] = (0.245, 0.105)
-    """Input weights of that design: the TS-MPC's R."""
+    vertex_Q: tuple[float, float, float] | None = None
+    """State weights of that gain's LMI design over the model's steady-state local models; None: the TS-MPC's
+    default Q for the settings' vehicle (`controller.mpc.stage_weights`), so the gain is the one its sampled
+    terminal design has."""
+    vertex_R: tuple[float, float] | None = None
+    """Input weights of that design; None: the TS-MPC's default R for the vehicle at the loop step."""
     compare_methods: bool = False
     """Also train the other method (hybrid <-> lm) and report both methods' figures."""
     compare_epochs: int = 300
@@ -104,6 +106,10 @@ class IdentifySettings:
     def loop_step(self) -> float:
         """The step the data are sampled at and the model is discrete at."""
         return STEP if self.step is None else self.step
+
+    def vertex_weights(self) -> tuple[tuple[float, float, float], tuple[float, float]]:
+        """(Q, R) of the vertex constraint's LMI design: `vertex_Q`, `vertex_R`, else the TS-MPC's defaults."""
+        return stage_weights(MPCSettings(Q=self.vertex_Q, R=self.vertex_R), self.envelope() or BARC, self.loop_step)
 
     def envelope(self) -> Vehicle | None:
         """The `vehicle:` envelope over BARC's (None: none given)."""

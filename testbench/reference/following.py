@@ -5,7 +5,7 @@ Given the car's lateral error e_y (left of the path positive) and heading error 
 preview row i its reference speed v_i and the path curvature kappa_i there (averaged over the distance driven
 in `smoothing_time`: a curvature step becomes a ramp the steering can follow), the yaw-rate reference is
 
-    omega_ref_i = kappa_i v_i - v_i (k_ey e_y + k_epsi sin(e_psi + beta_i)),   clipped to |omega| <= 1.96 rad/s,
+    omega_ref_i = kappa_i v_i - v_i (k_ey e_y + k_epsi sin(e_psi + beta_i)),   clipped to the vehicle's |omega| bound,
 
 the feed-forward kappa v plus a correction. The car moves along its course psi + beta, not its heading psi:
 e_y' = v sin(e_psi + beta) (vy = v tan beta), e_psi' = omega - kappa v. beta is not measured; the law uses the
@@ -19,11 +19,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from testbench.model.linearize import steady_states
 from testbench.plant.barc import BarcParameters
 from testbench.reference.preview import follow_rows, sideslip
+from testbench.vehicle import BARC, Vehicle
 
 _CAR = BarcParameters()
 
@@ -49,10 +52,12 @@ SLIP_TERMS = _slip_terms(_CAR)
 class FollowingSettings:
     """The gains of the path-following law, shared by the reference sources that follow a path."""
 
-    k_ey: float = 1.0
-    """Path-following gain on the lateral error [1/m^2]."""
-    k_epsi: float = 2.0
-    """Path-following gain on the heading error [1/m] (2 * sqrt(k_ey): critically damped)."""
+    k_ey: float | None = None
+    """Path-following gain on the lateral error [1/m^2]; None: 1 for BARC, over the square of the vehicle's
+    length in BARC's (`Vehicle.size_ratio`): the same response in lengths of the car."""
+    k_epsi: float | None = None
+    """Path-following gain on the heading error [1/m]; None: 2 for BARC (2 * sqrt(k_ey): critically damped),
+    over the vehicle's size ratio."""
     smoothing_time: float = 0.3
     """The yaw-rate feed-forward uses the curvature averaged over the distance driven in this time [s], centred:
     a step in curvature becomes a ramp, as the steering needs time (|delta| 0.17 -> -0.17 rad at 0.05 rad per
@@ -63,22 +68,81 @@ class FollowingSettings:
 
     def __post_init__(self) -> None:
         for name in ("smoothing_time", "k_ey", "k_epsi"):
-            if not getattr(self, name) >= 0:
+            if getattr(self, name) is not None and not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
 
+    def gains(self, vehicle: Vehicle) -> tuple[float, float]:
+        """(k_ey, k_epsi) for this vehicle: the settings' own, else BARC's scaled by its size."""
+        ratio = vehicle.size_ratio
+        return (self.k_ey if self.k_ey is not None else 1.0 / ratio**2,
+                self.k_epsi if self.k_epsi is not None else 2.0 / ratio)
+
+
 def follow(speeds: Sequence[float], curvatures: Sequence[float], e_y: float, e_psi: float, h: float,
-           law: FollowingSettings, omega_max: float) -> list[float]:
+           law: np.ndarray) -> list[float]:
     """The yaw-rate references omega_ref_i of the preview rows (speeds v_i, curvatures kappa_i, rows h apart) from
-    the errors at row 0, predicted along the preview, clipped to +-omega_max (the vehicle's yaw-rate bound; see the
-    module docstring; compiled: `preview.follow_rows`)."""
+    the errors at row 0, predicted along the preview (`law`: `law_vector`; see the module docstring; compiled:
+    `preview.follow_rows`)."""
     out = np.empty(len(speeds))
-    follow_rows(np.asarray(speeds, dtype=float), np.asarray(curvatures, dtype=float), e_y, e_psi, h,
-                law_vector(law, omega_max), out)
+    follow_rows(np.asarray(speeds, dtype=float), np.asarray(curvatures, dtype=float), e_y, e_psi, h, law, out)
     return out.tolist()
 
 
-def law_vector(law: FollowingSettings, omega_max: float) -> np.ndarray:
-    """The law's settings, the yaw-rate bound its references are clipped to [rad/s] and the car's sideslip terms
-    as `preview.follow_rows` takes them."""
-    return np.array([law.k_ey, law.k_epsi, float(law.sideslip), omega_max, *SLIP_TERMS])
+def law_vector(law: FollowingSettings, vehicle: Vehicle, slip_terms: tuple[float, float, float] = SLIP_TERMS
+               ) -> np.ndarray:
+    """The law's gains for the vehicle, whether it uses the sideslip, the vehicle's yaw-rate bound the references
+    are clipped to [rad/s] and the car's sideslip terms (`vehicle_slip_terms`), as `preview.follow_rows` takes
+    them."""
+    return np.array([*law.gains(vehicle), float(law.sideslip), vehicle.yaw_rate, *slip_terms])
+
+
+def vehicle_slip_terms(vehicle: Vehicle, model: Any | None) -> tuple[float, float, float]:
+    """The sideslip terms (a, b, 1) of beta = kappa (a - b v^2) for the run's car: BARC's single-track values for
+    BARC's envelope; for another vehicle fitted by least squares to the steady states of its learned model (`model`,
+    the scenario's `model:`) over the envelope's speeds; none (0, 0, 1: no sideslip) without a model."""
+    if vehicle == BARC:
+        return SLIP_TERMS
+    fit = _steady_fit(vehicle, model)
+    return (0.0, 0.0, 1.0) if fit is None else (fit[0], fit[1], 1.0)
+
+
+def steer_per_curvature(vehicle: Vehicle, model: Any | None, v: float) -> float:
+    """delta / kappa of the car turning steadily at speed v [rad m]: l + K v^2 (wheelbase and understeer
+    gradient) fitted to the steady states of the model (`model`; for BARC its physics model), else the kinematic
+    l = 0.6 * the vehicle's length."""
+    if model is None and vehicle == BARC:
+        from testbench.model.physics import PhysicsModel
+
+        model = PhysicsModel()
+    fit = _steady_fit(vehicle, model)
+    return 0.6 * vehicle.length if fit is None else max(fit[2] + fit[3] * v * v, 1e-6)
+
+
+def _steady_fit(vehicle: Vehicle, model: Any | None) -> tuple[float, float, float, float] | None:
+    """Least-squares fits over the model's steady states at small steering across the envelope's speeds:
+    vy / omega = a - b v^2 (the sideslip over the curvature) and delta / kappa = l + K v^2; None without a model or
+    with too few steady states."""
+    if model is None:
+        return None
+    speeds = np.linspace(vehicle.speed[0], vehicle.speed[1], 12)
+    steer = 0.1 * vehicle.steer
+    zeta = steady_states(model, np.repeat(speeds, 2), np.tile([-steer, steer], len(speeds)))
+    vx, vy, omega, delta = zeta[:, 0], zeta[:, 1], zeta[:, 2], zeta[:, 3]
+    keep = np.isfinite(vy) & (np.abs(omega) > 1e-6)
+    if keep.sum() < 3:
+        return None
+    basis = np.column_stack([np.ones(keep.sum()), vx[keep] ** 2])
+    (a, minus_b), *_ = np.linalg.lstsq(basis, vy[keep] / omega[keep], rcond=None)
+    (length, gradient), *_ = np.linalg.lstsq(basis, delta[keep] * vx[keep] / omega[keep], rcond=None)
+    return float(a), float(-minus_b), float(length), float(gradient)
+
+
+def context_model(context: Any) -> Any | None:
+    """The learned model a run's scenario names (`model:`), None without one."""
+    return context.model_at_step() if context.model_path is not None else None
+
+
+def context_slip_terms(context: Any) -> tuple[float, float, float]:
+    """`vehicle_slip_terms` of a run: its vehicle and the model its scenario names (`model:`; none: no model)."""
+    return vehicle_slip_terms(context.vehicle, context_model(context))

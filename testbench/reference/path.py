@@ -25,7 +25,7 @@ import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
 from testbench.errors import InputError, SimulationError
-from testbench.reference.following import FollowingSettings, follow
+from testbench.reference.following import SLIP_TERMS, FollowingSettings, context_slip_terms, follow, law_vector
 from testbench.reference.signals import Signal, make_signal
 from testbench.vehicle import Vehicle
 
@@ -171,10 +171,11 @@ class PathReference:
     metric_names: tuple[str, ...] = ("max_lateral_error", "rmse_lateral_error")
 
     def __init__(self, path: Path, speed: Signal, settings: FollowingSettings, step: float,
-                 vehicle: Vehicle | None = None):
-        """`vehicle`: its yaw-rate bound clips the references (default BARC's)."""
+                 vehicle: Vehicle | None = None, slip_terms: tuple[float, float, float] = SLIP_TERMS):
+        """`vehicle`: its size scales the gains, its yaw-rate bound clips the references (default BARC's);
+        `slip_terms`: its sideslip (`following.vehicle_slip_terms`)."""
         self.path, self.speed, self.settings, self.step = path, speed, settings, step
-        self._omega_max = (vehicle or Vehicle()).yaw_rate
+        self._law = law_vector(settings, vehicle or Vehicle(), slip_terms)
         self.info: dict[str, float] = {}
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
@@ -187,7 +188,8 @@ class PathReference:
             raise SimulationError(f"a path reference needs the plant's pose X, Y, psi (this plant gives X={X}, "
                                   f"Y={Y}, psi={psi})")
         h, path = self.step, self.path
-        s, e_y, e_psi = path.project(X, Y, psi, s_guess=self._s)
+        window = max(PATH_WINDOW, 2.0 * abs(plant.get("vx", 0.0)) * h)  # at least two steps of driving
+        s, e_y, e_psi = path.project(X, Y, psi, s_guess=self._s, window=window)
         speeds = self.speed(t + h * np.arange(n)).tolist()
         kappa, driven = [], 0.0
         for v in speeds:
@@ -195,7 +197,7 @@ class PathReference:
             driven += v
         self._s = s
         self.info = {"s": s, "ey": e_y, "epsi": e_psi}
-        return np.column_stack([speeds, follow(speeds, kappa, e_y, e_psi, h, self.settings, self._omega_max)])
+        return np.column_stack([speeds, follow(speeds, kappa, e_y, e_psi, h, self._law)])
 
     def metrics(self, trace: Any, evaluate_from: float = 0.0) -> dict[str, Any]:
         """Largest and RMS lateral error of the true pose to the path (from `evaluate_from` on)."""
@@ -231,4 +233,5 @@ def path_reference(settings: Mapping[str, Any], context: BlockContext) -> PathRe
     """`reference: {type: path, lateral: [[0, 0], [5, 0], [7, 1], ...], speed: 1.5}` (or `points:`)."""
     cfg = settings_from(PathSettings, settings, "reference")
     speed = make_signal(cfg.speed, context, context.rng("reference"), context.duration, "reference.speed")
-    return PathReference(build_path(cfg, context), speed, cfg, context.step, context.vehicle)
+    return PathReference(build_path(cfg, context), speed, cfg, context.step, context.vehicle,
+                         context_slip_terms(context))

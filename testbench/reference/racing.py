@@ -33,8 +33,8 @@ import numpy as np
 
 from testbench.blocks import BlockContext, settings_from
 from testbench.errors import InputError, SimulationError
-from testbench.reference.following import (FollowingSettings, follow, law_vector,  # noqa: F401 (its API)
-                                          steady_sideslip)
+from testbench.reference.following import (SLIP_TERMS, FollowingSettings, context_slip_terms, follow,  # noqa: F401
+                                          law_vector, steady_sideslip)
 from testbench.reference.laps import track_metrics
 from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, load_line, plan_racing_line
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
@@ -141,7 +141,7 @@ class RacingPlanner:
     def __init__(self, settings: RacingSettings, track: Track, step: float,
                  rng: Callable[[], np.random.Generator], imported: RacingLine | None = None,
                  cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None = None,
-                 vehicle: Vehicle | None = None):
+                 vehicle: Vehicle | None = None, slip_terms: tuple[float, float, float] = SLIP_TERMS):
         """`imported`: the line of `settings.line: {file: ...}`, loaded (`line.load_line`); `cached`: a run
         context's cache (`BlockContext.cached`) for the planned line; `vehicle`: its steering bound limits the
         line's curvature, its yaw-rate bound the references (default BARC's)."""
@@ -161,7 +161,7 @@ class RacingPlanner:
             self.path, self.profile = CentreLine(track), vp.build(track)
         tables = (profile_table(self.profile), *path_tables(self.path), track_tables(track)[1], *width_tables(track))
         self._tables = [array for table in tables for array in table]
-        self._law = law_vector(settings, vehicle.yaw_rate)
+        self._law = law_vector(settings, vehicle, slip_terms)
         self._cfg_row = np.array([step, settings.switch_time, max(settings.switch_ramp, 1e-12), settings.cruise_speed,
                                   settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, settings.bound_margin, 0.0,
                                   0.0])
@@ -308,6 +308,6 @@ def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> Raci
                          f"m/s, got {cfg.cruise_speed!r}", key="reference.cruise_speed")
     try:
         return RacingPlanner(cfg, track, context.step, lambda: context.rng("planner"), imported, context.cached,
-                             context.vehicle)
+                             context.vehicle, context_slip_terms(context))
     except (ValueError, RuntimeError) as exc:  # no racing line on this track with these settings
         raise InputError(str(exc), key="reference.racing_line") from None

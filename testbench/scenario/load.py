@@ -99,6 +99,19 @@ class Scenario:
         return (self.folder_of(path) / value).resolve()
 
 
+def _model_path(sc: Scenario, value: Any) -> Path:
+    """The file of `model:`: a path relative to the scenario that names it, else a shipped model by its name
+    (`car_ts` or `car_ts.json`: the files in testbench's models/)."""
+    path = sc.resolve_path(("model",), value)
+    if path.exists() or not isinstance(value, str) or "/" in value or "\\" in value:
+        return path
+    from testbench.resources import package_path
+
+    name = value if value.endswith(".json") else f"{value}.json"
+    shipped = package_path("testbench.model.shipped", name)
+    return shipped if shipped.is_file() else path
+
+
 def _key_path(path: KeyPath | str) -> KeyPath:
     """'reference.vx.of[1].file' -> ('reference', 'vx', 'of', 1, 'file')."""
     if not isinstance(path, str):
@@ -203,7 +216,7 @@ def build(data: dict[str, Any], origins: Origins, source: str, default_name: str
                            "name one", ("plant", "parameter_mapping"))
         object.__setattr__(sc, "parameter_mapping",
                            sc.resolve_path(("plant", "parameter_mapping"), plant["parameter_mapping"]))
-    object.__setattr__(sc, "model", sc.resolve_path(("model",), data["model"]) if "model" in data else None)
+    object.__setattr__(sc, "model", _model_path(sc, data["model"]) if "model" in data else None)
     if sc.evaluate_from >= sc.duration:
         raise sc.error(f"evaluate_from ({sc.evaluate_from:g} s) must be earlier than the end of the run (duration "
                        f"{sc.duration:g} s)", ("evaluate_from",))

@@ -69,16 +69,16 @@ def _uncondensed(mpc: MPC, zeta: np.ndarray, x_hat: np.ndarray, u_prev: np.ndarr
     du = cp.Variable((n_h, 2))
     s_env, s_term = cp.Variable(3, nonneg=True), cp.Variable(3, nonneg=True)
     boxed = not plain and mpc.terminal is not None and not math.isinf(mpc.terminal.level)
-    p_mat = mpc.terminal.P if mpc.terminal is not None and not plain else np.diag(s.Q)
+    p_mat = mpc.terminal.P if mpc.terminal is not None and not plain else np.diag(mpc.Q)
     x, u, cost, cons = x_hat, u_prev, 0, []
     for i in range(n_h):
         u = u + du[i]
         cons += [cp.abs(du[i]) <= DU_MAX, u >= U_MIN, u <= U_MAX]
-        cost += cp.quad_form(du[i], np.diag(s.R))
+        cost += cp.quad_form(du[i], np.diag(mpc.R))
         x = a_m[i] @ x + b_m[i] @ u + c_v[i]
         cons += [x <= X_MAX + s_env, x >= X_MIN - s_env]
         if i < n_h - 1:
-            cost += cp.quad_form(x - np.array([ref[i + 1, 0], 0.0, ref[i + 1, 1]]), np.diag(s.Q))
+            cost += cp.quad_form(x - np.array([ref[i + 1, 0], 0.0, ref[i + 1, 1]]), np.diag(mpc.Q))
     cost += cp.quad_form(x - x_s, p_mat)
     slacks = [s_env]
     if boxed:

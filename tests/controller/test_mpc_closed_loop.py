@@ -66,7 +66,7 @@ def _check(run: dict[str, np.ndarray], tol_vx: float, tol_omega: float) -> None:
 def test_ltv_mpc_tracks_step_references_on_the_plant(terminal):
     mpc = ltv_mpc({"terminal": "dare"}, BlockContext())
     if terminal == "sampled":  # design the LMI ingredients for the physics model and store them on it
-        design = design_terminal(sampled_models(mpc.model, 4, 4), mpc.settings.Q, mpc.settings.R).to_dict()
+        design = design_terminal(sampled_models(mpc.model, 4, 4), mpc.Q, mpc.R).to_dict()
         mpc.model.terminal = {"blend": {"sampled": design}}
         mpc = MPC(mpc.model, mpc.settings.__class__(terminal="sampled"))
         assert mpc.terminal_method == "sampled"

@@ -10,7 +10,13 @@ from scipy.optimize import LinearConstraint, lsq_linear, minimize
 from testbench.blocks import BlockContext, check_block, resolve
 from testbench.envelope import X_MAX, X_MIN
 from testbench.errors import InputError
-from testbench.estimator.mhe import TSMHE, MHESettings
+from testbench.estimator.mhe import PAPER_P0, PAPER_Q, PAPER_R, TSMHE, MHESettings
+
+
+def _weight(settings: MHESettings, name: str) -> tuple[float, ...]:
+    """The settings' Q, R or P0, BARC's paper values where not given (what the MHE uses for BARC)."""
+    given = getattr(settings, name)
+    return given if given is not None else {"Q": PAPER_Q, "R": PAPER_R, "P0": PAPER_P0}[name]
 
 
 def window_residuals(model, settings: MHESettings, x0, ys, us, xhat) -> tuple[np.ndarray, np.ndarray]:
@@ -18,11 +24,11 @@ def window_residuals(model, settings: MHESettings, x0, ys, us, xhat) -> tuple[np
     prior sqrt(P0^-1) (x_0 - x0), process noises sqrt(Q) (x_{i+1} - A_i x_i - B_i u_i - C_i), measurement
     residuals sqrt(R) (H x_i - y_i); transition i scheduled at the estimate of step i, xhat[i]."""
     n = len(ys)
-    blocks = [(1.0 / np.array(settings.P0), {0: np.eye(3)}, x0)]
+    blocks = [(1.0 / np.array(_weight(settings, "P0")), {0: np.eye(3)}, x0)]
     for i in range(n - 1):
         a, b, c = model.matrices(np.concatenate([xhat[i], us[i]]))
-        blocks.append((np.array(settings.Q), {i + 1: np.eye(3), i: -a}, b @ us[i] + c))
-    blocks += [(np.array(settings.R), {i: np.eye(3)[[0, 2]]}, ys[i]) for i in range(n)]
+        blocks.append((np.array(_weight(settings, "Q")), {i + 1: np.eye(3), i: -a}, b @ us[i] + c))
+    blocks += [(np.array(_weight(settings, "R")), {i: np.eye(3)[[0, 2]]}, ys[i]) for i in range(n)]
     rows, rhs = [], []
     for weight, coeffs, target in blocks:
         row = np.zeros((len(target), 3 * n))
@@ -148,8 +154,8 @@ def reference_sliding(model, settings: MHESettings, x0, ys, us) -> np.ndarray:
     residuals): when the window is full the oldest sample j leaves, the prior becomes the last solution's x_{j+1}
     and its covariance takes one EKF step in covariance form, P <- A_j (P - P H' (H P H' + Rn)^-1 H P) A_j' + Qn."""
     n_max, h = settings.horizon, np.eye(3)[[0, 2]]
-    q_n, r_n = np.diag(1.0 / np.array(settings.Q)), np.diag(1.0 / np.array(settings.R))
-    prior, cov = np.clip(x0, X_MIN, X_MAX), np.diag(settings.P0)
+    q_n, r_n = np.diag(1.0 / np.array(_weight(settings, "Q"))), np.diag(1.0 / np.array(_weight(settings, "R")))
+    prior, cov = np.clip(x0, X_MIN, X_MAX), np.diag(_weight(settings, "P0"))
     xhat, transitions, solution, j = [], [], None, 0
     for k in range(len(ys)):
         if k:
@@ -168,13 +174,13 @@ def reference_sliding(model, settings: MHESettings, x0, ys, us) -> np.ndarray:
             a, c = transitions[j + i]
             row = np.zeros((3, 3 * n))
             row[:, 3 * i:3 * i + 3], row[:, 3 * i + 3:3 * i + 6] = -a, np.eye(3)
-            rows.append(np.sqrt(settings.Q)[:, None] * row)
-            rhs.append(np.sqrt(settings.Q) * c)
+            rows.append(np.sqrt(_weight(settings, "Q"))[:, None] * row)
+            rhs.append(np.sqrt(_weight(settings, "Q")) * c)
         for i in range(n):
             row = np.zeros((2, 3 * n))
             row[:, 3 * i:3 * i + 3] = h
-            rows.append(np.sqrt(settings.R)[:, None] * row)
-            rhs.append(np.sqrt(settings.R) * ys[j + i])
+            rows.append(np.sqrt(_weight(settings, "R"))[:, None] * row)
+            rhs.append(np.sqrt(_weight(settings, "R")) * ys[j + i])
         solution = solve_window(np.vstack(rows), np.concatenate(rhs), settings.soft_penalty).reshape(n, 3)
         xhat.append(np.clip(solution[-1], X_MIN, X_MAX))
     return np.array(xhat)
@@ -265,7 +271,7 @@ def test_covariance_weights_are_the_inverse_noise_variances(physics, ts_model):
     np.testing.assert_allclose(q, [(3.0 * recorded[k]) ** -2 for k in ("vx", "vy", "omega")])
     q, _ = TSMHE.weights(ts_model, MHESettings(weights="covariance", q_scale=1.0))
     np.testing.assert_allclose(q, [recorded[k] ** -2 for k in ("vx", "vy", "omega")])
-    assert np.array_equal(TSMHE.weights(ts_model, MHESettings())[0], MHESettings().Q)  # the paper's
+    assert np.array_equal(TSMHE.weights(ts_model, MHESettings())[0], PAPER_Q)  # the paper's
 
 
 def test_covariance_weights_filter_below_the_measurement_noise(physics, nominal: Drive):
@@ -279,7 +285,7 @@ def reference_disturbed(model, settings: MHESettings, x0, ys, us) -> tuple[np.nd
     """The first window with the disturbance as two more unknowns, solved independently (least squares on the
     stacked residuals, no bound active): per step the states X and d, with the prior on d at the last step's."""
     xhat, dist, d_prior = [], [], np.zeros(2)
-    q = np.array(settings.Q)
+    q = np.array(_weight(settings, "Q"))
     for k in range(len(ys)):
         mat, vec = window_residuals(model, settings, x0, ys[:k + 1], us, xhat)
         n = k + 1

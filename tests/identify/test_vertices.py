@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from testbench.controller.mpc import MPCSettings
+from testbench.controller.mpc import PAPER_Q, PAPER_R
 from testbench.controller.terminal import design_terminal
 from testbench.model.lmi import sampled_models
 from testbench.identify import IdentifySettings, generate_dataset
@@ -28,8 +28,7 @@ def trained(barc_fmu):
     subs, _ = _train(data, settings, settings.anfis)
     model = TSModel.from_anfis(subs, change=True)
     a_s, b_s = sampled_models(model, linearization="blend")
-    mpc = MPCSettings()
-    sampled = design_terminal((a_s, b_s), mpc.Q, mpc.R)
+    sampled = design_terminal((a_s, b_s), PAPER_Q, PAPER_R)
     args = (subs, True, sampled.K, a_s + b_s @ sampled.K, sampled.P, CONTRACTION)
     return data, model, sampled, args, constrain_vertices(*args)
 
@@ -49,8 +48,7 @@ def test_every_vertex_contracts_and_the_polytopic_lmi_is_feasible(trained):
     assert _contraction(model, metric, sampled.K).max() > 1.0  # the unconstrained vertices do not
     assert info["vertex_contraction_unconstrained"] > 1.0 >= info["vertex_contraction"] - 1e-5
     a_v, b_v, _ = constrained.vertex_systems()
-    mpc = MPCSettings()
-    design = design_terminal((a_v, b_v), mpc.Q, mpc.R)
+    design = design_terminal((a_v, b_v), PAPER_Q, PAPER_R)
     assert design.info["vertices"] == constrained.rules and design.info["max_decrease_eig"] < 0
 
 

@@ -13,6 +13,7 @@ from testbench.reference.iso3888 import (
     lane_violations,
 )
 from testbench.run import run_scenario
+from testbench.vehicle import BARC
 
 
 @pytest.mark.parametrize("width, scale, lanes", [
@@ -21,7 +22,8 @@ from testbench.run import run_scenario
     (0.2, 0.1, (0.245, 0.3, 0.3)),     # the bench's 1/10 car (the added widths and the minimum scaled)
 ])
 def test_course_from_the_standards_table(width, scale, lanes):
-    course = Course.of(IsoSettings(car_width=width, scale=scale, run_up=0.0))
+    cfg = IsoSettings(car_width=width, scale=scale, run_up=0.0)
+    course = Course.of(cfg, cfg.body(BARC))
     np.testing.assert_allclose(np.diff(course.gates), np.array([12, 13.5, 11, 12.5, 12]) * scale)
     (x10, x11, r1, l1), (x30, x31, r3, l3), (x50, x51, r5, l5) = course.lanes
     np.testing.assert_allclose([l1 - r1, l3 - r3, l5 - r5], lanes, atol=1e-12)
@@ -32,9 +34,9 @@ def test_course_from_the_standards_table(width, scale, lanes):
 
 def test_cones_stand_on_the_lane_edges_at_most_3_m_apart():
     cfg = IsoSettings(car_width=1.8, scale=1.0)
-    cones = Course.of(cfg).cones(cfg.scale)
+    cones = Course.of(cfg, cfg.body(BARC)).cones(1.0)
     assert len(cones) == 2 * (5 + 5 + 5)  # 12, 11, 12 m: 4 gaps each
-    for x0, x1, right, left in Course.of(cfg).lanes:
+    for x0, x1, right, left in Course.of(cfg, cfg.body(BARC)).lanes:
         on = cones[(cones[:, 0] >= x0) & (cones[:, 0] <= x1)]
         assert set(on[:, 1]) == {right, left} and np.max(np.diff(np.unique(on[:, 0]))) <= 3.0
 
@@ -61,7 +63,7 @@ def test_cone_and_lane_checks_on_known_poses():
 
 def _double_lane_change(controller: dict, estimator: str, **reference) -> dict:
     result = run_scenario({"name": "dlc", "duration": 6.0, "seed": 1, "plant": {"initial": {"vx": 1.5}},
-                           "reference": {"type": "iso3888-2", "entry_speed": 1.5, **reference},
+                           "reference": {"type": "iso3888-2", "entry_speed": 1.5, "line": "centre", **reference},
                            "estimator": {"type": estimator}, "controller": controller,
                            "criteria": {"cones_hit": {"max": 0}, "lane_violations": {"max": 0}}})
     return result
@@ -80,7 +82,7 @@ def test_a_known_good_controller_passes_the_double_lane_change_hitting_no_cone(b
 def test_a_lazy_curvature_feed_forward_hits_cones(barc_fmu, tmp_path):
     """The same course with the path curvature averaged over 1.5 s of driving: the car cuts the lanes."""
     result = run_scenario({"name": "lazy", "duration": 6.0, "plant": {"initial": {"vx": 1.5}},
-                           "reference": {"type": "iso3888-2", "smoothing_time": 1.5},
+                           "reference": {"type": "iso3888-2", "smoothing_time": 1.5, "line": "centre"},
                            "controller": {"type": "pi"}, "criteria": {"cones_hit": {"max": 0}}}, out_dir=tmp_path)
     assert result.status == "failed" and result.metrics["cones_hit"] >= 1
     cones = np.loadtxt(tmp_path / "lazy" / "cones.csv", delimiter=",", skiprows=1)

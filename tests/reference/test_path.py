@@ -8,10 +8,11 @@ import pytest
 
 from testbench.blocks import BlockContext, check_block, resolve
 from testbench.errors import InputError
-from testbench.reference.following import FollowingSettings, follow
+from testbench.reference.following import FollowingSettings, follow, law_vector
 from testbench.reference.path import Path
 from testbench.reference.track import Track
 from testbench.run import run_scenario
+from testbench.vehicle import BARC
 
 
 def test_lateral_position_on_a_straight_road():
@@ -63,7 +64,7 @@ def test_the_path_reference_uses_the_shared_law():
     kappa = [ref.path.mean_curvature(s + i * 1.2 / 30, 0.0) for i in range(7)]
     assert kappa[1:] == pytest.approx([0.5] * 6, rel=1e-3)  # row 0 straddles the start (straight before it)
     np.testing.assert_array_equal(rows[:, 0], 1.2)
-    law = follow([1.2] * 7, kappa, e_y, e_psi, 1 / 30, FollowingSettings(smoothing_time=0.0), 1.96)
+    law = follow([1.2] * 7, kappa, e_y, e_psi, 1 / 30, law_vector(FollowingSettings(smoothing_time=0.0), BARC))
     np.testing.assert_allclose(rows[:, 1], law, rtol=1e-12)
 
 

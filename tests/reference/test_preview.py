@@ -6,11 +6,17 @@ import math
 import numpy as np
 import pytest
 
-from testbench.reference.following import FollowingSettings, follow, steady_sideslip
+from testbench.reference.following import (
+    FollowingSettings,
+    follow,
+    law_vector,
+    steady_sideslip,
+)
 from testbench.reference.line import CentreLine, RacingLineSettings, plan_racing_line
 from testbench.reference.preview import lookup, path_tables, profile_table, track_tables
 from testbench.reference.profile import VelocityProfile
 from testbench.reference.track import Track
+from testbench.vehicle import BARC
 
 OPEN = Track.from_segments([[2.0, 0.0], [math.pi / 2, 1.0], [1.5, -0.5]], 0.3)
 
@@ -66,4 +72,4 @@ def test_follow_is_the_law_along_the_preview(sideslip):
                            1.96))  # BARC's yaw-rate bound
         expected.append(om)
         e_y, e_psi = e_y + h * vi * math.sin(e_psi + beta), e_psi + h * (om - ki * vi)
-    assert follow(v, kappa, 0.12, -0.3, h, law, 1.96) == pytest.approx(expected, abs=1e-15)
+    assert follow(v, kappa, 0.12, -0.3, h, law_vector(law, BARC)) == pytest.approx(expected, abs=1e-15)

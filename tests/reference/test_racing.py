@@ -13,10 +13,10 @@ from testbench.context import RunContext
 from testbench.envelope import STEP, X_MAX
 from testbench.errors import InputError, SimulationError
 from testbench.reference.laps import track_metrics
-from testbench.reference.racing import COLUMNS, RacingPlanner
-from testbench.reference.track import Track
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT
-from testbench.reference.racing import steady_sideslip
+from testbench.reference.racing import COLUMNS, RacingPlanner, steady_sideslip
+from testbench.reference.track import Track
+from testbench.vehicle import BARC
 
 KAPPA = math.pi / 4.5
 
@@ -134,11 +134,12 @@ class VectorReference:
         fastest = np.asarray(self.p.profile(s_i))
         target = np.minimum(cfg.cruise_speed, fastest) + racing * np.maximum(fastest - cfg.cruise_speed, 0.0)
         v, omega, prev = np.empty(n), np.empty(n), self.v
+        k_ey, k_epsi = cfg.gains(BARC)
         e_y, e_psi = ey - offset, epsi - theta
         for i in range(n):
             prev = min(max(target[i], prev - BRAKE_LIMIT * h), prev + DRIVE_LIMIT * h)
             course = e_psi + steady_sideslip(prev, kappa[i])
-            omega[i] = np.clip(kappa[i] * prev - prev * (cfg.k_ey * e_y + cfg.k_epsi * np.sin(course)),
+            omega[i] = np.clip(kappa[i] * prev - prev * (k_ey * e_y + k_epsi * np.sin(course)),
                                -X_MAX[2], X_MAX[2])
             v[i] = prev
             e_y, e_psi = e_y + h * prev * np.sin(course), e_psi + h * (omega[i] - kappa[i] * prev)
