@@ -365,7 +365,7 @@ def test_tracking_errors_are_plotted_on_their_own_scale(results, tmp_path):
     plots = _measure(out / "index.html", tmp_path, ERRORS, 1440)
     for state, title in (("vx", "vx [m/s]"), ("omega", "ω [rad/s]")):
         error = trace[state] - trace[f"{state}_ref"]
-        (name,) = [t for t in plots if t.startswith("tracking error") and f"_ref [" in t and t.split()[2] ==
+        (name,) = [t for t in plots if t.startswith("tracking error") and "_ref [" in t and t.split()[2] ==
                    title.split()[0]]
         lo, hi = plots[name]["y"]
         assert lo <= np.nanmin(error) and np.nanmax(error) <= hi and hi - lo < 1.3 * np.ptp(error)

@@ -384,7 +384,7 @@ def test_every_metric_and_check_shows_its_unit(page):
     assert [c.text for c in checks[0]] == ["metric", "op", "limit", "value", "unit", "result"]
     assert [(r[0].text, r[4].text) for r in checks[1:]] == [(r[0].text, unit_of(r[0].text)) for r in checks[1:]]
     assert {r[0].text: r[4].text for r in checks[1:]}["rmse_vx"] == "m/s"
-    grid = page[0].split(f'data-scenario="pi_tracking_observer"', 1)[1].split('<div class="kv">', 1)[1].split(
+    grid = page[0].split('data-scenario="pi_tracking_observer"', 1)[1].split('<div class="kv">', 1)[1].split(
         "</div></div>", 1)[0]
     shown = dict(re.findall(r"<span>([a-z_0-9]+)</span><span>[^<]*(?: <small>([^<]*)</small>)?</span>", grid))
     assert shown["rmse_vx"] == "m/s" and shown["rate_violations"] == "steps" and shown["realtime_factor"] == "×"
