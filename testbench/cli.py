@@ -16,6 +16,8 @@ from testbench.interrupt import Aborted, abort_on_signals
 
 if TYPE_CHECKING:
     from testbench.context import RunContext
+    from testbench.identify import IdentifySettings
+    from testbench.model.tsmodel import TSModel
     from testbench.executor import Workers
     from testbench.suite import Interrupted
 
@@ -292,10 +294,11 @@ def _fmu_info(args: argparse.Namespace) -> int:
 def _identify(args: argparse.Namespace) -> int:
     """Learn the complete model (`identify_model`), save it, write the identification report, print the main
     figures; exit 1 when the model fails the consistency check its blended form needs (it is saved anyway, for
-    inspection)."""
+    inspection). Onto an existing model file, or with --against, a retrain: the old and the new model are scored
+    on the same held-out data and the better one is kept (`testbench.identify.retrain`)."""
     from testbench.atomic import write_json
     from testbench.errors import SimulationError
-    from testbench.identify import IdentifySettings, identify_model
+    from testbench.identify import IdentifySettings, generate_dataset, identify_model
     from testbench.plant.barc import PlantError
     from testbench.report.identification import write_identification_report
 
@@ -307,29 +310,75 @@ def _identify(args: argparse.Namespace) -> int:
         from testbench.identify.plant import scenario_plant
 
         settings, plant, plant_info = scenario_plant(settings, args.plant)
+    out = Path(args.out)
+    against = Path(args.against) if args.against else out if out.is_file() else None
+    old = _old_model(args, against, settings)
+    record = None
     if args.data or settings.data is not None:
         from testbench.identify.logs import identification_logs
 
         dataset = identification_logs(settings, args.data, Path(args.settings).parent if args.settings else Path())
     try:
+        if old is not None and dataset is None:  # the test split is scored again below: made here, once
+            from testbench.identify.dataset import default_plant
+
+            if plant is None:
+                plant, plant_info = default_plant()
+            dataset = generate_dataset(settings, plant, plant_info)
         model, report = identify_model(settings, plant, plant_info, dataset=dataset)
+        if old is not None:
+            from testbench.identify.retrain import compare_models, independent_dataset, retrain_text
+
+            assert against is not None and dataset is not None
+            independent = None if dataset.meta.get("source") == "logs" else \
+                independent_dataset(settings, plant, plant_info)
+            record = compare_models(old, against, model, dataset, independent, settings.horizon, args.keep_new)
+            print(retrain_text(record, str(against)), file=sys.stderr)
     except (PlantError, SimulationError) as exc:
         print(f"identification failed: {exc}", file=sys.stderr)
         return 1
-    out = Path(args.out)
-    model.save(out)
+    written = out
+    if record is not None:
+        written = out if record["kept"] == "new" else out.with_suffix(".rejected.json")
+        record["written"] = str(written)
+        model.provenance["retrain"] = report["retrain"] = record
+    model.save(written)
     report_dir = Path(args.report)
     write_json(report_dir / "identification.json", report)
     write_identification_report(report, report_dir / "identification.html")
     summary = {k: report[k] for k in ("one_step_pct", "open_loop_rmse", "spectral_radius", "consistency",
                                       "terminal", "timing")}
-    summary["model"] = str(out)
+    summary["model"] = str(written)
+    if record is not None:
+        summary["retrain"] = {k: record[k] for k in ("verdict", "why", "kept", "written")}
     print(json.dumps(summary, indent=1))
+    if record is not None:
+        from testbench.identify.retrain import decision_text
+
+        print(decision_text(record, str(against)), file=sys.stderr)
     if not report["consistency"]["passed"]:
-        print(f"{out}: the blended matrices are not the model's own slopes (consistency check failed: "
+        print(f"{written}: the blended matrices are not the model's own slopes (consistency check failed: "
               f"limits {report['consistency']['limits']}); TS-MPC and TS-MHE predict with them", file=sys.stderr)
         return 1
     return 0
+
+
+def _old_model(args: argparse.Namespace, against: Path | None, settings: IdentifySettings) -> TSModel | None:
+    """The model a retrain compares with (None: no comparison), checked for a fair comparison before any
+    training; --keep-new without one, or with an empty reason, is bad input."""
+    from testbench.identify.retrain import comparable
+    from testbench.model.tsmodel import TSModel
+    from testbench.vehicle import BARC
+
+    if args.keep_new is not None and not args.keep_new.strip():
+        raise InputError("--keep-new needs a reason (it is recorded in the model's provenance)")
+    if against is None:
+        if args.keep_new is not None:
+            raise InputError("--keep-new needs a model to compare with: an existing --out file or --against OLD")
+        return None
+    old = TSModel.load(against)
+    comparable(old, str(against), settings.loop_step, settings.envelope() or BARC)
+    return old
 
 
 def _estimate(args: argparse.Namespace) -> int:
@@ -465,6 +514,10 @@ def parser() -> argparse.ArgumentParser:
                        "parameters, interface) inside its vehicle envelope at its step; the model file records them")
     ident.add_argument("--data", nargs="+", metavar="LOG", help="learn from recorded logs: each LOG one recording "
                        "(a folder of topic files, or one CSV/MDF4 file), read as the settings' data: block says")
+    ident.add_argument("--against", metavar="OLD", help="score this model and the new one on the same held-out data "
+                       "and keep the better (default: the --out file when it exists)")
+    ident.add_argument("--keep-new", metavar="REASON", help="keep the new model even if the old one scores better; "
+                       "the reason is recorded in its provenance")
     ident.add_argument("--report", default="reports/identification",
                        help="folder for identification.html and .json (default reports/identification)")
     ident.set_defaults(func=_identify)

@@ -183,11 +183,20 @@ def _excite(plant: Plant, rng: np.random.Generator, s: IdentifySettings, e: Exci
     return states, states + noise, inputs
 
 
+def split_runs(settings: IdentifySettings) -> dict[str, np.ndarray]:
+    """The run indices of the train / check / test sets: the settings' split fractions, in run order."""
+    n_train = max(1, round(settings.split[0] * settings.trajectories))
+    n_check = max(1, round(settings.split[1] * settings.trajectories))
+    order = np.arange(settings.trajectories)
+    return {"train": order[:n_train], "check": order[n_train:n_train + n_check], "test": order[n_train + n_check:]}
+
+
 def generate_dataset(settings: IdentifySettings = IdentifySettings(), plant: PlantFactory | None = None,
-                     plant_info: dict | None = None) -> Dataset:
+                     plant_info: dict | None = None, stream: tuple[int, ...] = ()) -> Dataset:
     """Run the excitation on the plant (`default_plant()` if none) at the settings' step and split the runs by
     trajectory. Settings with a `vehicle:` scale the excitation to that envelope (`Excitation.of_vehicle`);
-    without, it is BARC's (`Excitation.barc`)."""
+    without, it is BARC's (`Excitation.barc`). Run k draws from the random stream (seed, k, *stream): another
+    `stream` gives other runs of the same seed (the held-out data of `testbench.identify.retrain`)."""
     if plant is None:
         plant, plant_info = default_plant()
     h = settings.loop_step
@@ -196,17 +205,14 @@ def generate_dataset(settings: IdentifySettings = IdentifySettings(), plant: Pla
     t0 = time.perf_counter()
     instance = plant()
     try:
-        runs = [_excite(instance, np.random.default_rng([settings.seed, k]), settings, excitation, h)
+        runs = [_excite(instance, np.random.default_rng([settings.seed, k, *stream]), settings, excitation, h)
                 for k in range(settings.trajectories)]
     finally:
         if hasattr(instance, "close"):
             instance.close()
     states, measured, inputs = (np.stack(a) for a in zip(*runs))
-    n_train = max(1, round(settings.split[0] * settings.trajectories))
-    n_check = max(1, round(settings.split[1] * settings.trajectories))
-    order = np.arange(settings.trajectories)
-    parts = {"train": order[:n_train], "check": order[n_train:n_train + n_check], "test": order[n_train + n_check:]}
-    meta = {"seed": settings.seed, "noise_std": list(settings.noise_std), "plant": plant_info or {"kind": "custom"},
+    parts = split_runs(settings)
+    meta = {"seed": settings.seed, **({"stream": list(stream)} if stream else {}), "noise_std": list(settings.noise_std), "plant": plant_info or {"kind": "custom"},
             "trajectories": settings.trajectories, "steps": settings.steps,
             "samples": {k: int(len(v) * settings.steps) for k, v in parts.items()},
             "generation_s": time.perf_counter() - t0}

@@ -93,9 +93,10 @@ def identify(settings: IdentifySettings | None = None, plant: PlantFactory | Non
 
 def _identify(settings: IdentifySettings, plant: PlantFactory | None, plant_info: dict | None,
               dataset: Dataset | None) -> tuple[TSModel, dict]:
-    t0 = time.perf_counter()
+    started = time.perf_counter()
     data = dataset if dataset is not None else generate_dataset(settings, plant, plant_info)
-    timing = {"data_s": time.perf_counter() - t0}
+    timing = {"data_s": time.perf_counter() - started if dataset is None else float(data.meta.get("generation_s", 0.0))}
+    t0 = time.perf_counter() - timing["data_s"]  # a given dataset's generation counts in the total
     subs, training = _train(data, settings, settings.anfis)
     timing["train_s"] = time.perf_counter() - t0 - timing["data_s"]
     change = settings.predict_change

@@ -22,7 +22,8 @@ def fit_arx(data: Dataset) -> Predictor:
     return lambda x, u: np.hstack([x, u, np.ones((len(x), 1))]) @ theta
 
 
-def _persistence(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+def persistence(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The persistence baseline x+ = x."""
     return x
 
 
@@ -121,7 +122,7 @@ def consistency(model: TSModel, data: Dataset, part: str = "test", points: int =
 def score(model: TSModel, data: Dataset, horizon: int) -> dict:
     """The model's accuracy figures on the test set, with the ARX and persistence baselines."""
     arx = fit_arx(data)
-    predictors = {"ts": model.predict, "arx": arx, "persistence": _persistence}
+    predictors = {"ts": model.predict, "arx": arx, "persistence": persistence}
     one_step = {k: one_step_errors(p, data) for k, p in predictors.items()}
     one_step_meas = {k: one_step_errors(p, data, measured=True) for k, p in predictors.items()}
     open_loop = {k: open_loop_rmse(predictors[k], data, horizon) for k in ("ts", "arx")}

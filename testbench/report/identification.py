@@ -1,6 +1,7 @@
 """The identification report: one offline page for the dict that `testbench.model.identify.identify` returns.
 
-Shows the TS model's accuracy on the test set against the ARX and persistence baselines (one-step errors per
+Shows a retrain's comparison of the old and the new model on the same held-out data (when there is one), the TS
+model's accuracy on the test set against the ARX and persistence baselines (one-step errors per
 state, open-loop RMSE), the spectral radius of the blended A matrix, the learned membership functions (as in
 the paper's figure: one plot per scheduling variable with the MFs of every sub-system), the data coverage of
 each rule, the training curves and times, the method comparison when there is one, and the settings.
@@ -38,7 +39,7 @@ _LOWER = KeyMetric("error", "error")
 def write_identification_report(report: Mapping[str, Any], path: Path) -> Path:
     """Write the page for an identification report to `path` (atomically) and return the path."""
     path = Path(path)
-    blocks = [_accuracy(report), _recordings(report), _model(report), _membership(report), _coverage(report),
+    blocks = [_retrain(report), _accuracy(report), _recordings(report), _model(report), _membership(report), _coverage(report),
               _envelope(report),
               _training(report), _methods(report), _settings(report)]
     body = "\n".join(b for b in blocks if b)
@@ -104,6 +105,37 @@ def _accuracy(report: Mapping[str, Any]) -> str:
     if not parts:
         return ""
     return _card("Accuracy on the test set", *parts, note="best value per column highlighted")
+
+
+def _retrain(report: Mapping[str, Any]) -> str:
+    """A retrain: the old and the new model on the same held-out data (one-step error, open-loop gain over ARX,
+    the baselines), the rule, its verdict and the model kept."""
+    record = report.get("retrain") or {}
+    figures = record.get("figures") or {}
+    if not figures:
+        return ""
+    kept, verdict = record.get("kept"), record.get("verdict")
+    against = (record.get("against") or {}).get("file", "?")
+    status = (badge("passed", f"kept the new model: not worse than {against}") if kept == verdict == "new" else
+              badge("failed", f"kept the old model {against}; the new one is written to {record.get('written')}")
+              if kept == "old" else
+              badge("error", f"kept the new model although {against} scores better: "
+                              f"{record.get('keep_new_reason', '')}"))
+    parts = [f"<p>{status}</p>", f"<p>{escape(str(record.get('why', '')))}</p>",
+             f"<p class=\"meta\">rule: {escape(str(record.get('rule', '')))}</p>"]
+    horizon = format_number(record.get("horizon"))
+    for part, scores in figures.items():
+        title = ("the new run's test split" if part == "test" else "independent data (another excitation: "
+                 + ", ".join(f"{k} {v}" for k, v in (record.get("independent") or {}).items()) + ")")
+        labels = (("old", f"old ({against})"), ("new", "new"), ("arx", "ARX (the new run's training data)"),
+                  ("persistence", "persistence (x+ = x)"))
+        parts += [f"<h3>{escape(title)}: {format_number(scores.get('runs'))} runs</h3>",
+                  "<h4>One-step error (% of the std of the one-step change)</h4>",
+                  _per_state_table([(label, scores[k]["one_step_pct"]) for k, label in labels if k in scores]),
+                  f"<h4>{escape(horizon)}-step open-loop gain over ARX (ARX RMSE / model RMSE, > 1: better)</h4>",
+                  table(["model", *STATES], [[label, *(float(scores[k]["arx_over_ts"].get(s, np.nan)) for s in STATES)]
+                                             for k, label in labels[:2] if k in scores], table_class="compact")]
+    return _card("Retrain: old and new model on the same held-out data", *parts)
 
 
 def _recordings(report: Mapping[str, Any]) -> str:
