@@ -102,6 +102,16 @@ def test_identify_data_writes_the_report_on_held_out_recordings(logs, tmp_path):
     assert delay == pytest.approx(0.06, abs=0.011) and f"<td>{delay:g}</td>" in card.replace(" class=\"num\"", "")
     model = json.loads((tmp_path / "m.json").read_text())
     assert model["provenance"]["plant"]["kind"] == "logs"
+    # a retrain from logs: no plant to excite, the held-out recordings are the independent data
+    settings.write_text(json.dumps({"data": FORMAT, "vertex_contraction": None,
+                                    "anfis": {"mfs": [2, 1, 1, 1, 1], "epochs": 1}}))
+    again = cli("identify", "--settings", str(settings), "--data", *(str(logs / f"run{k}") for k in (1, 2, 3)),
+                "--out", str(tmp_path / "m.json"), "--report", str(tmp_path / "rep2"), cwd=tmp_path)
+    assert again.returncode in (0, 1), again.stderr
+    record = json.loads((tmp_path / "rep2" / "identification.json").read_text())["retrain"]
+    assert record["decided_on"] == "test" and set(record["figures"]) == {"test"} and "independent" not in record
+    assert record["figures"]["test"]["samples"] == report["dataset"]["samples"]["test"]
+    assert "held-out recordings" in record["rule"] and "held-out recordings" in again.stderr
 
 
 def test_a_bad_log_exits_2_naming_file_and_line(logs, tmp_path):
