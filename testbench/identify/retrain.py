@@ -167,7 +167,7 @@ def retrain_text(record: dict[str, Any], against: str) -> str:
             lines.append(f"{label:<12} {model:<12}{one}{gain}")
             label = ""
     lines.append(f"rule: {record['rule']}")
-    lines.append(f"verdict: the {record['verdict']} model is better ({record['why']})")
+    lines.append(f"verdict: the rule keeps the {record['verdict']} model ({record['why']})")
     return "\n".join(lines)
 
 

@@ -68,6 +68,26 @@ def test_the_model_records_the_envelope_the_step_and_the_plant(learned):
     assert "Envelope coverage" in (tmp / "report/identification.html").read_text()
 
 
+def test_a_retrain_on_the_plant_scores_both_models_on_independent_runs_of_that_plant(learned, tmp_path):
+    """Onto the model `identify --plant` wrote: the independent data are the scenario plant's, in its envelope."""
+    from testbench.identify.retrain import independent_dataset
+    from testbench.identify.scoring import one_step_errors
+    from testbench.model.tsmodel import TSModel
+
+    tmp, _, _ = learned
+    (tmp_path / "old.json").write_bytes((tmp / "model.json").read_bytes())
+    proc = subprocess.run([sys.executable, "-m", "testbench", "identify", "--plant", str(tmp / "plant.yaml"),
+                           "--settings", str(tmp / "small.yaml"), "--out", str(tmp_path / "old.json"),
+                           "--report", str(tmp_path / "report")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode in (0, 1), proc.stderr
+    record = json.loads((tmp_path / "report/identification.json").read_text())["retrain"]
+    assert record["decided_on"] == "independent" and record["independent"]["runs"] == 3
+    settings, plant, _ = scenario_plant(IdentifySettings.load(tmp / "small.yaml"), tmp / "plant.yaml")
+    old = TSModel.load(tmp / "model.json")
+    expected = one_step_errors(old.predict, independent_dataset(settings, plant))
+    assert record["figures"]["independent"]["old"]["one_step_pct"] == pytest.approx(expected, rel=1e-9)
+
+
 def test_the_excitation_scales_to_the_envelope(tmp_path):
     """At 0.05 s the rates per step are the envelope's per second times 0.05; the steering stays inside the
     envelope's steer limit and reaches most of it; the speed targets span the speed range."""
