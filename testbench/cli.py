@@ -376,6 +376,9 @@ def _old_model(args: argparse.Namespace, against: Path | None, settings: Identif
         if args.keep_new is not None:
             raise InputError("--keep-new needs a model to compare with: an existing --out file or --against OLD")
         return None
+    if Path(args.out).with_suffix(".rejected.json").resolve() == against.resolve():
+        raise InputError("--against names the file a rejected new model is written to: give another --out",
+                         file=str(against))
     old = TSModel.load(against)
     comparable(old, str(against), settings.loop_step, settings.envelope() or BARC)
     return old

@@ -169,9 +169,14 @@ def test_identify_onto_a_better_model_keeps_it_and_writes_the_new_one_beside(tmp
     assert kept["keep_new_reason"] == "a changed plant: the old model is of the old one"
     # a better model replaces the poor one without being told
     assert _identify(tmp_path, GOOD) == 0
-    better = json.loads((tmp_path / "m.json").read_text())["provenance"]["retrain"]
+    doc = json.loads((tmp_path / "m.json").read_text())
+    better = doc["provenance"].pop("retrain")
     assert (better["verdict"], better["kept"]) == ("new", "new")
     assert "kept the new model" in capsys.readouterr().err
+    plain = json.loads(good_file)
+    for made in (doc, plain):  # what this process has loaded by now (another BLAS, with cvxpy's solvers) aside
+        made["provenance"].pop("libraries")
+    assert doc == plain  # the retrain's model is the plain identification's, plus its record
 
 
 def test_against_another_file_leaves_the_out_file_alone_when_the_old_is_better(tmp_path, capsys, good_file):
@@ -215,4 +220,7 @@ def test_keep_new_needs_a_model_to_compare_with_and_a_reason(tmp_path, capsys):
     assert "--keep-new needs a model to compare with" in capsys.readouterr().err
     assert _identify(tmp_path, GOOD, "--keep-new", " ") == 2
     assert "--keep-new needs a reason" in capsys.readouterr().err
+    (tmp_path / "m.rejected.json").write_text("{}")
+    assert _identify(tmp_path, GOOD, "--against", str(tmp_path / "m.rejected.json")) == 2
+    assert "give another --out" in capsys.readouterr().err  # a rejected model would overwrite the old one
     assert not (tmp_path / "m.json").exists()
