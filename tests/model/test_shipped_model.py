@@ -26,6 +26,21 @@ def test_open_loop_is_20_times_better_than_arx(shipped_model, fresh_data):
         assert 20.0 * ts[s] <= arx[s], (ts, arx)
 
 
+def test_open_loop_is_20_times_better_than_arx_on_another_excitation(shipped_model, fresh_data):
+    """On independent runs of another excitation (`testbench.identify.retrain.held_out_settings`: slower steering,
+    longer holds, another random stream) the shipped model keeps its 30-step lead over ARX on every state."""
+    from dataclasses import replace
+
+    from testbench.identify import IdentifySettings
+    from testbench.identify.retrain import independent_dataset
+
+    other = independent_dataset(replace(IdentifySettings(), trajectories=100))  # 20 runs: the test split's count
+    arx = open_loop_rmse(fit_arx(fresh_data), other, 30)
+    ts = open_loop_rmse(shipped_model.predict, other, 30)
+    for s in STATE_NAMES:
+        assert 20.0 * ts[s] <= arx[s], (ts, arx)
+
+
 def test_blended_matrices_are_close_to_the_plant_linearization(shipped_model, fresh_data):
     """TS-MPC predicts with A(zeta), B(zeta): they must approximate the plant's local slopes, not only x+."""
     zeta, _ = fresh_data.pairs("test", measured=False)
