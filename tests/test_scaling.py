@@ -166,6 +166,20 @@ def test_the_shipped_car_scenarios_pass_with_the_scaled_defaults(tmp_path):
     assert m["max_vx"] > 24.5 and m["min_vx"] < 10.5
     iso = run_scenario(ROOT / "scenarios/car/iso3888_double_lane_change.yaml", out_dir=tmp_path / "i")
     assert iso.status == "passed" and iso.metrics["cones_hit"] == 0 and iso.metrics["lane_violations"] == 0
+    launch = run_scenario(ROOT / "scenarios/car/launch_from_rest.yaml", out_dir=tmp_path / "l")
+    assert launch.status == "passed" and launch.metrics["ctrl_low_speed_steps"] >= 20
+    assert launch.metrics["rmse_vx"] < 0.4  # the holding brake is released in a fraction of a second
     # the run used the car's envelope from the model (no vehicle: section) and the full-size course
     meta = json.loads((tmp_path / "i" / "car_iso3888_double_lane_change" / "metrics.json").read_text())
     assert meta["provenance"]["settings"]["vehicle"]["length"] == 4.6
+
+
+def test_the_pi_law_s_steering_feed_forward_takes_the_car_s_size():
+    """delta_ff = wheelbase omega_ref / vx with BARC's 0.25 m, in proportion to another car's length."""
+    from testbench.controller.pi import PIController, PISettings
+
+    for vehicle, wheelbase in ((BARC, 0.25), (CAR, 0.25 * 11.5)):
+        pi = PIController(PISettings(kp_yaw=0.0, ki_yaw=0.0), step=0.05, vehicle=vehicle)
+        pi.reset(0, np.array([10.0, 0.0, 0.0]), np.array([wheelbase * 0.1 / 10.0, 0.0]))
+        u = pi.make_step(np.array([10.0, 0.0, 0.0]), np.array([[10.0, 0.1]]))
+        assert u[0] == pytest.approx(wheelbase * 0.1 / 10.0)

@@ -8,7 +8,8 @@ that keeps vx >= 0.1 as a soft bound would fight a stop. A controller says where
 - while the estimated speed or the reference speed (row 0) is below `min_speed`, the PI law (`PIController`
   with its default gains: kinematic steering feed-forward, rolling-resistance feed-forward, bounds and rates
   respected) drives: the car launches from rest or slows down; with a reference speed <= 0 the brake holds the
-  car instead (a ramps to its lower bound at the rate bound, the steering keeps the PI law; the PI law restarts
+  car instead (a ramps at the rate bound to its lower bound, or to what the rate bound releases in
+  `BRAKE_RELEASE_S`; the steering keeps the PI law; the PI law restarts
   from the held input when the reference rises again);
 - once both are at or above `min_speed + HYSTERESIS`, the wrapped controller drives again, restarted (`reset`)
   from the estimate and the input applied last, so both hand-overs are bumpless within the rate bounds;
@@ -25,8 +26,10 @@ import numpy as np
 
 from testbench.columns import InfoColumn
 from testbench.controller.pi import PIController, PISettings
-from testbench.vehicle import Vehicle
+from testbench.vehicle import BARC, Vehicle
 
+BRAKE_RELEASE_S = -BARC.accel[0] / BARC.accel_rate
+"""Longest release of the holding brake at the acceleration rate limit [s] (BARC's: its whole braking range)."""
 HYSTERESIS = 0.05
 """Speed above `min_speed` [m/s] at which the wrapped controller takes the loop back (no chattering under noise)."""
 
@@ -48,7 +51,10 @@ class LowSpeedHandover:
         self.preview = int(inner.preview)
         vehicle = vehicle or Vehicle()
         self.fallback = PIController(PISettings(), step=step, vehicle=vehicle)
-        self._brake_floor, self._brake_rate = float(vehicle.u_min[1]), float(vehicle.du_max(step)[1])
+        # the holding brake: the lower acceleration bound, but no deeper than the rate limit releases in
+        # BRAKE_RELEASE_S (BARC's whole range, -1 m/s^2 at 15 m/s^3): a car's -8 m/s^2 would hold the launch back
+        floor = max(float(vehicle.u_min[1]), -BRAKE_RELEASE_S * vehicle.accel_rate)
+        self._brake_floor, self._brake_rate = floor, float(vehicle.du_max(step)[1])
         self.info: dict[str, float] = {}
 
     def __getattr__(self, name: str) -> Any:

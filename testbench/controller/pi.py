@@ -28,8 +28,9 @@ class PISettings:
     """Integral gain of the yaw-rate loop [rad / rad]."""
     friction_ff: float = 0.981
     """Feed-forward acceleration [m/s^2] (mu*g of the BARC car)."""
-    wheelbase: float = 0.25
-    """lf + lr [m], for the kinematic steering feed-forward."""
+    wheelbase: float | None = None
+    """lf + lr [m], for the kinematic steering feed-forward; None: BARC's 0.25 m in proportion to the vehicle's
+    length (`Vehicle.size_ratio`)."""
 
 
 @dataclass
@@ -43,6 +44,8 @@ class PIController:
 
     def __post_init__(self) -> None:
         self._u_min, self._u_max, self._du_max = self.vehicle.u_min, self.vehicle.u_max, self.vehicle.du_max(self.step)
+        given = self.settings.wheelbase
+        self._wheelbase = given if given is not None else 0.25 * self.vehicle.size_ratio
 
     def reset(self, seed: int, x0: np.ndarray, u0: np.ndarray) -> None:
         self._integral = np.zeros(2)
@@ -52,7 +55,7 @@ class PIController:
         s = self.settings
         vx = max(float(x_hat[0]), 0.1)
         err = np.array([ref[0, 1] - x_hat[2], ref[0, 0] - x_hat[0]])  # [yaw-rate error, speed error]
-        ff = np.array([s.wheelbase * ref[0, 1] / vx, s.friction_ff])
+        ff = np.array([self._wheelbase * ref[0, 1] / vx, s.friction_ff])
         kp, ki = np.array([s.kp_yaw, s.kp_speed]), np.array([s.ki_yaw, s.ki_speed])
         raw = ff + kp * err + ki * (self._integral + err * self.step)
         lo = np.maximum(self._u_min, self._u - self._du_max)
