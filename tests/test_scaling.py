@@ -15,7 +15,6 @@ from testbench.blocks import BlockContext
 from testbench.controller.mpc import (
     PAPER_Q,
     PAPER_R,
-    MPCSettings,
     stage_weights,
     ts_mpc,
 )
@@ -44,7 +43,7 @@ CAR = Vehicle(speed=(8.0, 28.0), lateral_speed=1.0, yaw_rate=0.6, steer=0.5, ste
 
 
 def test_barc_gets_the_paper_tuning_bit_for_bit():
-    assert stage_weights(MPCSettings(), BARC, STEP) == (PAPER_Q, PAPER_R)
+    assert stage_weights(None, None, BARC, STEP) == (PAPER_Q, PAPER_R)
     q, r = TSMHE.weights(PhysicsModel(), MHESettings(), BARC)
     assert tuple(q) == MHE_Q and tuple(r) == MHE_R
     assert BARC.state_scaled(PAPER_P0, 2) == PAPER_P0
@@ -54,7 +53,7 @@ def test_barc_gets_the_paper_tuning_bit_for_bit():
 
 def test_another_car_gets_the_tuning_per_fraction_of_its_ranges():
     """An error of the same fraction of the envelope's range costs the same: w (range_barc / range_car)^2."""
-    q, r = stage_weights(MPCSettings(), CAR, 0.05)
+    q, r = stage_weights(None, None, CAR, 0.05)
     barc_range = np.array([BARC.speed[1] - BARC.speed[0], BARC.lateral_speed, BARC.yaw_rate])
     car_range = np.array([20.0, 1.0, 0.6])
     np.testing.assert_allclose(q, np.array(PAPER_Q) * (barc_range / car_range) ** 2, rtol=1e-14)
@@ -67,13 +66,13 @@ def test_another_car_gets_the_tuning_per_fraction_of_its_ranges():
         ratio = qq[0] * (0.05 * span[0]) ** 2 / (qq[2] * (0.05 * span[2]) ** 2)
         assert ratio == pytest.approx(PAPER_Q[0] * 2.6**2 / (PAPER_Q[2] * 1.96**2), rel=1e-12)
     # a setting that is given is used as it is
-    assert stage_weights(MPCSettings(Q=(1.0, 2.0, 3.0)), CAR, 0.05)[0] == (1.0, 2.0, 3.0)
+    assert stage_weights((1.0, 2.0, 3.0), None, CAR, 0.05)[0] == (1.0, 2.0, 3.0)
 
 
 def test_the_blocks_take_the_scaled_defaults_from_the_run_s_vehicle():
     context = BlockContext(vehicle=CAR, step=0.05, _model=PhysicsModel(step=0.05))
     mpc = ts_mpc({}, context)
-    assert mpc.Q == stage_weights(MPCSettings(), CAR, 0.05)[0]
+    assert mpc.Q == stage_weights(None, None, CAR, 0.05)[0]
     mhe = TSMHE(PhysicsModel(step=0.05), MHESettings(), CAR)
     np.testing.assert_allclose(np.diag(mhe._w0), 1.0 / (np.array(PAPER_P0) * (CAR.state_range() / BARC.state_range()) ** 2))
     ekf = KalmanEstimator(PhysicsModel(step=0.05), vehicle=CAR)

@@ -29,10 +29,11 @@ from testbench.columns import InfoColumn
 from testbench.controller.condense import CondenseData, clip_rows, condense, free_minimizer, lateral_rollout
 from testbench.controller.qplayout import QPLayout
 from testbench.controller.terminal import SOURCES, TerminalIngredients, dare_terminal, stored_terminal
-from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
+from testbench.controller.weights import PAPER_Q, PAPER_R, stage_weights  # noqa: F401 (PAPER_*: its API)
 from testbench.envelope import BOUND_TOL
-from testbench.vehicle import Vehicle
 from testbench.model.base import PredictionModel
+from testbench.model.linearize import LINEARIZATIONS, linearize, steady_states
+from testbench.vehicle import Vehicle
 
 log = logging.getLogger(__name__)
 
@@ -59,21 +60,6 @@ def _qpsolvers_names() -> tuple[str, ...]:
     import qpsolvers
 
     return tuple(qpsolvers.available_solvers)
-
-
-PAPER_Q = (0.26, 6.5e-7, 0.39)
-"""The paper's state weights on [vx, vy, omega] for BARC (0.65 * diag(0.4, 1e-6, 0.6))."""
-PAPER_R = (0.245, 0.105)
-"""The paper's weights on the input changes [d delta, d a] for BARC at 1/30 s (0.35 * diag(0.7, 0.3))."""
-
-
-def stage_weights(settings: MPCSettings, vehicle: Vehicle, step: float
-                  ) -> tuple[tuple[float, float, float], tuple[float, float]]:
-    """The diagonal weights (Q, R) an MPC with these settings uses for this vehicle at this step: the settings'
-    own where given, else the paper's normalised by the vehicle's envelope and rate limits."""
-    q = settings.Q if settings.Q is not None else vehicle.state_weights(PAPER_Q)
-    r = settings.R if settings.R is not None else vehicle.input_change_weights(PAPER_R, step)
-    return cast("tuple[float, float, float]", tuple(q)), cast("tuple[float, float]", tuple(r))
 
 
 @dataclass
@@ -267,7 +253,7 @@ class MPC:
         """Lowest speed of the envelope [m/s]: below it the loop is handed over (controller/handover.py)."""
         self._x_min, self._x_max, self._u_min, self._u_max = v.x_min, v.x_max, v.u_min, v.u_max
         self._du_max = v.du_max(model.step if step is None else step)
-        self.Q, self.R = stage_weights(s, v, model.step if step is None else step)
+        self.Q, self.R = stage_weights(s.Q, s.R, v, model.step if step is None else step)
         """The diagonal stage weights in use (`stage_weights`)."""
         self._zeta_lo, self._zeta_hi = np.r_[v.x_min, v.u_min], np.r_[v.x_max, v.u_max]
         self._u_lo, self._u_hi, self._du = v.u_min.tolist(), v.u_max.tolist(), self._du_max.tolist()

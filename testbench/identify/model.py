@@ -7,8 +7,8 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from testbench.controller.mpc import MPCSettings, stage_weights
 from testbench.controller.terminal import design_terminals
+from testbench.controller.weights import stage_weights
 from testbench.identify.dataset import Dataset, PlantFactory
 from testbench.identify.learn import identify
 from testbench.identify.settings import IdentifySettings
@@ -27,7 +27,7 @@ def identify_model(settings: IdentifySettings | None = None, plant: PlantFactory
     `terminal_missing` (why any other is missing) and the design's time. Same arguments as `identify`, and as
     reproducible: the designs run with one BLAS/OpenMP thread too."""
     model, report = identify(settings, plant, plant_info, dataset)
-    q, r = stage_weights(MPCSettings(), learned_for(model), model.step)
+    q, r = stage_weights(None, None, learned_for(model), model.step)
     started = time.perf_counter()
     with threadpool_limits(1):
         model.terminal, missing = design_terminals(model, q, r, vertices="vertices" in model.provenance)

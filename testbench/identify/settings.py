@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from testbench.blocks import settings_from
-from testbench.controller.mpc import MPCSettings, stage_weights
+from testbench.controller.weights import stage_weights
 from testbench.envelope import PAPER_NOISE_VARIANCE, STEP
 from testbench.errors import InputError
 from testbench.model.anfis import AnfisSettings
@@ -71,7 +71,7 @@ class IdentifySettings:
     systems is feasible (`terminal: vertices`). null: no constraint, no such design."""
     vertex_Q: tuple[float, float, float] | None = None
     """State weights of that gain's LMI design over the model's steady-state local models; None: the TS-MPC's
-    default Q for the settings' vehicle (`controller.mpc.stage_weights`), so the gain is the one its sampled
+    default Q for the settings' vehicle (`controller.weights.stage_weights`), so the gain is the one its sampled
     terminal design has."""
     vertex_R: tuple[float, float] | None = None
     """Input weights of that design; None: the TS-MPC's default R for the vehicle at the loop step."""
@@ -109,7 +109,7 @@ class IdentifySettings:
 
     def vertex_weights(self) -> tuple[tuple[float, float, float], tuple[float, float]]:
         """(Q, R) of the vertex constraint's LMI design: `vertex_Q`, `vertex_R`, else the TS-MPC's defaults."""
-        return stage_weights(MPCSettings(Q=self.vertex_Q, R=self.vertex_R), self.envelope() or BARC, self.loop_step)
+        return stage_weights(self.vertex_Q, self.vertex_R, self.envelope() or BARC, self.loop_step)
 
     def envelope(self) -> Vehicle | None:
         """The `vehicle:` envelope over BARC's (None: none given)."""
