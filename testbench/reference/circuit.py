@@ -19,6 +19,8 @@ counting, the planner's tables) is the one of the segment tracks:
    offset curve folds inside a tight corner; linear in progress between the points. A smoothed centre line that
    leaves the borders anywhere is refused, naming the place. Inside a corner the width is limited to `REACH` of
    the radius (the lateral error is measured along the normals, which meet at the centre of curvature).
+6. A track that overlaps itself (`Track.overlap`: its centre line or borders crossing, a border inside another
+   part of the track) is refused, naming both places.
 """
 from __future__ import annotations
 
@@ -152,7 +154,11 @@ def centreline_track(path: Path, scale: float = 1.0, closed: bool = True, smooth
     place = Placement(scale, float(kx[0]), float(ky[0]), float(heading[0]))
     track = Track(lengths, turns / lengths, float(np.min(data[:, 2:])), name or path.stem, placement=place)
     at = u_points[:len(data)]
-    return _with_widths(track, data, place, tuple(splev(at, tck)), np.interp(at, u, arc), closed, where)
+    track = _with_widths(track, data, place, tuple(splev(at, tck)), np.interp(at, u, arc), closed, where)
+    overlap = track.overlap()
+    if overlap is not None:
+        raise InputError(overlap, file=where)
+    return track
 
 
 def _closing_lengths(lengths: np.ndarray, turns: np.ndarray, start_heading: np.ndarray) -> np.ndarray:

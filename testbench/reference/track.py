@@ -34,6 +34,13 @@ note_compiling(__file__)  # before numba compiles (or loads) this module's kerne
 
 CLOSE_TOL = 1e-3
 """A track is closed when its end meets its start within this distance [m] and heading [rad]."""
+OVERLAP_SAMPLES = 2000
+"""`Track.overlap` samples the centre line and the borders at least this many times per lap."""
+OVERLAP_TOLERANCE = 0.05
+"""`Track.overlap` accepts a border this fraction of another part's width inside it."""
+LOCAL_FOLD = 2.0
+"""`Track.overlap` ignores a border crossing itself or the other border within this many track widths (left plus
+right) of progress."""
 PROJECT_WINDOW = 1.0
 """Half length [m] of the stretch of track searched around a guess of s by `Track.project`."""
 
@@ -156,9 +163,13 @@ class Track:
             raise InputError(f"unknown track key {unknown[0]!r}; allowed: half_width, name, segments",
                              file=source, key=".".join(filter(None, (where, unknown[0]))))
         try:
-            return cls.from_segments(data["segments"], data["half_width"], str(data.get("name", "track")))
+            track = cls.from_segments(data["segments"], data["half_width"], str(data.get("name", "track")))
         except (TypeError, ValueError) as exc:
             raise InputError(f"bad track: {exc}", file=source, key=where) from None
+        overlap = track.overlap()
+        if overlap is not None:
+            raise InputError(f"bad track: {overlap}", file=source, key=".".join(filter(None, (where, "segments"))))
+        return track
 
     @staticmethod
     def find(name_or_path: str | Path, base_dir: Path | None = None) -> Path:
@@ -288,12 +299,77 @@ class Track:
 
     def borders(self, ds: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
         """Left and right borders as (n, 2) arrays of points, every ds metres, for plotting."""
-        s = np.linspace(0.0, self.length, max(2, int(np.ceil(self.length / ds)) + 1))
+        return self.borders_at(np.linspace(0.0, self.length, max(2, int(np.ceil(self.length / ds)) + 1)))
+
+    def borders_at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Left and right border points at progress s, (n, 2) each."""
         x, y, psi = self.centerline(s)
         left, right = self.widths_at(s)
         normal = np.column_stack([-np.sin(psi), np.cos(psi)])
         centre = np.column_stack([x, y])
         return centre + left[:, None] * normal, centre - right[:, None] * normal
+
+    def overlap(self) -> str | None:
+        """Where the track overlaps itself, or None: the first crossing of the centre line with itself, else of a
+        border with itself or the other border (a loop that crosses itself, a closed line that turns more than
+        once, borders wider than a corner's radius or that reach another part of the track). The polylines are
+        sampled at least `OVERLAP_SAMPLES` times per lap and at least every quarter of the narrowest width; two
+        crossing segments have midpoints within the longest segment of each other (scipy's cKDTree finds them)."""
+        from scipy.spatial import cKDTree
+
+        narrowest = min(self.half_width, *(np.min(w) for w in self.widths[1:])) if self.widths else self.half_width
+        ds = min(self.length / OVERLAP_SAMPLES, 0.25 * narrowest) if narrowest > 0 else self.length / OVERLAP_SAMPLES
+        s = np.linspace(0.0, self.length, max(3, int(np.ceil(self.length / ds))) + 1)
+        x, y, _ = self.centerline(s)
+        left, right = self.borders_at(s)
+        left_w, right_w = self.widths_at(s)
+        named = [("centre line", np.column_stack([x, y])), ("left border", left), ("right border", right)]
+        # a border's own local fold inside a tight corner (the normals' envelope, within a few widths of progress)
+        # is the Frenet frame's, not a second part of the track: a border crossing counts beyond LOCAL_FOLD widths
+        local = LOCAL_FOLD * (left_w + right_w)
+        for first, second in ((0, 0), (1, 1), (2, 2), (1, 2)):
+            reach = None if first == 0 else local
+            hit = _crossing(named[first][1], named[second][1], same=first == second, closed=self.closed, s=s,
+                            period=self.length if self.closed else None, local=reach)
+            if hit is not None:
+                at = np.interp(hit[:2], np.arange(len(s)), s)
+                what = (f"the {named[first][0]} crosses itself" if first == second
+                        else "the left border crosses the right border")
+                px, py = hit[2]
+                frame = "on the track"
+                if self.placement is not None:
+                    px, py = self.placement.to_file(px, py)
+                    frame = "in the file"
+                return (f"{what} at s = {at[0]:.2f} m and s = {at[1]:.2f} m of the centre line (x = {px:.6g}, y = "
+                        f"{py:.6g} {frame}): the track overlaps itself")
+        # borders that do not cross but run inside another part of the track (two straights of a hairpin nearer
+        # than their widths): a border point within the widths of a centre point far away in progress
+        tangent = np.column_stack([np.gradient(x, s), np.gradient(y, s)])
+        tangent /= np.hypot(*tangent.T)[:, None]
+        centre = named[0][1]
+        for side, border in (("left", left), ("right", right)):
+            near = cKDTree(border).sparse_distance_matrix(cKDTree(centre), float(np.max(left_w + right_w)),
+                                                          output_type="ndarray")
+            i, j = near["i"].astype(int), near["j"].astype(int)
+            gap = np.abs(s[i] - s[j])
+            if self.closed:
+                gap = np.minimum(gap, self.length - gap)
+            d = border[i] - centre[j]
+            along = d[:, 0] * tangent[j, 0] + d[:, 1] * tangent[j, 1]
+            lateral = -d[:, 0] * tangent[j, 1] + d[:, 1] * tangent[j, 0]
+            inside = ((gap > np.maximum(local[i], local[j])) & (np.abs(along) <= ds)
+                      & (lateral < left_w[j] * (1 - OVERLAP_TOLERANCE))
+                      & (lateral > -right_w[j] * (1 - OVERLAP_TOLERANCE)))
+            if np.any(inside):
+                k = int(np.flatnonzero(inside)[0])
+                px, py = border[i[k]]
+                frame = "on the track"
+                if self.placement is not None:
+                    px, py = self.placement.to_file(px, py)
+                    frame = "in the file"
+                return (f"the {side} border at s = {s[i[k]]:.2f} m runs inside the track at s = {s[j[k]]:.2f} m of "
+                        f"the centre line (x = {px:.6g}, y = {py:.6g} {frame}): the track overlaps itself")
+        return None
 
     # ----------------------------------------------------------------------------------------- projection
 
@@ -489,6 +565,12 @@ class Placement(NamedTuple):
         c, s = math.cos(self.psi0), math.sin(self.psi0)
         return c * dx + s * dy, -s * dx + c * dy
 
+    def to_file(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """File coordinates (unscaled) of track coordinates x, y: the inverse of `to_track`."""
+        c, s = math.cos(self.psi0), math.sin(self.psi0)
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return (c * x - s * y + self.x0) / self.scale, (s * x + c * y + self.y0) / self.scale
+
 
 class _Segment(NamedTuple):
     """One segment's constants as plain floats, for the scalar paths (see `_Geometry`)."""
@@ -565,3 +647,49 @@ def _advance(pose: np.ndarray, t: np.ndarray | float, kappa: np.ndarray | float)
     mid = pose[..., 2] + half
     return np.stack([pose[..., 0] + chord * np.cos(mid), pose[..., 1] + chord * np.sin(mid),
                      pose[..., 2] + 2 * half], axis=-1)
+
+
+def _crossing(a: np.ndarray, b: np.ndarray, same: bool, closed: bool, s: np.ndarray, period: float | None,
+              local: np.ndarray | None) -> tuple[float, float, np.ndarray] | None:
+    """Where two polylines sampled at progress s first properly cross (the same polyline: not its neighbouring
+    segments; closed: its last point is its first): the fractional indices on each and the point, or None. With
+    `local`, crossings whose progress differs by less than local[i] or local[j] (over the lap's end with a
+    `period`) are not counted."""
+    from scipy.spatial import cKDTree
+
+    mid_a, mid_b = 0.5 * (a[1:] + a[:-1]), 0.5 * (b[1:] + b[:-1])
+    reach = max(np.max(np.hypot(*np.diff(a, axis=0).T)), np.max(np.hypot(*np.diff(b, axis=0).T)))
+    tree_a = cKDTree(mid_a)
+    if same:
+        pairs = tree_a.query_pairs(reach, output_type="ndarray")
+    else:
+        near = tree_a.sparse_distance_matrix(cKDTree(mid_b), reach, output_type="ndarray")
+        pairs = np.column_stack([near["i"], near["j"]]).astype(int)
+    if same:
+        count = len(mid_a)
+        gap = np.abs(pairs[:, 0] - pairs[:, 1])
+        pairs = pairs[(gap > 1) & ~(closed & (gap == count - 1))]
+    if local is not None and len(pairs):
+        gap = np.abs(s[pairs[:, 0]] - s[pairs[:, 1]])
+        if period is not None:
+            gap = np.minimum(gap, period - gap)
+        pairs = pairs[gap > np.maximum(local[pairs[:, 0]], local[pairs[:, 1]])]
+    if not len(pairs):
+        return None
+    p, q = a[pairs[:, 0]], a[pairs[:, 0] + 1]
+    r, t = b[pairs[:, 1]], b[pairs[:, 1] + 1]
+
+    def side(o: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.sign((u[:, 0] - o[:, 0]) * (v[:, 1] - o[:, 1]) - (u[:, 1] - o[:, 1]) * (v[:, 0] - o[:, 0]))
+
+    proper = (side(p, q, r) * side(p, q, t) < 0) & (side(r, t, p) * side(r, t, q) < 0)
+    if not np.any(proper):
+        return None
+    first = int(np.flatnonzero(proper)[np.argmin(pairs[proper].min(axis=1))])
+    (p, q), (r, t) = (a[pairs[first, 0]], a[pairs[first, 0] + 1]), (b[pairs[first, 1]], b[pairs[first, 1] + 1])
+    def cross(e: np.ndarray, f: np.ndarray) -> float:
+        return float(e[0] * f[1] - e[1] * f[0])
+
+    u = cross(r - p, t - r) / cross(q - p, t - r)  # where on p q
+    w = cross(r - p, q - p) / cross(q - p, t - r)  # and on r t
+    return float(pairs[first, 0] + u), float(pairs[first, 1] + w), p + u * (q - p)

@@ -3,6 +3,7 @@ perimeter, its borders as polylines, brute-force distances) and the files' own w
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -110,6 +111,28 @@ def test_a_missing_column_and_a_crossing_loop_are_refused(tmp_path):
     eight = np.column_stack([40 * np.sin(t), 20 * np.sin(2 * t), np.full(120, 3.0), np.full(120, 3.0)])
     with pytest.raises(InputError, match="crosses"):
         centreline_track(write(tmp_path / "eight.csv", eight))
+
+
+def test_a_loop_that_turns_once_but_crosses_itself_or_overlaps_is_refused_with_its_place(tmp_path):
+    """z = e^it + 0.3 e^2it + 0.5 e^-2it turns once (clockwise) and crosses itself; a peanut (r = 1 + 0.8 cos 2t)
+    has a waist where its two sides are 2 * 0.2 R apart: a track 0.25 R wide on the inside (left) overlaps there,
+    0.05 R does not."""
+    t = np.linspace(0.0, 2 * np.pi, 300, endpoint=False)
+    z = 40 * (np.exp(1j * t) + 0.3 * np.exp(2j * t) + 0.5 * np.exp(-2j * t))
+    path = write(tmp_path / "twice.csv", np.column_stack([z.real, z.imag, np.full(300, 1.0), np.full(300, 1.0)]))
+    with pytest.raises(InputError, match=r"the centre line crosses itself at s = [\d.]+ m and s = [\d.]+ m of the "
+                                         r"centre line \(x = -?[\d.]+, y = -?[\d.]+ in the file\)") as err:
+        centreline_track(path)
+    assert err.value.file == str(path)
+    # the place named is on the file's loop (in its coordinates), near where it crosses itself
+    x, y = (float(v) for v in re.search(r"x = (\S+), y = (\S+) in", str(err.value)).groups())
+    assert np.min(np.abs(z - (x + 1j * y))) < 2.0
+    r = 100 * (1 + 0.8 * np.cos(2 * t))
+    rows = np.column_stack([r * np.cos(t), r * np.sin(t), np.full(300, 2.0), np.full(300, 25.0)])
+    with pytest.raises(InputError, match="the left border .* overlaps itself"):
+        centreline_track(write(tmp_path / "peanut.csv", rows))
+    rows[:, 3] = 5.0
+    assert centreline_track(write(tmp_path / "peanut.csv", rows)).overlap() is None
 
 
 def test_smoothing_that_leaves_the_borders_is_refused_with_the_place(tmp_path):

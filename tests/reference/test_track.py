@@ -3,6 +3,7 @@ nearest points on a densely sampled centre line."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -220,3 +221,26 @@ def test_many_points_on_a_track_of_many_segments_project_in_bounded_memory():
         one = track.project(float(x[k] - ey[k] * np.sin(psi[k])), float(y[k] + ey[k] * np.cos(psi[k])), float(psi[k]),
                             s_guess=float(s[k] + 0.2))
         assert one == pytest.approx((got_s[k], got_ey[k], 0.0), abs=1e-9)
+
+
+def test_a_track_that_overlaps_itself_is_refused_with_the_place(tmp_path):
+    """A straight, a 270 degree left arc and a straight down through the first one (an open loop that crosses
+    itself at (2.5, 0), s = 2.5 m and 3 + 0.75 pi + 0.5 m); a hairpin whose straights are 0.5 m apart is a
+    track at half width 0.2 m and overlaps itself at 0.3 m (the borders of the two straights cross)."""
+    crossing = {"segments": [[3.0, 0.0], [0.75 * math.pi, 2.0], [3.0, 0.0]], "half_width": 0.2}
+    (tmp_path / "loop.yaml").write_text(
+        "half_width: 0.2\nsegments:\n  - [3.0, 0.0]\n  - [2.356194490192345, 2.0]\n  - [3.0, 0.0]\n")
+    with pytest.raises(InputError, match=r"the centre line crosses itself at s = 2\.50 m and s = 5\.86 m "
+                                         r"of the centre line \(x = (\S+), y = (\S+) on the track\)") as err:
+        Track.load(tmp_path / "loop.yaml")
+    assert err.value.file.endswith("loop.yaml") and err.value.key == "segments"
+    x, y = (float(v) for v in re.search(r"x = (\S+), y = (\S+) on", str(err.value)).groups())
+    assert (x, y) == pytest.approx((2.5, 0.0), abs=1e-3)
+    with pytest.raises(InputError, match="crosses itself"):
+        Track.from_mapping(crossing)
+    hairpin = [[4.0, 0.0], [math.pi * 0.25, 4.0], [4.0, 0.0], [math.pi * 0.25, 4.0]]
+    assert Track.from_mapping({"segments": hairpin, "half_width": 0.2}).closed
+    with pytest.raises(InputError, match=r"the left border at s = [\d.]+ m runs inside the track at s = [\d.]+ m .* overlaps itself"):
+        Track.from_mapping({"segments": hairpin, "half_width": 0.3})
+    for name in ("l_shape", "oval"):
+        assert Track.load(name).overlap() is None
