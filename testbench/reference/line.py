@@ -28,13 +28,15 @@ line is checked against its margin and cap (`check_line`).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from testbench.reference.profile import VelocityProfile
 from testbench.reference.track import Track
 
 TABLE_STEP = 0.01
@@ -135,6 +137,9 @@ class RacingLineSettings:
     """Grid points of the optimization along the centre line; None: `grid_points` (from the curvature)."""
     iterations: int = 4
     """Quadratic programs solved, each with the point spacing of the one before."""
+    time_iterations: int = 2
+    """Lines of the minimum-time line (`line: min-time`, `plan_min_time_line`) weighted by the profile along the
+    line before."""
     steer_margin: float = 0.9
     """The line's curvature stays within this fraction of what the steering bound allows (the car steers
     neutrally, lf = lr: |kappa| <= |delta| / (lf + lr) = 0.996 1/m at |delta| = 0.249 rad)."""
@@ -142,8 +147,8 @@ class RacingLineSettings:
     def __post_init__(self) -> None:
         if not self.margin >= 0 or not self.length_weight >= 0:
             raise ValueError("racing_line margin and length_weight must be >= 0")
-        if (self.points is not None and self.points < 20) or self.iterations < 1:
-            raise ValueError("racing_line needs points >= 20 and iterations >= 1")
+        if (self.points is not None and self.points < 20) or self.iterations < 1 or self.time_iterations < 0:
+            raise ValueError("racing_line needs points >= 20, iterations >= 1 and time_iterations >= 0")
         if not 0 < self.steer_margin <= 1:
             raise ValueError(f"racing_line steer_margin must be in (0, 1], got {self.steer_margin!r}")
 
@@ -192,6 +197,38 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
     """The racing line of a closed track (module docstring), checked (`check_line`); ValueError on an open track,
     a margin that leaves no room or a line that breaks the check, RuntimeError when the program has no solution
     (e.g. kappa_max below what the track needs)."""
+    grid = _min_curvature(track, settings, kappa_max)
+    line = line_through(track, grid.x, grid.y, grid.s)
+    check_line(line, settings.margin, kappa_max, _hint(len(grid.s)))
+    return line
+
+
+def _hint(n: int) -> str:
+    """What to set when a planned line of n grid points breaks its check."""
+    return (f"set racing_line.points above {n}, a smaller margin or curvature cap (racing_line.steer_margin, "
+            "profile.yaw_margin)")
+
+
+class _Grid(NamedTuple):
+    """A line planned on a grid of the centre line: the grid (progress s, points c, normals n), the offsets'
+    bounds and the solution (offsets, points x, y)."""
+
+    s: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    offset: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+
+
+def _min_curvature(track: Track, settings: RacingLineSettings, kappa_max: float,
+                   weights: tuple[np.ndarray, np.ndarray] | None = None) -> _Grid:
+    """The minimum curvature and length line's grid and offsets (module docstring), unchecked; `weights`: each grid
+    point's weight of its squared curvature and of the length of the chord after it (None: 1)."""
     import cvxpy as cp
 
     if not track.closed:
@@ -235,18 +272,18 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
         var = cp.Variable(n)
         px, py = cx + cp.multiply(nx, var), cy + cp.multiply(ny, var)
         if along_line:
-            ahead, behind = chord, np.r_[chord[-1], chord[:-1]]
-            weight = 2.0 / (ahead + behind)
-            kx, ky = (cp.multiply(weight, cp.multiply(d1(v), 1.0 / ahead) - cp.multiply(v - cp.hstack([v[-1:], v[:-1]]),
-                                                                                      1.0 / behind))
-                      for v in (px, py))
-            normal_k = cp.multiply(mx, kx) + cp.multiply(my, ky)
+            kx, ky, normal_k = _curvature_along(px, py, chord, mx, my)
         else:
             inv2 = 1.0 / spacing ** 2
             kx, ky = cp.multiply(d2(px), inv2), cp.multiply(d2(py), inv2)
             normal_k = cp.multiply(nx, kx) + cp.multiply(ny, ky)
-        cost = (cp.sum(cp.multiply(spacing, cp.square(kx) + cp.square(ky)))
-                + settings.length_weight * (cp.sum_squares(d1(px)) + cp.sum_squares(d1(py))) / ds)
+        if weights is None:
+            cost = (cp.sum(cp.multiply(spacing, cp.square(kx) + cp.square(ky)))
+                    + settings.length_weight * (cp.sum_squares(d1(px)) + cp.sum_squares(d1(py))) / ds)
+        else:
+            bend, run = weights
+            cost = (cp.sum(cp.multiply(spacing * bend, cp.square(kx) + cp.square(ky)))
+                    + settings.length_weight * cp.sum(cp.multiply(run, cp.square(d1(px)) + cp.square(d1(py)))) / ds)
         bounds = [cp.abs(var) <= room] if low is None else [var >= low, var <= high]
         problem = cp.Problem(cp.Minimize(cost), [*bounds, cp.abs(normal_k) <= kappa_max])
         problem.solve(solver="CLARABEL")
@@ -259,10 +296,22 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
         spacing = 0.5 * (chord + np.r_[chord[-1], chord[:-1]])
         tx, ty = np.roll(x, -1) - np.roll(x, 1), np.roll(y, -1) - np.roll(y, 1)
         mx, my = -ty / np.hypot(tx, ty), tx / np.hypot(tx, ty)
-    line = line_through(track, x, y, s)
-    check_line(line, settings.margin, kappa_max, f"set racing_line.points above {n}, a smaller margin or curvature "
-               "cap (racing_line.steer_margin, profile.yaw_margin)")
-    return line
+    if low is None:
+        low, high = np.full(n, -room), np.full(n, room)
+    return _Grid(s, cx, cy, nx, ny, low, high, offset, x, y)
+
+
+def _curvature_along(px, py, chord: np.ndarray, mx: np.ndarray, my: np.ndarray):  # type: ignore[no-untyped-def]
+    """The curvature vector (kx, ky) of the closed polyline px, py (cvxpy expressions) with the chords `chord`
+    of a previous iterate, 2 (D+ p / l+ - D- p / l-) / (l+ + l-), and its component along the normals m."""
+    import cvxpy as cp
+
+    ahead, behind = chord, np.r_[chord[-1], chord[:-1]]
+    weight = 2.0 / (ahead + behind)
+    kx, ky = (cp.multiply(weight, cp.multiply(cp.hstack([v[1:], v[:1]]) - v, 1.0 / ahead)
+                          - cp.multiply(v - cp.hstack([v[-1:], v[:-1]]), 1.0 / behind))
+              for v in (px, py))
+    return kx, ky, cp.multiply(mx, kx) + cp.multiply(my, ky)
 
 
 def _menger(x: np.ndarray, y: np.ndarray) -> float:
@@ -345,3 +394,55 @@ def load_line(path, track: Track, margin: float) -> RacingLine:
     line = line_through(track, x, y, np.unwrap(np.roll(wrapped, -first), period=lap))
     check_line(line, margin, None, "set a smaller racing_line.margin or give a line inside the track")
     return line
+
+
+TIME_BEND = 2.0
+"""The minimum-time line weighs a point's squared curvature by (v_cap / v)^TIME_BEND of the profile's speed v
+there (curvature costs where the car is slowed) and its length by v_cap / v (its time per metre)."""
+
+
+def plan_min_time_line(track: Track, settings: RacingLineSettings, profile: VelocityProfile, kappa_max: float,
+                       kappa_steer: float) -> RacingLine:
+    """The minimum-lap-time line of a closed track under `profile` (module docstring): the racing line and the
+    minimum curvature line (length weight 0), each under the racing line's cap kappa_max (where the track allows
+    it) and under the steering cap kappa_steer; from the fastest, `time_iterations` lines whose weights come from
+    the velocity profile along the line before. The fastest of all in the profile's lap time, checked against
+    kappa_steer: never slower than the racing or the minimum curvature line."""
+    cap = profile.speed_margin * profile.v_max
+    starts: list[tuple[_Grid, RacingLineSettings, float]] = []
+    for kappa in sorted({kappa_max, kappa_steer}):
+        for weight in sorted({settings.length_weight, 0.0}):
+            kind = dataclasses.replace(settings, length_weight=weight)
+            try:
+                starts.append((_min_curvature(track, kind, kappa), kind, kappa))
+            except RuntimeError:  # the track needs more than this cap
+                continue
+    if not starts:
+        raise RuntimeError(f"minimum-time line not found: the steering cap {kappa_steer:.3g} 1/m is below what "
+                           "the track needs")
+    lines = [line_through(track, g.x, g.y, g.s) for g, _, _ in starts]
+    times = [_lap(profile, line) for line in lines]
+    grid, kind, kappa = starts[int(np.argmin(times))]
+    for _ in range(settings.time_iterations):
+        speed = _grid_speeds(profile, grid.x, grid.y)
+        grid = _min_curvature(track, kind, kappa, ((cap / speed) ** TIME_BEND, cap / speed))
+        lines.append(line_through(track, grid.x, grid.y, grid.s))
+        times.append(_lap(profile, lines[-1]))
+    line = lines[int(np.argmin(times))]
+    check_line(line, settings.margin, kappa_steer, _hint(len(grid.s)))
+    return line
+
+
+def _grid_speeds(profile: VelocityProfile, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The profile's speeds at the points of the closed polyline x, y (curvature through three points)."""
+    ax, ay = x - np.roll(x, 1), y - np.roll(y, 1)
+    bx, by = np.roll(x, -1) - x, np.roll(y, -1) - y
+    a, b, c = np.hypot(ax, ay), np.hypot(bx, by), np.hypot(ax + bx, ay + by)
+    kappa = np.abs(2.0 * (ax * by - ay * bx)) / (a * b * c)
+    sigma = np.r_[0.0, np.cumsum(b)]
+    return profile.build_on(sigma, np.r_[kappa, kappa[:1]], closed=True).v[:-1]
+
+
+def _lap(profile: VelocityProfile, line: RacingLine) -> float:
+    """The profile's lap time along a line."""
+    return profile.build_on(line.sigma, np.abs(line.curvature), closed=True).lap_time

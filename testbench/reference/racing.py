@@ -36,7 +36,8 @@ from testbench.errors import InputError, SimulationError
 from testbench.reference.following import (FollowingSettings, follow, law_vector,  # noqa: F401 (its API)
                                           steady_sideslip)
 from testbench.reference.laps import track_metrics
-from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, load_line, plan_racing_line
+from testbench.reference.line import (CentreLine, Path, RacingLine, RacingLineSettings, load_line,
+                                     plan_min_time_line, plan_racing_line)
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
 from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
 from testbench.reference.track import PROJECT_WINDOW, Track
@@ -47,7 +48,7 @@ from testbench.vehicle import Vehicle
 _CAR = BarcParameters()
 _NOISE_BLOCK = 256
 """Steps of pose noise drawn at once."""
-LINES = ("centre", "racing")
+LINES = ("centre", "racing", "min-time")
 COLUMNS = ("vx_ref", "omega_ref", "ey", "epsi", "kappa", "ey_min", "ey_max")
 """The columns of the planner's rows (`testbench.blocks.REFERENCE_COLUMNS`)."""
 
@@ -71,7 +72,8 @@ class RacingSettings(FollowingSettings):
     """Racing velocity profile settings (see `VelocityProfile`)."""
     line: str | Mapping[str, Any] = "centre"
     """The path to follow: `centre` (the centre line), `racing` (a racing line planned inside the track,
-    `racing_line`) or `{file: line.csv}` (a racing line from a file, `line.load_line`, checked to keep
+    `racing_line`), `min-time` (the fastest of the racing line and lines weighted by the profile,
+    `line.plan_min_time_line`) or `{file: line.csv}` (a racing line from a file, `line.load_line`, checked to keep
     `racing_line.margin` from the borders); the velocity profile is computed along it."""
     racing_line: RacingLineSettings | Mapping[str, Any] = field(default_factory=RacingLineSettings)
     """Settings of the racing line (see `RacingLineSettings`)."""
@@ -118,16 +120,24 @@ class RacingSettings(FollowingSettings):
 
 
 def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float,
-                  cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None) -> RacingLine:
-    """`plan_racing_line`, through `cached` (a run context's, `BlockContext.cached`) for the same track and
-    settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line is
-    not changed by its users."""
+                  cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None,
+                  min_time: tuple[VelocityProfile, float] | None = None) -> RacingLine:
+    """`plan_racing_line` (or with `min_time`, the profile and the steering cap: `plan_min_time_line`), through
+    `cached` (a run context's, `BlockContext.cached`) for the same track and settings: a suite builds a run's
+    loop to validate it and again to run it, a sweep once per run; the line is not changed by its users."""
+    def plan() -> RacingLine:
+        if min_time is None:
+            return plan_racing_line(track, settings, kappa_max)
+        return plan_min_time_line(track, settings, min_time[0], kappa_max, min_time[1])
+
     if cached is None:
-        return plan_racing_line(track, settings, kappa_max)
+        return plan()
     widths = () if track.widths is None else tuple(a.tobytes() for a in track.widths)
     key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width, widths,
            json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
-    return cached(key, lambda: plan_racing_line(track, settings, kappa_max))
+    if min_time is not None:
+        key += ("min-time", json.dumps(dataclasses.asdict(min_time[0]), sort_keys=True, default=repr), min_time[1])
+    return cached(key, plan)
 
 
 class RacingPlanner:
@@ -150,12 +160,13 @@ class RacingPlanner:
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
         self.path: Path | CentreLine
-        if settings.line == "racing" or imported is not None:
+        if settings.line in ("racing", "min-time") or imported is not None:
             line_settings: RacingLineSettings = settings.racing_line  # type: ignore[assignment]
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
-            kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
-                            line_settings.steer_margin * vehicle.steer / (_CAR.lf + _CAR.lr))
-            line = imported or _planned_line(track, line_settings, kappa_max, cached)
+            kappa_steer = line_settings.steer_margin * vehicle.steer / (_CAR.lf + _CAR.lr)
+            kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max), kappa_steer)
+            min_time = (vp, kappa_steer) if settings.line == "min-time" else None
+            line = imported or _planned_line(track, line_settings, kappa_max, cached, min_time)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)

@@ -169,3 +169,55 @@ def test_an_imported_file_line_is_placed_like_its_track(tmp_path, circuit):
     imported = load_line(path, track, 0.1)
     assert imported.length == pytest.approx(line.length, rel=1e-3)
     np.testing.assert_allclose(np.interp(line.s, imported.s, imported.offset), line.offset, atol=5e-3)
+
+
+# ------------------------------------------------------------------------------------------ minimum lap time
+
+from testbench.reference.line import plan_min_time_line
+
+STEER_CAP = 0.9 * 0.249 / 0.25  # racing_line.steer_margin * |delta|max / (lf + lr)
+GRIP = VelocityProfile(friction="ellipse", a_lat_max=3.0, accel_factor=0.5)
+"""A profile where the corners are grip-limited (the car slows in them): there curvature costs time."""
+GRIP_CAP = 0.85 * 1.96 / (0.95 * 2.7)  # its racing line's cap: the yaw-rate margin at the speed cap
+
+
+def _lap(vp: VelocityProfile, line) -> float:
+    return vp.build_on(line.sigma, np.abs(line.curvature), closed=True).lap_time
+
+
+@pytest.fixture(scope="module")
+def min_time():
+    track = Track.load("l_shape")
+    return track, plan_min_time_line(track, RacingLineSettings(), GRIP, GRIP_CAP, STEER_CAP)
+
+
+def test_the_min_time_line_is_faster_than_the_min_curvature_and_racing_lines(min_time):
+    track, line = min_time
+    lap = _lap(GRIP, line)
+    curvature = _lap(GRIP, plan_racing_line(track, RacingLineSettings(length_weight=0.0), GRIP_CAP))
+    racing = _lap(GRIP, plan_racing_line(track, RacingLineSettings(), GRIP_CAP))
+    assert lap < curvature - 0.01 and lap < racing - 0.1  # 7.67 s against 7.69 s and 7.89 s
+    # at the speed cap almost everywhere (the racing line's regime) it is never slower than the racing line
+    fast = VelocityProfile(friction="ellipse", speed_margin=0.98, yaw_margin=0.95, accel_factor=0.9)
+    for name in ("l_shape", "oval"):
+        other = Track.load(name)
+        cap = 0.95 * 1.96 / (0.98 * 2.7)
+        assert _lap(fast, plan_min_time_line(other, RacingLineSettings(), fast, cap, STEER_CAP)) <= _lap(
+            fast, plan_racing_line(other, RacingLineSettings(), cap)) + 1e-9
+
+
+def test_the_min_time_line_stays_inside_under_the_steering_cap(min_time):
+    track, line = min_time
+    x, y = line.points()
+    _, ey, _ = track.project(x, y, line.heading)  # independent of the line's tables
+    assert np.max(np.abs(ey)) <= track.half_width - RacingLineSettings().margin + 1e-3
+    assert np.max(np.abs(line.curvature)) <= 1.1 * STEER_CAP
+    assert math.hypot(x[-1] - x[0], y[-1] - y[0]) < 1e-9
+    # the car slows in the corners of this profile: the line is not at the speed cap everywhere
+    speed = GRIP.build_on(line.sigma, np.abs(line.curvature), closed=True).v
+    assert speed.min() < 0.8 * 0.95 * 2.7
+
+
+def test_a_min_time_line_where_even_the_steering_cap_is_too_low_is_refused():
+    with pytest.raises(RuntimeError, match="minimum-time line not found: the steering cap 0.3"):
+        plan_min_time_line(Track.load("l_shape"), RacingLineSettings(), GRIP, 0.3, 0.3)

@@ -394,3 +394,16 @@ def test_the_planner_writes_its_track_and_the_line_it_follows():
     table = np.loadtxt(io.StringIO(racing.files(None)["track.csv"]), delimiter=",", skiprows=1)
     line_x, line_y = racing.path.points()
     np.testing.assert_allclose(table[0, -2:], [line_x[0], line_y[0]], atol=1e-5)
+
+
+def test_line_min_time_follows_the_min_time_line_of_its_profile():
+    """`line: min-time` plans `plan_min_time_line` with the scenario's profile and the steering cap: on a
+    grip-limited profile its lap is faster than the racing line's."""
+    from testbench.reference.line import RacingLine
+
+    profile = {"friction": "ellipse", "a_lat_max": 3.0}
+    fast, racing = planner(line="min-time", profile=profile), planner(line="racing", profile=profile)
+    assert isinstance(fast.path, RacingLine)
+    assert fast.profile.lap_time < racing.profile.lap_time - 0.1
+    with pytest.raises(InputError, match=r"\[reference\]: .*line must be one of .*'min-time'"):
+        planner(line="fastest")
