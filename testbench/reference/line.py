@@ -226,9 +226,11 @@ class _Grid(NamedTuple):
 
 
 def _min_curvature(track: Track, settings: RacingLineSettings, kappa_max: float,
-                   weights: tuple[np.ndarray, np.ndarray] | None = None) -> _Grid:
+                   weights: tuple[np.ndarray, np.ndarray] | None = None, start: _Grid | None = None) -> _Grid:
     """The minimum curvature and length line's grid and offsets (module docstring), unchecked; `weights`: each grid
-    point's weight of its squared curvature and of the length of the chord after it (None: 1)."""
+    point's weight of its squared curvature and of the length of the chord after it (None: 1); `start`: a line on
+    the same grid whose spacing and normals the first program takes (then only the last `iterations` program is
+    solved before the convergence test, not all of them: the start is near)."""
     import cvxpy as cp
 
     if not track.closed:
@@ -266,7 +268,11 @@ def _min_curvature(track: Track, settings: RacingLineSettings, kappa_max: float,
     # on a track with widths the curvature is that of the previous iterate's non-uniform spacing, along its normal
     along_line = track.widths is not None
     chord, mx, my, x, y = np.full(n, ds), nx, ny, cx, cy
-    for iteration in range(settings.iterations * (3 if along_line else 1)):
+    if start is not None:
+        offset, x, y = start.offset, start.x, start.y
+        chord, spacing, mx, my = _linearization(x, y)
+    for iteration in range(settings.iterations - 1 if start is not None else 0,
+                           settings.iterations * (3 if along_line else 1)):
         if iteration >= settings.iterations and _menger(x, y) <= kappa_max * (1.0 + CONVERGED):
             break
         var = cp.Variable(n)
@@ -292,16 +298,21 @@ def _min_curvature(track: Track, settings: RacingLineSettings, kappa_max: float,
                                f"{kappa_max:.3g} 1/m may be below what the track needs")
         offset = np.clip(var.value, -room, room) if low is None else np.clip(var.value, low, high)
         x, y = cx + nx * offset, cy + ny * offset
-        chord = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
-        spacing = 0.5 * (chord + np.r_[chord[-1], chord[:-1]])
-        tx, ty = np.roll(x, -1) - np.roll(x, 1), np.roll(y, -1) - np.roll(y, 1)
-        mx, my = -ty / np.hypot(tx, ty), tx / np.hypot(tx, ty)
-    if low is None:
-        low, high = np.full(n, -room), np.full(n, room)
-    return _Grid(s, cx, cy, nx, ny, low, high, offset, x, y)
+        chord, spacing, mx, my = _linearization(x, y)
+    return _Grid(s, cx, cy, nx, ny, np.full(n, -room) if low is None else low,
+                 np.full(n, room) if high is None else high, offset, x, y)
 
 
-def _curvature_along(px, py, chord: np.ndarray, mx: np.ndarray, my: np.ndarray):  # type: ignore[no-untyped-def]
+def _linearization(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of a closed polyline: its chords (from each point to the next), the spacing at each point (the mean of its
+    two chords) and its unit normals (to the left of the central differences)."""
+    chord = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
+    spacing = 0.5 * (chord + np.r_[chord[-1], chord[:-1]])
+    tx, ty = np.roll(x, -1) - np.roll(x, 1), np.roll(y, -1) - np.roll(y, 1)
+    return chord, spacing, -ty / np.hypot(tx, ty), tx / np.hypot(tx, ty)
+
+
+def _curvature_along(px, py, chord: np.ndarray, mx: np.ndarray, my: np.ndarray):
     """The curvature vector (kx, ky) of the closed polyline px, py (cvxpy expressions) with the chords `chord`
     of a previous iterate, 2 (D+ p / l+ - D- p / l-) / (l+ + l-), and its component along the normals m."""
     import cvxpy as cp
@@ -396,41 +407,51 @@ def load_line(path, track: Track, margin: float) -> RacingLine:
     return line
 
 
-TIME_BEND = 2.0
-"""The minimum-time line weighs a point's squared curvature by (v_cap / v)^TIME_BEND of the profile's speed v
-there (curvature costs where the car is slowed) and its length by v_cap / v (its time per metre)."""
+TIME_BENDS = (2.0, 4.0, 8.0, 16.0)
+"""The minimum-time line weighs a grid point's squared curvature by (v_cap / v)^b, v the profile's speed there
+along the fastest line so far (curvature costs where the car is slowed), for each of these exponents b, and the
+length after it by v_cap / v (its time per metre)."""
 
 
 def plan_min_time_line(track: Track, settings: RacingLineSettings, profile: VelocityProfile, kappa_max: float,
                        kappa_steer: float) -> RacingLine:
     """The minimum-lap-time line of a closed track under `profile` (module docstring): the racing line and the
     minimum curvature line (length weight 0), each under the racing line's cap kappa_max (where the track allows
-    it) and under the steering cap kappa_steer; from the fastest, `time_iterations` lines whose weights come from
-    the velocity profile along the line before. The fastest of all in the profile's lap time, checked against
-    kappa_steer: never slower than the racing or the minimum curvature line."""
-    cap = profile.speed_margin * profile.v_max
-    starts: list[tuple[_Grid, RacingLineSettings, float]] = []
+    it) and under the steering cap kappa_steer; then, `time_iterations` times, lines weighted by the profile along
+    the fastest line so far (`TIME_BENDS`), until none is faster. The fastest in the profile's lap time, checked
+    against kappa_steer: never slower than the racing or the minimum curvature line."""
+    best: tuple[float, RacingLine, _Grid, RacingLineSettings, float] | None = None
     for kappa in sorted({kappa_max, kappa_steer}):
         for weight in sorted({settings.length_weight, 0.0}):
             kind = dataclasses.replace(settings, length_weight=weight)
             try:
-                starts.append((_min_curvature(track, kind, kappa), kind, kappa))
+                grid = _min_curvature(track, kind, kappa)
             except RuntimeError:  # the track needs more than this cap
                 continue
-    if not starts:
+            best = _faster(best, profile, track, grid, kind, kappa)
+    if best is None:
         raise RuntimeError(f"minimum-time line not found: the steering cap {kappa_steer:.3g} 1/m is below what "
                            "the track needs")
-    lines = [line_through(track, g.x, g.y, g.s) for g, _, _ in starts]
-    times = [_lap(profile, line) for line in lines]
-    grid, kind, kappa = starts[int(np.argmin(times))]
+    cap = profile.speed_margin * profile.v_max
     for _ in range(settings.time_iterations):
-        speed = _grid_speeds(profile, grid.x, grid.y)
-        grid = _min_curvature(track, kind, kappa, ((cap / speed) ** TIME_BEND, cap / speed))
-        lines.append(line_through(track, grid.x, grid.y, grid.s))
-        times.append(_lap(profile, lines[-1]))
-    line = lines[int(np.argmin(times))]
-    check_line(line, settings.margin, kappa_steer, _hint(len(grid.s)))
-    return line
+        time, _, grid, kind, kappa = best
+        slow = cap / _grid_speeds(profile, grid.x, grid.y)
+        for bend in TIME_BENDS:
+            best = _faster(best, profile, track, _min_curvature(track, kind, kappa, (slow ** bend, slow), start=grid),
+                           kind, kappa)
+        if not best[0] < time:
+            break
+    check_line(best[1], settings.margin, kappa_steer, _hint(len(best[2].s)))
+    return best[1]
+
+
+def _faster(best: tuple[float, RacingLine, _Grid, RacingLineSettings, float] | None, profile: VelocityProfile,
+            track: Track, grid: _Grid, kind: RacingLineSettings,
+            kappa: float) -> tuple[float, RacingLine, _Grid, RacingLineSettings, float]:
+    """The faster of `best` (lap time, line, grid, settings, cap) and the line through `grid`."""
+    line = line_through(track, grid.x, grid.y, grid.s)
+    time = _lap(profile, line)
+    return best if best is not None and best[0] <= time else (time, line, grid, kind, kappa)
 
 
 def _grid_speeds(profile: VelocityProfile, x: np.ndarray, y: np.ndarray) -> np.ndarray:

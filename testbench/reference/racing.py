@@ -133,10 +133,10 @@ def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float,
     if cached is None:
         return plan()
     widths = () if track.widths is None else tuple(a.tobytes() for a in track.widths)
+    kind = () if min_time is None else (
+        "min-time", json.dumps(dataclasses.asdict(min_time[0]), sort_keys=True, default=repr), min_time[1])
     key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width, widths,
-           json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
-    if min_time is not None:
-        key += ("min-time", json.dumps(dataclasses.asdict(min_time[0]), sort_keys=True, default=repr), min_time[1])
+           json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max, *kind)
     return cached(key, plan)
 
 

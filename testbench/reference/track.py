@@ -335,13 +335,8 @@ class Track:
                 at = np.interp(hit[:2], np.arange(len(s)), s)
                 what = (f"the {named[first][0]} crosses itself" if first == second
                         else "the left border crosses the right border")
-                px, py = hit[2]
-                frame = "on the track"
-                if self.placement is not None:
-                    px, py = self.placement.to_file(px, py)
-                    frame = "in the file"
-                return (f"{what} at s = {at[0]:.2f} m and s = {at[1]:.2f} m of the centre line (x = {px:.6g}, y = "
-                        f"{py:.6g} {frame}): the track overlaps itself")
+                return (f"{what} at s = {at[0]:.2f} m and s = {at[1]:.2f} m of the centre line "
+                        f"({self._place(*hit[2])}): the track overlaps itself")
         # borders that do not cross but run inside another part of the track (two straights of a hairpin nearer
         # than their widths): a border point within the widths of a centre point far away in progress
         tangent = np.column_stack([np.gradient(x, s), np.gradient(y, s)])
@@ -362,14 +357,16 @@ class Track:
                       & (lateral > -right_w[j] * (1 - OVERLAP_TOLERANCE)))
             if np.any(inside):
                 k = int(np.flatnonzero(inside)[0])
-                px, py = border[i[k]]
-                frame = "on the track"
-                if self.placement is not None:
-                    px, py = self.placement.to_file(px, py)
-                    frame = "in the file"
                 return (f"the {side} border at s = {s[i[k]]:.2f} m runs inside the track at s = {s[j[k]]:.2f} m of "
-                        f"the centre line (x = {px:.6g}, y = {py:.6g} {frame}): the track overlaps itself")
+                        f"the centre line ({self._place(*border[i[k]])}): the track overlaps itself")
         return None
+
+    def _place(self, x: float, y: float) -> str:
+        """A point of the track for a message: in the coordinates of its centre-line file if it has one."""
+        if self.placement is None:
+            return f"x = {x:.6g}, y = {y:.6g} on the track"
+        fx, fy = self.placement.to_file(x, y)
+        return f"x = {float(fx):.6g}, y = {float(fy):.6g} in the file"
 
     # ----------------------------------------------------------------------------------------- projection
 
@@ -565,7 +562,7 @@ class Placement(NamedTuple):
         c, s = math.cos(self.psi0), math.sin(self.psi0)
         return c * dx + s * dy, -s * dx + c * dy
 
-    def to_file(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def to_file(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """File coordinates (unscaled) of track coordinates x, y: the inverse of `to_track`."""
         c, s = math.cos(self.psi0), math.sin(self.psi0)
         x, y = np.asarray(x, float), np.asarray(y, float)
