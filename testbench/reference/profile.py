@@ -23,7 +23,7 @@ import numpy as np
 
 from testbench.reference.track import Track
 from testbench.plant.barc import BarcParameters
-from testbench.vehicle import BARC
+from testbench.vehicle import BARC, Vehicle
 
 _CAR = BarcParameters()
 PEAK_LATERAL_ACCEL = 2.0 * _CAR.d / _CAR.m
@@ -55,7 +55,13 @@ class VelocityProfile:
     yaw_margin: float = 0.85
     """Fraction of omega_max the profile's kappa*v may use (the rest is headroom for path following)."""
     accel_factor: float = 0.5
-    """Fraction of the drive (a_max - mu*g = 3.02 m/s^2) and braking (1 + mu*g = 1.98 m/s^2) limits used."""
+    """Fraction of the drive (`drive_limit`) and braking (`brake_limit`) limits used."""
+    drive_limit: float = DRIVE_LIMIT
+    """Largest net acceleration of the car [m/s^2] before `accel_factor`: the upper acceleration bound less the
+    rolling resistance mu*g (BARC's 4 - 0.981; in a scenario, its `vehicle:` envelope's, `envelope`)."""
+    brake_limit: float = BRAKE_LIMIT
+    """Largest net deceleration [m/s^2] before `accel_factor`: minus the lower acceleration bound plus mu*g (BARC:
+    1 + 0.981)."""
     ds: float = 0.01
     """Grid spacing [m] (segment ends are grid points too)."""
     friction: str = "separate"
@@ -63,7 +69,7 @@ class VelocityProfile:
     in a friction ellipse (module docstring)."""
     drive_curve: list[tuple[float, float]] | None = None
     """The drive limit against speed, [[v m/s, a m/s^2], ...] (ascending v, linear between, held beyond), in place
-    of the constant DRIVE_LIMIT (`accel_factor` applies to it too); None: constant."""
+    of the constant `drive_limit` (`accel_factor` applies to it too); None: constant."""
 
     def __post_init__(self) -> None:
         if self.friction not in ("separate", "ellipse"):
@@ -74,7 +80,7 @@ class VelocityProfile:
                     or np.any(np.diff(curve[:, 0]) <= 0) or np.any(curve[:, 1] < 0)):
                 raise ValueError("profile drive_curve must be [[v, a], ...] with ascending v and a >= 0, got "
                                  f"{self.drive_curve!r}")
-        for name in ("a_lat_max", "v_max", "omega_max", "ds"):
+        for name in ("a_lat_max", "v_max", "omega_max", "ds", "drive_limit", "brake_limit"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"profile {name} must be positive, got {getattr(self, name)!r}")
         for name in ("speed_margin", "yaw_margin", "accel_factor"):
@@ -83,13 +89,13 @@ class VelocityProfile:
 
     @property
     def a_drive(self) -> float:
-        """Largest acceleration along the profile [m/s^2]: accel_factor * DRIVE_LIMIT."""
-        return self.accel_factor * DRIVE_LIMIT
+        """Largest acceleration along the profile [m/s^2]: accel_factor * drive_limit."""
+        return self.accel_factor * self.drive_limit
 
     @property
     def a_brake(self) -> float:
-        """Largest deceleration along the profile [m/s^2]: accel_factor * BRAKE_LIMIT."""
-        return self.accel_factor * BRAKE_LIMIT
+        """Largest deceleration along the profile [m/s^2]: accel_factor * brake_limit."""
+        return self.accel_factor * self.brake_limit
 
     def limit(self, kappa: np.ndarray) -> np.ndarray:
         """The pointwise speed limit [m/s] at curvature(s) kappa."""
@@ -126,11 +132,18 @@ class VelocityProfile:
         """Squared speeds of the passes over progress `dist` (closed form, or step by step on a g-g-v diagram)."""
         if self.friction == "separate" and self.drive_curve is None:
             return _passes(dist, w_lim, self.a_drive, self.a_brake)
-        curve = np.asarray(self.drive_curve if self.drive_curve is not None else [[0.0, DRIVE_LIMIT]], float)
+        curve = np.asarray(self.drive_curve if self.drive_curve is not None else [[0.0, self.drive_limit]], float)
         ellipse = self.friction == "ellipse"
         return _ggv_passes(np.diff(dist).tolist(), w_lim.tolist(), np.abs(kappa).tolist(), curve[:, 0].tolist(),
                            (self.accel_factor * curve[:, 1]).tolist(), self.a_brake, self.a_lat_max if ellipse
                            else math.inf)
+
+
+def envelope(vehicle: Vehicle) -> dict[str, float]:
+    """The profile's limits from a vehicle envelope (a scenario's `vehicle:`): its top speed, yaw-rate bound and
+    acceleration bounds (less and plus the rolling resistance mu*g); BARC's give the defaults."""
+    return {"v_max": vehicle.speed[1], "omega_max": vehicle.yaw_rate,
+            "drive_limit": vehicle.accel[1] - _CAR.mu * _CAR.g, "brake_limit": -vehicle.accel[0] + _CAR.mu * _CAR.g}
 
 
 def _ggv_passes(steps: list[float], w_lim: list[float], kappa: list[float], v_curve: list[float],

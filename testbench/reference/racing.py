@@ -7,8 +7,10 @@ lateral and heading errors below are to that path, the progress its arc length):
 
 - speed: the cruise speed (limited by the racing profile) before `switch_time`, then a blend over `switch_ramp`
   seconds into the racing velocity profile; the rows are rate limited in time by what the car can do (the
-  acceleration bounds [-1, 4] m/s^2 minus mu*g), starting from the previous step's reference (the first from
-  the car's speed at t = 0). The profile itself uses a fraction of these limits, so along it the rate limit
+  profile's `drive_limit` and `brake_limit`: the scenario vehicle's acceleration bounds, BARC's [-1, 4] m/s^2,
+  minus and plus mu*g), starting from the previous step's reference (the first from the car's speed at t = 0).
+  The profile's top speed and yaw-rate bound are the vehicle's too unless the scenario sets them
+  (`profile.envelope`). The profile itself uses a fraction of these limits, so along it the rate limit
   never binds: it shapes only the start, the switch and changes of the cruise speed;
 - progress along the preview: s_i = s + h * sum of the reference speeds (those of the previous step's plan);
 - yaw rate: the path-following law of `testbench.reference.following` (shared with the `path` and
@@ -39,7 +41,7 @@ from testbench.reference.laps import track_metrics
 from testbench.reference.line import (CentreLine, Path, RacingLine, RacingLineSettings, load_line,
                                      plan_min_time_line, plan_racing_line)
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
-from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
+from testbench.reference.profile import VelocityProfile, envelope
 from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.reference.trackfile import track_csv
 from testbench.plant.barc import BarcParameters
@@ -174,7 +176,7 @@ class RacingPlanner:
         self._tables = [array for table in tables for array in table]
         self._law = law_vector(settings, vehicle.yaw_rate)
         self._cfg_row = np.array([step, settings.switch_time, max(settings.switch_ramp, 1e-12), settings.cruise_speed,
-                                  settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, settings.bound_margin, 0.0,
+                                  settings.smoothing_time, vp.drive_limit * step, vp.brake_limit * step, settings.bound_margin, 0.0,
                                   0.0])
         self.step = step
         self._new_rng = rng
@@ -300,6 +302,15 @@ def _file_track(spec: Mapping[str, Any], context: BlockContext, where: str, key:
 
 def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> RacingPlanner:
     """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
+    profile = settings.get("profile", {})
+    if isinstance(profile, Mapping):  # the limits the scenario does not set are its vehicle's
+        limits = envelope(context.vehicle)
+        if not limits["drive_limit"] > 0 and "drive_limit" not in profile:
+            raise InputError(f"the vehicle's largest acceleration {context.vehicle.accel[1]:g} m/s^2 does not "
+                             f"overcome the rolling resistance mu*g = {_CAR.mu * _CAR.g:.3g} m/s^2: the racing "
+                             "profile needs a positive drive limit (set reference.profile.drive_limit)",
+                             key="vehicle.accel")
+        settings = {**settings, "profile": {**limits, **profile}}
     cfg = settings_from(RacingSettings, settings, "reference")
     track = load_track(cfg.track, context)
     if isinstance(cfg.sectors, list) and cfg.sectors and cfg.sectors[-1] >= track.length:

@@ -407,3 +407,27 @@ def test_line_min_time_follows_the_min_time_line_of_its_profile():
     assert fast.profile.lap_time < racing.profile.lap_time - 0.1
     with pytest.raises(InputError, match=r"\[reference\]: .*line must be one of .*'min-time'"):
         planner(line="fastest")
+
+
+def test_the_profile_takes_the_scenario_vehicles_envelope_unless_it_sets_its_own(tmp_path):
+    """`vehicle: {accel: [-2, 6], speed: [0.1, 2.0], yaw_rate: 1.5}`: the profile's drive and brake limits are
+    6 - mu g and 2 + mu g, its top speed 2.0 and yaw-rate bound 1.5 (the scenario's own profile keys win); the
+    default vehicle gives BARC's constants."""
+    from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT
+    from testbench.vehicle import Vehicle
+
+    mu_g = 4.0 - DRIVE_LIMIT
+    car = Vehicle(accel=(-2.0, 6.0), speed=(0.1, 2.0), yaw_rate=1.5)
+    fast = resolve("reference", "racing")({"type": "racing"}, BlockContext(seed=0, vehicle=car))
+    vp = fast.settings.profile
+    assert (vp.drive_limit, vp.brake_limit) == pytest.approx((6.0 - mu_g, 2.0 + mu_g))
+    assert (vp.v_max, vp.omega_max) == (2.0, 1.5)
+    assert fast.profile.v.max() == pytest.approx(0.95 * 2.0)
+    own = resolve("reference", "racing")({"type": "racing", "profile": {"v_max": 1.0}},
+                                         BlockContext(seed=0, vehicle=car)).settings.profile
+    assert own.v_max == 1.0 and own.omega_max == 1.5
+    default = planner().settings.profile
+    assert (default.drive_limit, default.brake_limit) == (DRIVE_LIMIT, BRAKE_LIMIT)
+    with pytest.raises(InputError, match=r"\[vehicle.accel\]: the vehicle's largest acceleration 0.5"):
+        resolve("reference", "racing")({"type": "racing"},
+                                       BlockContext(seed=0, vehicle=Vehicle(accel=(-1.0, 0.5))))
