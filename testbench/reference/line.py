@@ -25,6 +25,15 @@ previous iterate's own spacing along its own normal (2 (D+ p / l+ - D- p / l-) /
 accurate where the line crosses the centre line at an angle; the programs are repeated until the polyline's
 curvature meets the cap. The grid follows the track's curvature (`grid_points`), and every planned or imported
 line is checked against its margin and cap (`check_line`).
+
+The minimum-lap-time line (`plan_min_time_line`) is iterated minimum curvature with the velocity profile in the
+loop: the same programs with a weight per grid point, b_i on the squared curvature and r_i on the length after
+the point, under the steering cap alone (a corner may be taken tighter than the racing line's cap, the profile
+then slows the car for it). From the fastest of the racing and the minimum curvature lines, the profile's speed
+v_i along the fastest line so far gives b_i = (v_cap / v_i)^k (curvature costs where the car is slowed, for a few
+exponents k) and r_i = v_cap / v_i (the time per metre); the line kept is the fastest in the profile's own lap
+time. Every step is a convex program of the racing line's size, so the guarantees (borders, cap, linear cost)
+are the racing line's; the weights are a heuristic, so the result is the best line found, not a proven optimum.
 """
 from __future__ import annotations
 
@@ -437,8 +446,11 @@ def plan_min_time_line(track: Track, settings: RacingLineSettings, profile: Velo
         time, _, grid, kind, kappa = best
         slow = cap / _grid_speeds(profile, grid.x, grid.y)
         for bend in TIME_BENDS:
-            best = _faster(best, profile, track, _min_curvature(track, kind, kappa, (slow ** bend, slow), start=grid),
-                           kind, kappa)
+            try:
+                weighted = _min_curvature(track, kind, kappa, (slow ** bend, slow), start=grid)
+            except RuntimeError:  # the solver gave up on these weights: the others remain
+                continue
+            best = _faster(best, profile, track, weighted, kind, kappa)
         if not best[0] < time:
             break
     check_line(best[1], settings.margin, kappa_steer, _hint(len(best[2].s)))

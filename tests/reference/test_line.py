@@ -218,6 +218,11 @@ def test_the_min_time_line_stays_inside_under_the_steering_cap(min_time):
     assert speed.min() < 0.8 * 0.95 * 2.7
 
 
-def test_a_min_time_line_where_even_the_steering_cap_is_too_low_is_refused():
+def test_a_min_time_line_takes_the_steering_cap_where_the_racing_cap_is_too_low_and_else_is_refused():
+    track = Track.load("l_shape")
+    with pytest.raises(RuntimeError, match="curvature cap 0.3"):
+        plan_racing_line(track, RacingLineSettings(), 0.3)  # the 90 degree corners need more
+    line = plan_min_time_line(track, RacingLineSettings(time_iterations=0), GRIP, 0.3, STEER_CAP)
+    assert 0.3 < np.max(np.abs(line.curvature)) <= 1.1 * STEER_CAP
     with pytest.raises(RuntimeError, match="minimum-time line not found: the steering cap 0.3"):
-        plan_min_time_line(Track.load("l_shape"), RacingLineSettings(), GRIP, 0.3, 0.3)
+        plan_min_time_line(track, RacingLineSettings(), GRIP, 0.3, 0.3)
