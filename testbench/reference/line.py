@@ -25,16 +25,27 @@ previous iterate's own spacing along its own normal (2 (D+ p / l+ - D- p / l-) /
 accurate where the line crosses the centre line at an angle; the programs are repeated until the polyline's
 curvature meets the cap. The grid follows the track's curvature (`grid_points`), and every planned or imported
 line is checked against its margin and cap (`check_line`).
+
+The minimum-lap-time line (`plan_min_time_line`) is iterated minimum curvature with the velocity profile in the
+loop: the same programs with a weight per grid point, b_i on the squared curvature and r_i on the length after
+the point, under the steering cap alone (a corner may be taken tighter than the racing line's cap, the profile
+then slows the car for it). From the fastest of the racing and the minimum curvature lines, the profile's speed
+v_i along the fastest line so far gives b_i = (v_cap / v_i)^k (curvature costs where the car is slowed, for a few
+exponents k) and r_i = v_cap / v_i (the time per metre); the line kept is the fastest in the profile's own lap
+time. Every step is a convex program of the racing line's size, so the guarantees (borders, cap, linear cost)
+are the racing line's; the weights are a heuristic, so the result is the best line found, not a proven optimum.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from bisect import bisect_right
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from testbench.reference.profile import VelocityProfile
 from testbench.reference.track import Track
 
 TABLE_STEP = 0.01
@@ -135,6 +146,9 @@ class RacingLineSettings:
     """Grid points of the optimization along the centre line; None: `grid_points` (from the curvature)."""
     iterations: int = 4
     """Quadratic programs solved, each with the point spacing of the one before."""
+    time_iterations: int = 2
+    """Lines of the minimum-time line (`line: min-time`, `plan_min_time_line`) weighted by the profile along the
+    line before."""
     steer_margin: float = 0.9
     """The line's curvature stays within this fraction of what the steering bound allows (the car steers
     neutrally, lf = lr: |kappa| <= |delta| / (lf + lr) = 0.996 1/m at |delta| = 0.249 rad)."""
@@ -142,8 +156,8 @@ class RacingLineSettings:
     def __post_init__(self) -> None:
         if not self.margin >= 0 or not self.length_weight >= 0:
             raise ValueError("racing_line margin and length_weight must be >= 0")
-        if (self.points is not None and self.points < 20) or self.iterations < 1:
-            raise ValueError("racing_line needs points >= 20 and iterations >= 1")
+        if (self.points is not None and self.points < 20) or self.iterations < 1 or self.time_iterations < 0:
+            raise ValueError("racing_line needs points >= 20, iterations >= 1 and time_iterations >= 0")
         if not 0 < self.steer_margin <= 1:
             raise ValueError(f"racing_line steer_margin must be in (0, 1], got {self.steer_margin!r}")
 
@@ -192,6 +206,40 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
     """The racing line of a closed track (module docstring), checked (`check_line`); ValueError on an open track,
     a margin that leaves no room or a line that breaks the check, RuntimeError when the program has no solution
     (e.g. kappa_max below what the track needs)."""
+    grid = _min_curvature(track, settings, kappa_max)
+    line = line_through(track, grid.x, grid.y, grid.s)
+    check_line(line, settings.margin, kappa_max, _hint(len(grid.s)))
+    return line
+
+
+def _hint(n: int) -> str:
+    """What to set when a planned line of n grid points breaks its check."""
+    return (f"set racing_line.points above {n}, a smaller margin or curvature cap (racing_line.steer_margin, "
+            "profile.yaw_margin)")
+
+
+class _Grid(NamedTuple):
+    """A line planned on a grid of the centre line: the grid (progress s, points c, normals n), the offsets'
+    bounds and the solution (offsets, points x, y)."""
+
+    s: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    offset: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+
+
+def _min_curvature(track: Track, settings: RacingLineSettings, kappa_max: float,
+                   weights: tuple[np.ndarray, np.ndarray] | None = None, start: _Grid | None = None) -> _Grid:
+    """The minimum curvature and length line's grid and offsets (module docstring), unchecked; `weights`: each grid
+    point's weight of its squared curvature and of the length of the chord after it (None: 1); `start`: a line on
+    the same grid whose spacing and normals the first program takes (then only the last `iterations` program is
+    solved before the convergence test, not all of them: the start is near)."""
     import cvxpy as cp
 
     if not track.closed:
@@ -229,24 +277,28 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
     # on a track with widths the curvature is that of the previous iterate's non-uniform spacing, along its normal
     along_line = track.widths is not None
     chord, mx, my, x, y = np.full(n, ds), nx, ny, cx, cy
-    for iteration in range(settings.iterations * (3 if along_line else 1)):
+    if start is not None:
+        offset, x, y = start.offset, start.x, start.y
+        chord, spacing, mx, my = _linearization(x, y)
+    for iteration in range(settings.iterations - 1 if start is not None else 0,
+                           settings.iterations * (3 if along_line else 1)):
         if iteration >= settings.iterations and _menger(x, y) <= kappa_max * (1.0 + CONVERGED):
             break
         var = cp.Variable(n)
         px, py = cx + cp.multiply(nx, var), cy + cp.multiply(ny, var)
         if along_line:
-            ahead, behind = chord, np.r_[chord[-1], chord[:-1]]
-            weight = 2.0 / (ahead + behind)
-            kx, ky = (cp.multiply(weight, cp.multiply(d1(v), 1.0 / ahead) - cp.multiply(v - cp.hstack([v[-1:], v[:-1]]),
-                                                                                      1.0 / behind))
-                      for v in (px, py))
-            normal_k = cp.multiply(mx, kx) + cp.multiply(my, ky)
+            kx, ky, normal_k = _curvature_along(px, py, chord, mx, my)
         else:
             inv2 = 1.0 / spacing ** 2
             kx, ky = cp.multiply(d2(px), inv2), cp.multiply(d2(py), inv2)
             normal_k = cp.multiply(nx, kx) + cp.multiply(ny, ky)
-        cost = (cp.sum(cp.multiply(spacing, cp.square(kx) + cp.square(ky)))
-                + settings.length_weight * (cp.sum_squares(d1(px)) + cp.sum_squares(d1(py))) / ds)
+        if weights is None:
+            cost = (cp.sum(cp.multiply(spacing, cp.square(kx) + cp.square(ky)))
+                    + settings.length_weight * (cp.sum_squares(d1(px)) + cp.sum_squares(d1(py))) / ds)
+        else:
+            bend, run = weights
+            cost = (cp.sum(cp.multiply(spacing * bend, cp.square(kx) + cp.square(ky)))
+                    + settings.length_weight * cp.sum(cp.multiply(run, cp.square(d1(px)) + cp.square(d1(py)))) / ds)
         bounds = [cp.abs(var) <= room] if low is None else [var >= low, var <= high]
         problem = cp.Problem(cp.Minimize(cost), [*bounds, cp.abs(normal_k) <= kappa_max])
         problem.solve(solver="CLARABEL")
@@ -255,14 +307,31 @@ def plan_racing_line(track: Track, settings: RacingLineSettings, kappa_max: floa
                                f"{kappa_max:.3g} 1/m may be below what the track needs")
         offset = np.clip(var.value, -room, room) if low is None else np.clip(var.value, low, high)
         x, y = cx + nx * offset, cy + ny * offset
-        chord = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
-        spacing = 0.5 * (chord + np.r_[chord[-1], chord[:-1]])
-        tx, ty = np.roll(x, -1) - np.roll(x, 1), np.roll(y, -1) - np.roll(y, 1)
-        mx, my = -ty / np.hypot(tx, ty), tx / np.hypot(tx, ty)
-    line = line_through(track, x, y, s)
-    check_line(line, settings.margin, kappa_max, f"set racing_line.points above {n}, a smaller margin or curvature "
-               "cap (racing_line.steer_margin, profile.yaw_margin)")
-    return line
+        chord, spacing, mx, my = _linearization(x, y)
+    return _Grid(s, cx, cy, nx, ny, np.full(n, -room) if low is None else low,
+                 np.full(n, room) if high is None else high, offset, x, y)
+
+
+def _linearization(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of a closed polyline: its chords (from each point to the next), the spacing at each point (the mean of its
+    two chords) and its unit normals (to the left of the central differences)."""
+    chord = np.hypot(np.diff(np.r_[x, x[0]]), np.diff(np.r_[y, y[0]]))
+    spacing = 0.5 * (chord + np.r_[chord[-1], chord[:-1]])
+    tx, ty = np.roll(x, -1) - np.roll(x, 1), np.roll(y, -1) - np.roll(y, 1)
+    return chord, spacing, -ty / np.hypot(tx, ty), tx / np.hypot(tx, ty)
+
+
+def _curvature_along(px, py, chord: np.ndarray, mx: np.ndarray, my: np.ndarray):
+    """The curvature vector (kx, ky) of the closed polyline px, py (cvxpy expressions) with the chords `chord`
+    of a previous iterate, 2 (D+ p / l+ - D- p / l-) / (l+ + l-), and its component along the normals m."""
+    import cvxpy as cp
+
+    ahead, behind = chord, np.r_[chord[-1], chord[:-1]]
+    weight = 2.0 / (ahead + behind)
+    kx, ky = (cp.multiply(weight, cp.multiply(cp.hstack([v[1:], v[:1]]) - v, 1.0 / ahead)
+                          - cp.multiply(v - cp.hstack([v[-1:], v[:-1]]), 1.0 / behind))
+              for v in (px, py))
+    return kx, ky, cp.multiply(mx, kx) + cp.multiply(my, ky)
 
 
 def _menger(x: np.ndarray, y: np.ndarray) -> float:
@@ -345,3 +414,68 @@ def load_line(path, track: Track, margin: float) -> RacingLine:
     line = line_through(track, x, y, np.unwrap(np.roll(wrapped, -first), period=lap))
     check_line(line, margin, None, "set a smaller racing_line.margin or give a line inside the track")
     return line
+
+
+TIME_BENDS = (2.0, 4.0, 8.0, 16.0)
+"""The minimum-time line weighs a grid point's squared curvature by (v_cap / v)^b, v the profile's speed there
+along the fastest line so far (curvature costs where the car is slowed), for each of these exponents b, and the
+length after it by v_cap / v (its time per metre)."""
+
+
+def plan_min_time_line(track: Track, settings: RacingLineSettings, profile: VelocityProfile, kappa_max: float,
+                       kappa_steer: float) -> RacingLine:
+    """The minimum-lap-time line of a closed track under `profile` (module docstring): the racing line and the
+    minimum curvature line (length weight 0), each under the racing line's cap kappa_max (where the track allows
+    it) and under the steering cap kappa_steer; then, `time_iterations` times, lines weighted by the profile along
+    the fastest line so far (`TIME_BENDS`), until none is faster. The fastest in the profile's lap time, checked
+    against kappa_steer: never slower than the racing or the minimum curvature line."""
+    best: tuple[float, RacingLine, _Grid, RacingLineSettings, float] | None = None
+    for kappa in sorted({kappa_max, kappa_steer}):
+        for weight in sorted({settings.length_weight, 0.0}):
+            kind = dataclasses.replace(settings, length_weight=weight)
+            try:
+                grid = _min_curvature(track, kind, kappa)
+            except RuntimeError:  # the track needs more than this cap
+                continue
+            best = _faster(best, profile, track, grid, kind, kappa)
+    if best is None:
+        raise RuntimeError(f"minimum-time line not found: the steering cap {kappa_steer:.3g} 1/m is below what "
+                           "the track needs")
+    cap = profile.speed_margin * profile.v_max
+    for _ in range(settings.time_iterations):
+        time, _, grid, kind, kappa = best
+        slow = cap / _grid_speeds(profile, grid.x, grid.y)
+        for bend in TIME_BENDS:
+            try:
+                weighted = _min_curvature(track, kind, kappa, (slow ** bend, slow), start=grid)
+            except RuntimeError:  # the solver gave up on these weights: the others remain
+                continue
+            best = _faster(best, profile, track, weighted, kind, kappa)
+        if not best[0] < time:
+            break
+    check_line(best[1], settings.margin, kappa_steer, _hint(len(best[2].s)))
+    return best[1]
+
+
+def _faster(best: tuple[float, RacingLine, _Grid, RacingLineSettings, float] | None, profile: VelocityProfile,
+            track: Track, grid: _Grid, kind: RacingLineSettings,
+            kappa: float) -> tuple[float, RacingLine, _Grid, RacingLineSettings, float]:
+    """The faster of `best` (lap time, line, grid, settings, cap) and the line through `grid`."""
+    line = line_through(track, grid.x, grid.y, grid.s)
+    time = _lap(profile, line)
+    return best if best is not None and best[0] <= time else (time, line, grid, kind, kappa)
+
+
+def _grid_speeds(profile: VelocityProfile, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The profile's speeds at the points of the closed polyline x, y (curvature through three points)."""
+    ax, ay = x - np.roll(x, 1), y - np.roll(y, 1)
+    bx, by = np.roll(x, -1) - x, np.roll(y, -1) - y
+    a, b, c = np.hypot(ax, ay), np.hypot(bx, by), np.hypot(ax + bx, ay + by)
+    kappa = np.abs(2.0 * (ax * by - ay * bx)) / (a * b * c)
+    sigma = np.r_[0.0, np.cumsum(b)]
+    return profile.build_on(sigma, np.r_[kappa, kappa[:1]], closed=True).v[:-1]
+
+
+def _lap(profile: VelocityProfile, line: RacingLine) -> float:
+    """The profile's lap time along a line."""
+    return profile.build_on(line.sigma, np.abs(line.curvature), closed=True).lap_time

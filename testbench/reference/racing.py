@@ -7,8 +7,10 @@ lateral and heading errors below are to that path, the progress its arc length):
 
 - speed: the cruise speed (limited by the racing profile) before `switch_time`, then a blend over `switch_ramp`
   seconds into the racing velocity profile; the rows are rate limited in time by what the car can do (the
-  acceleration bounds [-1, 4] m/s^2 minus mu*g), starting from the previous step's reference (the first from
-  the car's speed at t = 0). The profile itself uses a fraction of these limits, so along it the rate limit
+  profile's `drive_limit` and `brake_limit`: the scenario vehicle's acceleration bounds, BARC's [-1, 4] m/s^2,
+  minus and plus mu*g), starting from the previous step's reference (the first from the car's speed at t = 0).
+  The profile's top speed and yaw-rate bound are the vehicle's too unless the scenario sets them
+  (`profile.envelope`). The profile itself uses a fraction of these limits, so along it the rate limit
   never binds: it shapes only the start, the switch and changes of the cruise speed;
 - progress along the preview: s_i = s + h * sum of the reference speeds (those of the previous step's plan);
 - yaw rate: the path-following law of `testbench.reference.following` (shared with the `path` and
@@ -36,9 +38,10 @@ from testbench.errors import InputError, SimulationError
 from testbench.reference.following import (SLIP_TERMS, FollowingSettings, context_slip_terms, follow,  # noqa: F401
                                           law_vector, steady_sideslip)
 from testbench.reference.laps import track_metrics
-from testbench.reference.line import CentreLine, Path, RacingLine, RacingLineSettings, load_line, plan_racing_line
+from testbench.reference.line import (CentreLine, Path, RacingLine, RacingLineSettings, load_line,
+                                     plan_min_time_line, plan_racing_line)
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
-from testbench.reference.profile import BRAKE_LIMIT, DRIVE_LIMIT, VelocityProfile
+from testbench.reference.profile import VelocityProfile, envelope
 from testbench.reference.track import PROJECT_WINDOW, Track
 from testbench.reference.trackfile import track_csv
 from testbench.plant.barc import BarcParameters
@@ -47,7 +50,7 @@ from testbench.vehicle import Vehicle
 _CAR = BarcParameters()
 _NOISE_BLOCK = 256
 """Steps of pose noise drawn at once."""
-LINES = ("centre", "racing")
+LINES = ("centre", "racing", "min-time")
 COLUMNS = ("vx_ref", "omega_ref", "ey", "epsi", "kappa", "ey_min", "ey_max")
 """The columns of the planner's rows (`testbench.blocks.REFERENCE_COLUMNS`)."""
 
@@ -71,7 +74,8 @@ class RacingSettings(FollowingSettings):
     """Racing velocity profile settings (see `VelocityProfile`)."""
     line: str | Mapping[str, Any] = "centre"
     """The path to follow: `centre` (the centre line), `racing` (a racing line planned inside the track,
-    `racing_line`) or `{file: line.csv}` (a racing line from a file, `line.load_line`, checked to keep
+    `racing_line`), `min-time` (the fastest of the racing line and lines weighted by the profile,
+    `line.plan_min_time_line`) or `{file: line.csv}` (a racing line from a file, `line.load_line`, checked to keep
     `racing_line.margin` from the borders); the velocity profile is computed along it."""
     racing_line: RacingLineSettings | Mapping[str, Any] = field(default_factory=RacingLineSettings)
     """Settings of the racing line (see `RacingLineSettings`)."""
@@ -118,16 +122,24 @@ class RacingSettings(FollowingSettings):
 
 
 def _planned_line(track: Track, settings: RacingLineSettings, kappa_max: float,
-                  cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None) -> RacingLine:
-    """`plan_racing_line`, through `cached` (a run context's, `BlockContext.cached`) for the same track and
-    settings: a suite builds a run's loop to validate it and again to run it, a sweep once per run; the line is
-    not changed by its users."""
+                  cached: Callable[[Any, Callable[[], RacingLine]], RacingLine] | None,
+                  min_time: tuple[VelocityProfile, float] | None = None) -> RacingLine:
+    """`plan_racing_line` (or with `min_time`, the profile and the steering cap: `plan_min_time_line`), through
+    `cached` (a run context's, `BlockContext.cached`) for the same track and settings: a suite builds a run's
+    loop to validate it and again to run it, a sweep once per run; the line is not changed by its users."""
+    def plan() -> RacingLine:
+        if min_time is None:
+            return plan_racing_line(track, settings, kappa_max)
+        return plan_min_time_line(track, settings, min_time[0], kappa_max, min_time[1])
+
     if cached is None:
-        return plan_racing_line(track, settings, kappa_max)
+        return plan()
     widths = () if track.widths is None else tuple(a.tobytes() for a in track.widths)
+    kind = () if min_time is None else (
+        "min-time", json.dumps(dataclasses.asdict(min_time[0]), sort_keys=True, default=repr), min_time[1])
     key = ("racing line", track.lengths.tobytes(), track.curvatures.tobytes(), track.half_width, widths,
-           json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max)
-    return cached(key, lambda: plan_racing_line(track, settings, kappa_max))
+           json.dumps(dataclasses.asdict(settings), sort_keys=True, default=repr), kappa_max, *kind)
+    return cached(key, plan)
 
 
 class RacingPlanner:
@@ -150,12 +162,13 @@ class RacingPlanner:
         self.track = track
         vp: VelocityProfile = settings.profile  # type: ignore[assignment]
         self.path: Path | CentreLine
-        if settings.line == "racing" or imported is not None:
+        if settings.line in ("racing", "min-time") or imported is not None:
             line_settings: RacingLineSettings = settings.racing_line  # type: ignore[assignment]
             # the curvature at which the whole lap can be driven at the top speed, and that the steering allows
-            kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max),
-                            line_settings.steer_margin * vehicle.steer / (_CAR.lf + _CAR.lr))
-            line = imported or _planned_line(track, line_settings, kappa_max, cached)
+            kappa_steer = line_settings.steer_margin * vehicle.steer / (_CAR.lf + _CAR.lr)
+            kappa_max = min(vp.yaw_margin * vp.omega_max / (vp.speed_margin * vp.v_max), kappa_steer)
+            min_time = (vp, kappa_steer) if settings.line == "min-time" else None
+            line = imported or _planned_line(track, line_settings, kappa_max, cached, min_time)
             self.path, self.profile = line, vp.build_on(line.sigma, np.abs(line.curvature), closed=True)
         else:
             self.path, self.profile = CentreLine(track), vp.build(track)
@@ -163,7 +176,7 @@ class RacingPlanner:
         self._tables = [array for table in tables for array in table]
         self._law = law_vector(settings, vehicle, slip_terms)
         self._cfg_row = np.array([step, settings.switch_time, max(settings.switch_ramp, 1e-12), settings.cruise_speed,
-                                  settings.smoothing_time, DRIVE_LIMIT * step, BRAKE_LIMIT * step, settings.bound_margin, 0.0,
+                                  settings.smoothing_time, vp.drive_limit * step, vp.brake_limit * step, settings.bound_margin, 0.0,
                                   0.0])
         self.step = step
         self._new_rng = rng
@@ -289,6 +302,15 @@ def _file_track(spec: Mapping[str, Any], context: BlockContext, where: str, key:
 
 def racing_reference(settings: Mapping[str, Any], context: BlockContext) -> RacingPlanner:
     """`reference: {type: racing, track: l_shape, cruise_speed: 1.0, switch_time: 85, ...}`."""
+    profile = settings.get("profile", {})
+    if isinstance(profile, Mapping):  # the limits the scenario does not set are its vehicle's
+        limits = envelope(context.vehicle)
+        if not limits["drive_limit"] > 0 and "drive_limit" not in profile:
+            raise InputError(f"the vehicle's largest acceleration {context.vehicle.accel[1]:g} m/s^2 does not "
+                             f"overcome the rolling resistance mu*g = {_CAR.mu * _CAR.g:.3g} m/s^2: the racing "
+                             "profile needs a positive drive limit (set reference.profile.drive_limit)",
+                             key="vehicle.accel")
+        settings = {**settings, "profile": {**limits, **profile}}
     cfg = settings_from(RacingSettings, settings, "reference")
     track = load_track(cfg.track, context)
     if isinstance(cfg.sectors, list) and cfg.sectors and cfg.sectors[-1] >= track.length:
