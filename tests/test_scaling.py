@@ -182,3 +182,12 @@ def test_the_pi_law_s_steering_feed_forward_takes_the_car_s_size():
         pi.reset(0, np.array([10.0, 0.0, 0.0]), np.array([wheelbase * 0.1 / 10.0, 0.0]))
         u = pi.make_step(np.array([10.0, 0.0, 0.0]), np.array([[10.0, 0.1]]))
         assert u[0] == pytest.approx(wheelbase * 0.1 / 10.0)
+
+
+def test_the_car_races_a_full_size_circuit(tmp_path):
+    """Norisring at full scale: the minimum-time line, the profile from the car's envelope, two laps inside the
+    file's own widths (the planner's and the lap count's projections keep up at 1.4 m per step)."""
+    result = run_scenario(ROOT / "scenarios/car/norisring.yaml", out_dir=tmp_path)
+    m = result.metrics
+    assert result.status == "passed", (m["track_violations"], m["laps_completed"], result.error)
+    assert m["laps_completed"] >= 2 and m["track_violations"] == 0 and m["max_vx"] > 25.0

@@ -179,6 +179,9 @@ class RacingPlanner:
                                   settings.smoothing_time, vp.drive_limit * step, vp.brake_limit * step, settings.bound_margin, 0.0,
                                   0.0])
         self.step = step
+        widest = track.half_width if track.widths is None else float(np.max(track.widths[1:]))
+        self._reach = max(PROJECT_WINDOW, widest)
+        """Largest |e_y| of a projection near the last progress that is believed (farther: off the track, or lost)."""
         self._new_rng = rng
         self.info: dict[str, float] = {}
 
@@ -208,8 +211,9 @@ class RacingPlanner:
         sd_xy, sd_psi = cfg.pose_noise
         noise = self._pose_noise()  # drawn every step: the draws never depend on the settings
         seen = (float(X) + sd_xy * noise[0], float(Y) + sd_xy * noise[1], float(psi) + sd_psi * noise[2])
-        s, ey, epsi = track.project(*seen, s_guess=self._s)
-        if abs(ey) > PROJECT_WINDOW:  # not near the guess (e.g. a start away from start_s): search everywhere
+        window = max(PROJECT_WINDOW, 2.0 * abs(plant.get("vx", 0.0)) * self.step)  # at least two steps' driving
+        s, ey, epsi = track.project(*seen, s_guess=self._s, window=window)
+        if abs(ey) > self._reach:  # not near the guess (e.g. a start away from start_s): search everywhere
             s, ey, epsi = track.project(*seen)
         if track.closed:
             half = 0.5 * track.length

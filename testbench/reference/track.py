@@ -474,14 +474,18 @@ class Track:
         grows by `length` per lap.
 
         The trace is cut into blocks of at most window/2 of driven distance; each block is projected at once
-        with the progress just before it as the guess (what the planner does step by step, but vectorized)."""
+        with the progress just before it as the guess (what the planner does step by step, but vectorized). The
+        window is `PROJECT_WINDOW`, or twice the longest step where the car drives farther in one (a full-size
+        car at speed)."""
         X, Y, psi = (np.asarray(a, float) for a in (X, Y, psi))
-        driven = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(X), np.diff(Y)))])
-        cuts = np.flatnonzero(np.diff(np.floor(driven / (0.5 * PROJECT_WINDOW)))) + 1
+        steps = np.hypot(np.diff(X), np.diff(Y))
+        driven = np.concatenate([[0.0], np.cumsum(steps)])
+        window = max(PROJECT_WINDOW, 2.0 * float(steps.max())) if steps.size else PROJECT_WINDOW
+        cuts = np.flatnonzero(np.diff(np.floor(driven / (0.5 * window)))) + 1
         out = np.empty((3, len(X)))
         prev, half = float(start_s), 0.5 * self.length
         for rows in np.split(np.arange(len(X)), cuts) if len(X) else ():
-            s, out[1, rows], out[2, rows] = self.project(X[rows], Y[rows], psi[rows], s_guess=prev)
+            s, out[1, rows], out[2, rows] = self.project(X[rows], Y[rows], psi[rows], s_guess=prev, window=window)
             out[0, rows] = prev + (s - prev + half) % self.length - half if self.closed else s
             prev = float(out[0, rows[-1]])
         return out[0], out[1], out[2]

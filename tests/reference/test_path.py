@@ -91,3 +91,14 @@ def test_a_lane_change_along_a_road_in_closed_loop(barc_fmu, tmp_path):
     assert result.status == "passed", (result.error, result.metrics["max_lateral_error"])
     assert result.trace["Y"][-1] == pytest.approx(1.0, abs=0.01) and result.metrics["rmse_lateral_error"] < 0.02
     assert (tmp_path / "lane" / "path.csv").read_text().startswith("X,Y\n0.00000,0.00000\n")
+
+
+def test_a_path_reference_follows_a_car_that_drives_farther_than_its_window_in_one_step():
+    """At 28 m/s and a 0.05 s step the car moves 1.4 m per step, more than PATH_WINDOW: the projection looks as
+    far as two steps of driving, so the progress keeps up."""
+    ref = resolve("reference", "path")({"type": "path", "lateral": [[0, 0], [400, 0]], "speed": 28.0},
+                                      BlockContext(duration=10.0, step=0.05))
+    ref.reset(0, np.zeros(3), np.zeros(2))
+    for k in range(100):
+        ref.make_step(0.05 * k, {"vx": 28.0, "omega": 0.0, "X": 1.4 * k, "Y": 0.0, "psi": 0.0}, 7)
+        assert ref.info["s"] == pytest.approx(1.4 * k, abs=1e-6)

@@ -156,6 +156,20 @@ def test_project_trace_unwraps_and_counts_laps(track):
     assert track.laps(time[:10], progress[:10]) == []
 
 
+def test_project_trace_follows_a_car_that_drives_farther_than_the_window_in_one_step():
+    """A full-size car at 28 m/s and a 0.05 s step drives 1.4 m per step, more than PROJECT_WINDOW: the progress
+    still follows it (it was lost before, and no lap was counted)."""
+    track = Track.from_segments([[200.0, 0.0], [100.0 * math.pi, 1.0 / 100.0], [200.0, 0.0],
+                                 [100.0 * math.pi, 1.0 / 100.0]], half_width=6.0, name="full size")
+    v, h = 28.0, 0.05
+    time = np.arange(0, 2.2 * track.length / v, h)
+    s = v * time
+    x, y, psi = track.centerline(s)
+    progress, ey, _ = track.project_trace(x, y, psi)
+    assert progress == pytest.approx(s, abs=1e-6) and np.max(np.abs(ey)) < 1e-6
+    assert len(track.laps(time, progress)) == 2
+
+
 def test_mean_curvature_ramps_over_steps_and_keeps_the_turn():
     t = Track.load("l_shape")
     width = 0.4
