@@ -8,7 +8,8 @@ from testbench.errors import InputError
 from testbench.resources import examples
 
 EXAMPLES = ("open_loop_step_steer.yaml", "pi_closed_loop.yaml", "pi_closed_loop_hifi.yaml", "mpc_tracking.yaml",
-            "paper_racing.yaml", "estimation/base.yaml", "estimation/mhe_paper_noise.yaml")
+            "paper_racing.yaml", "estimation/base.yaml", "estimation/mhe_paper_noise.yaml",
+            "car/speed_yaw_tracking.yaml")
 """The example scenarios copied into a starter folder (paths inside the shipped suite)."""
 
 README = """# My testbench suite
@@ -31,6 +32,7 @@ What is here:
 | `scenarios/mpc_tracking.yaml` | the TS-MPC with the TS-MHE tracking speed and yaw-rate references |
 | `scenarios/paper_racing.yaml` | the paper's racing experiment (120 s on the L-shaped track) |
 | `scenarios/estimation/` | the TS-MHE estimating the unmeasured lateral velocity (`base.yaml` is shared) |
+| `scenarios/car/speed_yaw_tracking.yaml` | a passenger car (`plant: {fmu: Car}`) with its learned model (`model: car_ts`, shipped) |
 
 Edit them or add your own: every key is explained in the testbench README ("Scenario files") and in its
 docs/scenarios.md; `testbench validate --schema` prints the JSON Schema for your editor. Your own plant FMU goes
