@@ -302,7 +302,9 @@ def _identify(args: argparse.Namespace) -> int:
     from testbench.plant.barc import PlantError
     from testbench.report.identification import write_identification_report
 
-    settings = IdentifySettings.load(args.settings)
+    from testbench.identify.settings import plant_settings_path
+
+    settings = IdentifySettings.load(args.settings or (plant_settings_path() if args.plant else None))
     dataset, plant, plant_info = None, None, None
     if args.plant:
         if args.data:
@@ -512,7 +514,8 @@ def parser() -> argparse.ArgumentParser:
     ident = sub.add_parser("identify", help="learn the TS model from identification runs on the plant FMU, or from "
                            "recorded logs (--data)")
     ident.add_argument("--out", default="models/barc_ts.json", help="model file (default models/barc_ts.json)")
-    ident.add_argument("--settings", help="identification settings YAML (default: those of the shipped model)")
+    ident.add_argument("--settings", help="identification settings YAML (default: those of the shipped BARC model, "
+                       "models/identify.yaml; with --plant models/plant_identify.yaml)")
     ident.add_argument("--plant", metavar="SCENARIO", help="learn on this scenario's plant (its FMU, mapping, "
                        "parameters, interface) inside its vehicle envelope at its step; the model file records them")
     ident.add_argument("--data", nargs="+", metavar="LOG", help="learn from recorded logs: each LOG one recording "

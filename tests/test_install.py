@@ -70,11 +70,11 @@ def test_init_then_run_from_another_folder(installed, tmp_path):
 
     run = _testbench(env, suite, "run", "--jobs", "2")
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "6 passed, 0 failed, 0 error" in run.stdout  # estimation/base.yaml is abstract
+    assert "7 passed, 0 failed, 0 error" in run.stdout  # estimation/base.yaml is abstract
     latest = suite / "reports" / "latest"
     assert (latest / "index.html").is_file() and (latest / "paper_racing" / "trace.csv").is_file()
     cached = sorted(p.name for p in (Path(env["TESTBENCH_CACHE_DIR"]) / "fmus").glob("*/*.fmu"))
-    assert cached == ["BARC.fmu", "BARC_HiFi.fmu"]  # built on first use into the cache, not into the package
+    assert cached == ["BARC.fmu", "BARC_HiFi.fmu", "Car.fmu"]  # built on first use into the cache, not the package
     assert not list((Path(env["PYTHONPATH"].split(os.pathsep)[0])).rglob("*.fmu"))
 
 

@@ -138,13 +138,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_shipped_car_model_is_what_identify_plant_learns(tmp_path):
-    """`testbench identify --plant` with the shipped settings gives the shipped car model: the same envelope, step
-    and plant in its provenance, consequents equal to round-off, and the accuracy the README states."""
+    """`testbench identify --plant` with its default settings (models/plant_identify.yaml) gives the shipped car
+    model: the same envelope, step and plant in its provenance, consequents equal to round-off, three MFs on the
+    speed and the steering, and the accuracy the README states."""
     out = tmp_path / "car_ts.json"
-    proc = subprocess.run([sys.executable, "-m", "testbench", "identify", "--plant",
-                           str(ROOT / "scenarios/car/open_loop_step_steer.yaml"), "--settings",
-                           str(ROOT / "models/car_identify.yaml"), "--out", str(out), "--report", str(tmp_path / "r")],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run([sys.executable, "-m", "testbench", "identify", "--plant",  # the default --plant settings
+                           str(ROOT / "scenarios/car/open_loop_step_steer.yaml"), "--out", str(out), "--report",
+                           str(tmp_path / "r")], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     new, shipped = json.loads(out.read_text()), json.loads((ROOT / "models/car_ts.json").read_text())
     for key in ("vehicle", "step", "plant"):
@@ -153,8 +153,9 @@ def test_the_shipped_car_model_is_what_identify_plant_learns(tmp_path):
     a, b = TSModel.load(out), TSModel.load(ROOT / "models/car_ts.json")
     zeta = np.array([[15.0, 0.1, 0.2, 0.05, 0.5], [25.0, -0.3, -0.4, -0.1, -2.0]])
     np.testing.assert_allclose(a.matrices(zeta)[0], b.matrices(zeta)[0], atol=1e-6)
+    assert shipped["counts"] == new["counts"] == [3, 2, 2, 3, 2]
     accuracy = shipped["provenance"]["accuracy"]["one_step_pct"]["ts"]
-    assert accuracy["vx"] < 2 and accuracy["vy"] < 4 and accuracy["omega"] < 4
+    assert accuracy["vx"] < 2 and accuracy["vy"] < 2 and accuracy["omega"] < 2
 
 
 def test_the_shipped_car_scenarios_pass_with_the_scaled_defaults(tmp_path):

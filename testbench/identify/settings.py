@@ -26,6 +26,12 @@ def default_settings_path() -> Path:
     return package_path("testbench.model.shipped", "identify.yaml")
 
 
+def plant_settings_path() -> Path:
+    """The default settings of `identify --plant` (a plant of the user's own): `plant_identify.yaml`, with which
+    the shipped car model is made."""
+    return package_path("testbench.model.shipped", "plant_identify.yaml")
+
+
 @dataclass(frozen=True)
 class IdentifySettings:
     """Everything that determines the learned model; the defaults are `models/identify.yaml`."""

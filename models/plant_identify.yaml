@@ -1,0 +1,16 @@
+# The default settings of `testbench identify --plant SCENARIO` (a plant of your own; without --plant the default
+# is models/identify.yaml, BARC's). The shipped passenger-car model models/car_ts.json is made with them:
+#   testbench identify --plant scenarios/car/open_loop_step_steer.yaml --out models/car_ts.json
+# The plant, its envelope (`vehicle:`) and the step come from the scenario; the excitation scales to the envelope.
+# Every other key takes the defaults of models/identify.yaml (field meanings:
+# testbench.identify.settings.IdentifySettings).
+seed: 1
+trajectories: 120        # excitation runs on the plant
+steps: 400               # steps per run (20 s at a 0.05 s step)
+steer_hold: [0.1, 2.0]   # hold time of each steering target [s]: up to 2 s (BARC's 1 s), so slow steering is
+                         # in the data too (retrain against the 1 s model: independent-data vy one-step error
+                         # 6.6 -> 4.5 %, worst 30-step gain over ARX 21 -> 52)
+anfis:
+  mfs: [3, 2, 2, 3, 2]   # MFs per scheduling variable [vx, vy, omega, delta, a]: three on the speed (8-28 m/s: the
+                         # tyres' response changes with it) and on the steering (72 rules; retrain against the
+                         # 2-MF model: independent-data vy one-step error 4.5 -> 1.2 %, omega 3.1 -> 0.7 %)
