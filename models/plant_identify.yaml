@@ -8,9 +8,8 @@ seed: 1
 trajectories: 120        # excitation runs on the plant
 steps: 400               # steps per run (20 s at a 0.05 s step)
 steer_hold: [0.1, 2.0]   # hold time of each steering target [s]: up to 2 s (BARC's 1 s), so slow steering is
-                         # in the data too (retrain against the 1 s model: independent-data vy one-step error
-                         # 6.6 -> 4.5 %, worst 30-step gain over ARX 21 -> 52)
+                         # in the data too
 anfis:
-  mfs: [3, 2, 2, 3, 2]   # MFs per scheduling variable [vx, vy, omega, delta, a]: three on the speed (8-28 m/s: the
-                         # tyres' response changes with it) and on the steering (72 rules; retrain against the
-                         # 2-MF model: independent-data vy one-step error 4.5 -> 1.2 %, omega 3.1 -> 0.7 %)
+  mfs: [3, 2, 2, 3, 2]   # MFs per scheduling variable [vx, vy, omega, delta, a]: three on the speed (a car's wide
+                         # speed range: the tyres' response changes along it) and on the steering (72 rules).
+                         # What each change gained on independent data: README, "Two cars"

@@ -192,3 +192,18 @@ def test_the_car_races_a_full_size_circuit(tmp_path):
     m = result.metrics
     assert result.status == "passed", (m["track_violations"], m["laps_completed"], result.error)
     assert m["laps_completed"] >= 2 and m["track_violations"] == 0 and m["max_vx"] > 25.0
+
+
+def test_the_sideslip_is_barc_s_for_barc_s_body_and_the_learned_model_s_for_another_car():
+    from dataclasses import replace
+
+    from testbench.reference.following import SLIP_TERMS, vehicle_slip_terms
+
+    assert vehicle_slip_terms(replace(BARC, yaw_rate=0.6), None) == SLIP_TERMS  # another envelope, the same car
+    assert vehicle_slip_terms(CAR, None) == (0.0, 0.0, 1.0)  # nothing known of another car's tyres
+    car_model = TSModel.load(ROOT / "models/car_ts.json")
+    a, b, _ = vehicle_slip_terms(CAR, car_model)
+    # the linear single-track form beta = kappa (lr - m lf v^2 / (C_r L)) of the Car FMU (fmus/car/README.md):
+    # lr = 1.5 m, m lf / (C_r L) = 1500 * 1.2 / (149 kN/rad * 2.7 m) = 0.0045 s^2/m; the fit to the learned model's
+    # steady states (nonlinear tyres) lands within a factor of 1.5 of both
+    assert 1.0 < a < 2.25 and 0.003 < b < 0.0068

@@ -71,7 +71,6 @@ class FollowingSettings:
             if getattr(self, name) is not None and not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
-
     def gains(self, vehicle: Vehicle) -> tuple[float, float]:
         """(k_ey, k_epsi) for this vehicle: the settings' own, else BARC's scaled by its size."""
         ratio = vehicle.size_ratio
@@ -98,10 +97,11 @@ def law_vector(law: FollowingSettings, vehicle: Vehicle, slip_terms: tuple[float
 
 
 def vehicle_slip_terms(vehicle: Vehicle, model: Any | None) -> tuple[float, float, float]:
-    """The sideslip terms (a, b, 1) of beta = kappa (a - b v^2) for the run's car: BARC's single-track values for
-    BARC's envelope; for another vehicle fitted by least squares to the steady states of its learned model (`model`,
-    the scenario's `model:`) over the envelope's speeds; none (0, 0, 1: no sideslip) without a model."""
-    if vehicle == BARC:
+    """The sideslip terms (a, b, 1) of beta = kappa (a - b v^2) for the run's car: BARC's single-track values for a
+    car of BARC's body (whatever its envelope); for another car fitted by least squares to the steady states of its
+    learned model (`model`, the scenario's `model:`) over the envelope's speeds; none (0, 0, 1: no sideslip)
+    without a model."""
+    if _barc_body(vehicle):
         return SLIP_TERMS
     fit = _steady_fit(vehicle, model)
     return (0.0, 0.0, 1.0) if fit is None else (fit[0], fit[1], 1.0)
@@ -109,14 +109,19 @@ def vehicle_slip_terms(vehicle: Vehicle, model: Any | None) -> tuple[float, floa
 
 def steer_per_curvature(vehicle: Vehicle, model: Any | None, v: float) -> float:
     """delta / kappa of the car turning steadily at speed v [rad m]: l + K v^2 (wheelbase and understeer
-    gradient) fitted to the steady states of the model (`model`; for BARC its physics model), else the kinematic
-    l = 0.6 * the vehicle's length."""
-    if model is None and vehicle == BARC:
+    gradient) fitted to the steady states of the model (`model`; for a car of BARC's body without one, BARC's
+    physics model), else the kinematic l = 0.6 * the vehicle's length."""
+    if model is None and _barc_body(vehicle):
         from testbench.model.physics import PhysicsModel
 
         model = PhysicsModel()
     fit = _steady_fit(vehicle, model)
     return 0.6 * vehicle.length if fit is None else max(fit[2] + fit[3] * v * v, 1e-6)
+
+
+def _barc_body(vehicle: Vehicle) -> bool:
+    """A car of BARC's width and length: BARC, maybe with another envelope (the envelope says nothing of the tyres)."""
+    return (vehicle.width, vehicle.length) == (BARC.width, BARC.length)
 
 
 def _steady_fit(vehicle: Vehicle, model: Any | None) -> tuple[float, float, float, float] | None:
