@@ -160,11 +160,15 @@ def body_path(course: Course, body: Body, margin: float, end: float, curvature_r
     """[X, Y] of the path of least peak curvature on which the car's body stays `margin` inside every lane.
 
     On a grid x_i every `BODY_PATH_STEP` (scaled) from the start to `end`, the lateral positions y_i solve the
-    linear program (cvxpy, Clarabel)  min t + 1e-3 mean(c_i^2)  s.t. |c_i| <= t, c_i = (y_i+1 - 2 y_i + y_i-1) / dx^2
-    (the curvature for small headings), |c_i+1 - c_i| <= curvature_rate dx, straight at both ends, and for each body corner (+-length/2 along,
-    +-width/2 across) inside a lane's X range: y_i +- (length/2) psi_i +- width/2 between the lane's edges less
-    the margin, and so for the body's sides at each cone beside it (y_i + (x_cone - x_i) psi_i +- width/2), psi_i = (y_i+1 - y_i-1) / (2 dx) (the heading for small angles: the corners are linear in y). The
-    peak curvature times v^2 is the lateral acceleration the manoeuvre needs at speed v."""
+    quadratic program (cvxpy, Clarabel)  min t + 1e-3 mean(c_i^2)  s.t.  |c_i| <= t, c_i = (y_i+1 - 2 y_i + y_i-1) / dx^2
+    (the curvature for small headings), |c_i+1 - c_i| <= curvature_rate dx, straight at both ends, and
+
+    - for each body corner (+-length/2 along, +-width/2 across) inside a lane's X range: y_i +- (length/2) psi_i
+      +- width/2 between the lane's edges less the margin,
+    - for the body's sides at each cone beside it: y_i + (x_cone - x_i) psi_i +- width/2 likewise,
+
+    psi_i = (y_i+1 - y_i-1) / (2 dx) (the heading for small angles: the corners are linear in y). The peak
+    curvature times v^2 is the lateral acceleration the manoeuvre needs at speed v."""
     import cvxpy as cp
 
     dx = BODY_PATH_STEP * body.scale

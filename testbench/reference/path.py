@@ -27,6 +27,7 @@ from testbench.blocks import BlockContext, settings_from
 from testbench.errors import InputError, SimulationError
 from testbench.reference.following import SLIP_TERMS, FollowingSettings, context_slip_terms, follow, law_vector
 from testbench.reference.signals import Signal, make_signal
+from testbench.reference.track import search_window
 from testbench.vehicle import Vehicle
 
 PATH_WINDOW = 1.0
@@ -188,7 +189,7 @@ class PathReference:
             raise SimulationError(f"a path reference needs the plant's pose X, Y, psi (this plant gives X={X}, "
                                   f"Y={Y}, psi={psi})")
         h, path = self.step, self.path
-        window = max(PATH_WINDOW, 2.0 * abs(plant.get("vx", 0.0)) * h)  # at least two steps of driving
+        window = search_window(abs(plant.get("vx", 0.0)) * h, PATH_WINDOW)
         s, e_y, e_psi = path.project(X, Y, psi, s_guess=self._s, window=window)
         speeds = self.speed(t + h * np.arange(n)).tolist()
         kappa, driven = [], 0.0

@@ -42,7 +42,7 @@ from testbench.reference.line import (CentreLine, Path, RacingLine, RacingLineSe
                                      plan_min_time_line, plan_racing_line)
 from testbench.reference.preview import path_tables, profile_table, racing_rows, track_tables, width_tables
 from testbench.reference.profile import VelocityProfile, envelope
-from testbench.reference.track import PROJECT_WINDOW, Track
+from testbench.reference.track import PROJECT_WINDOW, Track, search_window
 from testbench.reference.trackfile import track_csv
 from testbench.plant.barc import BarcParameters
 from testbench.vehicle import Vehicle
@@ -211,8 +211,7 @@ class RacingPlanner:
         sd_xy, sd_psi = cfg.pose_noise
         noise = self._pose_noise()  # drawn every step: the draws never depend on the settings
         seen = (float(X) + sd_xy * noise[0], float(Y) + sd_xy * noise[1], float(psi) + sd_psi * noise[2])
-        window = max(PROJECT_WINDOW, 2.0 * abs(plant.get("vx", 0.0)) * self.step)  # at least two steps' driving
-        s, ey, epsi = track.project(*seen, s_guess=self._s, window=window)
+        s, ey, epsi = track.project(*seen, s_guess=self._s, window=search_window(abs(plant.get("vx", 0.0)) * self.step))
         if abs(ey) > self._reach:  # not near the guess (e.g. a start away from start_s): search everywhere
             s, ey, epsi = track.project(*seen)
         if track.closed:

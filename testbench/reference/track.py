@@ -44,6 +44,12 @@ right) of progress."""
 PROJECT_WINDOW = 1.0
 """Half length [m] of the stretch of track searched around a guess of s by `Track.project`."""
 
+
+def search_window(driven: float, base: float = PROJECT_WINDOW) -> float:
+    """Half length [m] of the stretch searched around the last progress when the car drove `driven` metres since:
+    `base`, or twice that distance when it is farther (a full-size car at speed drives past `base` in one step)."""
+    return max(base, 2.0 * driven)
+
 _TWO_PI = 2.0 * np.pi
 _HALF_PI = 0.5 * math.pi
 
@@ -480,7 +486,7 @@ class Track:
         X, Y, psi = (np.asarray(a, float) for a in (X, Y, psi))
         steps = np.hypot(np.diff(X), np.diff(Y))
         driven = np.concatenate([[0.0], np.cumsum(steps)])
-        window = max(PROJECT_WINDOW, 2.0 * float(steps.max())) if steps.size else PROJECT_WINDOW
+        window = search_window(float(steps.max())) if steps.size else PROJECT_WINDOW
         cuts = np.flatnonzero(np.diff(np.floor(driven / (0.5 * window)))) + 1
         out = np.empty((3, len(X)))
         prev, half = float(start_s), 0.5 * self.length
