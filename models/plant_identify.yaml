@@ -10,6 +10,7 @@ steps: 400               # steps per run (20 s at a 0.05 s step)
 steer_hold: [0.1, 2.0]   # hold time of each steering target [s]: up to 2 s (BARC's 1 s), so slow steering is
                          # in the data too
 anfis:
-  mfs: [3, 2, 2, 3, 2]   # MFs per scheduling variable [vx, vy, omega, delta, a]: three on the speed (a car's wide
-                         # speed range: the tyres' response changes along it) and on the steering (72 rules).
-                         # What each change gained on independent data: README, "Two cars"
+  mfs: [3, 2, 2, 2, 2]   # MFs per scheduling variable [vx, vy, omega, delta, a]: three on the speed (a car's wide
+                         # speed range: the tyres' response changes along it; 48 rules). Three on the steering too
+                         # predict better still, but then no common Lyapunov function exists for the terminal
+                         # designs. What each change gained on independent data: README, "Two cars"

@@ -140,7 +140,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_shipped_car_model_is_what_identify_plant_learns(tmp_path):
     """`testbench identify --plant` with its default settings (models/plant_identify.yaml) gives the shipped car
     model: the same envelope, step and plant in its provenance, consequents equal to round-off, three MFs on the
-    speed and the steering, and the accuracy the README states."""
+    speed, the terminal designs, and the accuracy the README states."""
     out = tmp_path / "car_ts.json"
     proc = subprocess.run([sys.executable, "-m", "testbench", "identify", "--plant",  # the default --plant settings
                            str(ROOT / "scenarios/car/open_loop_step_steer.yaml"), "--out", str(out), "--report",
@@ -153,9 +153,10 @@ def test_the_shipped_car_model_is_what_identify_plant_learns(tmp_path):
     a, b = TSModel.load(out), TSModel.load(ROOT / "models/car_ts.json")
     zeta = np.array([[15.0, 0.1, 0.2, 0.05, 0.5], [25.0, -0.3, -0.4, -0.1, -2.0]])
     np.testing.assert_allclose(a.matrices(zeta)[0], b.matrices(zeta)[0], atol=1e-6)
-    assert shipped["counts"] == new["counts"] == [3, 2, 2, 3, 2]
+    assert shipped["counts"] == new["counts"] == [3, 2, 2, 2, 2]
+    assert set(shipped["terminal"]["blend"]) == {"sampled", "vertices"} and list(shipped["terminal"]["taylor"]) == ["sampled"]
     accuracy = shipped["provenance"]["accuracy"]["one_step_pct"]["ts"]
-    assert accuracy["vx"] < 2 and accuracy["vy"] < 2 and accuracy["omega"] < 2
+    assert accuracy["vx"] < 2 and accuracy["vy"] < 4 and accuracy["omega"] < 4
 
 
 def test_the_shipped_car_scenarios_pass_with_the_scaled_defaults(tmp_path):

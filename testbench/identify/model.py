@@ -20,17 +20,22 @@ def identify_model(settings: IdentifySettings | None = None, plant: PlantFactory
                    plant_info: dict[str, Any] | None = None,
                    dataset: Dataset | None = None) -> tuple[TSModel, dict[str, Any]]:
     """`identify` (data, training, vertex constraint, scores, consistency check), then the terminal designs of
-    the MPC's default weights stored as `model.terminal` (the polytopic one only where identification
-    constrained the vertex systems: proving its LMIs infeasible otherwise costs the SDP solver minutes).
+    the MPC's default weights and the input-deviation limits of the model's envelope (a quarter of each input's
+    range: BARC's `DEFAULT_INPUT_DEVIATION` for BARC) stored as `model.terminal` (the polytopic one only where
+    identification constrained the vertex systems: proving its LMIs infeasible otherwise costs the SDP solver
+    minutes).
 
     Returns (model, report); the report adds `terminal` (the designs made, by linearization),
     `terminal_missing` (why any other is missing) and the design's time. Same arguments as `identify`, and as
     reproducible: the designs run with one BLAS/OpenMP thread too."""
     model, report = identify(settings, plant, plant_info, dataset)
-    q, r = stage_weights(None, None, learned_for(model), model.step)
+    vehicle = learned_for(model)
+    q, r = stage_weights(None, None, vehicle, model.step)
+    deviation = (vehicle.u_max - vehicle.u_min) / 4.0  # the sets' input-deviation limits, as BARC's defaults are
     started = time.perf_counter()
     with threadpool_limits(1):
-        model.terminal, missing = design_terminals(model, q, r, vertices="vertices" in model.provenance)
+        model.terminal, missing = design_terminals(model, q, r, vertices="vertices" in model.provenance,
+                                                   u_min=-deviation, u_max=deviation)
     report["timing"]["terminal_s"] = time.perf_counter() - started
     report["terminal"] = {lin: sorted(designs) for lin, designs in model.terminal.items()}
     report["terminal_missing"] = missing
